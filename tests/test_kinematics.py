@@ -1,0 +1,213 @@
+"""Kinematics against the paper's equations written out, the geometry and finite differences."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from delta_sim import kinematics
+from delta_sim.params import Geometry, RobotParams
+
+
+def paper_ik_limb(p: np.ndarray, geometry: Geometry, i: int, q2_sign: float) -> tuple[float, ...]:
+    """Eqs. 3, 4, 6, 7 of the paper for limb i, scalar by scalar, then q1 from Eq. 2 rows 1, 3."""
+    phi = geometry.phi[i]
+    cxi = math.cos(phi) * p[0] + math.sin(phi) * p[1] + geometry.h - geometry.r
+    cyi = -math.sin(phi) * p[0] + math.cos(phi) * p[1]
+    czi = p[2]
+    a, b = geometry.a, geometry.b
+    q3 = math.acos(cyi / b)
+    k = (cxi**2 + cyi**2 + czi**2 - a**2 - b**2) / (2 * a * b * math.sin(q3))
+    q2 = q2_sign * math.acos(k)
+    # Eq. 2 rows 1 and 3 are linear in (cos q1, sin q1) once q2, q3 are known.
+    m = np.array(
+        [
+            [a + b * math.sin(q3) * math.cos(q2), -b * math.sin(q3) * math.sin(q2)],
+            [b * math.sin(q3) * math.sin(q2), a + b * math.sin(q3) * math.cos(q2)],
+        ]
+    )
+    cos_q1, sin_q1 = np.linalg.solve(m, [cxi, czi])
+    return math.atan2(sin_q1, cos_q1), q2, q3
+
+
+def eq2_lhs(q1: float, q2: float, q3: float, geometry: Geometry) -> np.ndarray:
+    a, b = geometry.a, geometry.b
+    return np.array(
+        [
+            a * math.cos(q1) + b * math.sin(q3) * math.cos(q1 + q2),
+            b * math.cos(q3),
+            a * math.sin(q1) + b * math.sin(q3) * math.sin(q1 + q2),
+        ]
+    )
+
+
+@pytest.mark.parametrize("branch, sign", [("out", -1.0), ("in", 1.0)])
+def test_ik_matches_paper_equations_written_out(workspace, params, branch, sign) -> None:
+    g = params.geometry
+    for p in workspace[:200]:
+        angles = kinematics.inverse_kinematics(p, g, branch)
+        for i in range(3):
+            expected = paper_ik_limb(p, g, i, sign)
+            got = (angles.q1[i], angles.q2[i], angles.q3[i])
+            wrapped = np.angle(np.exp(1j * (np.array(got) - expected)))
+            np.testing.assert_allclose(wrapped, 0.0, atol=1e-12)
+            assert -1.5 * math.pi <= got[0] < 0.5 * math.pi
+            c = np.array(
+                [
+                    math.cos(g.phi[i]) * p[0] + math.sin(g.phi[i]) * p[1] + g.h - g.r,
+                    -math.sin(g.phi[i]) * p[0] + math.cos(g.phi[i]) * p[1],
+                    p[2],
+                ]
+            )
+            np.testing.assert_allclose(eq2_lhs(*got, g), c, atol=1e-12)
+
+
+def test_ik_gives_rods_of_length_b(workspace, params) -> None:
+    g = params.geometry
+    q = kinematics.actuated_angles(workspace, g)
+    rods = kinematics.platform_points(workspace, g) - kinematics.elbow_points(q, g)
+    np.testing.assert_allclose(np.linalg.norm(rods, axis=-1), g.b, rtol=1e-12)
+
+
+@pytest.mark.parametrize("branch", ["out", "in"])
+def test_fk_inverts_ik(workspace, params, branch) -> None:
+    assert len(workspace) >= 1000
+    q = kinematics.actuated_angles(workspace, params.geometry, branch)
+    p = kinematics.forward_kinematics(q, params.geometry)
+    assert np.max(np.abs(p - workspace)) < 1e-12
+
+
+def test_mixed_branches_per_limb(workspace, params) -> None:
+    g = params.geometry
+    branch = ("out", "in", "out")
+    q = kinematics.actuated_angles(workspace[:50], g, branch)
+    np.testing.assert_allclose(q[:, 0], kinematics.actuated_angles(workspace[:50], g, "out")[:, 0])
+    np.testing.assert_allclose(q[:, 1], kinematics.actuated_angles(workspace[:50], g, "in")[:, 1])
+    # A mixed branch can put the platform on either intersection of the three spheres.
+    below = kinematics.forward_kinematics(q, g)
+    above = kinematics.forward_kinematics(q, g, assembly="above")
+    err = np.minimum(np.abs(below - workspace[:50]).max(-1), np.abs(above - workspace[:50]).max(-1))
+    assert np.max(err) < 1e-12
+
+
+def test_knee_out_elbow_is_outside_the_line_from_a_to_c(workspace, params) -> None:
+    g = params.geometry
+    rot = kinematics.limb_rotations(g)
+    a_pts = kinematics.base_points(g)
+    c_pts = kinematics.platform_points(workspace, g)
+    for branch, expected in (("out", 1.0), ("in", -1.0)):
+        b_pts = kinematics.elbow_points(kinematics.actuated_angles(workspace, g, branch), g)
+        # Component of (B - A) x (C - A) along y_i: positive when B is on the outer (x_i) side.
+        side = np.einsum("...li,li->...l", np.cross(b_pts - a_pts, c_pts - a_pts), rot[:, :, 1])
+        assert np.all(np.sign(side) == expected)
+
+
+def test_unreachable_point_names_point_and_limb(params) -> None:
+    # Only limb 2 fails here: its rod would have to lie along its joint axis (|c_y2| > b).
+    with pytest.raises(kinematics.UnreachableError, match=r"p = \[.*\] m, limb 2"):
+        kinematics.actuated_angles([-0.22543, 0.10237, -0.19112], params.geometry)
+    with pytest.raises(kinematics.UnreachableError, match=r"sample \(1,\)"):
+        kinematics.actuated_angles([[0.0, 0.0, -0.3], [0.0, 0.0, -0.6]], params.geometry)
+
+
+def test_fk_rejects_angles_with_no_assembly(params) -> None:
+    with pytest.raises(kinematics.UnreachableError, match="no assembly"):
+        kinematics.forward_kinematics([1.5, -1.5, 1.5], params.geometry)
+
+
+def test_jacobian_matches_central_differences_of_ik(workspace, params) -> None:
+    g, step = params.geometry, 1e-6
+    for branch in ("out", "in"):
+        for p in workspace[:150]:
+            q = kinematics.actuated_angles(p, g, branch)
+            jac = kinematics.jacobian(q, p, g)
+            fd = np.column_stack(
+                [
+                    (
+                        kinematics.actuated_angles(p + step * e, g, branch)
+                        - kinematics.actuated_angles(p - step * e, g, branch)
+                    )
+                    / (2 * step)
+                    for e in np.eye(3)
+                ]
+            )
+            assert np.max(np.abs(jac - fd)) <= 1e-7 * np.max(np.abs(jac))
+
+
+def test_jacobian_dot_matches_central_differences(workspace, params) -> None:
+    g, step = params.geometry, 1e-5
+    rng = np.random.default_rng(7)
+    for branch in ("out", "in"):
+        for p in workspace[:150]:
+            v = rng.normal(size=3) * 0.5
+
+            def jac_at(s: float, p=p, v=v, branch=branch) -> np.ndarray:
+                ps = p + s * v
+                return kinematics.jacobian(kinematics.actuated_angles(ps, g, branch), ps, g)
+
+            q = kinematics.actuated_angles(p, g, branch)
+            jdot = kinematics.jacobian_dot(q, p, v, g)
+            fd = (jac_at(step) - jac_at(-step)) / (2 * step)
+            assert np.max(np.abs(jdot - fd)) <= 1e-5 * np.max(np.abs(jdot))
+
+
+def test_platform_velocity_inverts_jacobian(workspace, params) -> None:
+    g = params.geometry
+    q = kinematics.actuated_angles(workspace, g)
+    pdot = np.random.default_rng(3).normal(size=workspace.shape)
+    qdot = np.einsum("nij,nj->ni", kinematics.jacobian(q, workspace, g), pdot)
+    np.testing.assert_allclose(
+        kinematics.platform_velocity(q, workspace, qdot, g), pdot, atol=1e-12
+    )
+
+
+@pytest.mark.parametrize("direction", [(0.0, 0.0, -1.0), (1.0, 0.0, -1.0), (0.0, -1.0, -1.0)])
+def test_workspace_boundary_is_an_inverse_singularity(params, direction) -> None:
+    """Bisect to the edge of the workspace: there a limb is stretched, B is singular, A is not."""
+    g = params.geometry
+    p0, d = np.array([0.0, 0.0, -0.3]), np.array(direction) / np.linalg.norm(direction)
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        try:
+            kinematics.actuated_angles(p0 + mid * d, g)
+            lo = mid
+        except kinematics.UnreachableError:
+            hi = mid
+    p = p0 + lo * d
+    s = kinematics.singularity(kinematics.actuated_angles(p, g), p, g)
+    assert s.inverse < 1e-6 and s.direct > 0.03
+    inside = p0 + 0.5 * lo * d
+    s_in = kinematics.singularity(kinematics.actuated_angles(inside, g), inside, g)
+    assert s_in.inverse > 0.1
+
+
+def test_direct_singularity_at_the_edge_of_the_assembly(params) -> None:
+    """Raise limb 2, the others locked, until the two assembly modes merge: A is singular there."""
+    g = params.geometry
+    q0 = kinematics.actuated_angles([0.0, 0.0, -0.3], g)
+    step = np.array([0.0, 1.0, 0.0])
+    lo, hi = 0.0, 3.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        try:
+            kinematics.forward_kinematics(q0 + mid * step, g)
+            lo = mid
+        except kinematics.UnreachableError:
+            hi = mid
+    q = q0 + lo * step
+    p = kinematics.forward_kinematics(q, g)
+    s = kinematics.singularity(q, p, g)
+    assert s.direct < 1e-6 and s.inverse > 0.1
+    q_half = q0 + 0.5 * lo * step
+    assert kinematics.singularity(q_half, kinematics.forward_kinematics(q_half, g), g).direct > 0.1
+
+
+def test_geometry_change_moves_everything(params) -> None:
+    wide = RobotParams(geometry=Geometry(r=0.18))
+    p = np.array([0.02, 0.05, -0.3])
+    q = kinematics.actuated_angles(p, wide.geometry)
+    np.testing.assert_allclose(kinematics.forward_kinematics(q, wide.geometry), p, atol=1e-12)
+    assert np.all(q != kinematics.actuated_angles(p, params.geometry))
