@@ -1,0 +1,88 @@
+"""External disturbances: where they act and how they vary in time.
+
+A disturbance is a 3-vector (N.m on the three actuated joints, N on the platform, or N.m on the
+platform) times a time profile. The paper's "D = 1 N.m at t = 1.15 s" has two readings
+(see docs/model.md): a torque on the platform, or 1 N.m at each actuated joint.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["Disturbance", "DisturbanceTarget", "Profile", "total_disturbance"]
+
+DisturbanceTarget = Literal["joint_torque", "platform_force", "platform_torque"]
+ProfileKind = Literal["step", "pulse", "sinusoid"]
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Scalar time law in [-1, 1], active on [start, end) s (end None: for ever).
+
+    step: 1 while active; pulse: 1 for `duration` s from start; sinusoid:
+    sin(2 pi frequency (t - start) + phase) while active.
+    """
+
+    kind: ProfileKind = "step"
+    start: float = 0.0
+    end: float | None = None
+    duration: float = 0.0
+    frequency: float = 0.0
+    phase: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("step", "pulse", "sinusoid"):
+            raise ValueError(f"profile kind must be step, pulse or sinusoid, got {self.kind!r}")
+        if self.end is not None and self.end <= self.start:
+            raise ValueError(f"profile end ({self.end} s) must come after start ({self.start} s)")
+        if self.kind == "pulse" and not self.duration > 0:
+            raise ValueError(f"a pulse needs a positive duration (s), got {self.duration!r}")
+        if self.kind == "sinusoid" and not self.frequency > 0:
+            raise ValueError(f"a sinusoid needs a positive frequency (Hz), got {self.frequency!r}")
+
+    def __call__(self, t: float) -> float:
+        if t < self.start or (self.end is not None and t >= self.end):
+            return 0.0
+        if self.kind == "pulse":
+            return 1.0 if t < self.start + self.duration else 0.0
+        if self.kind == "sinusoid":
+            return math.sin(2 * math.pi * self.frequency * (t - self.start) + self.phase)
+        return 1.0
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """A disturbance of `magnitude` (3 numbers, N.m or N) on `target`, shaped by `profile`."""
+
+    target: DisturbanceTarget
+    magnitude: tuple[float, float, float]
+    profile: Profile = Profile()
+
+    def __post_init__(self) -> None:
+        if self.target not in ("joint_torque", "platform_force", "platform_torque"):
+            raise ValueError(f"unknown disturbance target {self.target!r}")
+        if len(self.magnitude) != 3:
+            raise ValueError(f"magnitude must have 3 components, got {self.magnitude!r}")
+
+    def __call__(self, t: float) -> NDArray[np.float64]:
+        return self.profile(t) * np.asarray(self.magnitude, dtype=float)
+
+
+def total_disturbance(
+    disturbances: Sequence[Disturbance], t: float
+) -> dict[DisturbanceTarget, NDArray[np.float64]]:
+    """Sum of all disturbances at time t (s), by target."""
+    out: dict[DisturbanceTarget, NDArray[np.float64]] = {
+        "joint_torque": np.zeros(3),
+        "platform_force": np.zeros(3),
+        "platform_torque": np.zeros(3),
+    }
+    for d in disturbances:
+        out[d.target] = out[d.target] + d(t)
+    return out

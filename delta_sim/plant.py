@@ -1,0 +1,185 @@
+"""The MuJoCo plant: the "real" robot the controllers drive.
+
+Built from a PlantSpec (robot parameters, fidelity and extras) through delta_sim.mjcf. The plant
+exposes what a real robot would (actuated joint angles and rates, torque commands within the
+actuators' range) plus what a testbed needs to prove itself: the platform pose, the loop-closure
+error, disturbance inputs, and the mechanism's joint-space inertia and gravity taken through its
+own free motions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from delta_sim import kinematics
+from delta_sim.kinematics import Branch
+from delta_sim.mjcf import HOME_POSITION, PlantSpec, assembly_qpos, robot_xml
+
+__all__ = ["EffectiveDynamics", "Plant", "PlantSpec"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class EffectiveDynamics:
+    """Joint-space inertia (kg m^2) and gravity torque (N.m) of the plant through its free motions.
+
+    With Jc the 18 loop-closure rows, a the 3 actuated dofs and p the 18 others, the free motions
+    are qvel = S qdot_a with S = [I; -Jc_p^-1 Jc_a]; then M_eff = S^T M S and G_eff = S^T bias
+    at zero velocity.
+    """
+
+    M: Array
+    G: Array
+
+
+class Plant:
+    """A MuJoCo simulation of the 3-RRPaR robot."""
+
+    def __init__(self, spec: PlantSpec | None = None) -> None:
+        self.spec = spec or PlantSpec()
+        self.model = mujoco.MjModel.from_xml_string(robot_xml(self.spec))
+        self.data = mujoco.MjData(self.model)
+        self._scratch = mujoco.MjData(self.model)
+        m = self.model
+        joints = [m.joint(f"q1{n}") for n in (1, 2, 3)]
+        self._qadr = np.array([j.qposadr[0] for j in joints])
+        self._dadr = np.array([j.dofadr[0] for j in joints])
+        self._passive = np.setdiff1d(np.arange(m.nv), self._dadr)
+        self._platform_body = m.body("platform").id
+        platform_joint = m.joint("platform")
+        self._platform_qadr = platform_joint.qposadr[0]
+        self._platform_dadr = platform_joint.dofadr[0]
+        self._loop_sites = np.array([(m.eq_obj1id[k], m.eq_obj2id[k]) for k in range(m.neq)])
+        self._jacp = np.zeros((2, 3, m.nv))
+        self._mass = np.zeros((m.nv, m.nv))
+        self.reset(HOME_POSITION)
+
+    @property
+    def time(self) -> float:
+        """Simulated time, s."""
+        return float(self.data.time)
+
+    @property
+    def torque_limit(self) -> float:
+        """Actuator range, N.m (symmetric)."""
+        return self.spec.torque_limit
+
+    def reset(
+        self,
+        p: ArrayLike,
+        pdot: ArrayLike = (0.0, 0.0, 0.0),
+        branch: Branch = "out",
+        time: float = 0.0,
+    ) -> None:
+        """Assemble the mechanism with its platform at p (m) moving at pdot (m/s).
+
+        Positions come from the analytic IK; velocities are the free motion with the actuated
+        rates J pdot, so the whole 21-dof state is consistent with the loop closures.
+        """
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = assembly_qpos(self.spec.params, np.asarray(p, dtype=float), branch)
+        d.time = time
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        q = d.qpos[self._qadr]
+        g = self.spec.params.geometry
+        qdot = kinematics.jacobian(q, np.asarray(p, dtype=float), g) @ np.asarray(pdot, float)
+        d.qvel[:] = self.free_motion_basis() @ qdot
+        mujoco.mj_forward(m, d)
+
+    def step(self, tau: ArrayLike, n_steps: int = 1) -> Array:
+        """Apply actuator torques (N.m), clipped to the actuator range, for n_steps physics steps.
+
+        Returns the torques actually applied.
+        """
+        applied = np.clip(np.asarray(tau, dtype=float), -self.torque_limit, self.torque_limit)
+        self.data.ctrl[:] = applied
+        mujoco.mj_step(self.model, self.data, n_steps)
+        return applied
+
+    def set_disturbance(
+        self,
+        joint_torque: ArrayLike = (0.0, 0.0, 0.0),
+        platform_force: ArrayLike = (0.0, 0.0, 0.0),
+        platform_torque: ArrayLike = (0.0, 0.0, 0.0),
+    ) -> None:
+        """External torques on the actuated joints (N.m), force (N) and torque (N.m) on the
+        platform (world frame, at its centre of mass); they persist until set again."""
+        self.data.qfrc_applied[:] = 0.0
+        self.data.qfrc_applied[self._dadr] = joint_torque
+        self.data.xfrc_applied[self._platform_body, :3] = platform_force
+        self.data.xfrc_applied[self._platform_body, 3:] = platform_torque
+
+    @property
+    def q(self) -> Array:
+        """Actuated joint angles q1i (rad), same convention as delta_sim.kinematics."""
+        return self.data.qpos[self._qadr].copy()
+
+    @property
+    def qdot(self) -> Array:
+        """Actuated joint rates (rad/s)."""
+        return self.data.qvel[self._dadr].copy()
+
+    @property
+    def platform_position(self) -> Array:
+        """Platform centre P in the base frame (m)."""
+        return self.data.qpos[self._platform_qadr : self._platform_qadr + 3].copy()
+
+    @property
+    def platform_velocity(self) -> Array:
+        """Platform linear velocity (m/s), base frame."""
+        return self.data.qvel[self._platform_dadr : self._platform_dadr + 3].copy()
+
+    @property
+    def platform_quaternion(self) -> Array:
+        """Platform orientation (w, x, y, z); identity for a perfect mechanism."""
+        return self.data.qpos[self._platform_qadr + 3 : self._platform_qadr + 7].copy()
+
+    def loop_closure_error(self) -> float:
+        """Largest distance between a rod end and its platform site (m)."""
+        x = self.data.site_xpos
+        return float(np.max(np.linalg.norm(x[self._loop_sites[:, 0]] - x[self._loop_sites[:, 1]], axis=1)))
+
+    def constraint_jacobian(self, data: mujoco.MjData | None = None) -> Array:
+        """Rows of the 6 loop closures (18 x nv): d(rod end - platform site)/d qvel."""
+        m, d = self.model, data or self.data
+        rows = []
+        for s1, s2 in self._loop_sites:
+            mujoco.mj_jacSite(m, d, self._jacp[0], None, int(s1))
+            mujoco.mj_jacSite(m, d, self._jacp[1], None, int(s2))
+            rows.append(self._jacp[0] - self._jacp[1])
+        return np.vstack(rows)
+
+    def free_motion_basis(self, data: mujoco.MjData | None = None) -> Array:
+        """S (nv x 3): the generalised velocity of the mechanism per unit actuated rate."""
+        jc = self.constraint_jacobian(data)
+        basis = np.zeros((self.model.nv, 3))
+        basis[self._dadr] = np.eye(3)
+        basis[self._passive] = -np.linalg.solve(jc[:, self._passive], jc[:, self._dadr])
+        return basis
+
+    def effective_dynamics(self) -> EffectiveDynamics:
+        """M_eff and G_eff at the current configuration (velocity ignored), without touching
+        the simulation state."""
+        m, s = self.model, self._scratch
+        s.qpos[:] = self.data.qpos
+        s.qvel[:] = 0.0
+        mujoco.mj_forward(m, s)
+        basis = self.free_motion_basis(s)
+        mujoco.mj_fullM(m, s, self._mass)
+        return EffectiveDynamics(M=basis.T @ self._mass @ basis, G=basis.T @ s.qfrc_bias)
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo warnings raised so far, by name (empty when there were none)."""
+        return {
+            mujoco.mjtWarning(i).name: int(w.number)
+            for i, w in enumerate(self.data.warning)
+            if w.number > 0
+        }
+

@@ -1,0 +1,92 @@
+"""The MJCF: committed files equal the generator, compile cleanly, and follow Menagerie's layout."""
+
+from __future__ import annotations
+
+import re
+
+import mujoco
+import numpy as np
+import pytest
+
+from delta_sim import mjcf
+from delta_sim.params import Geometry, RobotParams
+
+FIDELITIES = ["ideal", "realistic"]
+
+
+def test_committed_model_files_equal_the_generator(tmp_path) -> None:
+    written = mjcf.write_model_files(tmp_path)
+    for path in written:
+        committed = mjcf.MODEL_DIR / path.name
+        assert committed.read_text() == path.read_text(), (
+            f"{committed} is stale: run python -c 'from delta_sim import mjcf; "
+            "mjcf.write_model_files()'"
+        )
+
+
+@pytest.mark.parametrize("scene", ["scene.xml", "scene_realistic.xml"])
+def test_scene_compiles_with_floor_light_camera_and_home(scene) -> None:
+    model = mujoco.MjModel.from_xml_path(str(mjcf.MODEL_DIR / scene))
+    assert model.geom("floor").id >= 0 and model.nlight >= 1
+    assert model.camera("workspace").id >= 0
+    assert model.key("home").id == 0
+    assert (model.nv, model.neq, model.nu) == (21, 6, 3)
+
+
+def test_two_space_indentation() -> None:
+    for path in mjcf.MODEL_DIR.glob("*.xml"):
+        for line in path.read_text().splitlines():
+            indent = len(line) - len(line.lstrip(" "))
+            assert indent % 2 == 0 and "\t" not in line, f"{path.name}: {line!r}"
+
+
+@pytest.mark.parametrize("fidelity", FIDELITIES)
+def test_home_keyframe_is_assembled(fidelity) -> None:
+    model = mujoco.MjModel.from_xml_path(str(mjcf.MODEL_DIR / f"delta_3rrpar_{fidelity}.xml"))
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    mujoco.mj_forward(model, data)
+    gaps = [
+        np.linalg.norm(data.site_xpos[model.eq_obj1id[k]] - data.site_xpos[model.eq_obj2id[k]])
+        for k in range(model.neq)
+    ]
+    assert max(gaps) < 1e-12
+    np.testing.assert_allclose(data.site("platform_center").xpos, mjcf.HOME_POSITION, atol=1e-15)
+
+
+@pytest.mark.parametrize("fidelity", FIDELITIES)
+def test_mass_distribution_matches_the_fidelity(fidelity) -> None:
+    spec = mjcf.PlantSpec(fidelity=fidelity)
+    model = mujoco.MjModel.from_xml_string(mjcf.robot_xml(spec))
+    m, g = spec.params.masses, spec.params.geometry
+    rod = model.body("rod_1a")
+    assert rod.mass[0] == pytest.approx(m.m_b)
+    across = m.m_b * g.b**2 / (4 if fidelity == "ideal" else 12)
+    assert rod.inertia[0] == pytest.approx(across)
+    link = model.body("upper_2")
+    # About the joint axis, a uniform upper link has m_a a^2 / 3.
+    assert link.inertia[1] + m.m_a * (g.a / 2) ** 2 == pytest.approx(m.m_a * g.a**2 / 3)
+    moving = model.body_dofnum > 0
+    assert np.sum(model.body_mass[moving]) == pytest.approx(m.m_p + 3 * m.m_a + 6 * m.m_b)
+
+
+def test_geometry_change_reaches_the_model() -> None:
+    spec = mjcf.PlantSpec(params=RobotParams(geometry=Geometry(r=0.2)))
+    model = mujoco.MjModel.from_xml_string(mjcf.robot_xml(spec))
+    np.testing.assert_allclose(model.body("upper_1").pos, [0.2, 0.0, 0.0], atol=1e-15)
+
+
+def test_no_contacts_inside_the_mechanism() -> None:
+    xml = mjcf.robot_xml(mjcf.PlantSpec())
+    model = mujoco.MjModel.from_xml_string(xml)
+    assert np.all(model.geom_contype == 0) and np.all(model.geom_conaffinity == 0)
+    assert re.search(r"<weld", xml) is None
+
+
+def test_bad_spec_is_named() -> None:
+    with pytest.raises(ValueError, match="fidelity"):
+        mjcf.PlantSpec(fidelity="perfect")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="realistic"):
+        mjcf.PlantSpec(damping=0.1)
+    with pytest.raises(ValueError, match="payload"):
+        mjcf.PlantSpec(payload=-1.0)
