@@ -63,7 +63,7 @@ def main() -> None:
         worst = max(worst, float(np.linalg.norm(plant.platform_position - traj(plant.time).p)))
         worst_closure = max(worst_closure, plant.loop_closure_error())
     print(
-        f"open-loop replay of Eq. 37, ideal plant, 0.3 s: max path error {worst * 1e3:.3f} mm, "
+        f"open-loop replay of Eq. 37, ideal plant, 0.3 s: max path error {worst * 1e6:.3f} um, "
         f"max loop closure {worst_closure:.1e} m"
     )
 

@@ -59,7 +59,9 @@ class PlantSpec:
 
     damping (N.m.s/rad), friction_loss (N.m) and armature (kg m^2) act on the actuated joints;
     payload (kg) is a point mass at the platform centre; torque_limit (N.m) is the actuators'
-    range; timestep (s) is the physics step.
+    range; timestep (s) is the physics step. RK4 is the default integrator: implicitfast's
+    staggered velocity update adds a first-order tracking error of about 5e-4 rad at 1 ms under
+    computed torque, RK4 does not (docs/model.md).
     """
 
     params: RobotParams = field(default_factory=RobotParams)
@@ -70,6 +72,7 @@ class PlantSpec:
     payload: float = 0.0
     torque_limit: float = 10.0
     timestep: float = 0.001
+    integrator: Literal["RK4", "implicitfast", "implicit", "Euler"] = "RK4"
 
     def __post_init__(self) -> None:
         if self.fidelity not in ("ideal", "realistic"):
@@ -85,6 +88,8 @@ class PlantSpec:
                 raise ValueError(f"{name} must be a non-negative number, got {value!r}")
         if not (math.isfinite(self.torque_limit) and self.torque_limit > 0):
             raise ValueError(f"torque_limit must be positive (N.m), got {self.torque_limit!r}")
+        if self.integrator not in ("RK4", "implicitfast", "implicit", "Euler"):
+            raise ValueError(f"integrator must be RK4, implicitfast, implicit or Euler, got {self.integrator!r}")
         if not (0 < self.timestep <= 0.01):
             raise ValueError(f"timestep must be in (0, 0.01] s, got {self.timestep!r}")
 
@@ -143,7 +148,7 @@ def robot_xml(spec: PlantSpec) -> str:
         f'<mujoco model="delta_3rrpar_{spec.fidelity}">',
         '  <compiler angle="radian" autolimits="true"/>',
         "",
-        f'  <option timestep="{_f(spec.timestep)}" integrator="implicitfast" '
+        f'  <option timestep="{_f(spec.timestep)}" integrator="{spec.integrator}" '
         f'gravity="0 0 {_f(-m.g)}"/>',
         "",
         "  <default>",

@@ -1,7 +1,7 @@
 <mujoco model="delta_3rrpar_ideal">
   <compiler angle="radian" autolimits="true"/>
 
-  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.8"/>
+  <option timestep="0.001" integrator="RK4" gravity="0 0 -9.8"/>
 
   <default>
     <default class="delta_3rrpar">
