@@ -1,0 +1,225 @@
+"""Computed torque and the fuzzy supervisor, against Eqs. 34-35 solved in closed form,
+the disturbance offset Eq. 34 predicts, and scikit-fuzzy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from delta_sim import dynamics, trajectory
+from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains
+from delta_sim.disturbance import Disturbance, Profile
+from delta_sim.fuzzy import SkfuzzyOracle
+from delta_sim.kinematics import JointMotion
+from delta_sim.plant import Plant, PlantSpec
+from delta_sim.simulation import InitialCondition, RunConfig, simulate
+
+HOLD = trajectory.Hold(point=(0.01, -0.02, -0.3))
+
+
+@pytest.fixture(scope="module")
+def plant() -> Plant:
+    return Plant(PlantSpec(fidelity="ideal"))
+
+
+def pd(params, kp=100.0, kd=20.0, limit=10.0) -> ComputedTorque:
+    return ComputedTorque(params, Gains(kp=kp, kd=kd), integral=False, torque_limit=limit)
+
+
+def second_order_response(kp: float, kd: float, e0: float, de0: float, t: np.ndarray):
+    """Solution of e'' + kd e' + kp e = 0 (Eq. 34) for e(0) = e0, e'(0) = de0."""
+    disc = kd**2 - 4 * kp
+    if abs(disc) < 1e-12:
+        w = kd / 2
+        return (e0 + (de0 + w * e0) * t) * np.exp(-w * t)
+    r1, r2 = (-kd + np.sqrt(complex(disc))) / 2, (-kd - np.sqrt(complex(disc))) / 2
+    b = (de0 - r1 * e0) / (r2 - r1)
+    a = e0 - b
+    return np.real(a * np.exp(r1 * t) + b * np.exp(r2 * t))
+
+
+def test_pd_tracks_eq37_with_the_exact_model(plant, params) -> None:
+    result = simulate(plant, pd(params), trajectory.paper_eq37(), RunConfig(duration=4.0))
+    assert result.complete
+    assert np.max(np.abs(result.q_d - result.q)) < 1e-4
+
+
+def test_error_follows_the_closed_form_solution_of_eq34(plant, params) -> None:
+    """From an initial error, e(t) solves Eq. 34. Sampled at 1 kHz with the torque held, the
+    error acceleration is constant over each period: the exact solution of that is
+    x_k = A^k x_0 with x = (e, e'), held to 1e-3; the continuous solution holds to within
+    the sampling effect, 2 omega_n T of the initial error."""
+    kp, kd = np.array([100.0, 400.0, 100.0]), np.array([20.0, 16.0, 30.0])  # critical, under, over
+    period = 1e-3
+    config = RunConfig(
+        duration=1.5, initial=InitialCondition(kind="rest", offset=(0.01, -0.02, 0.015))
+    )
+    result = simulate(plant, pd(params, kp, kd), trajectory.paper_eq37(), config)
+    e, de = result.q_d - result.q, result.qdot_d - result.qdot
+    # Sampling couples the joints slightly, so every joint is held to the largest initial error.
+    scale = max(max(abs(e[0, j]), abs(de[0, j]) / np.sqrt(kp[j])) for j in range(3))
+    assert scale > 0.01
+    for j in range(3):
+        continuous = second_order_response(kp[j], kd[j], e[0, j], de[0, j], result.t)
+        assert np.max(np.abs(e[:, j] - continuous)) < 2 * np.sqrt(kp[j]) * period * scale
+        a = np.array(
+            [
+                [1 - kp[j] * period**2 / 2, period - kd[j] * period**2 / 2],
+                [-kp[j] * period, 1 - kd[j] * period],
+            ]
+        )
+        x, sampled = np.array([e[0, j], de[0, j]]), []
+        for _ in range(len(result.t)):
+            sampled.append(x[0])
+            x = a @ x
+        assert np.max(np.abs(e[:, j] - np.array(sampled))) < 1e-3 * scale
+
+
+def test_pd_settles_to_the_offset_eq34_predicts_under_a_joint_torque(plant, params) -> None:
+    """With tau + d on the plant, Eq. 34 becomes e'' + K_D e' + K_P e = -M^-1 d: the steady
+    offset is e = -K_P^-1 M(q)^-1 d."""
+    d = np.array([1.0, 1.0, 1.0])
+    kp = np.array([100.0, 150.0, 200.0])
+    disturbance = Disturbance("joint_torque", tuple(d), Profile(kind="step", start=0.2))
+    config = RunConfig(duration=3.0, disturbances=(disturbance,))
+    result = simulate(plant, pd(params, kp=kp, kd=2 * np.sqrt(kp)), HOLD, config)
+    e_end = result.q_d[-1] - result.q[-1]
+    predicted = -np.linalg.solve(dynamics.mass_matrix(result.q[-1], params), d) / kp
+    np.testing.assert_allclose(e_end, predicted, rtol=2e-3)
+    assert np.min(np.abs(predicted)) > 1e-3
+
+
+def test_pid_drives_the_disturbance_offset_to_zero(plant, params) -> None:
+    gains = Gains(kp=100.0, kd=20.0, ki=500.0)
+    pid = ComputedTorque(params, gains, integral=True, torque_limit=10.0)
+    disturbance = Disturbance("joint_torque", (1.0, 1.0, 1.0), Profile(kind="step", start=0.2))
+    result = simulate(plant, pid, HOLD, RunConfig(duration=5.0, disturbances=(disturbance,)))
+    e = np.abs(result.q_d - result.q)
+    peak = e.max(axis=0)
+    assert np.all(peak > 2e-3)
+    assert np.all(e[-1] < 1e-3 * peak)
+
+
+def lifting_run(params, anti_windup: bool, limit: float = 1.3):
+    """PID from 5 cm below the hold point with actuators too weak to lift quickly."""
+    plant = Plant(PlantSpec(torque_limit=limit))
+    ctrl = ComputedTorque(
+        params, Gains(kp=100, kd=20, ki=500), True, torque_limit=limit, anti_windup=anti_windup
+    )
+    config = RunConfig(duration=3.0, initial=InitialCondition(kind="rest", offset=(0, 0, -0.05)))
+    return simulate(plant, ctrl, trajectory.Hold(point=(0.0, 0.0, -0.3)), config)
+
+
+def test_torque_saturates_to_the_actuator_range(params) -> None:
+    result = lifting_run(params, anti_windup=True)
+    assert result.complete
+    assert np.max(np.abs(result.tau_command)) > 1.3
+    assert np.max(np.abs(result.tau)) <= 1.3
+    np.testing.assert_allclose(result.tau, np.clip(result.tau_command, -1.3, 1.3))
+
+
+def test_anti_windup_stops_integrating_while_saturated(params) -> None:
+    ref = JointMotion(q=np.array([-0.5, -0.5, -0.5]), qdot=np.zeros(3), qddot=np.zeros(3))
+    q, qdot = np.array([-0.9, -0.5, -0.9]), np.zeros(3)
+    results = {}
+    for anti_windup in (True, False):
+        ctrl = ComputedTorque(
+            params, Gains(kp=400, kd=40, ki=100), True, torque_limit=1.0, anti_windup=anti_windup
+        )
+        for _ in range(200):
+            out = ctrl(q, qdot, ref, 1e-3)
+        results[anti_windup] = ctrl.integral_state
+        saturated = np.abs(out.tau_command) > 1.0
+        assert saturated[0] and saturated[2]
+    # Saturated joints pushed further by their error do not integrate after the first step.
+    np.testing.assert_allclose(results[True][[0, 2]], 0.4 * 1e-3, rtol=1e-12)
+    np.testing.assert_allclose(results[False][[0, 2]], 0.4 * 0.2, rtol=1e-12)
+
+
+def test_anti_windup_shortens_saturation_and_error(params) -> None:
+    runs = {aw: lifting_run(params, aw) for aw in (True, False)}
+    saturated = {aw: np.sum(np.abs(r.tau_command) > 1.3) for aw, r in runs.items()}
+    iae = {aw: np.trapezoid(np.abs(r.q_d - r.q), r.t, axis=0).sum() for aw, r in runs.items()}
+    assert saturated[True] < 0.7 * saturated[False]
+    assert iae[True] < 0.8 * iae[False]
+
+
+# --- fuzzy supervisor ---------------------------------------------------------------------
+
+BOUNDS = GainBounds(low=Gains(kp=100.0, kd=20.0, ki=200.0), high=Gains(kp=300.0, kd=40.0, ki=600.0))
+
+
+@pytest.fixture(scope="module")
+def supervisor() -> FuzzySupervisor:
+    return FuzzySupervisor(BOUNDS)
+
+
+def test_supervisor_keeps_conventional_gains_at_zero_error(supervisor) -> None:
+    gains = supervisor.gains(np.zeros(3), np.zeros(3))
+    np.testing.assert_allclose(gains, BOUNDS.low.as_matrix(), rtol=1e-12)
+
+
+def test_supervisor_raises_gains_while_the_error_grows(supervisor) -> None:
+    s = supervisor.scaling
+    growing = supervisor.gains(np.full(3, s.e[0]), np.full(3, s.edot[0]))
+    np.testing.assert_allclose(growing, BOUNDS.high.as_matrix(), rtol=1e-12)
+    decaying = supervisor.gains(np.full(3, s.e[0]), np.full(3, -s.edot[0]))
+    np.testing.assert_allclose(decaying, BOUNDS.low.as_matrix(), rtol=1e-12)
+    # Along edot = 0 (Table III's ZO column) a larger error gives a larger proportional gain.
+    errors = np.linspace(0.0, s.e[0], 25)
+    kp = [supervisor.gains(np.full(3, x), np.zeros(3))[0, 0] for x in errors]
+    assert np.all(np.diff(kp) >= -1e-12) and kp[-1] > kp[0] + 0.5 * (300 - 100)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(st.floats(-1e6, 1e6, allow_nan=False), min_size=3, max_size=3),
+    st.lists(st.floats(-1e6, 1e6, allow_nan=False), min_size=3, max_size=3),
+)
+def test_supervisor_gains_never_leave_their_bounds(supervisor, e, edot) -> None:
+    gains = supervisor.gains(np.array(e), np.array(edot))
+    assert np.all(gains >= BOUNDS.low.as_matrix()) and np.all(gains <= BOUNDS.high.as_matrix())
+
+
+def test_supervisor_equals_the_gain_law_on_scikit_fuzzy(supervisor) -> None:
+    oracle = SkfuzzyOracle(supervisor.system)
+    limit = supervisor.engine.output_limit
+    rng = np.random.default_rng(4)
+    low, span = BOUNDS.low.as_matrix(), BOUNDS.high.as_matrix() - BOUNDS.low.as_matrix()
+    s = supervisor.scaling
+    for _ in range(4):
+        e, edot = rng.normal(scale=0.02, size=3), rng.normal(scale=0.2, size=3)
+        gains = supervisor.gains(e, edot)
+        for j in range(3):
+            for k in range(3):
+                u = oracle(e[j] / s.e[k], edot[j] / s.edot[k])
+                assert gains[j, k] == pytest.approx(
+                    low[j, k] + span[j, k] * abs(u) / limit, abs=1e-9
+                )
+
+
+def test_fuzzy_pd_reacts_to_a_disturbance_and_beats_pd(plant, params) -> None:
+    disturbance = Disturbance("joint_torque", (1.0, 1.0, 1.0), Profile(kind="step", start=0.5))
+    config = RunConfig(duration=2.0, disturbances=(disturbance,))
+    conventional = simulate(plant, pd(params, kp=100, kd=20), HOLD, config)
+    bounds = GainBounds(low=Gains(kp=100, kd=20), high=Gains(kp=400, kd=40))
+    fuzzy = ComputedTorque(params, Gains(kp=100, kd=20), False, 10.0, FuzzySupervisor(bounds))
+    supervised = simulate(plant, fuzzy, HOLD, config, name="fuzzy_pd")
+    before = supervised.t < 0.5
+    np.testing.assert_allclose(supervised.gains[before, :, 0], 100.0, rtol=2e-3)
+    assert np.max(supervised.gains[:, :, 0]) > 150.0
+    assert np.all(supervised.gains[:, :, 0] <= 400.0) and np.all(supervised.gains[:, :, 2] <= 40.0)
+    iae = {
+        r.controller: np.trapezoid(np.abs(r.q_d - r.q), r.t, axis=0).sum()
+        for r in (conventional, supervised)
+    }
+    assert iae["fuzzy_pd"] < 0.8 * iae["pd"]
+
+
+def test_wrong_model_degrades_tracking(plant, params) -> None:
+    exact = simulate(plant, pd(params), trajectory.paper_eq37(), RunConfig(duration=2.0))
+    heavy = pd(params.with_payload(0.3))
+    wrong = simulate(plant, heavy, trajectory.paper_eq37(), RunConfig(duration=2.0))
+    assert np.max(np.abs(wrong.q_d - wrong.q)) > 10 * np.max(np.abs(exact.q_d - exact.q))
