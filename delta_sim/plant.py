@@ -55,6 +55,8 @@ class Plant:
         self._platform_qadr = platform_joint.qposadr[0]
         self._platform_dadr = platform_joint.dofadr[0]
         self._loop_sites = np.array([(m.eq_obj1id[k], m.eq_obj2id[k]) for k in range(m.neq)])
+        self._platform_mass = float(m.body_mass[self._platform_body])
+        self._platform_inertia = m.body_inertia[self._platform_body].copy()
         self._jacp = np.zeros((2, 3, m.nv))
         self._mass = np.zeros((m.nv, m.nv))
         self.reset(HOME_POSITION)
@@ -83,6 +85,7 @@ class Plant:
         """
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
+        self.set_payload_change(0.0)
         d.qpos[:] = assembly_qpos(self.spec.params, np.asarray(p, dtype=float), branch)
         d.time = time
         mujoco.mj_kinematics(m, d)
@@ -116,6 +119,16 @@ class Plant:
         self.data.xfrc_applied[self._platform_body, :3] = platform_force
         self.data.xfrc_applied[self._platform_body, 3:] = platform_torque
 
+    def set_payload_change(self, extra_kg: float) -> None:
+        """Add extra_kg (kg, >= -spec payload) to the platform from now on, inertia scaled
+        with it; 0 restores the mass the plant was built with."""
+        mass = self._platform_mass + extra_kg
+        if not mass > 0:
+            raise ValueError(f"platform mass would become {mass} kg")
+        body = self._platform_body
+        self.model.body_mass[body] = mass
+        self.model.body_inertia[body] = self._platform_inertia * mass / self._platform_mass
+
     @property
     def q(self) -> Array:
         """Actuated joint angles q1i (rad), same convention as delta_sim.kinematics."""
@@ -125,6 +138,11 @@ class Plant:
     def qdot(self) -> Array:
         """Actuated joint rates (rad/s)."""
         return self.data.qvel[self._dadr].copy()
+
+    @property
+    def qddot(self) -> Array:
+        """Actuated joint accelerations of the last step (rad/s^2)."""
+        return self.data.qacc[self._dadr].copy()
 
     @property
     def platform_position(self) -> Array:
@@ -144,7 +162,9 @@ class Plant:
     def loop_closure_error(self) -> float:
         """Largest distance between a rod end and its platform site (m)."""
         x = self.data.site_xpos
-        return float(np.max(np.linalg.norm(x[self._loop_sites[:, 0]] - x[self._loop_sites[:, 1]], axis=1)))
+        return float(
+            np.max(np.linalg.norm(x[self._loop_sites[:, 0]] - x[self._loop_sites[:, 1]], axis=1))
+        )
 
     def constraint_jacobian(self, data: mujoco.MjData | None = None) -> Array:
         """Rows of the 6 loop closures (18 x nv): d(rod end - platform site)/d qvel."""
@@ -164,6 +184,10 @@ class Plant:
         basis[self._passive] = -np.linalg.solve(jc[:, self._passive], jc[:, self._dadr])
         return basis
 
+    def platform_velocity_map(self) -> Array:
+        """The plant's own J^-1 (m/rad): platform velocity per unit actuated rate, 3 x 3."""
+        return self.free_motion_basis()[self._platform_dadr : self._platform_dadr + 3]
+
     def effective_dynamics(self) -> EffectiveDynamics:
         """M_eff and G_eff at the current configuration (velocity ignored), without touching
         the simulation state."""
@@ -182,4 +206,3 @@ class Plant:
             for i, w in enumerate(self.data.warning)
             if w.number > 0
         }
-

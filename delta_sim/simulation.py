@@ -25,8 +25,10 @@ from delta_sim.plant import Plant
 from delta_sim.trajectory import Trajectory, joint_reference
 
 __all__ = [
+    "ActuatorLoss",
     "DivergenceLimits",
     "InitialCondition",
+    "PayloadChange",
     "RunConfig",
     "RunResult",
     "SensorNoise",
@@ -61,6 +63,23 @@ class SensorNoise:
 
 
 @dataclass(frozen=True)
+class PayloadChange:
+    """From time (s) on, the plant's platform carries extra_kg more (the controller's model
+    does not know)."""
+
+    time: float
+    extra_kg: float
+
+
+@dataclass(frozen=True)
+class ActuatorLoss:
+    """From time (s) on, joint (1-3) gets zero torque whatever the controller commands."""
+
+    time: float
+    joint: int
+
+
+@dataclass(frozen=True)
 class DivergenceLimits:
     """A run stops when the loop-closure error (m) or any joint error (rad) exceeds these,
     when the state is not finite, or when MuJoCo raises a warning."""
@@ -84,6 +103,8 @@ class RunConfig:
     branch: Branch = "out"
     hold_compensation: bool = True
     limits: DivergenceLimits = field(default_factory=DivergenceLimits)
+    payload_changes: tuple[PayloadChange, ...] = ()
+    actuator_losses: tuple[ActuatorLoss, ...] = ()
 
 
 @dataclass
@@ -206,6 +227,8 @@ def simulate(
     disturbances: Sequence[Disturbance] = config.disturbances
     limits = config.limits
     dist_vec = np.zeros(9)
+    alive = np.ones(3)
+    payloads = sorted(config.payload_changes, key=lambda c: c.time)
 
     for k in range(n):
         q, qdot, p = plant.q, plant.qdot, plant.platform_position
@@ -226,6 +249,12 @@ def simulate(
         except (kinematics.UnreachableError, np.linalg.LinAlgError) as exc:
             status = f"the controller's model failed at the measured state: {exc}"
         if status is None:
+            while payloads and payloads[0].time <= t[k] + 1e-12:
+                plant.set_payload_change(payloads.pop(0).extra_kg)
+            for loss in config.actuator_losses:
+                if loss.time <= t[k] + 1e-12:
+                    alive[loss.joint - 1] = 0.0
+            applied = command.tau * alive
             for _ in range(n_sub):
                 if disturbances:
                     parts = total_disturbance(disturbances, plant.time)
@@ -233,12 +262,12 @@ def simulate(
                         [parts["joint_torque"], parts["platform_force"], parts["platform_torque"]]
                     )
                     plant.set_disturbance(dist_vec[:3], dist_vec[3:6], dist_vec[6:])
-                plant.step(command.tau)
+                plant.step(applied)
             out.t[k], out.q[k], out.qdot[k] = t[k], q, qdot
-            out.qddot[k] = plant.data.qacc[plant._dadr]
+            out.qddot[k] = plant.qddot
             out.q_d[k], out.qdot_d[k], out.qddot_d[k] = ref.q[k], ref.qdot[k], ref.qddot[k]
             out.tau[k], out.tau_command[k], out.gains[k] = (
-                command.tau,
+                applied,
                 command.tau_command,
                 command.gains,
             )

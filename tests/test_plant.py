@@ -56,7 +56,7 @@ def test_physics_consistency_assembly_fk_and_velocity_map(ideal, points, params,
         q = ideal.q
         assert np.max(np.abs(kinematics.forward_kinematics(q, g) - ideal.platform_position)) < 1e-9
         # The plant's own velocity map: platform velocity per unit actuated rate.
-        j_inv_plant = ideal.free_motion_basis()[ideal._platform_dadr : ideal._platform_dadr + 3]
+        j_inv_plant = ideal.platform_velocity_map()
         jac = kinematics.jacobian(q, p, g)
         np.testing.assert_allclose(jac @ j_inv_plant, np.eye(3), atol=1e-8)
 

@@ -1,0 +1,185 @@
+"""Command line: `python -m delta_sim run | inspect | compare | view | validate`.
+
+User errors never show a traceback; each has a message and a distinct exit code:
+
+    0 success
+    1 a run diverged (its results are written, marked incomplete)
+    2 bad command line (argparse)
+    3 scenario error: missing file, bad YAML, schema, unreachable or singular reference
+    4 output folder or file cannot be written
+    5 recording cannot be read (missing, not an .rrd, corrupt)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+__all__ = ["EXIT_CODES", "main"]
+
+EXIT_OK, EXIT_DIVERGED, EXIT_USAGE, EXIT_SCENARIO, EXIT_OUTPUT, EXIT_RECORDING = 0, 1, 2, 3, 4, 5
+EXIT_CODES = {
+    EXIT_OK: "success",
+    EXIT_DIVERGED: "a run diverged; its results are written, marked incomplete",
+    EXIT_USAGE: "bad command line",
+    EXIT_SCENARIO: "scenario error (missing file, bad YAML, schema, unreachable reference)",
+    EXIT_OUTPUT: "output folder or file cannot be written",
+    EXIT_RECORDING: "recording cannot be read",
+}
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m delta_sim",
+        description="MuJoCo testbed for the 3-RRPaR robot: run scenarios, inspect recordings.",
+        epilog="exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()),
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run every controller of a scenario file")
+    run.add_argument("scenario", type=Path, help="scenario YAML file")
+    run.add_argument("--out", type=Path, default=Path("runs"), help="output folder (default runs/)")
+    run.add_argument("--duration", type=float, help="override the scenario's duration (s)")
+    run.add_argument("--view", action="store_true", help="open the recording in the Rerun viewer")
+    run.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+    inspect = sub.add_parser("inspect", help="print a recording's scenario and metrics (headless)")
+    inspect.add_argument("recording", type=Path)
+    inspect.add_argument("--no-scenario", action="store_true", help="metrics only")
+    compare = sub.add_parser("compare", help="print the runs of several recordings side by side")
+    compare.add_argument("recordings", type=Path, nargs="+")
+    view = sub.add_parser("view", help="open a recording in the Rerun viewer (desktop only)")
+    view.add_argument("recording", type=Path)
+    validate = sub.add_parser("validate", help="check scenario files without running them")
+    validate.add_argument("scenarios", type=Path, nargs="+")
+    return parser
+
+
+def _error(message: str, code: int) -> int:
+    print(f"delta_sim: error: {message}", file=sys.stderr)
+    return code
+
+
+def _references(scenario_dict: dict) -> dict[str, list[float]]:
+    return {
+        c["name"]: c["reference_iae_rad"]
+        for c in scenario_dict.get("controllers", [])
+        if c.get("reference_iae_rad")
+    }
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from delta_sim.report import metrics_table
+    from delta_sim.runner import OutputError, run_scenario
+    from delta_sim.scenario import ScenarioError, load_scenario, parse_scenario
+
+    try:
+        scenario = load_scenario(args.scenario)
+        if args.duration is not None:
+            data = scenario.model_dump()
+            data["duration"] = args.duration
+            scenario = parse_scenario(data, f"{args.scenario} (--duration {args.duration})")
+    except ScenarioError as exc:
+        return _error(str(exc), EXIT_SCENARIO)
+    try:
+        outcome = run_scenario(
+            scenario, args.out, str(args.scenario), None if not args.no_progress else False
+        )
+    except OutputError as exc:
+        return _error(str(exc), EXIT_OUTPUT)
+    runs = [m.to_dict() for m in outcome.metrics]
+    print(f"scenario {scenario.name}: {scenario.description.strip()}".rstrip(": "))
+    print(metrics_table(runs, _references(scenario.resolved())))
+    print(f"wrote {outcome.rrd_path} and {outcome.metrics_path}")
+    for m in outcome.metrics:
+        if not m.complete:
+            print(f"delta_sim: run incomplete: {m.message}", file=sys.stderr)
+    if args.view:
+        from delta_sim.recording import open_viewer
+
+        open_viewer(outcome.rrd_path)
+    return EXIT_OK if outcome.complete else EXIT_DIVERGED
+
+
+def _recomputed(path: Path):
+    from delta_sim.metrics import compute_metrics
+    from delta_sim.recording import read_recording
+
+    contents = read_recording(path)
+    runs = [
+        compute_metrics(
+            name, s.t, s.q, s.q_d, s.p, s.p_d, s.tau, s.loop_closure, s.disturbance,
+            s.status, s.message,
+        ).to_dict()
+        for name, s in contents.runs.items()
+    ]  # fmt: skip
+    return contents, runs
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from delta_sim.recording import RecordingError
+    from delta_sim.report import metrics_table
+
+    try:
+        contents, runs = _recomputed(args.recording)
+    except RecordingError as exc:
+        return _error(str(exc), EXIT_RECORDING)
+    if not args.no_scenario:
+        print("scenario:")
+        print(json.dumps(contents.scenario, indent=2))
+    print("metrics recomputed from the recorded signals:")
+    print(metrics_table(runs, _references(contents.scenario)))
+    return EXIT_OK
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from delta_sim.recording import RecordingError
+    from delta_sim.report import comparison_table
+
+    files = {}
+    for path in args.recordings:
+        try:
+            files[str(path)] = _recomputed(path)[1]
+        except RecordingError as exc:
+            return _error(str(exc), EXIT_RECORDING)
+    print(comparison_table(files))
+    return EXIT_OK
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from delta_sim.recording import open_viewer
+
+    if not args.recording.is_file():
+        return _error(f"{args.recording}: no such recording", EXIT_RECORDING)
+    open_viewer(args.recording)
+    return EXIT_OK
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from delta_sim.scenario import ScenarioError, load_scenario
+
+    code = EXIT_OK
+    for path in args.scenarios:
+        try:
+            scenario = load_scenario(path)
+            print(f"{path}: ok ({scenario.name}, {len(scenario.controllers)} runs)")
+        except ScenarioError as exc:
+            print(f"delta_sim: error: {exc}", file=sys.stderr)
+            code = EXIT_SCENARIO
+    return code
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    handlers = {
+        "run": _cmd_run,
+        "inspect": _cmd_inspect,
+        "compare": _cmd_compare,
+        "view": _cmd_view,
+        "validate": _cmd_validate,
+    }
+    try:
+        return handlers[args.command](args)
+    except KeyboardInterrupt:
+        return _error("interrupted", 130)

@@ -1,0 +1,87 @@
+"""Figures of merit of one run, from its recorded signals (Table IV and more).
+
+Every metric is a pure function of arrays that the recording stores, so `inspect` recomputes
+exactly what `run` printed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["RunMetrics", "compute_metrics", "iae"]
+
+Array = NDArray[np.float64]
+
+
+def iae(t: Array, e: Array) -> Array:
+    """Integral of absolute error (Eq. 36) per column, trapezoidal over t (s): rad s for rad.
+
+    The paper quotes it in rad; we keep its unit label (iae_rad) for comparison.
+    """
+    if len(t) < 2:
+        return np.zeros(e.shape[1:])
+    return np.trapezoid(np.abs(e), t, axis=0)
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """Metrics of one controller's run. Errors are e = q_d - q (rad); Cartesian error is
+    |p_d - p| (m); peak torque is of the applied (saturated) torque (N.m)."""
+
+    controller: str
+    iae_rad: list[float]
+    iae_total_rad: float
+    max_abs_error_rad: list[float]
+    rms_error_rad: list[float]
+    cartesian_rms_m: float
+    cartesian_max_m: float
+    peak_torque_nm: list[float]
+    max_loop_closure_m: float
+    disturbed: bool
+    duration_s: float
+    complete: bool
+    status: str
+    message: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def compute_metrics(
+    controller: str,
+    t: Array,
+    q: Array,
+    q_d: Array,
+    p: Array,
+    p_d: Array,
+    tau: Array,
+    loop_closure: Array,
+    disturbance: Array,
+    status: str = "complete",
+    message: str = "",
+) -> RunMetrics:
+    """Metrics from the signals of one run (all sampled at the control instants t)."""
+    e = q_d - q
+    per_joint = iae(t, e)
+    cart = np.linalg.norm(p_d - p, axis=-1)
+    empty = len(t) == 0
+    return RunMetrics(
+        controller=controller,
+        iae_rad=[float(x) for x in per_joint],
+        iae_total_rad=float(np.sum(per_joint)),
+        max_abs_error_rad=[float(x) for x in (np.zeros(3) if empty else np.max(np.abs(e), 0))],
+        rms_error_rad=[float(x) for x in (np.zeros(3) if empty else np.sqrt(np.mean(e**2, 0)))],
+        cartesian_rms_m=0.0 if empty else float(np.sqrt(np.mean(cart**2))),
+        cartesian_max_m=0.0 if empty else float(np.max(cart)),
+        peak_torque_nm=[float(x) for x in (np.zeros(3) if empty else np.max(np.abs(tau), 0))],
+        max_loop_closure_m=0.0 if empty else float(np.max(loop_closure)),
+        disturbed=bool(np.any(disturbance != 0.0)),
+        duration_s=0.0 if empty else float(t[-1] - t[0]),
+        complete=status == "complete",
+        status=status,
+        message=message,
+    )

@@ -1,0 +1,516 @@
+"""Scenario files: one YAML file describes one experiment, validated when it is loaded.
+
+The schema is pydantic (unknown keys are errors); a bad file raises ScenarioError whose message
+names the file, the field path, the bad value and what is allowed. After the schema, the
+trajectory is checked against the robot: a reference that leaves the workspace or comes near a
+singularity is rejected before anything runs, with the first bad time and point.
+
+All quantities are SI: m, rad, s, kg, N, N.m; gains in 1/s^2 (kp), 1/s^3 (ki), 1/s (kd).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from delta_sim import kinematics, trajectory
+from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains, SupervisorScaling
+from delta_sim.disturbance import Disturbance, Profile
+from delta_sim.params import Masses, RobotParams
+from delta_sim.plant import PlantSpec
+from delta_sim.simulation import (
+    ActuatorLoss,
+    DivergenceLimits,
+    InitialCondition,
+    PayloadChange,
+    RunConfig,
+    SensorNoise,
+)
+
+__all__ = [
+    "ControllerSpec",
+    "Scenario",
+    "ScenarioError",
+    "load_scenario",
+    "parse_scenario",
+]
+
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Vector3 = tuple[Finite, Finite, Finite]
+PerJoint = NonNegFloat | tuple[NonNegFloat, NonNegFloat, NonNegFloat]
+
+
+CHECK_PERIOD = 0.01  # s, grid on which references are checked against the workspace
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be run, with a message meant for the user."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class GeometryOverrides(_Strict):
+    """Table I overrides (m, rad)."""
+
+    r: PositiveFloat | None = None
+    a: PositiveFloat | None = None
+    b: PositiveFloat | None = None
+    h: PositiveFloat | None = None
+    phi: Vector3 | None = None
+    rod_spacing: PositiveFloat | None = None
+
+
+class MassOverrides(_Strict):
+    """Table II overrides (kg, m/s^2)."""
+
+    m_p: NonNegFloat | None = None
+    m_a: NonNegFloat | None = None
+    m_b: NonNegFloat | None = None
+    g: Finite | None = None
+
+
+class RobotOverrides(_Strict):
+    geometry: GeometryOverrides = GeometryOverrides()
+    masses: MassOverrides = MassOverrides()
+
+    def apply(self, base: RobotParams) -> RobotParams:
+        geometry = replace(base.geometry, **self.geometry.model_dump(exclude_none=True))
+        masses = replace(base.masses, **self.masses.model_dump(exclude_none=True))
+        return RobotParams(geometry=geometry, masses=masses)
+
+
+class PlantSection(_Strict):
+    """The MuJoCo plant (the "real" robot)."""
+
+    fidelity: Literal["ideal", "realistic"] = "ideal"
+    damping: NonNegFloat = 0.0
+    friction_loss: NonNegFloat = 0.0
+    armature: NonNegFloat = 0.0
+    payload: NonNegFloat = 0.0
+    torque_limit: PositiveFloat = 10.0
+    integrator: Literal["RK4", "implicitfast", "implicit", "Euler"] = "RK4"
+    robot: RobotOverrides = RobotOverrides()
+
+    @model_validator(mode="after")
+    def _ideal_is_frictionless(self) -> PlantSection:
+        if self.fidelity == "ideal" and (self.damping or self.friction_loss or self.armature):
+            raise ValueError(
+                "damping, friction_loss and armature need fidelity 'realistic' (the ideal plant "
+                "is the paper's frictionless hypotheses)"
+            )
+        return self
+
+
+class ModelSection(_Strict):
+    """The controller's own model (M-hat, H-hat): the robot as the controller believes it.
+
+    payload (kg) is added to the platform mass; mass_scale multiplies m_p, m_a and m_b.
+    """
+
+    payload: NonNegFloat = 0.0
+    mass_scale: PositiveFloat = 1.0
+    robot: RobotOverrides = RobotOverrides()
+
+
+class Eq37Trajectory(_Strict):
+    """Eq. 37 of the paper (no parameters)."""
+
+    kind: Literal["eq37"]
+
+
+class SinusoidTrajectory(_Strict):
+    """p_k(t) = centre_k + amplitude_k sin(omega_k t + phase_k); m, rad/s, rad."""
+
+    kind: Literal["sinusoid"]
+    centre: Vector3
+    amplitude: Vector3
+    omega: Vector3
+    phase: Vector3 = (0.0, 0.0, 0.0)
+
+
+class QuinticTrajectory(_Strict):
+    """Straight line from start to goal (m) with a quintic time law over duration (s)."""
+
+    kind: Literal["quintic"]
+    start: Vector3
+    goal: Vector3
+    duration: PositiveFloat
+    t_start: NonNegFloat = 0.0
+
+
+class HoldTrajectory(_Strict):
+    """Hold the platform at point (m)."""
+
+    kind: Literal["hold"]
+    point: Vector3
+
+
+TrajectorySection = Annotated[
+    Eq37Trajectory | SinusoidTrajectory | QuinticTrajectory | HoldTrajectory,
+    Field(discriminator="kind"),
+]
+
+
+class InitialSection(_Strict):
+    """At rest, or moving with the reference velocity, at p(0) + offset (m)."""
+
+    kind: Literal["rest", "on_trajectory"] = "on_trajectory"
+    offset: Vector3 = (0.0, 0.0, 0.0)
+
+
+class GainsSection(_Strict):
+    """Feedback gains, one number for all joints or one per joint."""
+
+    kp: PerJoint
+    kd: PerJoint
+    ki: PerJoint = 0.0
+
+
+class ScalingSection(_Strict):
+    """Fuzzy input scalings per gain (kp, ki, kd): error (rad) and rate (rad/s) at the edge
+    of the normalised universe."""
+
+    e: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (0.02, 0.02, 0.02)
+    edot: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (0.2, 0.2, 0.2)
+
+
+class FuzzySection(_Strict):
+    """Supervisor settings: the upper gain bounds (the lower ones are the base gains), the
+    input scalings and the universe discretisation."""
+
+    high: GainsSection
+    scaling: ScalingSection = ScalingSection()
+    n_points: Annotated[int, Field(ge=13, le=2001)] = 241
+
+
+class ControllerSpec(_Strict):
+    """One run of the scenario: a controller and whether the scenario's disturbances act on it.
+
+    reference_iae_rad: the paper's Table IV figures for this run (per joint), printed beside
+    the measured ones.
+    """
+
+    name: Annotated[str, Field(min_length=1, max_length=40, pattern=r"^[A-Za-z0-9_\-]+$")]
+    kind: Literal["pd", "pid", "fuzzy_pd", "fuzzy_pid"]
+    gains: GainsSection
+    fuzzy: FuzzySection | None = None
+    disturbed: bool = True
+    anti_windup: bool = True
+    reference_iae_rad: tuple[Finite, Finite, Finite] | None = None
+
+    @model_validator(mode="after")
+    def _fuzzy_matches_kind(self) -> ControllerSpec:
+        if self.kind.startswith("fuzzy") and self.fuzzy is None:
+            raise ValueError(f"controller kind {self.kind!r} needs a 'fuzzy' section (gain bounds)")
+        if not self.kind.startswith("fuzzy") and self.fuzzy is not None:
+            raise ValueError(f"controller kind {self.kind!r} takes no 'fuzzy' section")
+        if self.fuzzy is not None:
+            for gain in ("kp", "ki", "kd"):
+                low = np.broadcast_to(getattr(self.gains, gain), (3,))
+                high = np.broadcast_to(getattr(self.fuzzy.high, gain), (3,))
+                if np.any(high < low):
+                    raise ValueError(
+                        f"fuzzy.high.{gain} {list(high)} must be at least gains.{gain} "
+                        f"{list(low)} (the conventional gains are the lower bounds)"
+                    )
+        return self
+
+
+class ProfileSection(_Strict):
+    kind: Literal["step", "pulse", "sinusoid"] = "step"
+    start: NonNegFloat = 0.0
+    end: NonNegFloat | None = None
+    duration: NonNegFloat = 0.0
+    frequency: NonNegFloat = 0.0
+    phase: Finite = 0.0
+
+    @model_validator(mode="after")
+    def _consistent(self) -> ProfileSection:
+        Profile(**self.model_dump())
+        return self
+
+
+class DisturbanceSection(_Strict):
+    """magnitude: N.m for joint_torque and platform_torque, N for platform_force."""
+
+    target: Literal["joint_torque", "platform_force", "platform_torque"]
+    magnitude: Vector3
+    profile: ProfileSection = ProfileSection()
+
+
+class NoiseSection(_Strict):
+    q_std: NonNegFloat = 0.0
+    qdot_std: NonNegFloat = 0.0
+    q_bias: Vector3 = (0.0, 0.0, 0.0)
+    qdot_bias: Vector3 = (0.0, 0.0, 0.0)
+
+
+class PayloadChangeSection(_Strict):
+    """From time (s), the plant's platform carries extra_kg more (unknown to the controller)."""
+
+    time: NonNegFloat
+    extra_kg: Annotated[float, Field(ge=-0.3, le=10.0, allow_inf_nan=False)]
+
+
+class ActuatorLossSection(_Strict):
+    """From time (s), joint (1-3) gets zero torque."""
+
+    time: NonNegFloat
+    joint: Annotated[int, Field(ge=1, le=3)]
+
+
+class FaultsSection(_Strict):
+    """Faults injected into the plant during every run (saturation is plant.torque_limit,
+    sensor faults are noise: std and bias, torque disturbances are disturbances:)."""
+
+    payload_changes: list[PayloadChangeSection] = []
+    actuator_losses: list[ActuatorLossSection] = []
+
+
+class LimitsSection(_Strict):
+    loop_closure: PositiveFloat = 1e-3
+    joint_error: PositiveFloat = 1.0
+
+
+class Scenario(_Strict):
+    """One experiment. paper_disturbance_reading states how the paper's "D = 1 N.m on the
+    mobile platform" is read: as a torque at each actuated joint, as a torque on the
+    platform, or not used."""
+
+    name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_\-]+$")]
+    description: str = ""
+    duration: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)]
+    timestep: Annotated[float, Field(gt=0, le=0.01, allow_inf_nan=False)] = 0.001
+    control_rate: Annotated[float, Field(gt=0, le=100_000, allow_inf_nan=False)] = 1000.0
+    display_rate: Annotated[float, Field(gt=0, le=1000, allow_inf_nan=False)] = 50.0
+    seed: Annotated[int, Field(ge=0)] = 0
+    branch: Literal["out", "in"] = "out"
+    hold_compensation: bool = True
+    singularity_margin: Annotated[float, Field(gt=0, lt=1)] = 0.1
+    plant: PlantSection = PlantSection()
+    model: ModelSection = ModelSection()
+    trajectory: TrajectorySection
+    initial: InitialSection = InitialSection()
+    controllers: Annotated[list[ControllerSpec], Field(min_length=1)]
+    disturbances: list[DisturbanceSection] = []
+    paper_disturbance_reading: Literal["joint_torque", "platform_torque", "none"] = "none"
+    noise: NoiseSection = NoiseSection()
+    faults: FaultsSection = FaultsSection()
+    limits: LimitsSection = LimitsSection()
+
+    @field_validator("controllers")
+    @classmethod
+    def _unique_names(cls, value: list[ControllerSpec]) -> list[ControllerSpec]:
+        names = [c.name for c in value]
+        dupes = sorted({n for n in names if names.count(n) > 1})
+        if dupes:
+            raise ValueError(f"controller names must be unique, repeated: {', '.join(dupes)}")
+        return value
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Scenario:
+        ratio = 1.0 / (self.control_rate * self.timestep)
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ValueError(
+                f"control_rate {self.control_rate} Hz must divide the physics rate "
+                f"{1 / self.timestep:g} Hz (timestep {self.timestep} s)"
+            )
+        targets = {d.target for d in self.disturbances}
+        reading = self.paper_disturbance_reading
+        if reading != "none" and reading not in targets:
+            raise ValueError(
+                f"paper_disturbance_reading is {reading!r} but no disturbance has that target"
+            )
+        return self
+
+    # --- building the objects the run needs ------------------------------------------------
+
+    def plant_spec(self) -> PlantSpec:
+        p = self.plant
+        return PlantSpec(
+            params=p.robot.apply(RobotParams()),
+            fidelity=p.fidelity,
+            damping=p.damping,
+            friction_loss=p.friction_loss,
+            armature=p.armature,
+            payload=p.payload,
+            torque_limit=p.torque_limit,
+            timestep=self.timestep,
+            integrator=p.integrator,
+        )
+
+    def model_params(self) -> RobotParams:
+        base = self.model.robot.apply(RobotParams())
+        m, s = base.masses, self.model.mass_scale
+        masses = Masses(m_p=m.m_p * s + self.model.payload, m_a=m.m_a * s, m_b=m.m_b * s, g=m.g)
+        return RobotParams(geometry=base.geometry, masses=masses)
+
+    def reference(self) -> trajectory.Trajectory:
+        t = self.trajectory
+        if isinstance(t, Eq37Trajectory):
+            return trajectory.paper_eq37()
+        if isinstance(t, SinusoidTrajectory):
+            return trajectory.Sinusoid(t.centre, t.amplitude, t.omega, t.phase)
+        if isinstance(t, QuinticTrajectory):
+            return trajectory.QuinticMove(t.start, t.goal, t.duration, t.t_start)
+        return trajectory.Hold(t.point)
+
+    def controller(self, spec: ControllerSpec) -> ComputedTorque:
+        gains = Gains(kp=spec.gains.kp, kd=spec.gains.kd, ki=spec.gains.ki)
+        supervisor = None
+        if spec.fuzzy is not None:
+            high = spec.fuzzy.high
+            bounds = GainBounds(low=gains, high=Gains(kp=high.kp, kd=high.kd, ki=high.ki))
+            from delta_sim.fuzzy import FuzzySystem
+
+            supervisor = FuzzySupervisor(
+                bounds=bounds,
+                scaling=SupervisorScaling(e=spec.fuzzy.scaling.e, edot=spec.fuzzy.scaling.edot),
+                system=FuzzySystem(n_points=spec.fuzzy.n_points),
+            )
+        return ComputedTorque(
+            self.model_params(),
+            gains,
+            integral=spec.kind in ("pid", "fuzzy_pid"),
+            torque_limit=self.plant.torque_limit,
+            supervisor=supervisor,
+            anti_windup=spec.anti_windup,
+        )
+
+    def run_config(self, spec: ControllerSpec) -> RunConfig:
+        disturbances = tuple(
+            Disturbance(d.target, d.magnitude, Profile(**d.profile.model_dump()))
+            for d in self.disturbances
+        )
+        return RunConfig(
+            duration=self.duration,
+            control_period=1.0 / self.control_rate,
+            display_rate=self.display_rate,
+            initial=InitialCondition(kind=self.initial.kind, offset=self.initial.offset),
+            disturbances=disturbances if spec.disturbed else (),
+            noise=SensorNoise(**self.noise.model_dump()),
+            seed=self.seed,
+            branch=self.branch,
+            hold_compensation=self.hold_compensation,
+            limits=DivergenceLimits(**self.limits.model_dump()),
+            payload_changes=tuple(
+                PayloadChange(c.time, c.extra_kg) for c in self.faults.payload_changes
+            ),
+            actuator_losses=tuple(
+                ActuatorLoss(c.time, c.joint) for c in self.faults.actuator_losses
+            ),
+        )
+
+    def resolved(self) -> dict[str, Any]:
+        """The scenario with every default filled in, as plain JSON-able data."""
+        return self.model_dump(mode="json")
+
+
+def _format_location(loc: tuple[int | str, ...]) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif part in ("eq37", "sinusoid", "quintic", "hold") or "[" in str(part):
+            continue
+        else:
+            out += f".{part}" if out else str(part)
+    return out or "(top level)"
+
+
+def _describe(error: dict[str, Any]) -> str:
+    where = _format_location(tuple(error["loc"]))
+    kind = error["type"]
+    value = error.get("input")
+    if kind == "extra_forbidden":
+        return f"{where}: unknown key (not part of the scenario schema)"
+    if kind == "missing":
+        return f"{where}: required field is missing"
+    msg = error["msg"].removeprefix("Value error, ")
+    shown = repr(value)
+    if len(shown) > 80:
+        shown = shown[:77] + "..."
+    return f"{where}: got {shown}: {msg}"
+
+
+def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
+    """Validate already-parsed YAML data; raises ScenarioError naming source and fields."""
+    if not isinstance(data, dict):
+        raise ScenarioError(
+            f"{source}: a scenario must be a mapping of keys to values, got {type(data).__name__}"
+        )
+    try:
+        scenario = Scenario.model_validate(data)
+    except ValidationError as exc:
+        lines = [_describe(e) for e in exc.errors()]
+        raise ScenarioError(f"{source}: invalid scenario:\n  " + "\n  ".join(lines)) from None
+    check_reference(scenario, source)
+    return scenario
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such scenario file") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{path}: is a directory, not a scenario file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ScenarioError(f"{path}: not valid YAML{where}: {problem}") from None
+    return parse_scenario(data, str(path))
+
+
+def check_reference(scenario: Scenario, source: str) -> None:
+    """Reject a reference that leaves the workspace or comes near a singularity, naming the
+    first bad time and point. The references are smooth, so they are checked every 10 ms
+    (and at the last instant), which keeps the check fast for hour-long scenarios."""
+    geometry = scenario.plant_spec().params.geometry
+    t = np.append(np.arange(0.0, scenario.duration, CHECK_PERIOD), scenario.duration)
+    p = scenario.reference()(t).p
+    start = p[:1] + np.asarray(scenario.initial.offset)
+    for points, times, what in ((start, t[:1], "the initial point"), (p, t, "the reference")):
+        try:
+            q = kinematics.actuated_angles(points, geometry, scenario.branch)
+        except kinematics.UnreachableError:
+            for k in range(len(times)):
+                try:
+                    kinematics.actuated_angles(points[k], geometry, scenario.branch)
+                except kinematics.UnreachableError as exc:
+                    raise ScenarioError(
+                        f"{source}: {what} leaves the workspace at t = {times[k]:.3f} s, "
+                        f"p = {_point(points[k])} m: {exc}"
+                    ) from None
+            raise
+        s = kinematics.singularity(q, points, geometry)
+        worst = np.minimum(s.inverse, s.direct)
+        bad = np.flatnonzero(worst < scenario.singularity_margin)
+        if bad.size:
+            k = int(bad[0])
+            kind = "inverse (B)" if s.inverse[k] < s.direct[k] else "direct (A)"
+            raise ScenarioError(
+                f"{source}: {what} comes near an {kind} singularity at t = {times[k]:.3f} s, "
+                f"p = {_point(points[k])} m (measure {worst[k]:.3g} < singularity_margin "
+                f"{scenario.singularity_margin})"
+            )
+
+
+def _point(p: np.ndarray) -> str:
+    return "(" + ", ".join(f"{v:.4f}" for v in p) + ")"

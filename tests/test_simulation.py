@@ -1,0 +1,117 @@
+"""The run loop: determinism, sensor faults, injected faults, and clean stops on divergence."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from delta_sim import dynamics, trajectory
+from delta_sim.control import ComputedTorque, Gains
+from delta_sim.plant import Plant, PlantSpec
+from delta_sim.simulation import (
+    ActuatorLoss,
+    PayloadChange,
+    RunConfig,
+    SensorNoise,
+    simulate,
+)
+
+HOLD = trajectory.Hold(point=(0.0, 0.02, -0.3))
+SIGNALS = ("t", "q", "qdot", "qddot", "q_d", "tau", "tau_command", "gains", "p", "loop_closure")
+
+
+@pytest.fixture(scope="module")
+def plant() -> Plant:
+    return Plant(PlantSpec())
+
+
+def pd(params, kp: float = 100.0) -> ComputedTorque:
+    return ComputedTorque(params, Gains(kp=kp, kd=2 * np.sqrt(kp)), False, 10.0)
+
+
+def test_same_seed_same_numbers_other_seed_other_noise(plant, params) -> None:
+    noise = SensorNoise(q_std=1e-3, qdot_std=1e-2)
+    runs = [
+        simulate(plant, pd(params), trajectory.paper_eq37(), RunConfig(0.5, noise=noise, seed=s))
+        for s in (7, 7, 8)
+    ]
+    for name in SIGNALS:
+        np.testing.assert_array_equal(getattr(runs[0], name), getattr(runs[1], name))
+    assert not np.array_equal(runs[0].q, runs[2].q)
+
+
+def test_sensor_bias_shifts_the_true_position_by_minus_the_bias(plant, params) -> None:
+    bias = (0.01, -0.005, 0.0)
+    config = RunConfig(1.5, noise=SensorNoise(q_bias=bias))
+    result = simulate(plant, pd(params), HOLD, config)
+    # At rest, K_P M(q_m) (q_d - q_m) = G(q) - G(q_m) with q_m = q + bias: the controller's
+    # model is evaluated where it believes the robot is.
+    q = result.q[-1]
+    q_m = q + np.array(bias)
+    g_true, g_believed = dynamics.gravity(q, params), dynamics.gravity(q_m, params)
+    e_meas = np.linalg.solve(dynamics.mass_matrix(q_m, params), g_true - g_believed) / 100.0
+    np.testing.assert_allclose(result.q_d[-1] - q, np.array(bias) + e_meas, atol=2e-5)
+    assert np.max(np.abs(result.q_d[-1] - q)) > 1e-3
+
+
+def test_payload_change_gives_the_offset_its_weight_predicts(plant, params) -> None:
+    """An unknown 0.2 kg from t = 0.3 s: PD settles where K_P e = M^-1 (G_loaded - G)."""
+    config = RunConfig(2.5, payload_changes=(PayloadChange(time=0.3, extra_kg=0.2),))
+    result = simulate(plant, pd(params), HOLD, config)
+    assert np.max(np.abs(result.q_d[:300] - result.q[:300])) < 1e-6
+    q = result.q[-1]
+    extra = dynamics.gravity(q, params.with_payload(0.2)) - dynamics.gravity(q, params)
+    predicted = np.linalg.solve(dynamics.mass_matrix(q, params), extra) / 100.0
+    np.testing.assert_allclose(result.q_d[-1] - result.q[-1], predicted, rtol=5e-3)
+    # The plant is rebuilt with its own mass on the next reset.
+    plant.reset(HOLD.point)
+    np.testing.assert_allclose(plant.effective_dynamics().G, dynamics.gravity(plant.q, params))
+
+
+def test_lost_actuator_gets_zero_torque_and_the_run_stops_cleanly(plant, params) -> None:
+    config = RunConfig(3.0, actuator_losses=(ActuatorLoss(time=0.2, joint=2),))
+    result = simulate(plant, pd(params), HOLD, config)
+    after = result.t >= 0.2
+    assert np.all(result.tau[after, 1] == 0.0) and np.all(result.tau[~after, 1] != 0.0)
+    assert np.any(result.tau_command[after, 1] != 0.0)
+    # Without joint 2 the platform falls until the joint error limit stops the run.
+    assert not result.complete
+    assert "stopped at t = " in result.message and "joint error" in result.message
+    assert result.message.startswith("pd:")
+    assert len(result.t) == result.n < 3001 and np.all(np.isfinite(result.q))
+
+
+def test_non_finite_state_stops_the_run_with_its_time(plant, params, monkeypatch) -> None:
+    step = plant.step
+
+    def poisoned(tau, n_steps=1):
+        applied = step(tau, n_steps)
+        if plant.time > 0.1:
+            plant.data.qvel[0] = np.nan
+        return applied
+
+    monkeypatch.setattr(plant, "step", poisoned)
+    result = simulate(plant, pd(params), HOLD, RunConfig(1.0))
+    assert result.status == "diverged" and "not finite" in result.message
+    assert 0.098 <= result.t[-1] <= 0.101
+    assert "t = 0.10" in result.message
+
+
+def test_mujoco_warning_stops_the_run(plant, params, monkeypatch) -> None:
+    monkeypatch.setattr(plant, "warnings", lambda: {"mjWARN_BADQACC": 1})
+    result = simulate(plant, pd(params), HOLD, RunConfig(1.0))
+    assert result.status == "diverged" and "mjWARN_BADQACC" in result.message
+    assert result.n == 1
+
+
+def test_control_period_must_be_whole_timesteps(plant, params) -> None:
+    with pytest.raises(ValueError, match="whole number of physics timesteps"):
+        simulate(plant, pd(params), HOLD, RunConfig(0.1, control_period=0.0015))
+
+
+def test_slower_control_rate_holds_the_torque(plant, params) -> None:
+    result = simulate(
+        plant, pd(params), trajectory.paper_eq37(), RunConfig(1.0, control_period=0.005)
+    )
+    assert len(result.t) == 201 and result.complete
+    assert np.max(np.abs(result.q_d - result.q)) < 1e-3
