@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -130,6 +131,20 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
         print(json.dumps(contents.scenario, indent=2))
     print("metrics recomputed from the recorded signals:")
     print(metrics_table(runs, _references(contents.scenario)))
+    stored = contents.metrics.get("runs", []) if isinstance(contents.metrics, dict) else []
+    if stored == runs:
+        print("(equal to the metrics written when the scenario ran)")
+    else:
+        print(
+            "delta_sim: warning: the recomputed metrics differ from the stored ones",
+            file=sys.stderr,
+        )
+    if not getattr(contents, "complete", True):
+        missing = ", ".join(getattr(contents, "missing", ())) or "unknown"
+        print(
+            f"delta_sim: warning: the recording is incomplete; missing runs: {missing}",
+            file=sys.stderr,
+        )
     return EXIT_OK
 
 
@@ -183,3 +198,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return handlers[args.command](args)
     except KeyboardInterrupt:
         return _error("interrupted", 130)
+    except BrokenPipeError:
+        # The reader of our output went away (e.g. `| head`): not an error of ours.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_OK

@@ -86,7 +86,10 @@ def _writable_dir(out_dir: Path) -> None:
 def write_json_atomic(path: Path, data: dict[str, Any]) -> Path:
     """Write JSON beside path, then rename it into place."""
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    umask = os.umask(0)
+    os.umask(umask)
     try:
+        os.chmod(tmp, 0o666 & ~umask)
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             json.dump(data, f, indent=2)
             f.write("\n")

@@ -1,0 +1,168 @@
+"""The command line as a user runs it: every shipped scenario end to end, the round trip
+run -> .rrd -> inspect, and user errors that give a message and an exit code, not a traceback."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from delta_sim.cli import EXIT_CODES, main
+from delta_sim.recording import read_recording
+
+ROOT = Path(__file__).parent.parent
+SCENARIOS = sorted((ROOT / "scenarios").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
+def test_each_shipped_scenario_runs_end_to_end(path, tmp_path, capsys) -> None:
+    code = main(["run", str(path), "--out", str(tmp_path), "--duration", "0.3", "--no-progress"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    name = path.stem
+    assert (tmp_path / f"{name}.rrd").is_file() and (tmp_path / f"{name}.metrics.json").is_file()
+    document = json.loads((tmp_path / f"{name}.metrics.json").read_text())
+    assert document["scenario"]["duration"] == 0.3
+    assert {"mujoco", "numpy", "rerun-sdk", "scikit-fuzzy"} <= set(document["versions"])
+    for run in document["runs"]:
+        assert {"controller", "iae_rad", "iae_total_rad", "disturbed"} <= set(run)
+        assert len(run["iae_rad"]) == 3 and run["complete"]
+        assert run["controller"] in out
+    if name == "paper_table4":
+        assert out.count("  paper") == 8
+
+
+def test_round_trip_run_rrd_inspect_reproduces_the_metrics(tmp_path, capsys) -> None:
+    scenario = ROOT / "scenarios" / "disturbance.yaml"
+    assert main(["run", str(scenario), "--out", str(tmp_path), "--duration", "1.5"]) == 0
+    run_out = capsys.readouterr().out
+    document = json.loads((tmp_path / "disturbance.metrics.json").read_text())
+    assert [r["disturbed"] for r in document["runs"]] == [True] * 4
+    assert main(["inspect", str(tmp_path / "disturbance.rrd"), "--no-scenario"]) == 0
+    inspect_out = capsys.readouterr().out
+    assert "equal to the metrics written" in inspect_out
+    table = [line for line in run_out.splitlines() if line.startswith(("pd", "pid", "fuzzy"))]
+    for line in table:
+        assert line in inspect_out
+    contents = read_recording(tmp_path / "disturbance.rrd")
+    assert contents.metrics["runs"] == document["runs"]
+    assert contents.scenario == document["scenario"]
+
+
+def test_compare_prints_runs_side_by_side(tmp_path, capsys) -> None:
+    for name in ("nominal", "disturbance"):
+        args = ["run", str(ROOT / "scenarios" / f"{name}.yaml"), "--out", str(tmp_path)]
+        assert main([*args, "--duration", "0.2"]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(tmp_path / "nominal.rrd"), str(tmp_path / "disturbance.rrd")]) == 0
+    out = capsys.readouterr().out
+    assert out.count("nominal.rrd") == 4 and out.count("disturbance.rrd") == 4
+
+
+BAD_FILES = {
+    "unknown_controller.yaml": (
+        "name: x\nduration: 1\ntrajectory: {kind: eq37}\n"
+        "controllers: [{name: a, kind: lqr, gains: {kp: 1, kd: 1}}]\n",
+        ["controllers[0].kind", "'lqr'"],
+    ),
+    "bad_yaml.yaml": ("name: [x\n", ["not valid YAML at line"]),
+    "unknown_key.yaml": (
+        "name: x\nduration: 1\nspeed: 3\ntrajectory: {kind: eq37}\n"
+        "controllers: [{name: a, kind: pd, gains: {kp: 1, kd: 1}}]\n",
+        ["speed: unknown key"],
+    ),
+    "outside.yaml": (
+        "name: x\nduration: 1\ntrajectory: {kind: hold, point: [0.5, 0, -0.3]}\n"
+        "controllers: [{name: a, kind: pd, gains: {kp: 1, kd: 1}}]\n",
+        ["leaves the workspace at t = 0.000 s"],
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_FILES))
+def test_bad_scenario_files_exit_3_with_a_message(name, tmp_path, capsys) -> None:
+    text, fragments = BAD_FILES[name]
+    path = tmp_path / name
+    path.write_text(text)
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 3
+    err = capsys.readouterr().err
+    assert err.startswith(f"delta_sim: error: {path}")
+    for fragment in fragments:
+        assert fragment in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_missing_scenario_file(tmp_path, capsys) -> None:
+    assert main(["run", str(tmp_path / "nope.yaml")]) == 3
+    assert "no such scenario file" in capsys.readouterr().err
+
+
+def test_unwritable_output_folder_exits_4(tmp_path, capsys) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    scenario = ROOT / "scenarios" / "nominal.yaml"
+    assert main(["run", str(scenario), "--out", str(blocker / "sub"), "--duration", "0.05"]) == 4
+    assert "cannot create output folder" in capsys.readouterr().err
+
+
+def test_unreadable_recordings_exit_5(tmp_path, capsys) -> None:
+    text = tmp_path / "notes.rrd"
+    text.write_text("hello")
+    for path in (text, tmp_path / "missing.rrd"):
+        assert main(["inspect", str(path)]) == 5
+        assert str(path) in capsys.readouterr().err
+
+
+def test_exit_codes_are_documented_in_the_readme() -> None:
+    readme = (ROOT / "README.md").read_text()
+    for code in EXIT_CODES:
+        assert f"| {code} |" in readme
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "delta_sim", *args], cwd=cwd, capture_output=True, text=True
+    )
+
+
+def test_user_errors_show_no_traceback_from_a_real_process(tmp_path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: [x\n")
+    for args, code in (
+        (["run", str(bad)], 3),
+        (["run", str(tmp_path / "missing.yaml")], 3),
+        (["inspect", str(bad)], 5),
+        (["run"], 2),
+        (["fly"], 2),
+    ):
+        proc = _cli(*args, cwd=tmp_path)
+        assert proc.returncode == code, proc.stderr
+        assert "Traceback" not in proc.stderr and proc.stderr.strip()
+
+
+def test_a_killed_run_leaves_earlier_results_intact(tmp_path) -> None:
+    scenario = str(ROOT / "scenarios" / "disturbance.yaml")
+    first = _cli("run", scenario, "--out", "out", "--duration", "0.2", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    rrd, js = tmp_path / "out" / "disturbance.rrd", tmp_path / "out" / "disturbance.metrics.json"
+    before = rrd.read_bytes(), js.read_bytes()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "delta_sim", "run", scenario, "--out", "out"],
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    time.sleep(3.0)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert (rrd.read_bytes(), js.read_bytes()) == before
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [js.name, rrd.name]
+    assert read_recording(rrd).runs.keys() == {"pd", "pid", "fuzzy_pd", "fuzzy_pid"}
+    again = _cli("run", scenario, "--out", "out", "--duration", "0.1", cwd=tmp_path)
+    assert again.returncode == 0

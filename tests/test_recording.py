@@ -1,0 +1,515 @@
+"""Rerun recordings: exact round trip, atomic writes, damaged files, blueprint and 3D content.
+
+Headless throughout: files are read back with rerun.chunk.RrdReader, no viewer or server.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pyarrow as pa
+import pytest
+import rerun as rr
+import rerun.blueprint as rrb
+
+from delta_sim import PAPER_PARAMS, recording, trajectory
+from delta_sim.control import ComputedTorque, Gains
+from delta_sim.plant import Plant, PlantSpec
+from delta_sim.recording import RecordingError, make_blueprint, read_recording, write_recording
+from delta_sim.simulation import RunConfig, RunResult, simulate
+
+SIGNALS = (
+    "t", "q", "q_d", "qdot", "qdot_d", "qddot", "qddot_d", "tau", "tau_command", "gains",
+    "disturbance", "p", "p_d", "loop_closure",
+)  # fmt: skip
+SCENARIO = {
+    "name": "unit",
+    "duration": 0.3,
+    "trajectory": {"kind": "paper_eq37"},
+    "controllers": [{"name": "pd", "kp": 100.0, "kd": 20.0}, {"name": "pd_fast", "kp": 400}],
+    "noise": None,
+    "flags": [True, False],
+    "tiny": 1e-300,
+}
+
+
+def _run(plant: Plant, name: str, kp: float, kd: float, duration: float = 0.3) -> RunResult:
+    ctrl = ComputedTorque(PAPER_PARAMS, Gains(kp=kp, kd=kd), integral=False, torque_limit=10.0)
+    return simulate(plant, ctrl, trajectory.paper_eq37(), RunConfig(duration=duration), name=name)
+
+
+def _metrics(results: list[RunResult]) -> dict:
+    """What a caller would compute: integrals over t of the joint and Cartesian errors."""
+    out = {}
+    for r in results:
+        e = r.q_d - r.q
+        out[r.controller] = {
+            "ise": float(np.trapezoid(np.sum(e**2, axis=1), r.t)),
+            "iae_cartesian": float(np.trapezoid(np.linalg.norm(r.p_d - r.p, axis=1), r.t)),
+            "max_tau": float(np.max(np.abs(r.tau))),
+            "status": r.status,
+        }
+    return out
+
+
+@pytest.fixture(scope="module")
+def plant() -> Plant:
+    return Plant(PlantSpec())
+
+
+@pytest.fixture(scope="module")
+def results(plant: Plant) -> list[RunResult]:
+    return [_run(plant, "pd", 100, 20), _run(plant, "pd_fast", 400, 40)]
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory, results, plant) -> Path:
+    path = tmp_path_factory.mktemp("rec") / "unit.rrd"
+    return write_recording(path, "unit", SCENARIO, _metrics(results), results, plant.model)
+
+
+def _assert_same_signals(signals: recording.RunSignals, result: RunResult) -> None:
+    assert signals.controller == result.controller
+    for name in SIGNALS:
+        got, want = getattr(signals, name), getattr(result, name)
+        assert got.dtype == np.float64, name
+        assert got.shape == want.shape, name
+        np.testing.assert_array_equal(got, want, err_msg=name)
+    assert signals.status == result.status
+    assert signals.message == result.message
+
+
+def _chunks(path: Path) -> list:
+    return list(rr.chunk.RrdReader(path).store().stream())
+
+
+def _column(chunk, name: str) -> list:
+    return chunk.to_record_batch().column(name).to_pylist()
+
+
+def _synthetic(name: str, model: mujoco.MjModel, n: int, seed: int = 0) -> RunResult:
+    """A RunResult of random numbers with the shapes simulate() produces (1 kHz, poses 50 Hz)."""
+    rng = np.random.default_rng(seed)
+    names = tuple(model.body(i).name for i in range(1, model.nbody))
+    pose_every = 20
+    m = (n - 1) // pose_every + 1
+    quat = rng.normal(size=(m, len(names), 4))
+    r3 = lambda: rng.normal(size=(n, 3))  # noqa: E731
+    return RunResult(
+        controller=name,
+        t=np.arange(n) * 0.001,
+        q=r3(), qdot=r3(), qddot=r3(), q_d=r3(), qdot_d=r3(), qddot_d=r3(), tau=r3(),
+        tau_command=r3(), gains=rng.uniform(0, 500, size=(n, 3, 3)),
+        disturbance=rng.normal(size=(n, 9)), p=r3(), p_d=r3(),
+        loop_closure=rng.uniform(0, 1e-6, size=n),
+        pose_t=np.arange(m) * pose_every * 0.001,
+        body_pos=rng.normal(size=(m, len(names), 3)),
+        body_quat=quat / np.linalg.norm(quat, axis=-1, keepdims=True),
+        body_names=names, n=n,
+    )  # fmt: skip
+
+
+# --------------------------------------------------------------------------------------------
+# Round trip
+
+
+def test_round_trip_of_real_runs_is_exact(written, results) -> None:
+    contents = read_recording(written)
+    assert contents.complete and contents.missing == ()
+    assert contents.scenario == SCENARIO
+    assert contents.metrics == _metrics(results)
+    assert list(contents.runs) == ["pd", "pd_fast"]
+    for result in results:
+        _assert_same_signals(contents.runs[result.controller], result)
+    # Metrics recomputed from what was read back are the very same numbers.
+    recovered = [contents.runs[r.controller] for r in results]
+    assert _metrics(recovered) == _metrics(results)  # type: ignore[arg-type]
+
+
+def test_time_timeline_is_integer_nanoseconds_of_t(written, results) -> None:
+    for chunk in _chunks(written):
+        if chunk.entity_path == "/runs/pd/joint_2/q":
+            ns = pa.array(_column(chunk, "time"), pa.duration("ns")).cast(pa.int64()).to_numpy()
+            np.testing.assert_array_equal(ns, np.round(results[0].t * 1e9).astype(np.int64))
+            break
+    else:
+        pytest.fail("no /runs/pd/joint_2/q chunk")
+
+
+def test_recording_name_application_and_properties(written) -> None:
+    reader = rr.chunk.RrdReader(written)
+    (entry,) = reader.recordings()
+    assert entry.application_id == "delta_sim"
+    props = {}
+    for chunk in _chunks(written):
+        batch = chunk.to_record_batch()
+        if chunk.entity_path == "/__properties" and "RecordingInfo:name" in batch.schema.names:
+            props["name"] = _column(chunk, "RecordingInfo:name")[0][0]
+        elif chunk.entity_path.startswith("/__properties/"):
+            props[chunk.entity_path] = json.loads(_column(chunk, "json")[0][0])
+    assert props["name"] == "unit"
+    assert props["/__properties/scenario"] == SCENARIO
+    header = props["/__properties/delta_sim"]
+    assert header["format"] == "delta_sim.recording"
+    assert [(r["controller"], r["status"], r["n"]) for r in header["runs"]] == [
+        ("pd", "complete", 301),
+        ("pd_fast", "complete", 301),
+    ]
+
+
+def test_every_documented_series_is_written(written, results) -> None:
+    entities = {c.entity_path for c in _chunks(written) if not c.is_static}
+    for run in ("pd", "pd_fast"):
+        for i in (1, 2, 3):
+            for sig in ("q", "q_d", "e", "qdot", "qdot_d", "qddot", "qddot_d", "tau"):
+                assert f"/runs/{run}/joint_{i}/{sig}" in entities
+            for sig in ("tau_command", "kp", "ki", "kd"):
+                assert f"/runs/{run}/joint_{i}/{sig}" in entities
+        for part in ("joint_torque_1", "platform_force_z", "platform_torque_x"):
+            assert f"/runs/{run}/disturbance/{part}" in entities
+        for axis in "xyz":
+            assert f"/runs/{run}/cartesian/{axis}/p" in entities
+            assert f"/runs/{run}/cartesian/{axis}/p_d" in entities
+        assert f"/runs/{run}/cartesian/error_norm" in entities
+        assert f"/runs/{run}/loop_closure" in entities
+    # Derived series hold what they say.
+    by_path = {c.entity_path: c for c in _chunks(written) if not c.is_static}
+    r = results[1]
+    e2 = np.array(_column(by_path["/runs/pd_fast/joint_2/e"], "Scalars:scalars"))[:, 0]
+    np.testing.assert_array_equal(e2, r.q_d[:, 1] - r.q[:, 1])
+    norm = np.array(_column(by_path["/runs/pd_fast/cartesian/error_norm"], "Scalars:scalars"))
+    np.testing.assert_array_equal(norm[:, 0], np.linalg.norm(r.p_d - r.p, axis=1))
+
+
+@pytest.mark.parametrize("n", [150, 1, 0])
+def test_diverged_truncated_run_round_trips_with_status_and_message(
+    tmp_path, results, plant, n
+) -> None:
+    broken = copy.copy(results[1])
+    broken.n = n
+    broken.status = "diverged"
+    broken.message = f"pd_fast: stopped at t = {n / 1000:.3f} s: joint error 1.2 rad exceeds 1.0"
+    broken = broken.truncated()
+    assert len(broken.t) == n
+    runs = [results[0], broken]
+    path = write_recording(tmp_path / "d.rrd", "diverged", {"n": n}, {}, runs, plant.model)
+    contents = read_recording(path)
+    assert contents.complete
+    assert [s.status for s in contents.runs.values()] == ["complete", "diverged"]
+    _assert_same_signals(contents.runs["pd"], results[0])
+    _assert_same_signals(contents.runs["pd_fast"], broken)
+    assert contents.runs["pd_fast"].n == n
+    assert contents.runs["pd_fast"].gains.shape == (n, 3, 3)
+
+
+def test_controller_names_are_made_entity_safe_and_kept(tmp_path, plant) -> None:
+    runs = [
+        _synthetic("fuzzy pid/v2", plant.model, 50),
+        _synthetic("fuzzy_pid_v2", plant.model, 40),
+    ]
+    path = write_recording(tmp_path / "names.rrd", "names", {}, {}, runs, plant.model)
+    contents = read_recording(path)
+    assert list(contents.runs) == ["fuzzy pid/v2", "fuzzy_pid_v2"]
+    for run in runs:
+        _assert_same_signals(contents.runs[run.controller], run)
+    paths = {c.entity_path for c in _chunks(path)}
+    assert "/runs/fuzzy_pid_v2/joint_1/q" in paths
+    assert "/runs/fuzzy_pid_v2_2/joint_1/q" in paths
+
+
+def test_bad_input_is_refused_before_anything_is_written(tmp_path, results, plant) -> None:
+    path = tmp_path / "bad.rrd"
+    with pytest.raises(ValueError, match="unique"):
+        write_recording(path, "x", {}, {}, [results[0], results[0]], plant.model)
+    with pytest.raises(TypeError, match="JSON"):
+        write_recording(path, "x", {"f": object()}, {}, results, plant.model)
+    untruncated = copy.copy(results[0])
+    untruncated.q = untruncated.q[:-5]
+    with pytest.raises(ValueError, match="shape"):
+        write_recording(path, "x", {}, {}, [untruncated], plant.model)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_numpy_values_in_metrics_are_stored_as_plain_json(tmp_path, results, plant) -> None:
+    metrics = {"ise": np.float64(0.25), "count": np.int64(3), "vec": np.array([1.0, 2.0])}
+    path = write_recording(tmp_path / "np.rrd", "np", {}, metrics, results[:1], plant.model)
+    assert read_recording(path).metrics == {"ise": 0.25, "count": 3, "vec": [1.0, 2.0]}
+
+
+# --------------------------------------------------------------------------------------------
+# Atomic write
+
+
+def test_failure_midway_keeps_the_earlier_file_and_leaves_no_temp(
+    tmp_path, results, plant, monkeypatch
+) -> None:
+    path = write_recording(tmp_path / "s.rrd", "s", SCENARIO, {}, results, plant.model)
+    before = path.read_bytes()
+    real = recording._log_run
+    calls = []
+
+    def failing(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("disk on fire")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(recording, "_log_run", failing)
+    with pytest.raises(RuntimeError, match="disk on fire"):
+        write_recording(path, "s", {"other": 1}, {}, results, plant.model)
+    assert len(calls) == 2
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.rrd"]
+    assert read_recording(path).scenario == SCENARIO
+
+
+def test_failure_at_the_final_rename_leaves_no_file(tmp_path, results, plant, monkeypatch) -> None:
+    def no_replace(src, dst):
+        raise OSError("rename refused")
+
+    monkeypatch.setattr(recording.os, "replace", no_replace)
+    with pytest.raises(OSError, match="rename refused"):
+        write_recording(tmp_path / "new.rrd", "s", {}, {}, results, plant.model)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_rerun_misuse_raises_instead_of_warning(tmp_path, results, plant, monkeypatch) -> None:
+    # One nanosecond stamp short: Rerun must refuse the column (strict), not log a warning.
+    real = recording._ns
+    monkeypatch.setattr(recording, "_ns", lambda t: real(t)[:-1] if len(t) > 100 else real(t))
+    with pytest.raises(ValueError, match="same length"):
+        write_recording(tmp_path / "m.rrd", "m", {}, {}, results, plant.model)
+    assert list(tmp_path.iterdir()) == []
+
+
+# --------------------------------------------------------------------------------------------
+# Damaged and foreign files
+
+
+@pytest.mark.filterwarnings("ignore::rerun.error_utils.RerunWarning")  # "no footer"
+def test_file_of_a_writer_that_never_closed_is_read(tmp_path, results) -> None:
+    path = tmp_path / "unclosed.rrd"
+    script = textwrap.dedent(
+        f"""
+        import os
+        import rerun as rr
+        from delta_sim import PAPER_PARAMS, recording, trajectory
+        from delta_sim.control import ComputedTorque, Gains
+        from delta_sim.plant import Plant, PlantSpec
+        from delta_sim.simulation import RunConfig, simulate
+
+        plant = Plant(PlantSpec())
+        runs = []
+        for name, kp, kd in (("pd", 100, 20), ("pd_fast", 400, 40)):
+            ctrl = ComputedTorque(PAPER_PARAMS, Gains(kp=kp, kd=kd), integral=False,
+                                  torque_limit=10.0)
+            runs.append(simulate(plant, ctrl, trajectory.paper_eq37(), RunConfig(duration=0.3),
+                                 name=name))
+        rec = rr.RecordingStream("delta_sim")
+        rec.save({str(path)!r})
+        recording._log_recording(rec, "unclosed", '{{"a": 1}}', '{{}}', runs, plant.model)
+        rec.flush()
+        os._exit(0)  # killed: no footer is ever written
+        """
+    )
+    subprocess.run([sys.executable, "-c", script], check=True, timeout=120)
+    assert path.stat().st_size > 0
+    with pytest.raises(Exception):  # noqa: B017 - the indexed reader needs the footer
+        rr.chunk.RrdReader(path).store()
+    contents = read_recording(path)
+    assert not contents.complete
+    assert contents.scenario == {"a": 1}
+    assert list(contents.runs) == ["pd", "pd_fast"]
+    for result in results:  # the simulation is deterministic
+        _assert_same_signals(contents.runs[result.controller], result)
+
+
+@pytest.mark.parametrize("fraction", [0.02, 0.2, 0.5, 0.8, 0.97])
+def test_cut_file_recovers_whole_runs_or_raises_recording_error(
+    tmp_path, written, results, fraction
+) -> None:
+    data = written.read_bytes()
+    cut = tmp_path / f"cut_{fraction}.rrd"
+    cut.write_bytes(data[: int(len(data) * fraction)])
+    try:
+        contents = read_recording(cut)
+    except RecordingError as exc:
+        assert str(cut) in str(exc)
+        assert fraction < 0.97, "nearly the whole file is there: its runs must be recovered"
+        return
+    assert not contents.complete
+    assert set(contents.runs) | set(contents.missing) == {"pd", "pd_fast"}
+    by_name = {r.controller: r for r in results}
+    for name, signals in contents.runs.items():
+        _assert_same_signals(signals, by_name[name])
+    if fraction >= 0.97:
+        assert list(contents.runs) == ["pd", "pd_fast"]
+
+
+def test_foreign_missing_and_non_rrd_files_raise_recording_error(tmp_path) -> None:
+    text = tmp_path / "notes.rrd"
+    text.write_text("hello, not a recording\n")
+    empty = tmp_path / "empty.rrd"
+    empty.write_bytes(b"")
+    garbage = tmp_path / "garbage.rrd"
+    garbage.write_bytes(b"RRF2" + os.urandom(4000))
+    other = tmp_path / "other.rrd"
+    rec = rr.RecordingStream("someone_else")
+    rec.save(other)
+    rec.send_columns(
+        "runs/pd/t",
+        indexes=[rr.TimeColumn("time", duration=np.arange(5).astype("timedelta64[ns]"))],
+        columns=rr.Scalars.columns(scalars=np.zeros(5)),
+    )
+    rec.disconnect()
+    for path in (text, empty, garbage, other, tmp_path / "absent.rrd", tmp_path):
+        with pytest.raises(RecordingError) as info:
+            read_recording(path)
+        assert str(path) in str(info.value)
+    assert issubclass(RecordingError, ValueError)
+
+
+# --------------------------------------------------------------------------------------------
+# Blueprint and 3D
+
+
+def test_blueprint_builds_with_the_paper_tabs(written) -> None:
+    blueprint = make_blueprint(["pd", "fuzzy_pd", "pid x"])
+    assert isinstance(blueprint, rrb.Blueprint)
+    assert isinstance(make_blueprint([]), rrb.Blueprint)
+    reader = rr.chunk.RrdReader(written)
+    (entry,) = reader.blueprints()
+    names = set()
+    for chunk in reader.store(store=entry).stream():
+        for column in ("ContainerBlueprint:display_name", "ViewBlueprint:display_name"):
+            if column in chunk.to_record_batch().schema.names:
+                names.update(v for row in _column(chunk, column) for v in row)
+    for tab in (
+        "Fig. 7 joint motion",
+        "Fig. 8 tracking",
+        "Fig. 9 gains",
+        "3D",
+        "Cartesian and loop closure",
+    ):
+        assert tab in names
+    assert "pd_fast: robot and paths" in names
+    assert "Kp 1" in names
+
+
+def test_3d_has_a_transform_per_body_per_run_and_static_geoms(written, results, plant) -> None:
+    model = plant.model
+    chunks = _chunks(written)
+    temporal = {c.entity_path: c for c in chunks if not c.is_static}
+    static = {}
+    for c in chunks:
+        if c.is_static:
+            static.setdefault(c.entity_path, []).append(c)
+    for result in results:
+        base = f"/runs/{result.controller}/robot"
+        for body_name in result.body_names:
+            body = model.body(body_name).id
+            path = f"{base}/{body_name}"
+            if model.body_weldid[body] == 0:
+                assert path in static and path not in temporal
+            else:
+                chunk = temporal[path]
+                assert chunk.num_rows == len(result.pose_t)
+                assert "Transform3D:translation" in chunk.to_record_batch().schema.names
+            n_geoms = int(np.sum(model.geom_bodyid == body))
+            drawn = 0
+            for kind, component in (
+                ("capsules", "Capsules3D:lengths"),
+                ("cylinders", "Cylinders3D:lengths"),
+            ):
+                for c in static.get(f"{path}/{kind}", []):
+                    drawn += len(_column(c, component)[0])
+            assert drawn == n_geoms, body_name
+        for which in ("desired", "actual"):
+            (strip,) = static[f"/runs/{result.controller}/path/{which}"]
+            points = _column(strip, "LineStrips3D:strips")[0][0]
+            assert len(points) == len(result.t)
+
+
+def _quat_mat(q_xyzw: np.ndarray) -> np.ndarray:
+    res = np.zeros(9)
+    x, y, z, w = q_xyzw
+    mujoco.mju_quat2Mat(res, np.array([w, x, y, z], dtype=float))
+    return res.reshape(3, 3)
+
+
+def test_geoms_land_where_mujoco_puts_them(tmp_path, results, plant) -> None:
+    model = plant.model
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    mujoco.mj_kinematics(model, data)
+    run = copy.copy(results[0])
+    run.body_pos = run.body_pos.copy()
+    run.body_quat = run.body_quat.copy()
+    run.body_pos[0] = data.xpos[1:]
+    run.body_quat[0] = data.xquat[1:]
+    path = write_recording(tmp_path / "g.rrd", "g", {}, {}, [run], model)
+    chunks = _chunks(path)
+    pose = {}
+    for c in chunks:
+        if (
+            c.entity_path.count("/") == 4
+            and "Transform3D:translation" in c.to_record_batch().schema.names
+        ):
+            name = c.entity_path.rsplit("/", 1)[1]
+            pose[name] = (
+                np.array(_column(c, "Transform3D:translation")[0][0]),
+                _quat_mat(np.array(_column(c, "Transform3D:quaternion")[0][0])),
+            )
+    checked = 0
+    for c in chunks:
+        kind = c.entity_path.rsplit("/", 1)[1]
+        if kind not in ("capsules", "cylinders"):
+            continue
+        body_name = c.entity_path.rsplit("/", 2)[1]
+        body = model.body(body_name).id
+        arch = "Capsules3D" if kind == "capsules" else "Cylinders3D"
+        where = "translations" if kind == "capsules" else "centers"
+        lengths = np.array(_column(c, f"{arch}:lengths")[0])
+        offsets = np.array(_column(c, f"{arch}:{where}")[0])
+        quats = np.array(_column(c, f"{arch}:quaternions")[0])
+        geoms = np.flatnonzero(model.geom_bodyid == body)
+        geoms = [
+            g
+            for g in geoms
+            if (model.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE) == (kind == "capsules")
+        ]
+        pos, rot = pose[body_name]
+        for k, g in enumerate(geoms):
+            axis = rot @ _quat_mat(quats[k])[:, 2]
+            start = pos + rot @ offsets[k]
+            centre = start + 0.5 * lengths[k] * axis if kind == "capsules" else start
+            np.testing.assert_allclose(centre, data.geom_xpos[g], atol=2e-6)
+            np.testing.assert_allclose(axis, data.geom_xmat[g].reshape(3, 3)[:, 2], atol=2e-6)
+            np.testing.assert_allclose(lengths[k], 2 * model.geom_size[g, 1], rtol=1e-6)
+            checked += 1
+    assert checked == model.ngeom
+
+
+# --------------------------------------------------------------------------------------------
+# Performance
+
+
+def test_writing_is_columnar_and_fast(tmp_path, plant) -> None:
+    # 4 runs of 4 s at 1 kHz: one rr.log per sample would take ~40 s; columns take well under 1.
+    runs = [_synthetic(f"run_{k}", plant.model, 4001, seed=k) for k in range(4)]
+    start = time.perf_counter()
+    path = write_recording(tmp_path / "big.rrd", "big", {}, {}, runs, plant.model)
+    elapsed = time.perf_counter() - start
+    assert elapsed < 5.0, f"writing took {elapsed:.2f} s"
+    contents = read_recording(path)
+    for run in runs:
+        _assert_same_signals(contents.runs[run.controller], run)
