@@ -89,7 +89,9 @@ class PlantSpec:
         if not (math.isfinite(self.torque_limit) and self.torque_limit > 0):
             raise ValueError(f"torque_limit must be positive (N.m), got {self.torque_limit!r}")
         if self.integrator not in ("RK4", "implicitfast", "implicit", "Euler"):
-            raise ValueError(f"integrator must be RK4, implicitfast, implicit or Euler, got {self.integrator!r}")
+            raise ValueError(
+                f"integrator must be RK4, implicitfast, implicit or Euler, got {self.integrator!r}"
+            )
         if not (0 < self.timestep <= 0.01):
             raise ValueError(f"timestep must be in (0, 0.01] s, got {self.timestep!r}")
 

@@ -105,7 +105,7 @@ def test_physics_consistency_realistic_inertia_gap_is_the_rod_inertia(realistic,
         model_m = dynamics.mass_matrix(realistic.q, params)
         gaps.append(1 - np.trace(eff.M) / np.trace(model_m))
     # The paper's lumped rods over-estimate the inertia of uniform ones, by several per cent.
-    assert 0.03 < np.min(gaps) and np.max(gaps) < 0.2
+    assert np.min(gaps) > 0.03 and np.max(gaps) < 0.2
 
 
 def test_physics_consistency_extras_add_what_they_should(points, params) -> None:
@@ -149,7 +149,9 @@ def test_disturbances_reach_the_plant(ideal, params) -> None:
     for kind in ("joint_torque", "platform_force"):
         ideal.reset(p)
         hold = dynamics.gravity(ideal.q, params)
-        ideal.set_disturbance(**{kind: (0.0, 0.0, -0.5) if kind == "platform_force" else (0.5, 0, 0)})
+        ideal.set_disturbance(
+            **{kind: (0.0, 0.0, -0.5) if kind == "platform_force" else (0.5, 0, 0)}
+        )
         for _ in range(100):
             ideal.step(hold)
         assert np.linalg.norm(ideal.platform_position - p) > 1e-4

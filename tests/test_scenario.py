@@ -27,8 +27,10 @@ def test_shipped_scenarios_load_and_state_their_disturbance_reading(path) -> Non
     scenario = load_scenario(path)
     assert scenario.name == path.stem
     assert "reading" in path.read_text().lower()
-    if scenario.disturbances:
-        assert scenario.paper_disturbance_reading != "none"
+    paper_like = any(
+        d.profile.kind == "step" and d.profile.start == 1.15 for d in scenario.disturbances
+    )
+    assert (scenario.paper_disturbance_reading != "none") == paper_like
 
 
 def test_paper_table4_has_the_eight_runs_with_the_papers_figures() -> None:
