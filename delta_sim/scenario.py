@@ -21,6 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from delta_sim import kinematics, trajectory
 from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains, SupervisorScaling
 from delta_sim.disturbance import Disturbance, Profile
+from delta_sim.fuzzy import FuzzySystem
 from delta_sim.params import Masses, RobotParams
 from delta_sim.plant import PlantSpec
 from delta_sim.simulation import (
@@ -370,8 +371,6 @@ class Scenario(_Strict):
         if spec.fuzzy is not None:
             high = spec.fuzzy.high
             bounds = GainBounds(low=gains, high=Gains(kp=high.kp, kd=high.kd, ki=high.ki))
-            from delta_sim.fuzzy import FuzzySystem
-
             supervisor = FuzzySupervisor(
                 bounds=bounds,
                 scaling=SupervisorScaling(e=spec.fuzzy.scaling.e, edot=spec.fuzzy.scaling.edot),

@@ -232,6 +232,12 @@ def simulate(
 
     for k in range(n):
         q, qdot, p = plant.q, plant.qdot, plant.platform_position
+        closure = plant.loop_closure_error()
+        if k % pose_every == 0:
+            j = k // pose_every
+            out.pose_t[j] = t[k]
+            out.body_pos[j] = plant.data.xpos[1:]
+            out.body_quat[j] = plant.data.xquat[1:]
         q_meas, qdot_meas = q, qdot
         if noise.active:
             q_meas = q + np.asarray(noise.q_bias) + noise.q_std * rng.standard_normal(3)
@@ -274,14 +280,9 @@ def simulate(
             out.disturbance[k] = dist_vec
             out.p_d[k] = path[k]
             out.p[k] = p
-            out.loop_closure[k] = plant.loop_closure_error()
+            out.loop_closure[k] = closure
             out.n = k + 1
             status = _diverged(plant, q, ref.q[k], limits)
-        if k % pose_every == 0 and out.n == k + 1:
-            j = k // pose_every
-            out.pose_t[j] = t[k]
-            out.body_pos[j] = plant.data.xpos[1:]
-            out.body_quat[j] = plant.data.xquat[1:]
         if status is not None:
             out.status = "diverged"
             out.message = f"{out.controller}: stopped at t = {plant.time:.3f} s: {status}"
