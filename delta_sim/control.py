@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from delta_sim import dynamics
+from delta_sim.fastmodel import fast_dynamics_terms
 from delta_sim.fuzzy import FuzzyEngine, FuzzySystem
 from delta_sim.kinematics import JointMotion
 from delta_sim.params import RobotParams
@@ -237,7 +238,7 @@ class ComputedTorque:
             winding = (self._saturated * e > 0) & self.anti_windup
             self._int_e += np.where(winding, 0.0, e) * dt
             u = u + ki * self._int_e
-        terms = dynamics.dynamics_terms(q, qdot, self.model)
+        terms = fast_dynamics_terms(q, qdot, self.model)
         command = terms.M @ u + terms.H
         if hold_correction is not None:
             command = command + hold_correction

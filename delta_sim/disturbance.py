@@ -15,9 +15,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Disturbance", "DisturbanceTarget", "Profile", "total_disturbance"]
+__all__ = ["TARGETS", "Disturbance", "DisturbanceTarget", "Profile", "total_disturbance"]
 
 DisturbanceTarget = Literal["joint_torque", "platform_force", "platform_torque"]
+TARGETS: tuple[DisturbanceTarget, ...] = ("joint_torque", "platform_force", "platform_torque")
 ProfileKind = Literal["step", "pulse", "sinusoid"]
 
 
@@ -65,7 +66,7 @@ class Disturbance:
     profile: Profile = Profile()
 
     def __post_init__(self) -> None:
-        if self.target not in ("joint_torque", "platform_force", "platform_torque"):
+        if self.target not in TARGETS:
             raise ValueError(f"unknown disturbance target {self.target!r}")
         if len(self.magnitude) != 3:
             raise ValueError(f"magnitude must have 3 components, got {self.magnitude!r}")
@@ -74,15 +75,11 @@ class Disturbance:
         return self.profile(t) * np.asarray(self.magnitude, dtype=float)
 
 
-def total_disturbance(
-    disturbances: Sequence[Disturbance], t: float
-) -> dict[DisturbanceTarget, NDArray[np.float64]]:
-    """Sum of all disturbances at time t (s), by target."""
-    out: dict[DisturbanceTarget, NDArray[np.float64]] = {
-        "joint_torque": np.zeros(3),
-        "platform_force": np.zeros(3),
-        "platform_torque": np.zeros(3),
-    }
+def total_disturbance(disturbances: Sequence[Disturbance], t: float) -> NDArray[np.float64]:
+    """Sum of all disturbances at time t (s) as 9 numbers: joint torques (N.m), platform
+    force (N), platform torque (N.m), in TARGETS order."""
+    out = np.zeros(9)
     for d in disturbances:
-        out[d.target] = out[d.target] + d(t)
+        start = 3 * TARGETS.index(d.target)
+        out[start : start + 3] += d(t)
     return out

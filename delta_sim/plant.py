@@ -162,9 +162,10 @@ class Plant:
     def loop_closure_error(self) -> float:
         """Largest distance between a rod end and its platform site (m)."""
         x = self.data.site_xpos
-        return float(
-            np.max(np.linalg.norm(x[self._loop_sites[:, 0]] - x[self._loop_sites[:, 1]], axis=1))
+        gap = np.take(x, self._loop_sites[:, 0], axis=0) - np.take(
+            x, self._loop_sites[:, 1], axis=0
         )
+        return float(np.sqrt((gap * gap).sum(axis=1).max()))
 
     def constraint_jacobian(self, data: mujoco.MjData | None = None) -> Array:
         """Rows of the 6 loop closures (18 x nv): d(rod end - platform site)/d qvel."""
@@ -201,8 +202,5 @@ class Plant:
 
     def warnings(self) -> dict[str, int]:
         """MuJoCo warnings raised so far, by name (empty when there were none)."""
-        return {
-            mujoco.mjtWarning(i).name: int(w.number)
-            for i, w in enumerate(self.data.warning)
-            if w.number > 0
-        }
+        numbers = self.data.warning.number
+        return {mujoco.mjtWarning(i).name: int(numbers[i]) for i in np.flatnonzero(numbers)}

@@ -230,9 +230,9 @@ def simulate(
     alive = np.ones(3)
     payloads = sorted(config.payload_changes, key=lambda c: c.time)
 
+    closure = plant.loop_closure_error()
     for k in range(n):
         q, qdot, p = plant.q, plant.qdot, plant.platform_position
-        closure = plant.loop_closure_error()
         if k % pose_every == 0:
             j = k // pose_every
             out.pose_t[j] = t[k]
@@ -263,10 +263,7 @@ def simulate(
             applied = command.tau * alive
             for _ in range(n_sub):
                 if disturbances:
-                    parts = total_disturbance(disturbances, plant.time)
-                    dist_vec = np.concatenate(
-                        [parts["joint_torque"], parts["platform_force"], parts["platform_torque"]]
-                    )
+                    dist_vec = total_disturbance(disturbances, plant.time)
                     plant.set_disturbance(dist_vec[:3], dist_vec[3:6], dist_vec[6:])
                 plant.step(applied)
             out.t[k], out.q[k], out.qdot[k] = t[k], q, qdot
@@ -282,7 +279,8 @@ def simulate(
             out.p[k] = p
             out.loop_closure[k] = closure
             out.n = k + 1
-            status = _diverged(plant, q, ref.q[k], limits)
+            closure = plant.loop_closure_error()
+            status = _diverged(plant, closure, q, ref.q[k], limits)
         if status is not None:
             out.status = "diverged"
             out.message = f"{out.controller}: stopped at t = {plant.time:.3f} s: {status}"
@@ -292,14 +290,16 @@ def simulate(
     return out if out.complete else out.truncated()
 
 
-def _diverged(plant: Plant, q: Array, q_d: Array, limits: DivergenceLimits) -> str | None:
+def _diverged(
+    plant: Plant, closure: float, q: Array, q_d: Array, limits: DivergenceLimits
+) -> str | None:
+    """Why the run must stop after this step, or None; closure is the loop closure now (m)."""
     data = plant.data
     if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
         return "the state is not finite (NaN or inf)"
     warnings = plant.warnings()
     if warnings:
         return f"MuJoCo warning {warnings}"
-    closure = plant.loop_closure_error()
     if closure > limits.loop_closure:
         return f"loop-closure error {closure:.3g} m exceeds {limits.loop_closure} m"
     error = np.max(np.abs(q_d - q))

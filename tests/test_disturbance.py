@@ -29,9 +29,8 @@ def test_total_by_target() -> None:
         Disturbance("platform_force", (0.0, 0.0, -2.0)),
     ]
     total = total_disturbance(ds, 1.5)
-    np.testing.assert_array_equal(total["joint_torque"], [1.5, 1.0, 1.0])
-    np.testing.assert_array_equal(total["platform_force"], [0.0, 0.0, -2.0])
-    np.testing.assert_array_equal(total["platform_torque"], [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(total, [1.5, 1.0, 1.0, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(total_disturbance(ds, 2.5)[:3], [1.0, 1.0, 1.0])
 
 
 def test_bad_profiles_are_named() -> None:

@@ -1,0 +1,186 @@
+"""The single-state fast path against the reference model delta_sim.dynamics.dynamics_terms.
+
+Every expectation comes from the reference implementation (or from kinematics), never from
+numbers produced by delta_sim.fastmodel itself.
+
+Accuracy: both implementations round differently, so they agree only to the conditioning of
+the state. Away from singularities (kinematics.singularity >= 0.01 for both kinds) the test asks
+for 1e-12 relative (max |fast - ref| / max |ref| per term); in the thin shell of reachable states
+closer to a singularity than that, the reference itself is off the exact value by up to ~1e-14 /
+s (checked against an extended-precision evaluation when the fast path was written), so the
+bound there is 1e-14 / s, which is above 1e-12.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from delta_sim import dynamics, kinematics
+from delta_sim.fastmodel import FastModel, fast_dynamics_terms
+from delta_sim.params import PAPER_PARAMS, Geometry, Masses, RobotParams
+
+OTHER_PARAMS = RobotParams(
+    geometry=Geometry(r=0.21, a=0.23, b=0.31, h=0.07, phi=(0.1, 2.2, 4.1)),
+    masses=Masses(m_p=0.9, m_a=0.45, m_b=0.07, g=9.81),
+)
+"""Another robot: other lengths, limb angles that are not 0/90/180 degrees, other masses."""
+
+RTOL = 1e-12
+SING_MARGIN = 0.01
+N_STATES = 600
+TERMS = ("M", "C", "G", "H")
+
+
+def _states(params: RobotParams, n: int, seed: int, branch: str = "out") -> list[tuple]:
+    """n random reachable states (q rad, qdot rad/s, p m, singularity measure), as the brief:
+    p uniform in x, y in [-0.15, 0.15], z in [-0.36, -0.2], kept where the IK succeeds."""
+    rng = np.random.default_rng(seed)
+    out: list[tuple] = []
+    while len(out) < n:
+        p = rng.uniform([-0.15, -0.15, -0.36], [0.15, 0.15, -0.2])
+        try:
+            q = kinematics.actuated_angles(p, params.geometry, branch)  # type: ignore[arg-type]
+        except kinematics.UnreachableError:
+            continue
+        s = kinematics.singularity(q, p, params.geometry)
+        out.append((q, rng.normal(0.0, 2.0, 3), p, float(min(s.inverse, s.direct))))
+    return out
+
+
+def _relative_errors(got: dynamics.DynamicsTerms, ref: dynamics.DynamicsTerms) -> list[float]:
+    errors = []
+    for name in TERMS:
+        a, b = getattr(got, name), getattr(ref, name)
+        assert a.shape == b.shape and a.dtype == np.float64, name
+        errors.append(float(np.max(np.abs(a - b)) / np.max(np.abs(b))))
+    return errors
+
+
+@pytest.mark.parametrize(
+    ("params", "seed"), [(PAPER_PARAMS, 20261213), (OTHER_PARAMS, 7)], ids=["paper", "other"]
+)
+def test_equals_reference_on_random_reachable_states(params: RobotParams, seed: int) -> None:
+    model = FastModel(params)
+    well_conditioned = 0
+    worst = 0.0
+    for q, qdot, _p, sing in _states(params, N_STATES, seed):
+        ref = dynamics.dynamics_terms(q, qdot, params)
+        for got in (model(q, qdot), fast_dynamics_terms(q, qdot, params)):
+            errors = _relative_errors(got, ref)
+            bound = RTOL if sing >= SING_MARGIN else 1e-14 / sing
+            assert max(errors) <= bound, (q, qdot, sing, dict(zip(TERMS, errors, strict=True)))
+        if sing >= SING_MARGIN:
+            well_conditioned += 1
+            worst = max(worst, *errors)
+    assert well_conditioned >= 500, well_conditioned
+    assert worst <= RTOL
+
+
+def test_the_platform_is_the_reference_forward_kinematics() -> None:
+    # G holds m g (J^-1)_{z,:} and M holds J^-T J^-1: a wrong assembly mode or platform point
+    # would show in both. The "in" (knee-in) branch gives other joint angles for the same p.
+    for params in (PAPER_PARAMS, OTHER_PARAMS):
+        model = FastModel(params)
+        for q, qdot, _p, sing in _states(params, 100, seed=3, branch="in"):
+            errors = _relative_errors(model(q, qdot), dynamics.dynamics_terms(q, qdot, params))
+            assert max(errors) <= (RTOL if sing >= SING_MARGIN else 1e-14 / sing)
+
+
+def test_accepts_lists_and_returns_independent_arrays() -> None:
+    q = kinematics.actuated_angles(np.array([0.02, -0.03, -0.3]), PAPER_PARAMS.geometry)
+    qdot = [0.4, -1.0, 0.7]
+    got = fast_dynamics_terms(q.tolist(), qdot, PAPER_PARAMS)
+    ref = dynamics.dynamics_terms(q, qdot, PAPER_PARAMS)
+    assert max(_relative_errors(got, ref)) <= RTOL
+    assert got.M.shape == (3, 3) and got.C.shape == (3, 3)
+    assert got.G.shape == (3,) and got.H.shape == (3,)
+    before = (got.C.copy(), got.G.copy(), got.H.copy())
+    got.M[:] = 0.0  # the four arrays do not overlap
+    for arr, old in zip((got.C, got.G, got.H), before, strict=True):
+        np.testing.assert_array_equal(arr, old)
+    np.testing.assert_array_equal(got.M, 0.0)
+
+
+def test_unreachable_q_raises_like_the_reference() -> None:
+    # All upper links horizontal and outwards: the sphere centres of limbs 1 and 3 are
+    # 2 (r - h + a) = 0.48 m apart, more than 2 b = 0.4 m.
+    q = np.zeros(3)
+    with pytest.raises(kinematics.UnreachableError) as ref_error:
+        dynamics.dynamics_terms(q, np.zeros(3), PAPER_PARAMS)
+    with pytest.raises(kinematics.UnreachableError) as fast_error:
+        fast_dynamics_terms(q, np.zeros(3), PAPER_PARAMS)
+    assert str(fast_error.value) == str(ref_error.value)
+    with pytest.raises(kinematics.UnreachableError, match="the rods cannot meet"):
+        FastModel(OTHER_PARAMS)(np.array([0.0, 0.0, 0.0]), np.zeros(3))
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_angles_raise_like_the_reference(bad: float) -> None:
+    q = np.array([-0.5, bad, -0.6])
+    with pytest.raises(kinematics.UnreachableError):
+        dynamics.dynamics_terms(q, np.zeros(3), PAPER_PARAMS)
+    with pytest.raises(kinematics.UnreachableError):
+        fast_dynamics_terms(q, np.zeros(3), PAPER_PARAMS)
+
+
+@pytest.mark.parametrize("shape", [(2,), (4,), (1, 3), (5, 3)])
+def test_only_one_state(shape: tuple[int, ...]) -> None:
+    with pytest.raises(ValueError, match="one state"):
+        fast_dynamics_terms(np.full(shape, -0.5), np.zeros(3), PAPER_PARAMS)
+    with pytest.raises(ValueError, match="one state"):
+        FastModel(PAPER_PARAMS)(np.full(3, -0.5), np.zeros(shape))
+
+
+def test_model_is_an_immutable_value_shared_safely_between_threads() -> None:
+    model = FastModel(PAPER_PARAMS)
+    assert model == FastModel(PAPER_PARAMS) and model != FastModel(OTHER_PARAMS)
+    with pytest.raises(AttributeError):
+        model.params = OTHER_PARAMS  # type: ignore[misc]
+    states = _states(PAPER_PARAMS, 40, seed=5)
+    expected = [dynamics.dynamics_terms(q, qd, PAPER_PARAMS) for q, qd, _, _ in states]
+    failures: list[str] = []
+
+    def work() -> None:
+        for _ in range(20):
+            for (q, qd, _, sing), ref in zip(states, expected, strict=True):
+                bound = RTOL if sing >= SING_MARGIN else 1e-14 / sing
+                if max(_relative_errors(model(q, qd), ref)) > bound:
+                    failures.append(f"{q}")
+
+    threads = [threading.Thread(target=work) for _ in range(4)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert not failures
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    p=st.tuples(st.floats(-0.15, 0.15), st.floats(-0.15, 0.15), st.floats(-0.36, -0.2)),
+    qdot=st.tuples(*[st.floats(-6.0, 6.0)] * 3),
+)
+def test_property_equals_reference(p: tuple[float, float, float], qdot: tuple[float, ...]) -> None:
+    p_arr = np.array(p)
+    try:
+        q = kinematics.actuated_angles(p_arr, PAPER_PARAMS.geometry)
+    except kinematics.UnreachableError:
+        return
+    s = kinematics.singularity(q, p_arr, PAPER_PARAMS.geometry)
+    sing = float(min(s.inverse, s.direct))
+    if sing < 1e-6:  # at a singularity both are meaningless
+        return
+    ref = dynamics.dynamics_terms(q, np.array(qdot), PAPER_PARAMS)
+    got = fast_dynamics_terms(q, qdot, PAPER_PARAMS)
+    ref_scale = [np.max(np.abs(getattr(ref, name))) for name in TERMS]
+    if min(ref_scale) == 0.0:  # e.g. qdot = 0 gives C = 0: compare absolutely
+        for name in TERMS:
+            np.testing.assert_allclose(getattr(got, name), getattr(ref, name), atol=1e-12)
+        return
+    assert max(_relative_errors(got, ref)) <= (RTOL if sing >= SING_MARGIN else 1e-14 / sing)
