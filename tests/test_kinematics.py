@@ -163,19 +163,25 @@ def test_platform_velocity_inverts_jacobian(workspace, params) -> None:
     )
 
 
+def last_success(f, hi: float) -> float:
+    """Bisection on [0, hi] for the largest s where f(s) does not raise UnreachableError."""
+    lo = 0.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        try:
+            f(mid)
+            lo = mid
+        except kinematics.UnreachableError:
+            hi = mid
+    return lo
+
+
 @pytest.mark.parametrize("direction", [(0.0, 0.0, -1.0), (1.0, 0.0, -1.0), (0.0, -1.0, -1.0)])
 def test_workspace_boundary_is_an_inverse_singularity(params, direction) -> None:
     """Bisect to the edge of the workspace: there a limb is stretched, B is singular, A is not."""
     g = params.geometry
     p0, d = np.array([0.0, 0.0, -0.3]), np.array(direction) / np.linalg.norm(direction)
-    lo, hi = 0.0, 1.0
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        try:
-            kinematics.actuated_angles(p0 + mid * d, g)
-            lo = mid
-        except kinematics.UnreachableError:
-            hi = mid
+    lo = last_success(lambda s: kinematics.actuated_angles(p0 + s * d, g), 1.0)
     p = p0 + lo * d
     s = kinematics.singularity(kinematics.actuated_angles(p, g), p, g)
     assert s.inverse < 1e-6 and s.direct > 0.03
@@ -189,14 +195,7 @@ def test_direct_singularity_at_the_edge_of_the_assembly(params) -> None:
     g = params.geometry
     q0 = kinematics.actuated_angles([0.0, 0.0, -0.3], g)
     step = np.array([0.0, 1.0, 0.0])
-    lo, hi = 0.0, 3.0
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        try:
-            kinematics.forward_kinematics(q0 + mid * step, g)
-            lo = mid
-        except kinematics.UnreachableError:
-            hi = mid
+    lo = last_success(lambda s: kinematics.forward_kinematics(q0 + s * step, g), 3.0)
     q = q0 + lo * step
     p = kinematics.forward_kinematics(q, g)
     s = kinematics.singularity(q, p, g)
