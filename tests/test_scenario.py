@@ -201,3 +201,33 @@ def test_random_text_gives_our_error(tmp_path_factory, text) -> None:
         load_scenario(path)
     except ScenarioError as exc:
         assert str(exc).startswith(str(path))
+
+
+BASE_TEXT = (Path(__file__).parent.parent / "scenarios" / "disturbance.yaml").read_text()
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.integers(0, len(BASE_TEXT) - 1),
+            st.integers(0, 3),
+            st.sampled_from(list(":-[]{}#&*!|>'\"%@`,?\n\t 0123456789.e-xyzkpid")),
+        ),
+        min_size=1,
+        max_size=6,
+    )
+)
+def test_mutated_yaml_text_gives_a_scenario_or_our_error(tmp_path_factory, edits) -> None:
+    """Character-level edits of a shipped file: YAML syntax errors, wrong types, broken
+    structure all end as ScenarioError naming the file."""
+    text = BASE_TEXT
+    for position, span, char in edits:
+        position = min(position, len(text))
+        text = text[:position] + char + text[position + span :]
+    path = tmp_path_factory.mktemp("fuzz") / "mutated.yaml"
+    path.write_text(text, encoding="utf-8")
+    try:
+        load_scenario(path)
+    except ScenarioError as exc:
+        assert str(exc).startswith(str(path))
