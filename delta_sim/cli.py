@@ -1,4 +1,4 @@
-"""Command line: `python -m delta_sim run | inspect | compare | view | validate`.
+"""Command line: `python -m delta_sim run | inspect | compare | view | validate | schema`.
 
 User errors never show a traceback; each has a message and a distinct exit code:
 
@@ -54,6 +54,7 @@ def _parser() -> argparse.ArgumentParser:
     view.add_argument("recording", type=Path)
     validate = sub.add_parser("validate", help="check scenario files without running them")
     validate.add_argument("scenarios", type=Path, nargs="+")
+    sub.add_parser("schema", help="print the JSON Schema of scenario files (for editors)")
     return parser
 
 
@@ -185,6 +186,13 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return code
 
 
+def _cmd_schema(args: argparse.Namespace) -> int:
+    from delta_sim.scenario import Scenario
+
+    print(json.dumps(Scenario.model_json_schema(), indent=2))
+    return EXIT_OK
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     handlers = {
@@ -193,6 +201,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "compare": _cmd_compare,
         "view": _cmd_view,
         "validate": _cmd_validate,
+        "schema": _cmd_schema,
     }
     try:
         return handlers[args.command](args)

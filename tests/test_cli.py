@@ -166,3 +166,12 @@ def test_a_killed_run_leaves_earlier_results_intact(tmp_path) -> None:
     assert read_recording(rrd).runs.keys() == {"pd", "pid", "fuzzy_pd", "fuzzy_pid"}
     again = _cli("run", scenario, "--out", "out", "--duration", "0.1", cwd=tmp_path)
     assert again.returncode == 0
+
+
+def test_schema_and_validate_commands(capsys) -> None:
+    assert main(["schema"]) == 0
+    schema = json.loads(capsys.readouterr().out)
+    assert {"duration", "trajectory", "controllers"} <= set(schema["required"])
+    assert schema["additionalProperties"] is False
+    assert main(["validate", *map(str, SCENARIOS)]) == 0
+    assert capsys.readouterr().out.count(": ok (") == len(SCENARIOS)
