@@ -14,26 +14,9 @@ from delta_sim import PAPER_PARAMS, dynamics, kinematics, trajectory
 from delta_sim.plant import Plant, PlantSpec
 
 
-def workspace(n: int, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    g, out = PAPER_PARAMS.geometry, []
-    while len(out) < n:
-        p = rng.uniform([-0.18, -0.15, -0.36], [0.18, 0.22, -0.16])
-        try:
-            for branch in ("out", "in"):
-                q = kinematics.actuated_angles(p, g, branch)
-                s = kinematics.singularity(q, p, g)
-                if min(s.inverse, s.direct) < 0.05:
-                    raise kinematics.UnreachableError("near singular")
-        except kinematics.UnreachableError:
-            continue
-        out.append(p)
-    return np.array(out)
-
-
 def main() -> None:
     params = PAPER_PARAMS
-    points = workspace(400, seed=1)
+    points = kinematics.sample_workspace(params.geometry, 400, seed=1)
     for fidelity in ("ideal", "realistic"):
         plant = Plant(PlantSpec(fidelity=fidelity))
         err_m, err_g, gap, closure = [], [], [], []
@@ -42,7 +25,10 @@ def main() -> None:
                 plant.reset(p, branch=branch)
                 closure.append(plant.loop_closure_error())
                 eff = plant.effective_dynamics()
-                mass, grav = dynamics.mass_matrix(plant.q, params), dynamics.gravity(plant.q, params)
+                mass, grav = (
+                    dynamics.mass_matrix(plant.q, params),
+                    dynamics.gravity(plant.q, params),
+                )
                 err_m.append(np.max(np.abs(eff.M - mass)) / np.max(np.abs(mass)))
                 err_g.append(np.max(np.abs(eff.G - grav)) / np.max(np.abs(grav)))
                 gap.append(1 - np.trace(eff.M) / np.trace(mass))
@@ -74,12 +60,16 @@ def main() -> None:
         tau = hold + 20.0 * (q_home - plant.q) - 1.0 * plant.qdot + 0.5 * np.sin(2e-3 * np.pi * k)
         plant.step(tau)
         worst_closure = max(worst_closure, plant.loop_closure_error())
-    print(f"60 s joint PD + 0.5 N.m sinusoid, realistic plant: max loop closure {worst_closure:.1e} m")
+    print(
+        f"60 s joint PD + 0.5 N.m sinusoid, realistic plant: max loop closure {worst_closure:.1e} m"
+    )
 
     t = np.linspace(0.0, 4.0, 4001)
     tau = dynamics.trajectory_torques(traj, t, params)
     for i in range(3):
-        print(f"Fig. 7(d) joint {i + 1}: tau in [{tau[:, i].min():+.3f}, {tau[:, i].max():+.3f}] N.m")
+        print(
+            f"Fig. 7(d) joint {i + 1}: tau in [{tau[:, i].min():+.3f}, {tau[:, i].max():+.3f}] N.m"
+        )
 
 
 if __name__ == "__main__":

@@ -40,6 +40,7 @@ __all__ = [
     "limb_rotations",
     "platform_points",
     "platform_velocity",
+    "sample_workspace",
     "singularity",
 ]
 
@@ -283,3 +284,29 @@ def singularity(q: ArrayLike, p: ArrayLike, geometry: Geometry) -> SingularityMe
     inverse = np.min(np.abs(b_diag), axis=-1) / (geometry.a * geometry.b)
     direct = np.linalg.svd(a_mat, compute_uv=False)[..., -1] / geometry.b
     return SingularityMeasure(inverse=inverse, direct=direct)
+
+
+def sample_workspace(
+    geometry: Geometry,
+    n: int,
+    seed: int,
+    margin: float = 0.05,
+    low: tuple[float, float, float] = (-0.18, -0.15, -0.36),
+    high: tuple[float, float, float] = (0.18, 0.22, -0.16),
+) -> Array:
+    """n platform positions (m), uniform in the box [low, high], that both branches reach with
+    both singularity measures at least margin; seeded, so the same seed gives the same points."""
+    rng = np.random.default_rng(seed)
+    points: list[Array] = []
+    while len(points) < n:
+        p = rng.uniform(low, high)
+        try:
+            for branch in ("out", "in"):
+                q = actuated_angles(p, geometry, branch)
+                s = singularity(q, p, geometry)
+                if min(float(s.inverse), float(s.direct)) < margin:
+                    raise UnreachableError("near a singularity")
+        except UnreachableError:
+            continue
+        points.append(p)
+    return np.array(points)

@@ -16,21 +16,7 @@ def params() -> RobotParams:
 
 def sample_workspace(params: RobotParams, n: int, seed: int, margin: float = 0.05) -> np.ndarray:
     """n platform positions (m) reachable by both branches and away from both singularities."""
-    rng = np.random.default_rng(seed)
-    lo, hi = np.array([-0.18, -0.15, -0.36]), np.array([0.18, 0.22, -0.16])
-    points: list[np.ndarray] = []
-    while len(points) < n:
-        p = rng.uniform(lo, hi)
-        try:
-            for branch in ("out", "in"):
-                q = kinematics.actuated_angles(p, params.geometry, branch)
-                s = kinematics.singularity(q, p, params.geometry)
-                if s.inverse < margin or s.direct < margin:
-                    raise kinematics.UnreachableError("near a singularity")
-        except kinematics.UnreachableError:
-            continue
-        points.append(p)
-    return np.array(points)
+    return kinematics.sample_workspace(params.geometry, n, seed, margin)
 
 
 @pytest.fixture(scope="session")
