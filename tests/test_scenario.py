@@ -195,7 +195,10 @@ def test_random_documents_give_a_scenario_or_our_error(data) -> None:
 @settings(max_examples=100, deadline=None)
 @given(st.text(max_size=200))
 def test_random_text_gives_our_error(tmp_path_factory, text) -> None:
-    path = tmp_path_factory.mktemp("fuzz") / "s.yaml"
+    _load_or_own_error(tmp_path_factory.mktemp("fuzz") / "s.yaml", text)
+
+
+def _load_or_own_error(path: Path, text: str) -> None:
     path.write_text(text, encoding="utf-8")
     try:
         load_scenario(path)
@@ -225,9 +228,4 @@ def test_mutated_yaml_text_gives_a_scenario_or_our_error(tmp_path_factory, edits
     for position, span, char in edits:
         position = min(position, len(text))
         text = text[:position] + char + text[position + span :]
-    path = tmp_path_factory.mktemp("fuzz") / "mutated.yaml"
-    path.write_text(text, encoding="utf-8")
-    try:
-        load_scenario(path)
-    except ScenarioError as exc:
-        assert str(exc).startswith(str(path))
+    _load_or_own_error(tmp_path_factory.mktemp("fuzz") / "mutated.yaml", text)
