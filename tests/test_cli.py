@@ -153,7 +153,7 @@ def test_a_killed_run_leaves_earlier_results_intact(tmp_path) -> None:
     rrd, js = tmp_path / "out" / "disturbance.rrd", tmp_path / "out" / "disturbance.metrics.json"
     before = rrd.read_bytes(), js.read_bytes()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "delta_sim", "run", scenario, "--out", "out"],
+        [sys.executable, "-m", "delta_sim", "run", scenario, "--out", "out", "--duration", "60"],
         cwd=tmp_path,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,

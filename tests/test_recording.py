@@ -11,7 +11,6 @@ import os
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import mujoco
@@ -503,13 +502,26 @@ def test_geoms_land_where_mujoco_puts_them(tmp_path, results, plant) -> None:
 # Performance
 
 
-def test_writing_is_columnar_and_fast(tmp_path, plant) -> None:
-    # 4 runs of 4 s at 1 kHz: one rr.log per sample would take ~40 s; columns take well under 1.
-    runs = [_synthetic(f"run_{k}", plant.model, 4001, seed=k) for k in range(4)]
-    start = time.perf_counter()
-    path = write_recording(tmp_path / "big.rrd", "big", {}, {}, runs, plant.model)
-    elapsed = time.perf_counter() - start
-    assert elapsed < 5.0, f"writing took {elapsed:.2f} s"
+def test_writing_is_columnar(tmp_path, plant, monkeypatch) -> None:
+    """The number of log calls does not grow with the number of samples (speed itself is
+    measured in benchmarks/closed_loop.py, never in a timed test)."""
+    calls = {"log": 0, "send_columns": 0}
+    for name in calls:
+        original = getattr(rr.RecordingStream, name)
+
+        def counted(self, *args, _name=name, _original=original, **kwargs):
+            calls[_name] += 1
+            return _original(self, *args, **kwargs)
+
+        monkeypatch.setattr(rr.RecordingStream, name, counted)
+    counts = []
+    for n in (401, 4001):
+        runs = [_synthetic(f"run_{k}", plant.model, n, seed=k) for k in range(4)]
+        calls.update(log=0, send_columns=0)
+        path = write_recording(tmp_path / f"big_{n}.rrd", "big", {}, {}, runs, plant.model)
+        counts.append(dict(calls))
+    assert counts[0] == counts[1]
+    assert counts[1]["log"] < 4 * 200
     contents = read_recording(path)
     for run in runs:
         _assert_same_signals(contents.runs[run.controller], run)
