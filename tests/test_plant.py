@@ -178,3 +178,22 @@ def test_loop_closure_stays_bounded_for_60_s(params) -> None:
             worst = max(worst, plant.loop_closure_error())
     assert worst < 1e-5
     assert plant.warnings() == {}
+
+
+def test_physics_consistency_a_platform_torque_is_carried_by_the_parallelograms(params) -> None:
+    """The two readings of the paper's 1 N.m: on the joints it moves the platform by
+    centimetres in 0.2 s; on the translational platform the parallelograms carry it."""
+    moved = {}
+    for kind in ("joint_torque", "platform_torque"):
+        plant = Plant(PlantSpec())
+        p = np.array([0.0, 0.0, -0.29])
+        plant.reset(p)
+        plant.set_disturbance(**{kind: (1.0, 0.0, 0.0)})
+        for _ in range(200):
+            plant.step(dynamics.gravity(plant.q, params))
+        moved[kind] = float(np.linalg.norm(plant.platform_position - p))
+        if kind == "platform_torque":
+            # Only the constraints' compliance lets it turn: a few microradians.
+            np.testing.assert_allclose(plant.platform_quaternion, [1, 0, 0, 0], atol=1e-5)
+    assert moved["joint_torque"] > 1e-2
+    assert moved["platform_torque"] < 1e-5
