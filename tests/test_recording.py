@@ -525,3 +525,16 @@ def test_writing_is_columnar(tmp_path, plant, monkeypatch) -> None:
     contents = read_recording(path)
     for run in runs:
         _assert_same_signals(contents.runs[run.controller], run)
+
+
+def test_rerun_itself_verifies_the_file(written) -> None:
+    """Rerun's own loader (`rerun rrd verify`) reads the file without error: an oracle
+    independent of our reader."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "rerun", "rrd", "verify", str(written)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "verified without error" in proc.stdout + proc.stderr
