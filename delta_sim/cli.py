@@ -105,18 +105,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _recomputed(path: Path):
-    from delta_sim.metrics import compute_metrics
+    from delta_sim.metrics import metrics_of
     from delta_sim.recording import read_recording
 
     contents = read_recording(path)
-    runs = [
-        compute_metrics(
-            name, s.t, s.q, s.q_d, s.p, s.p_d, s.tau, s.loop_closure, s.disturbance,
-            s.status, s.message,
-        ).to_dict()
-        for name, s in contents.runs.items()
-    ]  # fmt: skip
-    return contents, runs
+    return contents, [metrics_of(signals).to_dict() for signals in contents.runs.values()]
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:

@@ -63,10 +63,12 @@ def mass_matrix(q: ArrayLike, params: RobotParams) -> Array:
     """M(q) = I_a + J^-T M_p J^-1 (Eq. 26), kg m^2, shape (..., 3, 3)."""
     q = np.asarray(q, dtype=float)
     p = kinematics.forward_kinematics(q, params.geometry)
-    j_inv = _inverse_jacobian(q, p, params)
-    return _upper_link_inertia(params) * np.eye(3) + params.masses.platform_mass * np.einsum(
-        "...ki,...kj->...ij", j_inv, j_inv
-    )
+    return _mass(_inverse_jacobian(q, p, params), params)
+
+
+def _mass(j_inv: Array, params: RobotParams) -> Array:
+    j_inv_t = np.swapaxes(j_inv, -1, -2)
+    return _upper_link_inertia(params) * np.eye(3) + params.masses.platform_mass * j_inv_t @ j_inv
 
 
 def gravity(q: ArrayLike, params: RobotParams) -> Array:
@@ -95,7 +97,7 @@ def dynamics_terms(q: ArrayLike, qdot: ArrayLike, params: RobotParams) -> Dynami
     j_dot = kinematics.jacobian_dot(q, p, pdot, geometry)
     j_inv_dot = -j_inv @ j_dot @ j_inv
     j_inv_t = np.swapaxes(j_inv, -1, -2)
-    mass = _upper_link_inertia(params) * np.eye(3) + m_plat * j_inv_t @ j_inv
+    mass = _mass(j_inv, params)
     coriolis = m_plat * j_inv_t @ j_inv_dot
     grav = _gravity(q, j_inv, params)
     bias = np.einsum("...ij,...j->...i", coriolis, qdot) + grav

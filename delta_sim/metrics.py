@@ -7,12 +7,12 @@ exactly what `run` printed.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["RunMetrics", "compute_metrics", "iae"]
+__all__ = ["RecordedRun", "RunMetrics", "compute_metrics", "iae", "metrics_of"]
 
 Array = NDArray[np.float64]
 
@@ -85,3 +85,27 @@ def compute_metrics(
         status=status,
         message=message,
     )
+
+
+class RecordedRun(Protocol):
+    """The signals metrics need: a RunResult in memory or a run read back from a recording."""
+
+    controller: str
+    t: Array
+    q: Array
+    q_d: Array
+    p: Array
+    p_d: Array
+    tau: Array
+    loop_closure: Array
+    disturbance: Array
+    status: str
+    message: str
+
+
+def metrics_of(run: RecordedRun) -> RunMetrics:
+    """Metrics of a run from its signals: the same function for `run` and for `inspect`."""
+    return compute_metrics(
+        run.controller, run.t, run.q, run.q_d, run.p, run.p_d, run.tau, run.loop_closure,
+        run.disturbance, run.status, run.message,
+    )  # fmt: skip

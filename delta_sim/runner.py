@@ -20,12 +20,12 @@ from typing import Any
 
 from tqdm import tqdm
 
-from delta_sim.metrics import RunMetrics, compute_metrics
+from delta_sim.metrics import RunMetrics, metrics_of
 from delta_sim.plant import Plant
 from delta_sim.scenario import Scenario
 from delta_sim.simulation import RunResult, simulate
 
-__all__ = ["OutputError", "ScenarioOutcome", "metrics_of", "package_versions", "run_scenario"]
+__all__ = ["OutputError", "ScenarioOutcome", "package_versions", "run_scenario"]
 
 
 class OutputError(OSError):
@@ -45,23 +45,6 @@ class ScenarioOutcome:
     @property
     def complete(self) -> bool:
         return all(m.complete for m in self.metrics)
-
-
-def metrics_of(result: RunResult) -> RunMetrics:
-    """Metrics of a run from its signals (the same function `inspect` applies to a file)."""
-    return compute_metrics(
-        result.controller,
-        result.t,
-        result.q,
-        result.q_d,
-        result.p,
-        result.p_d,
-        result.tau,
-        result.loop_closure,
-        result.disturbance,
-        result.status,
-        result.message,
-    )
 
 
 def package_versions() -> dict[str, str]:
