@@ -22,14 +22,15 @@ from delta_sim import kinematics, trajectory
 from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains, SupervisorScaling
 from delta_sim.disturbance import Disturbance, Profile
 from delta_sim.fuzzy import FuzzySystem
+from delta_sim.initial import InitialCondition
 from delta_sim.params import Masses, RobotParams
 from delta_sim.plant import PlantSpec
 from delta_sim.simulation import (
     ActuatorLoss,
     DivergenceLimits,
-    InitialCondition,
     PayloadChange,
     RunConfig,
+    RunJob,
     SensorNoise,
 )
 
@@ -408,6 +409,14 @@ class Scenario(_Strict):
                 ActuatorLoss(c.time, c.joint) for c in self.faults.actuator_losses
             ),
         )
+
+    def jobs(self) -> list[RunJob]:
+        """One job per controller entry, in the scenario's order."""
+        plant, reference = self.plant_spec(), self.reference()
+        return [
+            RunJob(plant, self.controller(spec), reference, self.run_config(spec), spec.name)
+            for spec in self.controllers
+        ]
 
     def resolved(self) -> dict[str, Any]:
         """The scenario with every default filled in, as plain JSON-able data."""

@@ -20,8 +20,9 @@ from numpy.typing import NDArray
 from delta_sim import kinematics
 from delta_sim.control import ComputedTorque
 from delta_sim.disturbance import Disturbance, total_disturbance
+from delta_sim.initial import InitialCondition, initial_state
 from delta_sim.kinematics import Branch, JointMotion
-from delta_sim.plant import Plant
+from delta_sim.plant import Plant, PlantSpec
 from delta_sim.trajectory import Trajectory, joint_reference
 
 __all__ = [
@@ -30,21 +31,14 @@ __all__ = [
     "InitialCondition",
     "PayloadChange",
     "RunConfig",
+    "RunJob",
     "RunResult",
     "SensorNoise",
     "simulate",
+    "simulate_batch",
 ]
 
 Array = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class InitialCondition:
-    """How the plant starts: at rest, or moving with the reference velocity ("on_trajectory"),
-    at the reference's p(0) plus offset (m)."""
-
-    kind: Literal["rest", "on_trajectory"] = "on_trajectory"
-    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -216,9 +210,7 @@ def simulate(
     names = tuple(plant.model.body(i).name for i in range(1, plant.model.nbody))
     out = _allocate(name or controller.kind, n, (n - 1) // pose_every + 1, names)
 
-    start = trajectory(0.0)
-    p0 = start.p + np.asarray(config.initial.offset)
-    pdot0 = start.pdot if config.initial.kind == "on_trajectory" else np.zeros(3)
+    p0, pdot0 = initial_state(config.initial, trajectory, geometry, config.branch)
     plant.reset(p0, pdot0, branch=config.branch)
     plant.set_disturbance()
     controller.reset()
@@ -306,3 +298,49 @@ def _diverged(
     if error > limits.joint_error:
         return f"joint error {error:.3g} rad exceeds {limits.joint_error} rad"
     return None
+
+
+@dataclass(frozen=True)
+class RunJob:
+    """One run to simulate: the plant it runs on, its controller, reference and conditions.
+
+    A scenario gives one job per controller entry; a study gives one per sample and entry.
+    """
+
+    plant: PlantSpec
+    controller: ComputedTorque
+    trajectory: Trajectory
+    config: RunConfig
+    name: str
+
+
+def simulate_batch(
+    jobs: Sequence[RunJob],
+    nthread: int | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> list[RunResult]:
+    """Simulate every job; results in the order of jobs, each equal to the job run alone.
+
+    progress, if given, is called with the total number of control steps done so far.
+    nthread: threads for the physics (None: the machine's cores).
+    """
+    del nthread
+    plants: dict[PlantSpec, Plant] = {}
+    results: list[RunResult] = []
+    done = 0
+    for job in jobs:
+        plant = plants.get(job.plant)
+        if plant is None:
+            plant = plants[job.plant] = Plant(job.plant)
+        steps_before = done
+
+        def advance(k: int, base: int = steps_before) -> None:
+            if progress is not None:
+                progress(base + k)
+
+        result = simulate(plant, job.controller, job.trajectory, job.config, job.name, advance)
+        done += round(job.config.duration / job.config.control_period) + 1
+        if progress is not None:
+            progress(done)
+        results.append(result)
+    return results

@@ -12,9 +12,10 @@ from delta_sim import dynamics, trajectory
 from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains
 from delta_sim.disturbance import Disturbance, Profile
 from delta_sim.fuzzy import SkfuzzyOracle
+from delta_sim.initial import InitialCondition
 from delta_sim.kinematics import JointMotion
 from delta_sim.plant import Plant, PlantSpec
-from delta_sim.simulation import InitialCondition, RunConfig, simulate
+from delta_sim.simulation import RunConfig, simulate
 
 HOLD = trajectory.Hold(point=(0.01, -0.02, -0.3))
 
