@@ -32,6 +32,7 @@ from delta_sim.simulation import (
     RunConfig,
     RunJob,
     SensorNoise,
+    physics_substeps,
 )
 
 __all__ = [
@@ -320,12 +321,7 @@ class Scenario(_Strict):
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
-        ratio = 1.0 / (self.control_rate * self.timestep)
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise ValueError(
-                f"control_rate {self.control_rate} Hz must divide the physics rate "
-                f"{1 / self.timestep:g} Hz (timestep {self.timestep} s)"
-            )
+        physics_substeps(1.0 / self.control_rate, self.timestep)
         targets = {d.target for d in self.disturbances}
         reading = self.paper_disturbance_reading
         if reading != "none" and reading not in targets:

@@ -34,6 +34,7 @@ __all__ = [
     "RunJob",
     "RunResult",
     "SensorNoise",
+    "physics_substeps",
     "simulate",
     "simulate_batch",
 ]
@@ -176,6 +177,18 @@ def _allocate(controller: str, n: int, n_pose: int, names: tuple[str, ...]) -> R
     )  # fmt: skip
 
 
+def physics_substeps(control_period: float, timestep: float) -> int:
+    """Physics steps per control period; ValueError unless the control period (s) is a whole
+    number (>= 1) of physics timesteps (s). The one place this rule lives."""
+    n_sub = round(control_period / timestep)
+    if n_sub < 1 or not math.isclose(n_sub * timestep, control_period, rel_tol=1e-9):
+        raise ValueError(
+            f"control_rate {1 / control_period:g} Hz must divide the physics rate "
+            f"{1 / timestep:g} Hz (timestep {timestep} s)"
+        )
+    return n_sub
+
+
 def simulate(
     plant: Plant,
     controller: ComputedTorque,
@@ -189,12 +202,7 @@ def simulate(
     progress, if given, is called with the number of control steps done, every 100 steps.
     """
     dt = plant.model.opt.timestep
-    n_sub = round(config.control_period / dt)
-    if n_sub < 1 or not math.isclose(n_sub * dt, config.control_period, rel_tol=1e-9):
-        raise ValueError(
-            f"control_period {config.control_period} s is not a whole number of physics "
-            f"timesteps ({dt} s)"
-        )
+    n_sub = physics_substeps(config.control_period, dt)
     n = round(config.duration / config.control_period) + 1
     t = np.arange(n) * config.control_period
     geometry = plant.spec.params.geometry

@@ -105,7 +105,7 @@ def test_mujoco_warning_stops_the_run(plant, params, monkeypatch) -> None:
 
 
 def test_control_period_must_be_whole_timesteps(plant, params) -> None:
-    with pytest.raises(ValueError, match="whole number of physics timesteps"):
+    with pytest.raises(ValueError, match="must divide the physics rate"):
         simulate(plant, pd(params), HOLD, RunConfig(0.1, control_period=0.0015))
 
 
