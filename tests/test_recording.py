@@ -253,7 +253,7 @@ def test_failure_midway_keeps_the_earlier_file_and_leaves_no_temp(
 ) -> None:
     path = write_recording(tmp_path / "s.rrd", "s", SCENARIO, {}, results, plant.model)
     before = path.read_bytes()
-    real = recording._log_run
+    real = recording.writer._log_run
     calls = []
 
     def failing(*args, **kwargs):
@@ -262,7 +262,7 @@ def test_failure_midway_keeps_the_earlier_file_and_leaves_no_temp(
             raise RuntimeError("disk on fire")
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(recording, "_log_run", failing)
+    monkeypatch.setattr(recording.writer, "_log_run", failing)
     with pytest.raises(RuntimeError, match="disk on fire"):
         write_recording(path, "s", {"other": 1}, {}, results, plant.model)
     assert len(calls) == 2
@@ -275,7 +275,7 @@ def test_failure_at_the_final_rename_leaves_no_file(tmp_path, results, plant, mo
     def no_replace(src, dst):
         raise OSError("rename refused")
 
-    monkeypatch.setattr(recording.os, "replace", no_replace)
+    monkeypatch.setattr(recording.writer.os, "replace", no_replace)
     with pytest.raises(OSError, match="rename refused"):
         write_recording(tmp_path / "new.rrd", "s", {}, {}, results, plant.model)
     assert list(tmp_path.iterdir()) == []
@@ -283,8 +283,10 @@ def test_failure_at_the_final_rename_leaves_no_file(tmp_path, results, plant, mo
 
 def test_rerun_misuse_raises_instead_of_warning(tmp_path, results, plant, monkeypatch) -> None:
     # One nanosecond stamp short: Rerun must refuse the column (strict), not log a warning.
-    real = recording._ns
-    monkeypatch.setattr(recording, "_ns", lambda t: real(t)[:-1] if len(t) > 100 else real(t))
+    real = recording.writer._ns
+    monkeypatch.setattr(
+        recording.writer, "_ns", lambda t: real(t)[:-1] if len(t) > 100 else real(t)
+    )
     with pytest.raises(ValueError, match="same length"):
         write_recording(tmp_path / "m.rrd", "m", {}, {}, results, plant.model)
     assert list(tmp_path.iterdir()) == []
@@ -315,7 +317,7 @@ def test_file_of_a_writer_that_never_closed_is_read(tmp_path, results) -> None:
                                  name=name))
         rec = rr.RecordingStream("delta_sim")
         rec.save({str(path)!r})
-        recording._log_recording(rec, "unclosed", '{{"a": 1}}', '{{}}', runs, plant.model)
+        recording.writer._log_recording(rec, "unclosed", '{{"a": 1}}', '{{}}', runs, plant.model)
         rec.flush()
         os._exit(0)  # killed: no footer is ever written
         """

@@ -1,0 +1,334 @@
+"""Read a recording back headless (no viewer, no server): scenario, metrics, every run's signals.
+
+The indexed store of rerun.chunk.RrdReader needs the file's footer. Two kinds of file lack it,
+and both are read rather than refused (``RecordingContents.complete`` is then False and
+``missing`` names the runs that could not be recovered):
+
+- a file whose writer was killed before closing it (no footer, but every message whole): read
+  message by message with ``RrdReader.stream()``;
+- a file cut short (a full disk, a copy interrupted): its prefix of whole messages is salvaged
+  into a temporary copy, using the .rrd framing rerun-sdk 0.41 writes (a 12-byte stream header
+  starting with b"RRF2", then (u64 kind, u64 length, payload) messages, little-endian; kind 0
+  ends the stream; checked on its files, not a documented API), and that copy is streamed.
+
+The properties are written and flushed before any signal, so a salvaged file still says what it
+is; a run is returned only when every one of its signals is there in full.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+import tempfile
+import warnings
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import pyarrow as pa
+import rerun as rr
+from numpy.typing import NDArray
+from rerun.error_utils import RerunWarning
+
+from delta_sim._types import Array
+from delta_sim.recording.layout import (
+    _AXES,
+    _DISTURBANCE_PARTS,
+    _GAIN_NAMES,
+    _VECTOR_FIELDS,
+    FORMAT,
+    FORMAT_VERSION,
+    TIMELINE,
+    run_entity,
+)
+
+__all__ = ["RecordingContents", "RecordingError", "RunSignals", "read_recording"]
+
+# .rrd framing as written by rerun-sdk 0.41 (checked on its files, not a documented API): a
+# 12-byte stream header starting with b"RRF2", then messages of (u64 kind, u64 length,
+# payload), little-endian; kind 0 ends the stream. Only used to salvage a cut file.
+_RRD_MAGIC = b"RRF2"
+_RRD_HEADER = 12
+_RRD_FRAME = struct.Struct("<QQ")
+
+
+class RecordingError(ValueError):
+    """A file that is missing, not an .rrd, not a delta_sim recording, or unreadable."""
+
+
+@dataclass
+class RunSignals:
+    """One run read back from a recording: the RunResult's signals as float64 arrays.
+
+    t (s), shape (n,); q, q_d, qdot, qdot_d, qddot, qddot_d (rad, rad/s, rad/s^2), tau, tau_command
+    (N.m): (n, 3); gains: (n, 3 joints, kp ki kd); disturbance: (n, 9) joint torque (N.m),
+    platform force (N), platform torque (N.m); p, p_d (m): (n, 3); loop_closure (m): (n,).
+    """
+
+    controller: str
+    t: Array
+    q: Array
+    q_d: Array
+    qdot: Array
+    qdot_d: Array
+    qddot: Array
+    qddot_d: Array
+    tau: Array
+    tau_command: Array
+    gains: Array
+    disturbance: Array
+    p: Array
+    p_d: Array
+    loop_closure: Array
+    status: Literal["complete", "diverged"] = "complete"
+    message: str = ""
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return len(self.t)
+
+    @property
+    def complete(self) -> bool:
+        return self.status == "complete"
+
+
+@dataclass
+class RecordingContents:
+    """What read_recording returns.
+
+    runs: by controller name, in the order they were written. complete is False when the file
+    had to be read without its footer (a writer that never closed, or a cut file) and missing
+    names the runs that could not be recovered from it.
+    """
+
+    path: Path
+    scenario: dict[str, Any]
+    metrics: dict[str, Any]
+    runs: dict[str, RunSignals]
+    complete: bool = True
+    missing: tuple[str, ...] = field(default_factory=tuple)
+
+
+@dataclass
+class _Collected:
+    properties: dict[str, str] = field(default_factory=dict)
+    # entity path (without the leading "/") -> list of (time ns, values) pieces
+    scalars: dict[str, list[tuple[NDArray[np.int64], Array]]] = field(default_factory=dict)
+
+
+def _list_values(column: pa.ChunkedArray | pa.Array) -> pa.Array:
+    if isinstance(column, pa.ChunkedArray):
+        column = column.combine_chunks()
+    return column
+
+
+def _collect(chunks: Iterable[Any], out: _Collected) -> None:
+    """Gather properties and scalar columns from chunks (rerun.chunk.Chunk)."""
+    for chunk in chunks:
+        entity = chunk.entity_path.lstrip("/")
+        batch = chunk.to_record_batch()
+        names = batch.schema.names
+        if entity.startswith("__properties/") and "json" in names:
+            values = _list_values(batch.column("json")).to_pylist()
+            for row in values:
+                if row:
+                    out.properties[entity.removeprefix("__properties/")] = row[-1]
+        elif "Scalars:scalars" in names and TIMELINE in names and entity.startswith("runs/"):
+            column = _list_values(batch.column("Scalars:scalars"))
+            offsets = np.asarray(column.offsets)
+            if np.any(np.diff(offsets) != 1):
+                raise RecordingError(f"{entity}: expected one scalar per row")
+            values = np.asarray(column.flatten().to_numpy(zero_copy_only=False), dtype=np.float64)
+            time = _list_values(batch.column(TIMELINE)).cast(pa.int64())
+            ns = np.asarray(time.to_numpy(zero_copy_only=False), dtype=np.int64)
+            out.scalars.setdefault(entity, []).append((ns, values))
+
+
+def _salvage(data: bytes, target: Path) -> bool:
+    """Write to target the prefix of data made of whole messages; False if none."""
+    if data[:4] != _RRD_MAGIC or len(data) < _RRD_HEADER:
+        return False
+    off, end = _RRD_HEADER, _RRD_HEADER
+    while off + _RRD_FRAME.size <= len(data):
+        kind, length = _RRD_FRAME.unpack_from(data, off)
+        if kind == 0 or off + _RRD_FRAME.size + length > len(data):
+            break
+        off += _RRD_FRAME.size + length
+        end = off
+    if end == _RRD_HEADER:
+        return False
+    target.write_bytes(data[:end])
+    return True
+
+
+def _read_chunks(path: Path) -> tuple[_Collected, bool]:
+    """All properties and scalar columns of the file's recording; (collected, complete).
+
+    In order: the indexed store (needs the footer); else the file's messages in order (a
+    writer that never closed: no footer, but whole messages); else the whole messages of a
+    cut file, salvaged into a temporary copy. rerun-sdk 0.41 may report a cut file from the
+    RrdReader constructor or only from its first use, so every step is attempted as a whole.
+    """
+    with open(path, "rb") as fh:
+        if fh.read(len(_RRD_MAGIC)) != _RRD_MAGIC:
+            raise RecordingError(f"{path}: not an .rrd file")
+    with warnings.catch_warnings():
+        # "RRD file has no footer/manifest": expected for a writer that never closed.
+        warnings.simplefilter("ignore", RerunWarning)
+        errors: list[str] = []
+        for complete, attempt in ((True, _read_store), (False, _read_stream)):
+            out = _Collected()
+            try:
+                attempt(path, out)
+                return out, complete
+            except RecordingError:
+                raise
+            except Exception as exc:
+                errors.append(f"{type(exc).__name__}: {exc}")
+        out = _Collected()
+        with tempfile.TemporaryDirectory() as tmp:
+            trimmed = Path(tmp) / "salvaged.rrd"
+            if _salvage(path.read_bytes(), trimmed):
+                try:
+                    _read_stream(trimmed, out)
+                except RecordingError:
+                    raise
+                except Exception as exc:  # a damaged message: what came before it is kept
+                    errors.append(f"{type(exc).__name__}: {exc}")
+        if not out.properties and not out.scalars:
+            raise RecordingError(f"{path}: unreadable .rrd file ({errors[-1]})")
+        return out, False
+
+
+def _read_store(path: Path, out: _Collected) -> None:
+    reader = rr.chunk.RrdReader(path)
+    if not reader.recordings():
+        raise RecordingError(f"{path}: the .rrd file holds no recording")
+    _collect(reader.store().stream(), out)
+
+
+def _read_stream(path: Path, out: _Collected) -> None:
+    _collect(rr.chunk.RrdReader(path).stream(), out)
+
+
+def _signal(collected: _Collected, entity: str, n: int) -> Array | None:
+    pieces = collected.scalars.get(entity)
+    if n == 0:
+        return np.zeros(0)
+    if not pieces:
+        return None
+    ns = np.concatenate([p[0] for p in pieces])
+    values = np.concatenate([p[1] for p in pieces])
+    order = np.argsort(ns, kind="stable")
+    values = values[order]
+    return values if len(values) == n else None
+
+
+def _run_signals(collected: _Collected, run: dict[str, Any]) -> RunSignals | None:
+    """A run's signals, or None if any of them is missing or incomplete."""
+    base = run_entity(str(run["entity"]))
+    n = int(run["n"])
+
+    def get(suffix: str) -> Array | None:
+        return _signal(collected, f"{base}/{suffix}", n)
+
+    t = get("t")
+    if t is None:
+        return None
+    arrays: dict[str, Array] = {}
+    for name in _VECTOR_FIELDS:
+        cols = [get(f"joint_{i}/{name}") for i in (1, 2, 3)]
+        if any(c is None for c in cols):
+            return None
+        arrays[name] = np.stack(cols, axis=1).reshape(n, 3)  # type: ignore[arg-type]
+    gains = np.zeros((n, 3, 3))
+    for i in range(3):
+        for k, gain in enumerate(_GAIN_NAMES):
+            col = get(f"joint_{i + 1}/{gain}")
+            if col is None:
+                return None
+            gains[:, i, k] = col
+    disturbance = np.zeros((n, 9))
+    for k, part in enumerate(_DISTURBANCE_PARTS):
+        col = get(f"disturbance/{part}")
+        if col is None:
+            return None
+        disturbance[:, k] = col
+    p, p_d = np.zeros((n, 3)), np.zeros((n, 3))
+    for k, axis in enumerate(_AXES):
+        cp, cd = get(f"cartesian/{axis}/p"), get(f"cartesian/{axis}/p_d")
+        if cp is None or cd is None:
+            return None
+        p[:, k], p_d[:, k] = cp, cd
+    loop = get("loop_closure")
+    if loop is None:
+        return None
+    status = run.get("status", "complete")
+    return RunSignals(
+        controller=str(run["controller"]),
+        t=t,
+        gains=gains,
+        disturbance=disturbance,
+        p=p,
+        p_d=p_d,
+        loop_closure=loop,
+        status="diverged" if status == "diverged" else "complete",
+        message=str(run.get("message", "")),
+        **arrays,
+    )
+
+
+def _property(collected: _Collected, path: Path, name: str) -> Any:
+    text = collected.properties.get(name)
+    if text is None:
+        raise RecordingError(f"{path}: no {name!r} property: not a delta_sim recording or cut")
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise RecordingError(f"{path}: the {name!r} property is not valid JSON") from exc
+
+
+def read_recording(path: Path) -> RecordingContents:
+    """Read a recording written by write_recording: scenario, metrics and every run's signals.
+
+    Headless (no viewer, no server). Signals come back bit-equal to the RunResult's (t
+    included: it is stored as a float64 series beside the nanosecond timeline). A file
+    without a footer (its writer never closed) or cut short is read message by message: the
+    runs it holds entirely are returned and the others listed in ``missing``. Raises
+    RecordingError, naming the file, for a missing, foreign, corrupt or unreadable file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise RecordingError(f"{path}: no such recording file")
+    collected, complete = _read_chunks(path)
+    header = _property(collected, path, "delta_sim")
+    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise RecordingError(f"{path}: not a delta_sim recording")
+    if header.get("version") != FORMAT_VERSION:
+        raise RecordingError(
+            f"{path}: recording format version {header.get('version')!r}, "
+            f"this reader knows version {FORMAT_VERSION}"
+        )
+    scenario = _property(collected, path, "scenario")
+    metrics = _property(collected, path, "metrics")
+    runs: dict[str, RunSignals] = {}
+    missing: list[str] = []
+    for run in header.get("runs", []):
+        signals = _run_signals(collected, run)
+        if signals is None:
+            missing.append(str(run["controller"]))
+        else:
+            runs[signals.controller] = signals
+    if missing and complete:
+        raise RecordingError(f"{path}: corrupt recording: no complete signals for {missing}")
+    return RecordingContents(
+        path=path,
+        scenario=scenario,
+        metrics=metrics,
+        runs=runs,
+        complete=complete and not missing,
+        missing=tuple(missing),
+    )
