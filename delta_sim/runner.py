@@ -1,8 +1,9 @@
 """Runs a scenario: every controller on a fresh plant state, metrics, and the two output files.
 
-scenario -> plant + model + controller -> simulation.simulate -> metrics + recording. Output
-files are written beside their final name and renamed into place, so an earlier result is only
-replaced by a complete new one.
+scenario -> plant + model + controller -> simulation.simulate -> metrics + recording. Both
+output files are staged beside their final names, fsynced and verified, and only then renamed
+into place together (delta_sim.atomic), so an earlier result is only ever replaced by a complete
+new one; a write failure raises OutputError naming the file and the cause.
 """
 
 from __future__ import annotations
@@ -11,7 +12,6 @@ import json
 import os
 import platform
 import sys
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import metadata
@@ -20,16 +20,13 @@ from typing import Any
 
 from tqdm import tqdm
 
+from delta_sim.atomic import OutputError, commit, stage_bytes, write_bytes_atomic
 from delta_sim.metrics import RunMetrics, metrics_of
 from delta_sim.plant import Plant
 from delta_sim.scenario import Scenario
 from delta_sim.simulation import RunResult, simulate
 
 __all__ = ["OutputError", "ScenarioOutcome", "package_versions", "run_scenario"]
-
-
-class OutputError(OSError):
-    """The output folder or files cannot be written."""
 
 
 @dataclass
@@ -66,23 +63,14 @@ def _writable_dir(out_dir: Path) -> None:
         raise OutputError(f"output folder {out_dir} is not a writable folder")
 
 
+def metrics_json(document: dict[str, Any]) -> bytes:
+    """The .metrics.json content: indented JSON, UTF-8, one trailing newline."""
+    return (json.dumps(document, indent=2) + "\n").encode("utf-8")
+
+
 def write_json_atomic(path: Path, data: dict[str, Any]) -> Path:
-    """Write JSON beside path, then rename it into place."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        os.chmod(tmp, 0o666 & ~umask)
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(data, f, indent=2)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    """Write JSON to path through delta_sim.atomic (staged, verified, renamed)."""
+    return write_bytes_atomic(path, metrics_json(data))
 
 
 def metrics_document(
@@ -108,7 +96,7 @@ def run_scenario(
     show_progress None: a progress bar on a terminal only, and only for runs longer than a
     moment. Divergence never raises: the run is kept, marked incomplete.
     """
-    from delta_sim.recording import write_recording
+    from delta_sim.recording.writer import stage_recording
 
     _writable_dir(out_dir)
     plant = Plant(scenario.plant_spec())
@@ -148,11 +136,17 @@ def run_scenario(
     document = metrics_document(scenario, source, metrics)
     rrd_path = out_dir / f"{scenario.name}.rrd"
     metrics_path = out_dir / f"{scenario.name}.metrics.json"
-    try:
-        write_recording(
+    # Both files are staged and verified before either replaces an earlier one.
+    staged = [
+        stage_recording(
             rrd_path, scenario.name, document["scenario"], document, results, plant.model
         )
-        write_json_atomic(metrics_path, document)
-    except OSError as exc:
-        raise OutputError(f"cannot write results to {out_dir}: {exc}") from None
+    ]
+    try:
+        staged.append(stage_bytes(metrics_path, metrics_json(document)))
+        commit(staged)
+    except BaseException:
+        for f in staged:
+            f.discard()
+        raise
     return ScenarioOutcome(scenario, results, metrics, rrd_path, metrics_path)

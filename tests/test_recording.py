@@ -20,7 +20,8 @@ import pytest
 import rerun as rr
 import rerun.blueprint as rrb
 
-from delta_sim import PAPER_PARAMS, recording, trajectory
+from delta_sim import PAPER_PARAMS, atomic, recording, trajectory
+from delta_sim.atomic import OutputError
 from delta_sim.control import ComputedTorque, Gains
 from delta_sim.plant import Plant, PlantSpec
 from delta_sim.recording import RecordingError, make_blueprint, read_recording, write_recording
@@ -263,7 +264,9 @@ def test_failure_midway_keeps_the_earlier_file_and_leaves_no_temp(
         return real(*args, **kwargs)
 
     monkeypatch.setattr(recording.writer, "_log_run", failing)
-    with pytest.raises(RuntimeError, match="disk on fire"):
+    # A writer's RuntimeError (rerun's "File-writer thread shut down prematurely") is an
+    # output error naming the file and the cause.
+    with pytest.raises(OutputError, match=r"cannot write .*s\.rrd: disk on fire"):
         write_recording(path, "s", {"other": 1}, {}, results, plant.model)
     assert len(calls) == 2
     assert path.read_bytes() == before
@@ -275,8 +278,8 @@ def test_failure_at_the_final_rename_leaves_no_file(tmp_path, results, plant, mo
     def no_replace(src, dst):
         raise OSError("rename refused")
 
-    monkeypatch.setattr(recording.writer.os, "replace", no_replace)
-    with pytest.raises(OSError, match="rename refused"):
+    monkeypatch.setattr(atomic.os, "replace", no_replace)
+    with pytest.raises(OutputError, match="rename refused"):
         write_recording(tmp_path / "new.rrd", "s", {}, {}, results, plant.model)
     assert list(tmp_path.iterdir()) == []
 

@@ -44,7 +44,13 @@ from delta_sim.recording.layout import (
     run_entity,
 )
 
-__all__ = ["RecordingContents", "RecordingError", "RunSignals", "read_recording"]
+__all__ = [
+    "RecordingContents",
+    "RecordingError",
+    "RunSignals",
+    "read_recording",
+    "verify_complete",
+]
 
 # .rrd framing as written by rerun-sdk 0.41 (checked on its files, not a documented API): a
 # 12-byte stream header starting with b"RRF2", then messages of (u64 kind, u64 length,
@@ -52,6 +58,10 @@ __all__ = ["RecordingContents", "RecordingError", "RunSignals", "read_recording"
 _RRD_MAGIC = b"RRF2"
 _RRD_HEADER = 12
 _RRD_FRAME = struct.Struct("<QQ")
+# A closed file ends with the manifest (the payload of the kind-0 message) and a 32-byte
+# trailer: (u64 manifest offset, u64 manifest length, u32 checksum, b"RRF2FOOT", u32 version).
+_RRD_TRAILER = struct.Struct("<QQI8sI")
+_RRD_FOOTER_MAGIC = b"RRF2FOOT"
 
 
 class RecordingError(ValueError):
@@ -145,6 +155,66 @@ def _collect(chunks: Iterable[Any], out: _Collected) -> None:
             time = _list_values(batch.column(TIMELINE)).cast(pa.int64())
             ns = np.asarray(time.to_numpy(zero_copy_only=False), dtype=np.int64)
             out.scalars.setdefault(entity, []).append((ns, values))
+
+
+def _footer_problem(path: Path) -> str | None:
+    """Why the file is not a complete, closed .rrd (by its framing alone), or None.
+
+    Checks the trailer, that the manifest it points to ends the file, and that the messages
+    from the stream header on are whole and lead exactly to the end-of-stream message that
+    holds the manifest. Reads only the 16-byte message headers.
+    """
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        if fh.read(len(_RRD_MAGIC)) != _RRD_MAGIC:
+            return "not an .rrd file"
+        if size < _RRD_HEADER + _RRD_FRAME.size + _RRD_TRAILER.size:
+            return f"cut short: {size} bytes, no footer"
+        fh.seek(size - _RRD_TRAILER.size)
+        offset, length, _, magic, _ = _RRD_TRAILER.unpack(fh.read(_RRD_TRAILER.size))
+        if magic != _RRD_FOOTER_MAGIC:
+            return "no footer (cut short, or its writer never closed it)"
+        if offset + length + _RRD_TRAILER.size != size:
+            return "the footer does not match the file size"
+        pos = _RRD_HEADER
+        while True:
+            fh.seek(pos)
+            head = fh.read(_RRD_FRAME.size)
+            if len(head) < _RRD_FRAME.size:
+                return f"a message header is cut at byte {pos}"
+            kind, frame_length = _RRD_FRAME.unpack(head)
+            if kind == 0:
+                break
+            pos += _RRD_FRAME.size + frame_length
+            if pos > offset:
+                return f"a message runs past the manifest (byte {pos} > {offset})"
+        if pos + _RRD_FRAME.size != offset or frame_length != length:
+            return "the end-of-stream message does not hold the manifest the footer names"
+    return None
+
+
+def verify_complete(path: Path) -> None:
+    """Raise RecordingError unless path is a complete, closed .rrd that rerun reads back.
+
+    The framing check (``_footer_problem``) and rerun-sdk's own reader: ``RrdReader(path)``
+    with its "no footer" warning treated as an error, at least one recording, and its indexed
+    store loaded (about 3 ms per MB).
+    """
+    path = Path(path)
+    problem = _footer_problem(path)
+    if problem is not None:
+        raise RecordingError(f"{path}: {problem}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RerunWarning)
+            reader = rr.chunk.RrdReader(path)
+            if not reader.recordings():
+                raise RecordingError(f"{path}: the .rrd file holds no recording")
+            reader.store()
+    except RecordingError:
+        raise
+    except Exception as exc:
+        raise RecordingError(f"{path}: rerun cannot read it back: {exc}") from None
 
 
 def _salvage(data: bytes, target: Path) -> bool:

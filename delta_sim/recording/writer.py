@@ -2,14 +2,14 @@
 
 The file format is described in docs/recording.md. Time series go out with one
 ``send_columns`` per signal (never one log per sample); the robot is drawn at the display rate
-from the poses a RunResult keeps. The file is written to a temporary file beside the target and
-renamed into place only once closed and fsynced.
+from the poses a RunResult keeps. The file is staged beside the target, fsynced and verified
+(its footer is there and it reads back) before it is renamed into place (delta_sim.atomic).
 """
 
 from __future__ import annotations
 
+import errno
 import json
-import os
 import uuid
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,6 +21,7 @@ import rerun as rr
 from numpy.typing import NDArray
 from rerun.error_utils import catch_and_log_exceptions
 
+from delta_sim import atomic
 from delta_sim._types import Array
 from delta_sim.recording.blueprint import make_blueprint
 from delta_sim.recording.geometry import _geom_archetypes, _xyzw
@@ -36,9 +37,10 @@ from delta_sim.recording.layout import (
     _series_style,
     run_entity,
 )
+from delta_sim.recording.reader import RecordingError, verify_complete
 from delta_sim.simulation import RunResult
 
-__all__ = ["write_recording"]
+__all__ = ["stage_recording", "write_recording"]
 
 
 def _json_default(value: object) -> Any:
@@ -220,10 +222,26 @@ def write_recording(
 
     results: each controller's RunResult (complete, or truncated() when diverged), with unique
     controller names; model: the MuJoCo model they ran on (for the bodies' geoms). scenario and
-    metrics must be JSON-compatible (see the module docstring). The file is written to a
-    temporary file in the same directory and moved onto path only once closed, so a failure
-    never leaves a partial file under path and an earlier file there survives it.
+    metrics must be JSON-compatible (see docs/recording.md). The file is staged beside path,
+    verified and renamed into place (delta_sim.atomic), so a failure never leaves a partial
+    file under path and an earlier file there survives it byte for byte. Raises
+    delta_sim.atomic.OutputError (naming the file and the cause) when it cannot be written.
     """
+    atomic.commit([stage_recording(path, scenario_name, scenario, metrics, results, model)])
+    return Path(path)
+
+
+def stage_recording(
+    path: Path,
+    scenario_name: str,
+    scenario: dict[str, Any],
+    metrics: dict[str, Any],
+    results: Sequence[RunResult],
+    model: mujoco.MjModel,
+) -> atomic.StagedFile:
+    """Write the recording to a verified temporary file beside path, not yet renamed into place:
+    commit it with delta_sim.atomic.commit (together with other files of the same result).
+    Bad input raises ValueError or TypeError before anything is written."""
     path = Path(path)
     names = [r.controller for r in results]
     _entity_parts(names)  # unique names, before anything is written
@@ -237,22 +255,22 @@ def write_recording(
     blueprint = make_blueprint(names, _fuzzy_runs(results))
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
-    try:
-        rec.save(tmp, default_blueprint=blueprint)
-        _log_recording(rec, scenario_name, scenario_json, metrics_json, results, model)
-        rec.flush()
-        rec.disconnect()  # closes the file sink: writes the footer
-        if not tmp.is_file():
-            raise OSError(f"rerun did not write {tmp}")
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
+
+    def produce(target: Path) -> None:
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
         try:
-            rec.disconnect()
+            rec.save(target, default_blueprint=blueprint)
+            _log_recording(rec, scenario_name, scenario_json, metrics_json, results, model)
+            rec.flush()
         finally:
-            tmp.unlink(missing_ok=True)
-        raise
-    return path
+            rec.disconnect()  # closes the file sink: writes the footer
+
+    return atomic.stage_stream(path, produce, _verify)
+
+
+def _verify(tmp: Path) -> None:
+    """The staged file is a complete .rrd (footer present, every message whole, reads back)."""
+    try:
+        verify_complete(tmp)
+    except RecordingError as exc:
+        raise OSError(errno.EIO, f"the written file is incomplete or unreadable ({exc})") from None

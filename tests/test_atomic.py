@@ -1,0 +1,139 @@
+"""Verified atomic output: a full disk or a failing writer never replaces a good result.
+
+The real test mounts a small tmpfs (the tests run as root on the project's machines; elsewhere
+they are skipped with the reason) and fills it so that the second run's write fails at several
+points of the .rrd and at the .metrics.json; the earlier files must come out byte-identical,
+no temporary file may be left, and the command must exit 4 naming the file and the cause.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import subprocess
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from delta_sim import atomic
+from delta_sim.cli import main
+from delta_sim.recording import read_recording
+
+ROOT = Path(__file__).parent.parent
+SCENARIO = ROOT / "scenarios" / "faults.yaml"
+PAGE = 4096
+
+
+def test_failing_writer_keeps_the_earlier_file_and_leaves_no_temporary(tmp_path) -> None:
+    target = tmp_path / "result.json"
+    target.write_bytes(b"earlier")
+
+    def write(tmp: Path) -> int:
+        tmp.write_bytes(b"half")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    with pytest.raises(atomic.OutputError, match=r"cannot write .*result.json: No space left"):
+        atomic.write_atomic(target, write)
+    assert target.read_bytes() == b"earlier"
+    assert [p.name for p in tmp_path.iterdir()] == ["result.json"]
+
+
+def test_a_short_file_or_a_failed_check_is_never_renamed_into_place(tmp_path) -> None:
+    target = tmp_path / "x.bin"
+    target.write_bytes(b"earlier")
+    with pytest.raises(atomic.OutputError, match="3 bytes on disk instead of the 10 written"):
+        atomic.write_atomic(target, lambda tmp: tmp.write_bytes(b"abc") and 10)
+
+    def bad(tmp: Path) -> None:
+        raise OSError(errno.EIO, "footer missing")
+
+    with pytest.raises(atomic.OutputError, match="footer missing"):
+        atomic.write_atomic(target, lambda tmp: tmp.write_bytes(b"abc"), bad)
+    assert target.read_bytes() == b"earlier"
+    assert [p.name for p in tmp_path.iterdir()] == ["x.bin"]
+    atomic.write_bytes_atomic(target, b"new")
+    assert target.read_bytes() == b"new"
+
+
+def test_staged_files_are_listed_until_committed_so_an_interrupt_can_remove_them(
+    tmp_path,
+) -> None:
+    staged = atomic.stage_bytes(tmp_path / "a.json", b"{}")
+    assert staged.tmp.is_file() and staged.tmp.parent == tmp_path
+    atomic.discard_live()
+    assert not staged.tmp.exists() and not (tmp_path / "a.json").exists()
+    staged = atomic.stage_bytes(tmp_path / "a.json", b"{}")
+    atomic.commit([staged])
+    atomic.discard_live()
+    assert (tmp_path / "a.json").read_bytes() == b"{}"
+
+
+@pytest.fixture
+def small_disk(tmp_path) -> Iterator[Path]:
+    """A 6 MiB tmpfs of its own, unmounted afterwards."""
+    mount_point = tmp_path / "disk"
+    mount_point.mkdir()
+    proc = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=6m", "tmpfs", str(mount_point)],
+        capture_output=True,
+        text=True,
+    )
+    if proc.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here (needs root): {proc.stderr.strip()}")
+    try:
+        yield mount_point
+    finally:
+        subprocess.run(["umount", "-l", str(mount_point)], check=False)
+
+
+def _free(folder: Path) -> int:
+    st = os.statvfs(folder)
+    return st.f_bavail * st.f_frsize
+
+
+def _fill_to(folder: Path, free: int) -> Path:
+    """Leave exactly `free` bytes (a whole number of pages) on folder's device."""
+    filler = folder / "filler"
+    filler.write_bytes(b"")
+    with open(filler, "wb") as fh:
+        fh.write(b"\0" * (_free(folder) - free))
+    assert _free(folder) == free
+    return filler
+
+
+def test_a_full_disk_at_any_point_of_the_write_exits_4_and_keeps_earlier_files(
+    small_disk, capsys
+) -> None:
+    out = small_disk / "runs"
+    args = ["run", str(SCENARIO), "--out", str(out), "--duration", "0.3", "--no-progress"]
+    assert main(args) == 0
+    rrd, js = out / "faults.rrd", out / "faults.metrics.json"
+    before = rrd.read_bytes(), js.read_bytes()
+    rrd_pages = -(-len(before[0]) // PAGE)
+    capsys.readouterr()
+    # Free space at which the second write runs out: none, inside the .rrd (several points),
+    # and just enough for the .rrd but not the .metrics.json.
+    cases = [
+        0,
+        PAGE,
+        *(int(f * rrd_pages) * PAGE for f in (0.1, 0.3, 0.6, 0.9)),
+        (rrd_pages + 1) * PAGE,
+    ]
+    for free in cases:
+        filler = _fill_to(small_disk, free)
+        assert main(args) == 4, free
+        err = capsys.readouterr().err
+        line = err.strip().splitlines()[-1]
+        assert line.startswith("delta_sim: error: cannot write "), err
+        assert str(rrd) in line or str(js) in line, line
+        assert "No space left on device" in line or "full" in line or "shut down" in line, line
+        if free == cases[-1]:
+            assert str(js) in line, line
+        assert (rrd.read_bytes(), js.read_bytes()) == before, free
+        assert sorted(p.name for p in out.iterdir()) == [js.name, rrd.name], free
+        filler.unlink()
+    assert read_recording(rrd).runs.keys() == {"pd", "pid"}
+    # With room again the same command replaces both files.
+    assert main(args) == 0
+    assert rrd.read_bytes() != before[0]
