@@ -1,7 +1,11 @@
-"""`python -m delta_sim`: see delta_sim.cli."""
+"""`python -m delta_sim`: see delta_sim.cli. Interrupts are handled first (delta_sim.interrupts)."""
 
-import sys
+from delta_sim import interrupts
 
-from delta_sim.cli import main
+interrupts.install()
+
+import sys  # noqa: E402
+
+from delta_sim.cli import main  # noqa: E402
 
 sys.exit(main())

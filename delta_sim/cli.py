@@ -19,7 +19,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-__all__ = ["EXIT_CODES", "main"]
+__all__ = ["EXIT_CODES", "main", "script"]
 
 EXIT_OK, EXIT_DIVERGED, EXIT_USAGE, EXIT_SCENARIO, EXIT_OUTPUT, EXIT_RECORDING = 0, 1, 2, 3, 4, 5
 EXIT_CODES = {
@@ -184,6 +184,14 @@ def _cmd_schema(args: argparse.Namespace) -> int:
 
     print(json.dumps(Scenario.model_json_schema(), indent=2))
     return EXIT_OK
+
+
+def script() -> int:
+    """The `delta-sim` console script: main() with interrupts handled as by `python -m`."""
+    from delta_sim import interrupts
+
+    interrupts.install()
+    return main()
 
 
 def main(argv: Sequence[str] | None = None) -> int:

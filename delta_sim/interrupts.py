@@ -1,0 +1,42 @@
+"""Ctrl-C and SIGTERM at any instant: a one-line message, exit 130 (SIGINT) or 143 (SIGTERM).
+
+Installed by ``python -m delta_sim`` before anything heavy is imported (see delta_sim/__init__.py
+and __main__.py), so an interrupt during the imports of mujoco, rerun and numpy, the model
+compilation, the simulation or the writing ends the command the same way: no traceback, no
+``ImportError: initialization failed`` from inside an extension module, and no signal lost.
+
+The handler does not raise into whatever is running (an exception inside an extension's
+initialisation or a rerun call is what turned interrupts into tracebacks). It removes the
+temporary files staged by delta_sim.atomic (earlier results are only ever replaced by a rename,
+which atomic.commit performs with these signals blocked), writes one line to stderr and ends
+the process with os._exit. Only the standard library is imported here.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from types import FrameType
+
+__all__ = ["EXIT_SIGINT", "EXIT_SIGTERM", "install"]
+
+EXIT_SIGINT = 128 + signal.SIGINT  # 130
+EXIT_SIGTERM = 128 + signal.SIGTERM  # 143
+
+
+def _handler(signum: int, frame: FrameType | None) -> None:
+    atomic = sys.modules.get("delta_sim.atomic")
+    if atomic is not None:
+        atomic.discard_live()
+    name = "SIGTERM" if signum == signal.SIGTERM else "SIGINT"
+    try:
+        os.write(2, f"delta_sim: interrupted ({name}); earlier results are unchanged\n".encode())
+    finally:
+        os._exit(128 + signum)
+
+
+def install() -> None:
+    """Make SIGINT and SIGTERM end the process cleanly (idempotent; main thread only)."""
+    signal.signal(signal.SIGINT, _handler)
+    signal.signal(signal.SIGTERM, _handler)

@@ -1,0 +1,53 @@
+"""Ctrl-C and SIGTERM at any instant of a real `python -m delta_sim run`: exit 130 / 143, one
+line saying "interrupted", no traceback, earlier results byte-identical, no temporary left."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from delta_sim.interrupts import EXIT_SIGINT, EXIT_SIGTERM
+from delta_sim.recording import read_recording
+
+ROOT = Path(__file__).parent.parent
+SCENARIO = str(ROOT / "scenarios" / "disturbance.yaml")
+
+# Instants (s after the process starts) spread over the imports (~0.1-1 s), the model
+# compilation and reference check, the simulation; signals alternate SIGINT / SIGTERM.
+INSTANTS = (0.05, 0.12, 0.25, 0.4, 0.6, 0.85, 1.1, 1.4, 1.8, 2.3, 3.0)
+
+
+def _start(out: str, cwd: Path, duration: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "delta_sim", "run", SCENARIO, "--out", out, "--duration", duration],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def test_a_signal_at_any_instant_exits_130_or_143_and_keeps_earlier_files(tmp_path) -> None:
+    first = _start("out", tmp_path, "0.2")
+    assert first.wait(120) == 0, first.stderr.read() if first.stderr else ""
+    out = tmp_path / "out"
+    rrd, js = out / "disturbance.rrd", out / "disturbance.metrics.json"
+    before = rrd.read_bytes(), js.read_bytes()
+    for k, instant in enumerate(INSTANTS):
+        sig = signal.SIGINT if k % 2 == 0 else signal.SIGTERM
+        proc = _start("out", tmp_path, "30")
+        time.sleep(instant)
+        proc.send_signal(sig)
+        _, stderr = proc.communicate(timeout=60)
+        expected = EXIT_SIGINT if sig == signal.SIGINT else EXIT_SIGTERM
+        assert proc.returncode == expected, (instant, sig, proc.returncode, stderr)
+        assert "Traceback" not in stderr, (instant, stderr)
+        lines = [line for line in stderr.splitlines() if line.strip()]
+        assert lines[-1].startswith("delta_sim: interrupted"), (instant, stderr)
+        assert sum("interrupted" in line for line in lines) == 1, (instant, stderr)
+        assert (rrd.read_bytes(), js.read_bytes()) == before, instant
+        assert sorted(p.name for p in out.iterdir()) == [js.name, rrd.name], instant
+    assert read_recording(rrd).runs.keys() == {"pd", "pid", "fuzzy_pd", "fuzzy_pid"}
