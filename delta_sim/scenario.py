@@ -10,19 +10,30 @@ All quantities are SI: m, rad, s, kg, N, N.m; gains in 1/s^2 (kp), 1/s^3 (ki), 1
 
 from __future__ import annotations
 
+import reprlib
 from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidatorFunctionWrapHandler,
+    WrapValidator,
+    field_validator,
+    model_validator,
+)
 
 from delta_sim import kinematics, trajectory
 from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains, SupervisorScaling
 from delta_sim.disturbance import Disturbance, Profile
 from delta_sim.fuzzy import FuzzySystem
 from delta_sim.initial import InitialCondition
+from delta_sim.limits import TIMESTEP_MAX, TIMESTEP_MIN, check_size, control_steps
 from delta_sim.params import Masses, RobotParams
 from delta_sim.plant import PlantSpec
 from delta_sim.simulation import (
@@ -39,18 +50,39 @@ __all__ = [
     "ControllerSpec",
     "Scenario",
     "ScenarioError",
+    "check_reference",
     "load_scenario",
     "parse_scenario",
+    "reference_problem",
 ]
 
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Finite = Annotated[float, Field(allow_inf_nan=False)]
-Vector3 = tuple[Finite, Finite, Finite]
-PerJoint = NonNegFloat | tuple[NonNegFloat, NonNegFloat, NonNegFloat]
 
 
-CHECK_PERIOD = 0.01  # s, grid on which references are checked against the workspace
+def _one_message(message: str) -> Any:
+    """A validator that replaces the inner type's errors (several, for a union) by one."""
+
+    def wrap(value: Any, handler: ValidatorFunctionWrapHandler) -> Any:
+        try:
+            return handler(value)
+        except ValidationError:
+            raise ValueError(message) from None
+
+    return WrapValidator(wrap)
+
+
+Vector3 = Annotated[
+    tuple[Finite, Finite, Finite], _one_message("must be three finite numbers [x, y, z]")
+]
+PerJoint = Annotated[
+    NonNegFloat | tuple[NonNegFloat, NonNegFloat, NonNegFloat],
+    _one_message("must be >= 0 (one finite number, or three: one per joint)"),
+]
+MAX_ITEMS = 64  # runs, disturbances, faults of one kind
+MAX_DEPTH = 12  # nesting of a scenario document (the schema needs 6)
+CHECK_CHUNK = 100_000  # reference points checked per vectorised call (bounds its memory)
 
 
 class ScenarioError(ValueError):
@@ -275,8 +307,8 @@ class FaultsSection(_Strict):
     """Faults injected into the plant during every run (saturation is plant.torque_limit,
     sensor faults are noise: std and bias, torque disturbances are disturbances:)."""
 
-    payload_changes: list[PayloadChangeSection] = []
-    actuator_losses: list[ActuatorLossSection] = []
+    payload_changes: Annotated[list[PayloadChangeSection], Field(max_length=MAX_ITEMS)] = []
+    actuator_losses: Annotated[list[ActuatorLossSection], Field(max_length=MAX_ITEMS)] = []
 
 
 class LimitsSection(_Strict):
@@ -290,12 +322,12 @@ class Scenario(_Strict):
     platform, or not used."""
 
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_\-]+$")]
-    description: str = ""
+    description: Annotated[str, Field(max_length=4000)] = ""
     duration: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)]
-    timestep: Annotated[float, Field(gt=0, le=0.01, allow_inf_nan=False)] = 0.001
-    control_rate: Annotated[float, Field(gt=0, le=100_000, allow_inf_nan=False)] = 1000.0
-    display_rate: Annotated[float, Field(gt=0, le=1000, allow_inf_nan=False)] = 50.0
-    seed: Annotated[int, Field(ge=0)] = 0
+    timestep: Annotated[float, Field(ge=TIMESTEP_MIN, le=TIMESTEP_MAX, allow_inf_nan=False)] = 0.001
+    control_rate: Annotated[float, Field(ge=0.1, le=100_000, allow_inf_nan=False)] = 1000.0
+    display_rate: Annotated[float, Field(ge=0.01, le=1000, allow_inf_nan=False)] = 50.0
+    seed: Annotated[int, Field(ge=0, lt=2**64)] = 0
     branch: Literal["out", "in"] = "out"
     hold_compensation: bool = True
     singularity_margin: Annotated[float, Field(gt=0, lt=1)] = 0.1
@@ -303,8 +335,8 @@ class Scenario(_Strict):
     model: ModelSection = ModelSection()
     trajectory: TrajectorySection
     initial: InitialSection = InitialSection()
-    controllers: Annotated[list[ControllerSpec], Field(min_length=1)]
-    disturbances: list[DisturbanceSection] = []
+    controllers: Annotated[list[ControllerSpec], Field(min_length=1, max_length=MAX_ITEMS)]
+    disturbances: Annotated[list[DisturbanceSection], Field(max_length=MAX_ITEMS)] = []
     paper_disturbance_reading: Literal["joint_torque", "platform_torque", "none"] = "none"
     noise: NoiseSection = NoiseSection()
     faults: FaultsSection = FaultsSection()
@@ -321,13 +353,33 @@ class Scenario(_Strict):
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
-        physics_substeps(1.0 / self.control_rate, self.timestep)
+        try:
+            physics_substeps(1.0 / self.control_rate, self.timestep)
+        except ValueError as exc:
+            rate = 1.0 / self.timestep
+            raise ValueError(
+                f"{exc}; allowed: {rate:g} Hz divided by a whole number "
+                f"({', '.join(f'{rate / k:g}' for k in (1, 2, 4, 5, 10))}, ... Hz)"
+            ) from None
         targets = {d.target for d in self.disturbances}
         reading = self.paper_disturbance_reading
         if reading != "none" and reading not in targets:
             raise ValueError(
                 f"paper_disturbance_reading is {reading!r} but no disturbance has that target"
             )
+        return self
+
+    @model_validator(mode="after")
+    def _runnable(self) -> Scenario:
+        """Within the limits (delta_sim.limits) and every reference point the run evaluates
+        reachable and away from singularities: the same checks for a file and for Python."""
+        check_size(
+            self.duration, self.timestep, self.control_rate, self.display_rate,
+            len(self.controllers),
+        )  # fmt: skip
+        problem = reference_problem(self)
+        if problem is not None:
+            raise ValueError(problem)
         return self
 
     # --- building the objects the run needs ------------------------------------------------
@@ -419,31 +471,119 @@ class Scenario(_Strict):
         return self.model_dump(mode="json")
 
 
+_UNION_TAGS = ("eq37", "sinusoid", "quintic", "hold")
+_MAX_ERRORS = 3  # errors listed in one message; the rest are counted
+_SHOW = reprlib.Repr()
+_SHOW.maxlevel, _SHOW.maxstring, _SHOW.maxother = 2, 40, 40
+_SHOW.maxlist, _SHOW.maxtuple, _SHOW.maxdict = 4, 4, 3
+
+
 def _format_location(loc: tuple[int | str, ...]) -> str:
     out = ""
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
-        elif part in ("eq37", "sinusoid", "quintic", "hold") or "[" in str(part):
-            continue
+        elif part in _UNION_TAGS or not str(part).isidentifier():
+            continue  # a union member's tag (e.g. "constrained-float"), not a field
         else:
             out += f".{part}" if out else str(part)
     return out or "(top level)"
 
 
+def _allowed(error: dict[str, Any]) -> str:
+    """What the field allows, from the pydantic error type and context."""
+    kind, ctx = error["type"], error.get("ctx") or {}
+    bounds = {
+        "greater_than": (">", "gt"), "greater_than_equal": (">=", "ge"),
+        "less_than": ("<", "lt"), "less_than_equal": ("<=", "le"),
+    }  # fmt: skip
+    if kind in bounds:
+        sign, key = bounds[kind]
+        return f"must be {sign} {ctx.get(key)}"
+    simple = {
+        "finite_number": "must be a finite number",
+        "float_type": "must be a number", "float_parsing": "must be a number",
+        "int_type": "must be a whole number", "int_parsing": "must be a whole number",
+        "int_from_float": "must be a whole number", "bool_type": "must be true or false",
+        "bool_parsing": "must be true or false", "string_type": "must be text",
+        "list_type": "must be a list", "tuple_type": "must be a list",
+        "model_type": "must be a section (a mapping of keys to values)",
+        "model_attributes_type": "must be a section (a mapping of keys to values)",
+        "dict_type": "must be a section (a mapping of keys to values)",
+        "extra_forbidden": "unknown key (not part of the scenario schema)",
+        "missing": "required field is missing",
+    }  # fmt: skip
+    if kind in simple:
+        return simple[kind]
+    if kind == "literal_error":
+        return f"must be {ctx.get('expected', 'one of the listed values')}"
+    if kind == "union_tag_invalid":
+        return f"kind must be {ctx.get('expected_tags', 'a known kind')}"
+    if kind == "union_tag_not_found":
+        return f"needs a {ctx.get('discriminator', 'kind')} key"
+    if kind in ("too_short", "too_long", "string_too_short", "string_too_long"):
+        low, high = ctx.get("min_length"), ctx.get("max_length")
+        items = "characters" if kind.startswith("string") else "items"
+        return (
+            f"must have at least {low} {items}"
+            if low is not None
+            else (f"must have at most {high} {items}")
+        )
+    if kind == "string_pattern_mismatch":
+        return "must be made of letters, digits, '_' and '-'"
+    msg = str(error.get("msg", "")).removeprefix("Value error, ").removeprefix("Assertion failed, ")
+    return msg.replace("Input should be", "must be")[:400]
+
+
+def _shown(value: Any) -> str:
+    try:
+        return _SHOW.repr(value)
+    except Exception:  # a repr that fails or recurses: never worse than the type
+        return f"a {type(value).__name__}"
+
+
 def _describe(error: dict[str, Any]) -> str:
     where = _format_location(tuple(error["loc"]))
     kind = error["type"]
+    allowed = _allowed(error)
     value = error.get("input")
-    if kind == "extra_forbidden":
-        return f"{where}: unknown key (not part of the scenario schema)"
-    if kind == "missing":
-        return f"{where}: required field is missing"
-    msg = error["msg"].removeprefix("Value error, ")
-    shown = repr(value)
-    if len(shown) > 80:
-        shown = shown[:77] + "..."
-    return f"{where}: got {shown}: {msg}"
+    if kind in ("extra_forbidden", "missing"):
+        return f"{where}: {allowed}"
+    section = isinstance(value, dict) or (
+        isinstance(value, list) and any(isinstance(v, dict) for v in value)
+    )
+    if kind in ("value_error", "assertion_error") and section:
+        # A check across fields (a model-level validator): its message names them.
+        return allowed if where == "(top level)" else f"{where}: {allowed}"
+    return f"{where}: {allowed}, got {_shown(value)}"
+
+
+def _messages(exc: ValidationError) -> list[str]:
+    lines: list[str] = []
+    for error in exc.errors(include_url=False):
+        line = _describe(error)
+        if line not in lines:
+            lines.append(line)
+    return lines
+
+
+def _depth_problem(data: Any) -> str | None:
+    """Where data nests deeper than MAX_DEPTH (checked without recursion), or None."""
+    stack: list[tuple[Any, int, str]] = [(data, 0, "")]
+    while stack:
+        node, depth, where = stack.pop()
+        if depth > MAX_DEPTH:
+            return (
+                f"{where or '(top level)'}: nested more than {MAX_DEPTH} levels deep; "
+                "a scenario needs at most 6"
+            )
+        if isinstance(node, dict):
+            stack.extend(
+                (v, depth + 1, f"{where}.{k}" if where else str(k)) for k, v in node.items()
+            )
+        elif isinstance(node, list | tuple):
+            stack.extend((v, depth + 1, f"{where}[{i}]") for i, v in enumerate(node))
+    return None
 
 
 def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
@@ -452,13 +592,20 @@ def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
         raise ScenarioError(
             f"{source}: a scenario must be a mapping of keys to values, got {type(data).__name__}"
         )
+    problem = _depth_problem(data)
+    if problem is not None:
+        raise ScenarioError(f"{source}: {problem}")
     try:
-        scenario = Scenario.model_validate(data)
+        return Scenario.model_validate(data)
     except ValidationError as exc:
-        lines = [_describe(e) for e in exc.errors()]
-        raise ScenarioError(f"{source}: invalid scenario:\n  " + "\n  ".join(lines)) from None
-    check_reference(scenario, source)
-    return scenario
+        lines = _messages(exc)
+    except RecursionError:
+        lines = ["nested too deeply to be a scenario"]
+    more = len(lines) - _MAX_ERRORS
+    shown = lines[:_MAX_ERRORS] + ([f"({more} more)"] if more > 0 else [])
+    if len(shown) == 1:
+        raise ScenarioError(f"{source}: {shown[0]}")
+    raise ScenarioError(f"{source}: invalid scenario:\n  " + "\n  ".join(shown))
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -474,6 +621,8 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: cannot read: {exc}") from None
     try:
         data = yaml.safe_load(text)
+    except RecursionError:
+        raise ScenarioError(f"{path}: nested too deeply to be a scenario") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -482,38 +631,108 @@ def load_scenario(path: str | Path) -> Scenario:
     return parse_scenario(data, str(path))
 
 
-def check_reference(scenario: Scenario, source: str) -> None:
-    """Reject a reference that leaves the workspace or comes near a singularity, naming the
-    first bad time and point. The references are smooth, so they are checked every 10 ms
-    (and at the last instant), which keeps the check fast for hour-long scenarios."""
+def _reference_points(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Every time (s) at which the run evaluates the reference, and which ones are half-period
+    points: the control instants k T of simulation.simulate and, with hold compensation, the
+    points k T + T/2 (the last one is past the end of the run)."""
+    period = 1.0 / scenario.control_rate
+    n = control_steps(scenario.duration, scenario.control_rate)
+    t = np.arange(n) * period
+    if not scenario.hold_compensation:
+        return t, np.zeros(n, dtype=bool)
+    both = np.empty(2 * n)
+    both[0::2], both[1::2] = t, t + 0.5 * period
+    mid = np.zeros(2 * n, dtype=bool)
+    mid[1::2] = True
+    return both, mid
+
+
+def _first_problem(
+    scenario: Scenario, times: np.ndarray, points: np.ndarray, what: str, motion: Any
+) -> tuple[int, str] | None:
+    """(index, message) of the first point that cannot be followed, or None."""
     geometry = scenario.plant_spec().params.geometry
-    t = np.append(np.arange(0.0, scenario.duration, CHECK_PERIOD), scenario.duration)
-    p = scenario.reference()(t).p
-    start = p[:1] + np.asarray(scenario.initial.offset)
-    for points, times, what in ((start, t[:1], "the initial point"), (p, t, "the reference")):
-        try:
-            q = kinematics.actuated_angles(points, geometry, scenario.branch)
-        except kinematics.UnreachableError:
-            for k in range(len(times)):
-                try:
-                    kinematics.actuated_angles(points[k], geometry, scenario.branch)
-                except kinematics.UnreachableError as exc:
-                    raise ScenarioError(
-                        f"{source}: {what} leaves the workspace at t = {times[k]:.3f} s, "
-                        f"p = {_point(points[k])} m: {exc}"
-                    ) from None
-            raise
-        s = kinematics.singularity(q, points, geometry)
-        worst = np.minimum(s.inverse, s.direct)
-        bad = np.flatnonzero(worst < scenario.singularity_margin)
-        if bad.size:
-            k = int(bad[0])
-            kind = "inverse (B)" if s.inverse[k] < s.direct[k] else "direct (A)"
-            raise ScenarioError(
-                f"{source}: {what} comes near an {kind} singularity at t = {times[k]:.3f} s, "
-                f"p = {_point(points[k])} m (measure {worst[k]:.3g} < singularity_margin "
-                f"{scenario.singularity_margin})"
+    finite = np.isfinite(points).all(axis=1)
+    if not finite.all():
+        k = int(np.argmin(finite))
+        return k, f"{what} is not finite at t = {_time(times[k])} s"
+    try:
+        q = kinematics.actuated_angles(points, geometry, scenario.branch)
+    except kinematics.UnreachableError:
+        for k in range(len(times)):
+            try:
+                kinematics.actuated_angles(points[k], geometry, scenario.branch)
+            except kinematics.UnreachableError as exc:
+                reason = str(exc).split(": p = ")[0]
+                return k, (
+                    f"{what} leaves the workspace at t = {_time(times[k])} s, "
+                    f"p = {_point(points[k])} m: {reason}"
+                )
+        raise
+    s = kinematics.singularity(q, points, geometry)
+    worst = np.minimum(s.inverse, s.direct)
+    bad = np.flatnonzero(~(worst >= scenario.singularity_margin))
+    if bad.size:
+        k = int(bad[0])
+        kind = "inverse (B)" if s.inverse[k] < s.direct[k] else "direct (A)"
+        return k, (
+            f"{what} comes near an {kind} singularity at t = {_time(times[k])} s, "
+            f"p = {_point(points[k])} m (measure {worst[k]:.3g} < singularity_margin "
+            f"{scenario.singularity_margin})"
+        )
+    if motion is not None:
+        with np.errstate(all="ignore"):
+            joint = kinematics.joint_motion(
+                points, motion.pdot, motion.pddot, geometry, scenario.branch
             )
+        ok = np.isfinite(joint.qdot).all(axis=1) & np.isfinite(joint.qddot).all(axis=1)
+        if not ok.all():
+            k = int(np.argmin(ok))
+            return k, f"{what} has no finite joint motion at t = {_time(times[k])} s"
+    return None
+
+
+def reference_problem(scenario: Scenario) -> str | None:
+    """Why the run's reference cannot be followed, or None.
+
+    Checks exactly the points the run evaluates (every control instant and, with hold
+    compensation, every half-period point; see _reference_points), and the initial point:
+    each reachable, away from singularities by singularity_margin, with finite joint motion.
+    Vectorised in chunks of CHECK_CHUNK points (about 5 us per point); MAX_CONTROL_STEPS
+    (delta_sim.limits) bounds the total.
+    """
+    reference = scenario.reference()
+    with np.errstate(all="ignore"):
+        start = reference(0.0).p.reshape(1, 3) + np.asarray(scenario.initial.offset)
+    found = _first_problem(scenario, np.zeros(1), start, "the initial point", None)
+    if found is not None:
+        return found[1]
+    times, mid = _reference_points(scenario)
+    for begin in range(0, len(times), CHECK_CHUNK):
+        chunk = times[begin : begin + CHECK_CHUNK]
+        with np.errstate(all="ignore"):
+            motion = reference(chunk)
+        found = _first_problem(scenario, chunk, motion.p, "the reference", motion)
+        if found is not None:
+            k, problem = found
+            if mid[begin + k]:
+                problem += " (a half-period point, used by hold compensation)"
+            return problem
+    return None
+
+
+def check_reference(scenario: Scenario, source: str) -> None:
+    """Raise ScenarioError, naming source, the time and the point, if reference_problem finds
+    one (Scenario's own validator already runs it; this is for callers that build a scenario
+    with model_construct)."""
+    problem = reference_problem(scenario)
+    if problem is not None:
+        raise ScenarioError(f"{source}: {problem}")
+
+
+def _time(t: float) -> str:
+    """Milliseconds shown as 0.001 s steps, finer instants (half-period points) in full."""
+    return f"{t:.3f}" if abs(t * 1000 - round(t * 1000)) < 1e-6 else f"{t:.6g}"
 
 
 def _point(p: np.ndarray) -> str:

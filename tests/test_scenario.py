@@ -62,17 +62,20 @@ _DELETE = object()
 
 BAD = [
     ({"controllers__0__kind": "lqr"}, ["controllers[0].kind", "'lqr'", "'pd', 'pid', 'fuzzy_pd'"]),
-    ({"controllers__0__gains__kp": -5}, ["controllers[0].gains.kp", "-5", "greater than"]),
+    (
+        {"controllers__0__gains__kp": -5},
+        ["controllers[0].gains.kp: must be >= 0 (one finite number, or three", "got -5"],
+    ),
     ({"controllers__0__gainz": {}}, ["controllers[0].gainz", "unknown key"]),
     ({"durration": 3}, ["durration: unknown key"]),
     ({"duration": _DELETE}, ["duration: required field is missing"]),
-    ({"duration": "long"}, ["duration", "'long'", "valid number"]),
+    ({"duration": "long"}, ["duration: must be a number, got 'long'"]),
     ({"plant__fidelity": "perfect"}, ["plant.fidelity", "'perfect'", "'ideal' or 'realistic'"]),
     ({"plant__damping": 0.1}, ["plant", "need fidelity 'realistic'"]),
     ({"controllers__2__fuzzy__high__kp": 50.0}, ["fuzzy.high.kp", "must be at least gains.kp"]),
     ({"controllers__2__fuzzy": _DELETE}, ["controllers[2]", "needs a 'fuzzy' section"]),
     ({"controllers__1__name": "pd"}, ["controllers", "unique", "pd"]),
-    ({"control_rate": 300}, ["control_rate 300", "divide the physics rate"]),
+    ({"control_rate": 300}, ["control_rate 300", "divide the physics rate", "allowed: 1000 Hz"]),
     ({"trajectory": {"kind": "circle"}}, ["trajectory", "'circle'", "eq37"]),
     ({"trajectory": {"kind": "hold"}}, ["trajectory.point: required field is missing"]),
     ({"disturbances__0__target": "elbow"}, ["disturbances[0].target", "'elbow'"]),
