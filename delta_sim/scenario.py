@@ -32,10 +32,10 @@ from delta_sim import kinematics, trajectory
 from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains, SupervisorScaling
 from delta_sim.disturbance import Disturbance, Profile
 from delta_sim.fuzzy import FuzzySystem
-from delta_sim.initial import InitialCondition
+from delta_sim.initial import InitialCondition, initial_state
 from delta_sim.limits import TIMESTEP_MAX, TIMESTEP_MIN, check_size, control_steps
 from delta_sim.params import Masses, RobotParams
-from delta_sim.plant import PlantSpec
+from delta_sim.plant import Plant, PlantSpec
 from delta_sim.simulation import (
     ActuatorLoss,
     DivergenceLimits,
@@ -53,6 +53,7 @@ __all__ = [
     "check_reference",
     "load_scenario",
     "parse_scenario",
+    "plant_problem",
     "reference_problem",
 ]
 
@@ -377,7 +378,7 @@ class Scenario(_Strict):
             self.duration, self.timestep, self.control_rate, self.display_rate,
             len(self.controllers),
         )  # fmt: skip
-        problem = reference_problem(self)
+        problem = reference_problem(self) or plant_problem(self)
         if problem is not None:
             raise ValueError(problem)
         return self
@@ -718,6 +719,25 @@ def reference_problem(scenario: Scenario) -> str | None:
             if mid[begin + k]:
                 problem += " (a half-period point, used by hold compensation)"
             return problem
+    return None
+
+
+def plant_problem(scenario: Scenario) -> str | None:
+    """Why the MuJoCo plant cannot be built from the scenario's plant section or assembled at
+    the initial state, or None. Builds it as the run does (about 12 ms)."""
+    try:
+        plant = Plant(scenario.plant_spec())
+        config = scenario.run_config(scenario.controllers[0])
+        geometry = plant.spec.params.geometry
+        p0, pdot0 = initial_state(config.initial, scenario.reference(), geometry, config.branch)
+        with np.errstate(all="ignore"):
+            plant.reset(p0, pdot0, branch=config.branch)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        return (
+            f"plant: MuJoCo cannot build or assemble the robot from these parameters "
+            f"(geometry, masses, payload): {first.removeprefix('Error: ')}"
+        )
     return None
 
 

@@ -4,14 +4,21 @@ file, field, value and what is allowed; random and mutated YAML never raise anyt
 from __future__ import annotations
 
 import copy
+import functools
+import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from pydantic import ValidationError
 
-from delta_sim.scenario import ScenarioError, load_scenario, parse_scenario
+from delta_sim import kinematics, limits
+from delta_sim.params import PAPER_PARAMS
+from delta_sim.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
+from delta_sim.simulation import simulate
 
 SCENARIOS = sorted((Path(__file__).parent.parent / "scenarios").glob("*.yaml"))
 BASE = yaml.safe_load((Path(__file__).parent.parent / "scenarios" / "disturbance.yaml").read_text())
@@ -232,3 +239,145 @@ def test_mutated_yaml_text_gives_a_scenario_or_our_error(tmp_path_factory, edits
         position = min(position, len(text))
         text = text[:position] + char + text[position + span :]
     _load_or_own_error(tmp_path_factory.mktemp("fuzz") / "mutated.yaml", text)
+
+
+# --- the pre-run reference check: exactly the points the run evaluates ----------------------
+
+
+def _sinusoid_50hz(**changes) -> dict:
+    """z = -0.30 + 0.30 sin(2 pi 50 t): at the centre on every 10 ms sample, 0.30 m away
+    between them (out of reach above and below)."""
+    return mutated(
+        trajectory={
+            "kind": "sinusoid", "centre": [0.0, 0.0, -0.30], "amplitude": [0.0, 0.0, 0.30],
+            "omega": [0.0, 0.0, 2 * math.pi * 50], "phase": [0.0, 0.0, 0.0],
+        },
+        **changes,
+    )  # fmt: skip
+
+
+def test_a_fast_sinusoid_that_leaves_the_workspace_between_10_ms_samples_is_rejected() -> None:
+    data = _sinusoid_50hz()
+    # The premise, checked independently: every 10 ms sample is reachable.
+    grid = np.arange(0.0, 4.0 + 1e-9, 0.01)
+    z = -0.30 + 0.30 * np.sin(2 * math.pi * 50 * grid)
+    kinematics.actuated_angles(np.stack([0 * z, 0 * z, z], axis=1), PAPER_PARAMS.geometry)
+    with pytest.raises(
+        ScenarioError, match=r"the reference leaves the workspace at t = 0\.01\d+ s"
+    ):
+        parse_scenario(data, "fast.yaml")
+
+
+def _quintic_at_the_end(**changes) -> dict:
+    """A 1 ms move towards an unreachable goal that starts at the last control instant: only
+    the half-period point t = duration + T/2 (hold compensation) is off the start point."""
+    return mutated(
+        duration=1.0,
+        trajectory={
+            "kind": "quintic", "start": [0.0, 0.0, -0.30], "goal": [0.0, 0.0, -0.90],
+            "duration": 0.001, "t_start": 1.0,
+        },
+        **changes,
+    )  # fmt: skip
+
+
+def test_the_half_period_points_of_hold_compensation_are_checked_past_the_end() -> None:
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(_quintic_at_the_end(), "end.yaml")
+    message = str(info.value)
+    assert "at t = 1.0005 s" in message and "half-period point" in message, message
+    # Without hold compensation the run never evaluates that point: the scenario is fine.
+    parse_scenario(_quintic_at_the_end(hold_compensation=False), "end.yaml")
+
+
+def test_building_a_scenario_in_python_runs_the_same_checks_as_a_file() -> None:
+    for data in (_sinusoid_50hz(), _quintic_at_the_end(), mutated(timestep=1e-9)):
+        with pytest.raises(ValidationError):
+            Scenario(**data)
+        with pytest.raises(ValidationError):
+            Scenario.model_validate(data)
+
+
+def test_a_plant_mujoco_cannot_build_is_a_scenario_error() -> None:
+    data = mutated(plant={"fidelity": "ideal", "robot": {"masses": {"m_a": 0.0, "m_b": 0.0}}})
+    with pytest.raises(ScenarioError, match="plant: MuJoCo cannot build"):
+        parse_scenario(data, "m.yaml")
+
+
+# --- limits ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "changes, expected",
+    [
+        ({"timestep": 1e-9}, ["timestep: must be >= 1e-05, got 1e-09"]),
+        ({"timestep": 0.1}, ["timestep: must be <= 0.01, got 0.1"]),
+        ({"control_rate": 0.5}, ["2000 physics steps per control step", "at most 1000"]),
+        (
+            {"duration": 3600.0, "control_rate": 2000.0, "timestep": 0.0005},
+            ["7200001 control steps", "at most 3600001"],
+        ),
+        (
+            {"duration": 1000.0, "timestep": 1e-5, "control_rate": 1000.0},
+            ["physics steps", "at most 1e+08"],
+        ),
+        (
+            {"duration": 3600.0},
+            # 50 float64 per step and run; 11 bodies x 7 float64 + t per pose at 50 Hz.
+            [f"need about {4 * (3600001 * 400 + 180001 * (11 * 56 + 8)) / 1e9:.2f} GB", "1.5 GB"],
+        ),
+    ],
+)
+def test_scenarios_beyond_the_documented_limits_are_refused_with_the_numbers(
+    changes, expected
+) -> None:
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(mutated(**changes), "big.yaml")
+    for fragment in expected:
+        assert fragment in str(info.value), str(info.value)
+
+
+def test_the_memory_estimate_is_what_a_run_really_holds(params) -> None:
+    from delta_sim.plant import Plant
+
+    scenario = parse_scenario(mutated(duration=0.3), "small.yaml")
+    plant = Plant(scenario.plant_spec())
+    spec = scenario.controllers[0]
+    result = simulate(
+        plant, scenario.controller(spec), scenario.reference(), scenario.run_config(spec)
+    )
+    held = sum(v.nbytes for v in vars(result).values() if isinstance(v, np.ndarray))
+    steps = limits.control_steps(scenario.duration, scenario.control_rate)
+    assert len(result.t) == steps
+    assert held == limits.signal_bytes(steps, 1, len(result.pose_t), len(result.body_names))
+    assert len(result.body_names) == limits.POSE_BODIES
+
+
+# --- property: hostile values anywhere give ScenarioError with a short message -------------
+
+HOSTILE = st.one_of(
+    st.sampled_from([-1, -1e300, 1e300, 10**400, 0, 1e-320, float("nan"), float("inf"),
+                     float("-inf"), "", "x" * 5000, [], {}, True, None, [1.0] * 10_000,
+                     [float("nan")] * 3, [-1.0] * 3, [[[[[[[[[[[[[[[[1.0]]]]]]]]]]]]]]]]]),
+    st.integers(1, 3000).map(lambda n: functools.reduce(lambda x, _: [x], range(n), 1.0)),
+    st.integers(1, 3000).map(lambda n: functools.reduce(lambda x, _: {"a": x}, range(n), 1.0)),
+    VALUES,
+)  # fmt: skip
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(st.sampled_from(ALL_PATHS), HOSTILE), min_size=1, max_size=3))
+def test_hostile_values_give_a_short_scenario_error_and_nothing_else(mutations) -> None:
+    data = copy.deepcopy(BASE)
+    for path, value in mutations:
+        try:
+            _set(data, path, value)
+        except (KeyError, IndexError, TypeError):
+            continue
+    try:
+        parse_scenario(data, "hostile.yaml")
+    except ScenarioError as exc:
+        message = str(exc)
+        assert message.startswith("hostile.yaml: ")
+        assert len(message) <= 600 and message.count("\n") <= 4, message
+        assert "{'" not in message.split("\n")[0][:200] or "got" in message, message
