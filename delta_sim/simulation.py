@@ -301,11 +301,23 @@ def _diverged(
     if warnings:
         return f"MuJoCo warning {warnings}"
     if closure > limits.loop_closure:
-        return f"loop-closure error {closure:.3g} m exceeds {limits.loop_closure} m"
-    error = np.max(np.abs(q_d - q))
+        measured = _beyond(closure, limits.loop_closure)
+        return f"loop-closure error {measured} m exceeds {limits.loop_closure} m"
+    error = float(np.max(np.abs(q_d - q)))
     if error > limits.joint_error:
-        return f"joint error {error:.3g} rad exceeds {limits.joint_error} rad"
+        return (
+            f"joint error {_beyond(error, limits.joint_error)} rad exceeds {limits.joint_error} rad"
+        )
     return None
+
+
+def _beyond(value: float, limit: float) -> str:
+    """value with as few digits (at least 3) as show that it is above limit: 1.0004, not 1."""
+    for digits in range(3, 18):
+        text = f"{value:.{digits}g}"
+        if float(text) > limit:
+            return text
+    return repr(value)
 
 
 @dataclass(frozen=True)

@@ -175,3 +175,13 @@ def test_schema_and_validate_commands(capsys) -> None:
     assert schema["additionalProperties"] is False
     assert main(["validate", *map(str, SCENARIOS)]) == 0
     assert capsys.readouterr().out.count(": ok (") == len(SCENARIOS)
+
+
+def test_duration_override_obeys_the_same_limits(tmp_path, capsys) -> None:
+    scenario = str(ROOT / "scenarios" / "disturbance.yaml")
+    assert main(["run", scenario, "--out", str(tmp_path), "--duration", "3600"]) == 3
+    err = capsys.readouterr().err
+    assert "(--duration 3600.0)" in err and "GB of signal memory" in err and "1.5 GB" in err
+    assert main(["run", scenario, "--out", str(tmp_path), "--duration", "-1"]) == 3
+    assert "duration: must be > 0, got -1.0" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())

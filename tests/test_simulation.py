@@ -115,3 +115,14 @@ def test_slower_control_rate_holds_the_torque(plant, params) -> None:
     )
     assert len(result.t) == 201 and result.complete
     assert np.max(np.abs(result.q_d - result.q)) < 1e-3
+
+
+def test_divergence_messages_state_a_measured_value_above_the_limit() -> None:
+    import re
+
+    from delta_sim.simulation import _beyond
+
+    for value, limit in ((1.0004, 1.0), (1.00000002, 1.0), (2.5, 1.0), (0.0010001, 1e-3)):
+        text = _beyond(value, limit)
+        assert float(text) > limit and re.fullmatch(r"[0-9.e+-]+", text), text
+    assert _beyond(1.23456, 1.0) == "1.23"
