@@ -183,5 +183,5 @@ def test_duration_override_obeys_the_same_limits(tmp_path, capsys) -> None:
     err = capsys.readouterr().err
     assert "(--duration 3600.0)" in err and "GB of signal memory" in err and "1.5 GB" in err
     assert main(["run", scenario, "--out", str(tmp_path), "--duration", "-1"]) == 3
-    assert "duration: must be > 0, got -1.0" in capsys.readouterr().err
+    assert "duration: must be > 0.0, got -1.0" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
