@@ -112,6 +112,15 @@ def _recomputed(path: Path):
     return contents, [metrics_of(signals).to_dict() for signals in contents.runs.values()]
 
 
+def _damaged(contents) -> str | None:
+    """The error for a recording read only in part, or None when it is whole."""
+    if not contents.runs:
+        return f"nothing recoverable in {contents.path}: {contents.damage()}"
+    if contents.missing:
+        return f"{contents.path} is damaged, partly recovered: {contents.damage()}"
+    return None
+
+
 def _cmd_inspect(args: argparse.Namespace) -> int:
     from delta_sim.recording import RecordingError
     from delta_sim.report import metrics_table
@@ -120,6 +129,9 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
         contents, runs = _recomputed(args.recording)
     except RecordingError as exc:
         return _error(str(exc), EXIT_RECORDING)
+    damage = _damaged(contents)
+    if not contents.runs:
+        return _error(str(damage), EXIT_RECORDING)
     if not args.no_scenario:
         print("scenario:")
         print(json.dumps(contents.scenario, indent=2))
@@ -128,17 +140,16 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     stored = contents.metrics.get("runs", []) if isinstance(contents.metrics, dict) else []
     if stored == runs:
         print("(equal to the metrics written when the scenario ran)")
-    else:
+    elif damage is None:
         print(
             "delta_sim: warning: the recomputed metrics differ from the stored ones",
             file=sys.stderr,
         )
-    if not getattr(contents, "complete", True):
-        missing = ", ".join(getattr(contents, "missing", ())) or "unknown"
-        print(
-            f"delta_sim: warning: the recording is incomplete; missing runs: {missing}",
-            file=sys.stderr,
-        )
+    if damage is not None:
+        return _error(damage, EXIT_RECORDING)
+    if not contents.complete:
+        print("delta_sim: warning: the file has no footer (its writer never closed it)",
+              file=sys.stderr)  # fmt: skip
     return EXIT_OK
 
 
@@ -147,20 +158,32 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from delta_sim.report import comparison_table
 
     files = {}
+    damaged = []
     for path in args.recordings:
         try:
-            files[str(path)] = _recomputed(path)[1]
+            contents, runs = _recomputed(path)
         except RecordingError as exc:
             return _error(str(exc), EXIT_RECORDING)
+        damage = _damaged(contents)
+        if not contents.runs:
+            return _error(str(damage), EXIT_RECORDING)
+        if damage is not None:
+            damaged.append(damage)
+        files[str(path)] = runs
     print(comparison_table(files))
-    return EXIT_OK
+    for damage in damaged:
+        _error(damage, EXIT_RECORDING)
+    return EXIT_RECORDING if damaged else EXIT_OK
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from delta_sim.recording import open_viewer
+    from delta_sim.recording import RecordingError, open_viewer
+    from delta_sim.recording.reader import check_recording_path
 
-    if not args.recording.is_file():
-        return _error(f"{args.recording}: no such recording", EXIT_RECORDING)
+    try:
+        check_recording_path(args.recording)
+    except RecordingError as exc:
+        return _error(str(exc), EXIT_RECORDING)
     open_viewer(args.recording)
     return EXIT_OK
 

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 from delta_sim.cli import EXIT_CODES, main
 from delta_sim.recording import read_recording
@@ -185,3 +186,45 @@ def test_duration_override_obeys_the_same_limits(tmp_path, capsys) -> None:
     assert main(["run", scenario, "--out", str(tmp_path), "--duration", "-1"]) == 3
     assert "duration: must be > 0.0, got -1.0" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
+
+
+def test_damaged_directory_and_pipe_recordings_are_refused_as_such(tmp_path, capsys) -> None:
+    scenario = ROOT / "scenarios" / "nominal.yaml"
+    args = ["run", str(scenario), "--out", str(tmp_path), "--duration", "0.5", "--no-progress"]
+    assert main(args) == 0
+    whole = (tmp_path / "nominal.rrd").read_bytes()
+    one = tmp_path / "one.yaml"
+    data = yaml.safe_load(scenario.read_text())
+    data.update(name="one", controllers=data["controllers"][:1])
+    one.write_text(yaml.safe_dump(data))
+    assert main(["run", str(one), "--out", str(tmp_path), "--duration", "0.5"]) == 0
+    capsys.readouterr()
+    # The first 30 % of a one-run recording: properties, but no run in full.
+    cut = tmp_path / "cut.rrd"
+    cut.write_bytes(
+        (tmp_path / "one.rrd").read_bytes()[: int(0.3 * (tmp_path / "one.rrd").stat().st_size)]
+    )
+    assert main(["inspect", str(cut)]) == 5
+    err = capsys.readouterr().err
+    assert f"nothing recoverable in {cut}" in err and "pd (" in err and "samples" in err, err
+    assert main(["compare", str(tmp_path / "nominal.rrd"), str(cut)]) == 5
+    assert f"nothing recoverable in {cut}" in capsys.readouterr().err
+    # Most of a four-run recording: some runs whole, the others counted.
+    part = tmp_path / "part.rrd"
+    part.write_bytes(whole[: int(0.5 * len(whole))])
+    assert main(["inspect", str(part), "--no-scenario"]) == 5
+    captured = capsys.readouterr()
+    assert "partly recovered: recovered runs: pd (501 samples)" in captured.err, captured.err
+    assert "not recoverable: " in captured.err and " of 501 samples" in captured.err
+    assert "pd " in captured.out
+    assert main(["compare", str(tmp_path / "nominal.rrd"), str(part)]) == 5
+    captured = capsys.readouterr()
+    assert "partly recovered" in captured.err and str(part) in captured.out
+    # A folder and a named pipe are refused for what they are (the pipe is never opened).
+    assert main(["inspect", str(tmp_path)]) == 5
+    assert "is a directory" in capsys.readouterr().err
+    fifo = tmp_path / "pipe.rrd"
+    os.mkfifo(fifo)
+    for command in ("inspect", "view"):
+        assert main([command, str(fifo)]) == 5
+        assert "is a named pipe" in capsys.readouterr().err

@@ -18,6 +18,7 @@ is; a run is returned only when every one of its signals is there in full.
 from __future__ import annotations
 
 import json
+import stat
 import struct
 import tempfile
 import warnings
@@ -48,6 +49,7 @@ __all__ = [
     "RecordingContents",
     "RecordingError",
     "RunSignals",
+    "check_recording_path",
     "read_recording",
     "verify_complete",
 ]
@@ -120,6 +122,18 @@ class RecordingContents:
     runs: dict[str, RunSignals]
     complete: bool = True
     missing: tuple[str, ...] = field(default_factory=tuple)
+    # For each run in missing: (samples found in the file, samples the run had), taken from its
+    # least complete signal; a run is returned only when every signal is there in full.
+    found: dict[str, tuple[int, int]] = field(default_factory=dict)
+
+    def damage(self) -> str:
+        """One line saying which runs were recovered and how much of the others is there."""
+        kept = ", ".join(f"{name} ({s.n} samples)" for name, s in self.runs.items()) or "none"
+        lost = ", ".join(
+            f"{name} ({got} of {total} samples, {100 * got / max(total, 1):.0f} %)"
+            for name, (got, total) in self.found.items()
+        )
+        return f"recovered runs: {kept}; not recoverable: {lost or 'none'}"
 
 
 @dataclass
@@ -201,6 +215,7 @@ def verify_complete(path: Path) -> None:
     store loaded (about 3 ms per MB).
     """
     path = Path(path)
+    check_recording_path(path)
     problem = _footer_problem(path)
     if problem is not None:
         raise RecordingError(f"{path}: {problem}")
@@ -297,6 +312,17 @@ def _signal(collected: _Collected, entity: str, n: int) -> Array | None:
     return values if len(values) == n else None
 
 
+def _samples_found(collected: _Collected, run: dict[str, Any]) -> int:
+    """Samples of the run's least complete signal present in collected (0 if one is absent)."""
+    prefix = run_entity(str(run["entity"])) + "/"
+    counts = [
+        sum(len(piece[1]) for piece in pieces)
+        for entity, pieces in collected.scalars.items()
+        if entity.startswith(prefix)
+    ]
+    return min(counts) if counts else 0
+
+
 def _run_signals(collected: _Collected, run: dict[str, Any]) -> RunSignals | None:
     """A run's signals, or None if any of them is missing or incomplete."""
     base = run_entity(str(run["entity"]))
@@ -361,6 +387,21 @@ def _property(collected: _Collected, path: Path, name: str) -> Any:
         raise RecordingError(f"{path}: the {name!r} property is not valid JSON") from exc
 
 
+def check_recording_path(path: Path) -> None:
+    """RecordingError unless path is a regular file (never opens a pipe, which could block)."""
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        raise RecordingError(f"{path}: no such recording file") from None
+    except OSError as exc:
+        raise RecordingError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(mode):
+        raise RecordingError(f"{path}: is a directory, not a recording file")
+    if not stat.S_ISREG(mode):
+        kind = "a named pipe" if stat.S_ISFIFO(mode) else "not a regular file"
+        raise RecordingError(f"{path}: is {kind}, not a recording file (refused)")
+
+
 def read_recording(path: Path) -> RecordingContents:
     """Read a recording written by write_recording: scenario, metrics and every run's signals.
 
@@ -371,8 +412,7 @@ def read_recording(path: Path) -> RecordingContents:
     RecordingError, naming the file, for a missing, foreign, corrupt or unreadable file.
     """
     path = Path(path)
-    if not path.is_file():
-        raise RecordingError(f"{path}: no such recording file")
+    check_recording_path(path)
     collected, complete = _read_chunks(path)
     header = _property(collected, path, "delta_sim")
     if not isinstance(header, dict) or header.get("format") != FORMAT:
@@ -386,10 +426,12 @@ def read_recording(path: Path) -> RecordingContents:
     metrics = _property(collected, path, "metrics")
     runs: dict[str, RunSignals] = {}
     missing: list[str] = []
+    found: dict[str, tuple[int, int]] = {}
     for run in header.get("runs", []):
         signals = _run_signals(collected, run)
         if signals is None:
             missing.append(str(run["controller"]))
+            found[missing[-1]] = (_samples_found(collected, run), int(run["n"]))
         else:
             runs[signals.controller] = signals
     if missing and complete:
@@ -401,4 +443,5 @@ def read_recording(path: Path) -> RecordingContents:
         runs=runs,
         complete=complete and not missing,
         missing=tuple(missing),
+        found=found,
     )
