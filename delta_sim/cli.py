@@ -7,7 +7,8 @@ User errors never show a traceback; each has a message and a distinct exit code:
     2 bad command line (argparse)
     3 scenario error: missing file, bad YAML, schema, unreachable or singular reference
     4 output folder or file cannot be written
-    5 recording cannot be read (missing, not an .rrd, corrupt)
+    5 recording cannot be read (missing, a folder or pipe, not an .rrd, corrupt, damaged)
+    130 interrupted (SIGINT), 143 terminated (SIGTERM): see delta_sim.interrupts
 """
 
 from __future__ import annotations
@@ -28,7 +29,9 @@ EXIT_CODES = {
     EXIT_USAGE: "bad command line",
     EXIT_SCENARIO: "scenario error (missing file, bad YAML, schema, unreachable reference)",
     EXIT_OUTPUT: "output folder or file cannot be written",
-    EXIT_RECORDING: "recording cannot be read",
+    EXIT_RECORDING: "recording cannot be read or is damaged",
+    130: "interrupted (SIGINT)",
+    143: "terminated (SIGTERM)",
 }
 
 
@@ -230,7 +233,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return handlers[args.command](args)
     except KeyboardInterrupt:
-        return _error("interrupted", 130)
+        return _error("interrupted (SIGINT); earlier results are unchanged", 130)
     except BrokenPipeError:
         # The reader of our output went away (e.g. `| head`): not an error of ours.
         devnull = os.open(os.devnull, os.O_WRONLY)

@@ -90,3 +90,24 @@ def test_a_60_s_scenario_completes_with_bounded_loop_closure_and_flat_memory(
     assert metrics.max_loop_closure_m < 1e-5
     # Every signal is preallocated: from 10 s to 60 s the process must not grow.
     assert len(samples) == 2 and samples[1] - samples[0] < 8 * 2**20
+
+
+def test_peak_memory_of_a_600_s_four_controller_run_stays_under_1_gb(tmp_path) -> None:
+    """The whole command in its own process, its peak resident set read by os.wait4."""
+    import os
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "delta_sim", "run", str(ROOT / "scenarios" / "disturbance.yaml"),
+         "--out", str(tmp_path), "--duration", "600", "--no-progress"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )  # fmt: skip
+    _, status, usage = os.wait4(proc.pid, 0)
+    stderr = proc.stderr.read().decode() if proc.stderr else ""
+    assert os.waitstatus_to_exitcode(status) == 0, stderr
+    peak = usage.ru_maxrss * 1024  # Linux reports KiB
+    assert peak < 1e9, f"peak RSS {peak / 1e6:.0f} MB"
+    document = json.loads((tmp_path / "disturbance.metrics.json").read_text())
+    assert [r["duration_s"] for r in document["runs"]] == [600.0] * 4
