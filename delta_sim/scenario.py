@@ -682,14 +682,12 @@ def _first_problem(
             f"{scenario.singularity_margin})"
         )
     if motion is not None:
-        with np.errstate(all="ignore"):
-            joint = kinematics.joint_motion(
-                points, motion.pdot, motion.pddot, geometry, scenario.branch
-            )
-        ok = np.isfinite(joint.qdot).all(axis=1) & np.isfinite(joint.qddot).all(axis=1)
+        # Away from both singularities J = B^-1 A is well conditioned, so the joint velocity
+        # and acceleration are finite exactly when the platform's are.
+        ok = np.isfinite(motion.pdot).all(axis=1) & np.isfinite(motion.pddot).all(axis=1)
         if not ok.all():
             k = int(np.argmin(ok))
-            return k, f"{what} has no finite joint motion at t = {_time(times[k])} s"
+            return k, f"{what} has no finite velocity or acceleration at t = {_time(times[k])} s"
     return None
 
 
@@ -698,8 +696,8 @@ def reference_problem(scenario: Scenario) -> str | None:
 
     Checks exactly the points the run evaluates (every control instant and, with hold
     compensation, every half-period point; see _reference_points), and the initial point:
-    each reachable, away from singularities by singularity_margin, with finite joint motion.
-    Vectorised in chunks of CHECK_CHUNK points (about 5 us per point); MAX_CONTROL_STEPS
+    each reachable, away from singularities by singularity_margin, with finite motion.
+    Vectorised in chunks of CHECK_CHUNK points (about 4 us per point); MAX_CONTROL_STEPS
     (delta_sim.limits) bounds the total.
     """
     reference = scenario.reference()
