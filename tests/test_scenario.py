@@ -380,4 +380,6 @@ def test_hostile_values_give_a_short_scenario_error_and_nothing_else(mutations) 
         message = str(exc)
         assert message.startswith("hostile.yaml: ")
         assert len(message) <= 600 and message.count("\n") <= 4, message
-        assert "{'" not in message.split("\n")[0][:200] or "got" in message, message
+        # One short paragraph: no dump of a whole section, every line short.
+        assert all(len(line) <= 300 for line in message.splitlines()), message
+        assert "(top level): got {" not in message, message
