@@ -51,3 +51,43 @@ def test_a_signal_at_any_instant_exits_130_or_143_and_keeps_earlier_files(tmp_pa
         assert (rrd.read_bytes(), js.read_bytes()) == before, instant
         assert sorted(p.name for p in out.iterdir()) == [js.name, rrd.name], instant
     assert read_recording(rrd).runs.keys() == {"pd", "pid", "fuzzy_pd", "fuzzy_pid"}
+
+
+WRITER = """
+import os, signal, sys, time
+from pathlib import Path
+from delta_sim import atomic, interrupts
+interrupts.install()
+target = Path(sys.argv[1])
+sig = getattr(signal, sys.argv[2])
+
+def produce(name):
+    with open(name, "wb") as fh:
+        fh.write(b"x" * 100_000)
+        fh.flush()
+        os.kill(os.getpid(), sig)  # delivered while the new file is half written
+        time.sleep(5)
+        fh.write(b"y" * 100_000)
+
+atomic.commit([atomic.stage_stream(target, produce)])
+print("not interrupted")
+"""
+
+
+def test_a_signal_while_a_result_is_written_removes_the_temporary_and_keeps_the_old_file(
+    tmp_path,
+) -> None:
+    target = tmp_path / "result.rrd"
+    target.write_bytes(b"earlier result")
+    for sig, code in (("SIGINT", EXIT_SIGINT), ("SIGTERM", EXIT_SIGTERM)):
+        proc = subprocess.run(
+            [sys.executable, "-c", WRITER, str(target), sig],
+            capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+        assert proc.returncode == code, proc.stderr
+        assert (
+            proc.stderr.strip() == f"delta_sim: interrupted ({sig}); earlier results are unchanged"
+        )
+        assert "not interrupted" not in proc.stdout
+        assert target.read_bytes() == b"earlier result"
+        assert [p.name for p in tmp_path.iterdir()] == ["result.rrd"]
