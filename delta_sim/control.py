@@ -23,14 +23,15 @@ robot runs; the gain law and its reasoning are in docs/control.md.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from pydantic.dataclasses import dataclass as checked_dataclass
 
 from delta_sim import dynamics
+from delta_sim._types import PARAMETERS, PositiveFloat
 from delta_sim.fastmodel import fast_dynamics_terms
 from delta_sim.fuzzy import FuzzyEngine, FuzzySystem
 from delta_sim.kinematics import JointMotion
@@ -93,19 +94,13 @@ class GainBounds:
             )
 
 
-@dataclass(frozen=True)
+@checked_dataclass(frozen=True, config=PARAMETERS)
 class SupervisorScaling:
     """Input scalings of the fuzzy systems: the error (rad) and error rate (rad/s) that map to
     the edge of the normalised universe [-1, 1]; one pair per gain (kp, ki, kd)."""
 
-    e: tuple[float, float, float] = (0.02, 0.02, 0.02)
-    edot: tuple[float, float, float] = (0.2, 0.2, 0.2)
-
-    def __post_init__(self) -> None:
-        for name in ("e", "edot"):
-            values = getattr(self, name)
-            if len(values) != 3 or not all(math.isfinite(v) and v > 0 for v in values):
-                raise ValueError(f"scaling.{name} must be 3 positive numbers, got {values!r}")
+    e: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (0.02, 0.02, 0.02)
+    edot: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (0.2, 0.2, 0.2)
 
 
 @dataclass(frozen=True)

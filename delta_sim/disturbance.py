@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic.dataclasses import dataclass as checked_dataclass
+
+from delta_sim._types import PARAMETERS, FiniteFloat, NonNegativeFloat, Vector3
 
 __all__ = ["TARGETS", "Disturbance", "DisturbanceTarget", "Profile", "total_disturbance"]
 
@@ -22,7 +24,7 @@ TARGETS: tuple[DisturbanceTarget, ...] = ("joint_torque", "platform_force", "pla
 ProfileKind = Literal["step", "pulse", "sinusoid"]
 
 
-@dataclass(frozen=True)
+@checked_dataclass(frozen=True, config=PARAMETERS)
 class Profile:
     """Scalar time law in [-1, 1], active on [start, end) s (end None: for ever).
 
@@ -31,15 +33,13 @@ class Profile:
     """
 
     kind: ProfileKind = "step"
-    start: float = 0.0
-    end: float | None = None
-    duration: float = 0.0
-    frequency: float = 0.0
-    phase: float = 0.0
+    start: NonNegativeFloat = 0.0
+    end: NonNegativeFloat | None = None
+    duration: NonNegativeFloat = 0.0
+    frequency: NonNegativeFloat = 0.0
+    phase: FiniteFloat = 0.0
 
     def __post_init__(self) -> None:
-        if self.kind not in ("step", "pulse", "sinusoid"):
-            raise ValueError(f"profile kind must be step, pulse or sinusoid, got {self.kind!r}")
         if self.end is not None and self.end <= self.start:
             raise ValueError(f"profile end ({self.end} s) must come after start ({self.start} s)")
         if self.kind == "pulse" and not self.duration > 0:
@@ -57,19 +57,14 @@ class Profile:
         return 1.0
 
 
-@dataclass(frozen=True)
+@checked_dataclass(frozen=True, config=PARAMETERS)
 class Disturbance:
-    """A disturbance of `magnitude` (3 numbers, N.m or N) on `target`, shaped by `profile`."""
+    """A disturbance of `magnitude` (3 numbers: N.m for joint_torque and platform_torque, N for
+    platform_force) on `target`, shaped by `profile`."""
 
     target: DisturbanceTarget
-    magnitude: tuple[float, float, float]
+    magnitude: Vector3
     profile: Profile = Profile()
-
-    def __post_init__(self) -> None:
-        if self.target not in TARGETS:
-            raise ValueError(f"unknown disturbance target {self.target!r}")
-        if len(self.magnitude) != 3:
-            raise ValueError(f"magnitude must have 3 components, got {self.magnitude!r}")
 
     def __call__(self, t: float) -> NDArray[np.float64]:
         return self.profile(t) * np.asarray(self.magnitude, dtype=float)

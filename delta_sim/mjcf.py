@@ -21,21 +21,28 @@ proves they are equal.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import field
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field
+from pydantic.dataclasses import dataclass as checked_dataclass
 
 from delta_sim import kinematics
+from delta_sim._types import PARAMETERS, NonNegativeFloat, PositiveFloat
 from delta_sim.kinematics import Branch
 from delta_sim.params import RobotParams
 
 __all__ = [
     "HOME_POSITION",
     "MODEL_DIR",
+    "Fidelity",
+    "Integrator",
+    "PlantOptions",
     "PlantSpec",
+    "Timestep",
     "assembly_qpos",
     "robot_xml",
     "scene_xml",
@@ -43,6 +50,9 @@ __all__ = [
 ]
 
 Fidelity = Literal["ideal", "realistic"]
+Integrator = Literal["RK4", "implicitfast", "implicit", "Euler"]
+Timestep = Annotated[float, Field(gt=0, le=0.01, allow_inf_nan=False)]
+"""The physics timestep (s): at most 10 ms."""
 MODEL_DIR = Path(__file__).resolve().parent.parent / "models" / "delta_3rrpar"
 HOME_POSITION = (0.0, 0.0, -0.29)
 ROD_RADIUS = 0.004
@@ -53,47 +63,41 @@ SOLREF = (0.002, 1.0)
 SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 
 
-@dataclass(frozen=True)
-class PlantSpec:
-    """Everything that decides the MJCF: the robot, the fidelity and the plant's extras.
+@checked_dataclass(frozen=True, config=PARAMETERS)
+class PlantOptions:
+    """The plant's fidelity and extras: what a scenario's ``plant:`` section sets.
 
-    damping (N.m.s/rad), friction_loss (N.m) and armature (kg m^2) act on the actuated joints;
+    damping (N.m.s/rad), friction_loss (N.m) and armature (kg m^2) act on the actuated joints
+    and need the realistic fidelity (the ideal plant is the paper's frictionless hypotheses);
     payload (kg) is a point mass at the platform centre; torque_limit (N.m) is the actuators'
-    range; timestep (s) is the physics step. RK4 is the default integrator: implicitfast's
-    staggered velocity update adds a first-order tracking error of about 5e-4 rad at 1 ms under
-    computed torque, RK4 does not (docs/model.md).
+    range. RK4 is the default integrator: implicitfast's staggered velocity update adds a
+    first-order tracking error of about 5e-4 rad at 1 ms under computed torque, RK4 does not
+    (docs/model.md).
     """
 
-    params: RobotParams = field(default_factory=RobotParams)
     fidelity: Fidelity = "ideal"
-    damping: float = 0.0
-    friction_loss: float = 0.0
-    armature: float = 0.0
-    payload: float = 0.0
-    torque_limit: float = 10.0
-    timestep: float = 0.001
-    integrator: Literal["RK4", "implicitfast", "implicit", "Euler"] = "RK4"
+    damping: NonNegativeFloat = 0.0
+    friction_loss: NonNegativeFloat = 0.0
+    armature: NonNegativeFloat = 0.0
+    payload: NonNegativeFloat = 0.0
+    torque_limit: PositiveFloat = 10.0
+    integrator: Integrator = "RK4"
 
     def __post_init__(self) -> None:
-        if self.fidelity not in ("ideal", "realistic"):
-            raise ValueError(f"fidelity must be 'ideal' or 'realistic', got {self.fidelity!r}")
         if self.fidelity == "ideal" and (self.damping or self.friction_loss or self.armature):
             raise ValueError(
                 "the ideal fidelity is frictionless by definition; damping, friction_loss and "
                 "armature need fidelity 'realistic'"
             )
-        for name in ("damping", "friction_loss", "armature", "payload"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a non-negative number, got {value!r}")
-        if not (math.isfinite(self.torque_limit) and self.torque_limit > 0):
-            raise ValueError(f"torque_limit must be positive (N.m), got {self.torque_limit!r}")
-        if self.integrator not in ("RK4", "implicitfast", "implicit", "Euler"):
-            raise ValueError(
-                f"integrator must be RK4, implicitfast, implicit or Euler, got {self.integrator!r}"
-            )
-        if not (0 < self.timestep <= 0.01):
-            raise ValueError(f"timestep must be in (0, 0.01] s, got {self.timestep!r}")
+
+
+@checked_dataclass(frozen=True, config=PARAMETERS)
+class PlantSpec(PlantOptions):
+    """Everything that decides the MJCF: the robot, the fidelity and extras (PlantOptions) and
+    the physics timestep (s)."""
+
+    params: RobotParams = field(default_factory=RobotParams)
+    timestep: Timestep = 0.001
 
 
 def _f(*values: float) -> str:

@@ -10,19 +10,31 @@ All quantities are SI: m, rad, s, kg, N, N.m; gains in 1/s^2 (kp), 1/s^3 (ki), 1
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ModelWrapValidatorHandler,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+from pydantic.dataclasses import dataclass as checked_dataclass
 
-from delta_sim import kinematics, trajectory
+from delta_sim import kinematics
+from delta_sim import trajectory as trajectories
+from delta_sim._types import PARAMETERS, FiniteFloat, NonNegativeFloat, PositiveFloat, Vector3
 from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains, SupervisorScaling
-from delta_sim.disturbance import Disturbance, Profile
+from delta_sim.disturbance import Disturbance
 from delta_sim.fuzzy import FuzzySystem
 from delta_sim.initial import InitialCondition
+from delta_sim.mjcf import PlantOptions, Timestep
 from delta_sim.params import Masses, RobotParams
 from delta_sim.plant import PlantSpec
 from delta_sim.simulation import (
@@ -43,11 +55,7 @@ __all__ = [
     "parse_scenario",
 ]
 
-PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Vector3 = tuple[Finite, Finite, Finite]
-PerJoint = NonNegFloat | tuple[NonNegFloat, NonNegFloat, NonNegFloat]
+PerJoint = NonNegativeFloat | tuple[NonNegativeFloat, NonNegativeFloat, NonNegativeFloat]
 
 
 CHECK_PERIOD = 0.01  # s, grid on which references are checked against the workspace
@@ -75,10 +83,10 @@ class GeometryOverrides(_Strict):
 class MassOverrides(_Strict):
     """Table II overrides (kg, m/s^2)."""
 
-    m_p: NonNegFloat | None = None
-    m_a: NonNegFloat | None = None
-    m_b: NonNegFloat | None = None
-    g: Finite | None = None
+    m_p: NonNegativeFloat | None = None
+    m_a: NonNegativeFloat | None = None
+    m_b: NonNegativeFloat | None = None
+    g: FiniteFloat | None = None
 
 
 class RobotOverrides(_Strict):
@@ -91,26 +99,13 @@ class RobotOverrides(_Strict):
         return RobotParams(geometry=geometry, masses=masses)
 
 
-class PlantSection(_Strict):
-    """The MuJoCo plant (the "real" robot)."""
+@checked_dataclass(frozen=True, config=PARAMETERS)
+class PlantSection(PlantOptions):
+    """The MuJoCo plant (the "real" robot): PlantOptions (fidelity, friction, payload, torque
+    limit, integrator: their defaults and checks live there) and Table I/II overrides. The
+    physics timestep is the scenario's."""
 
-    fidelity: Literal["ideal", "realistic"] = "ideal"
-    damping: NonNegFloat = 0.0
-    friction_loss: NonNegFloat = 0.0
-    armature: NonNegFloat = 0.0
-    payload: NonNegFloat = 0.0
-    torque_limit: PositiveFloat = 10.0
-    integrator: Literal["RK4", "implicitfast", "implicit", "Euler"] = "RK4"
     robot: RobotOverrides = RobotOverrides()
-
-    @model_validator(mode="after")
-    def _ideal_is_frictionless(self) -> PlantSection:
-        if self.fidelity == "ideal" and (self.damping or self.friction_loss or self.armature):
-            raise ValueError(
-                "damping, friction_loss and armature need fidelity 'realistic' (the ideal plant "
-                "is the paper's frictionless hypotheses)"
-            )
-        return self
 
 
 class ModelSection(_Strict):
@@ -119,7 +114,7 @@ class ModelSection(_Strict):
     payload (kg) is added to the platform mass; mass_scale multiplies m_p, m_a and m_b.
     """
 
-    payload: NonNegFloat = 0.0
+    payload: NonNegativeFloat = 0.0
     mass_scale: PositiveFloat = 1.0
     robot: RobotOverrides = RobotOverrides()
 
@@ -147,7 +142,7 @@ class QuinticTrajectory(_Strict):
     start: Vector3
     goal: Vector3
     duration: PositiveFloat
-    t_start: NonNegFloat = 0.0
+    t_start: NonNegativeFloat = 0.0
 
 
 class HoldTrajectory(_Strict):
@@ -178,20 +173,12 @@ class GainsSection(_Strict):
     ki: PerJoint = 0.0
 
 
-class ScalingSection(_Strict):
-    """Fuzzy input scalings per gain (kp, ki, kd): error (rad) and rate (rad/s) at the edge
-    of the normalised universe."""
-
-    e: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (0.02, 0.02, 0.02)
-    edot: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (0.2, 0.2, 0.2)
-
-
 class FuzzySection(_Strict):
     """Supervisor settings: the upper gain bounds (the lower ones are the base gains), the
     input scalings and the universe discretisation."""
 
     high: GainsSection
-    scaling: ScalingSection = ScalingSection()
+    scaling: SupervisorScaling = SupervisorScaling()
     n_points: Annotated[int, Field(ge=13, le=2001)] = 241
 
 
@@ -208,7 +195,7 @@ class ControllerSpec(_Strict):
     fuzzy: FuzzySection | None = None
     disturbed: bool = True
     anti_windup: bool = True
-    reference_iae_rad: tuple[Finite, Finite, Finite] | None = None
+    reference_iae_rad: Vector3 | None = None
 
     @model_validator(mode="after")
     def _fuzzy_matches_kind(self) -> ControllerSpec:
@@ -228,60 +215,12 @@ class ControllerSpec(_Strict):
         return self
 
 
-class ProfileSection(_Strict):
-    kind: Literal["step", "pulse", "sinusoid"] = "step"
-    start: NonNegFloat = 0.0
-    end: NonNegFloat | None = None
-    duration: NonNegFloat = 0.0
-    frequency: NonNegFloat = 0.0
-    phase: Finite = 0.0
-
-    @model_validator(mode="after")
-    def _consistent(self) -> ProfileSection:
-        Profile(**self.model_dump())
-        return self
-
-
-class DisturbanceSection(_Strict):
-    """magnitude: N.m for joint_torque and platform_torque, N for platform_force."""
-
-    target: Literal["joint_torque", "platform_force", "platform_torque"]
-    magnitude: Vector3
-    profile: ProfileSection = ProfileSection()
-
-
-class NoiseSection(_Strict):
-    q_std: NonNegFloat = 0.0
-    qdot_std: NonNegFloat = 0.0
-    q_bias: Vector3 = (0.0, 0.0, 0.0)
-    qdot_bias: Vector3 = (0.0, 0.0, 0.0)
-
-
-class PayloadChangeSection(_Strict):
-    """From time (s), the plant's platform carries extra_kg more (unknown to the controller)."""
-
-    time: NonNegFloat
-    extra_kg: Annotated[float, Field(ge=-0.3, le=10.0, allow_inf_nan=False)]
-
-
-class ActuatorLossSection(_Strict):
-    """From time (s), joint (1-3) gets zero torque."""
-
-    time: NonNegFloat
-    joint: Annotated[int, Field(ge=1, le=3)]
-
-
 class FaultsSection(_Strict):
     """Faults injected into the plant during every run (saturation is plant.torque_limit,
     sensor faults are noise: std and bias, torque disturbances are disturbances:)."""
 
-    payload_changes: list[PayloadChangeSection] = []
-    actuator_losses: list[ActuatorLossSection] = []
-
-
-class LimitsSection(_Strict):
-    loop_closure: PositiveFloat = 1e-3
-    joint_error: PositiveFloat = 1.0
+    payload_changes: list[PayloadChange] = []
+    actuator_losses: list[ActuatorLoss] = []
 
 
 class Scenario(_Strict):
@@ -292,7 +231,7 @@ class Scenario(_Strict):
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_\-]+$")]
     description: str = ""
     duration: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)]
-    timestep: Annotated[float, Field(gt=0, le=0.01, allow_inf_nan=False)] = 0.001
+    timestep: Timestep = PlantSpec.timestep
     control_rate: Annotated[float, Field(gt=0, le=100_000, allow_inf_nan=False)] = 1000.0
     display_rate: Annotated[float, Field(gt=0, le=1000, allow_inf_nan=False)] = 50.0
     seed: Annotated[int, Field(ge=0)] = 0
@@ -304,11 +243,33 @@ class Scenario(_Strict):
     trajectory: TrajectorySection
     initial: InitialSection = InitialSection()
     controllers: Annotated[list[ControllerSpec], Field(min_length=1)]
-    disturbances: list[DisturbanceSection] = []
+    disturbances: list[Disturbance] = []
     paper_disturbance_reading: Literal["joint_torque", "platform_torque", "none"] = "none"
-    noise: NoiseSection = NoiseSection()
+    noise: SensorNoise = SensorNoise()
     faults: FaultsSection = FaultsSection()
-    limits: LimitsSection = LimitsSection()
+    limits: DivergenceLimits = DivergenceLimits()
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _unknown_keys_are_extra(
+        cls, data: Any, handler: ModelWrapValidatorHandler[Scenario]
+    ) -> Scenario:
+        """Sections that are parameter dataclasses report an unknown key as an unexpected
+        keyword argument; report it as every other section does (an extra, forbidden key)."""
+        try:
+            return handler(data)
+        except ValidationError as exc:
+            errors = exc.errors()
+            if not any(e["type"] == "unexpected_keyword_argument" for e in errors):
+                raise
+            for e in errors:
+                if e["type"] == "unexpected_keyword_argument":
+                    e["type"] = "extra_forbidden"
+            try:
+                renamed = ValidationError.from_exception_data(exc.title, errors)  # type: ignore[arg-type]
+            except Exception:  # an error pydantic cannot rebuild: keep the original
+                raise exc from None
+            raise renamed from None
 
     @field_validator("controllers")
     @classmethod
@@ -333,17 +294,9 @@ class Scenario(_Strict):
     # --- building the objects the run needs ------------------------------------------------
 
     def plant_spec(self) -> PlantSpec:
-        p = self.plant
+        options = {f.name: getattr(self.plant, f.name) for f in fields(PlantOptions)}
         return PlantSpec(
-            params=p.robot.apply(RobotParams()),
-            fidelity=p.fidelity,
-            damping=p.damping,
-            friction_loss=p.friction_loss,
-            armature=p.armature,
-            payload=p.payload,
-            torque_limit=p.torque_limit,
-            timestep=self.timestep,
-            integrator=p.integrator,
+            params=self.plant.robot.apply(RobotParams()), timestep=self.timestep, **options
         )
 
     def model_params(self) -> RobotParams:
@@ -352,15 +305,15 @@ class Scenario(_Strict):
         masses = Masses(m_p=m.m_p * s + self.model.payload, m_a=m.m_a * s, m_b=m.m_b * s, g=m.g)
         return RobotParams(geometry=base.geometry, masses=masses)
 
-    def reference(self) -> trajectory.Trajectory:
+    def reference(self) -> trajectories.Trajectory:
         t = self.trajectory
         if isinstance(t, Eq37Trajectory):
-            return trajectory.paper_eq37()
+            return trajectories.paper_eq37()
         if isinstance(t, SinusoidTrajectory):
-            return trajectory.Sinusoid(t.centre, t.amplitude, t.omega, t.phase)
+            return trajectories.Sinusoid(t.centre, t.amplitude, t.omega, t.phase)
         if isinstance(t, QuinticTrajectory):
-            return trajectory.QuinticMove(t.start, t.goal, t.duration, t.t_start)
-        return trajectory.Hold(t.point)
+            return trajectories.QuinticMove(t.start, t.goal, t.duration, t.t_start)
+        return trajectories.Hold(t.point)
 
     def controller(self, spec: ControllerSpec) -> ComputedTorque:
         gains = Gains(kp=spec.gains.kp, kd=spec.gains.kd, ki=spec.gains.ki)
@@ -370,7 +323,7 @@ class Scenario(_Strict):
             bounds = GainBounds(low=gains, high=Gains(kp=high.kp, kd=high.kd, ki=high.ki))
             supervisor = FuzzySupervisor(
                 bounds=bounds,
-                scaling=SupervisorScaling(e=spec.fuzzy.scaling.e, edot=spec.fuzzy.scaling.edot),
+                scaling=spec.fuzzy.scaling,
                 system=FuzzySystem(n_points=spec.fuzzy.n_points),
             )
         return ComputedTorque(
@@ -383,27 +336,19 @@ class Scenario(_Strict):
         )
 
     def run_config(self, spec: ControllerSpec) -> RunConfig:
-        disturbances = tuple(
-            Disturbance(d.target, d.magnitude, Profile(**d.profile.model_dump()))
-            for d in self.disturbances
-        )
         return RunConfig(
             duration=self.duration,
             control_period=1.0 / self.control_rate,
             display_rate=self.display_rate,
             initial=InitialCondition(kind=self.initial.kind, offset=self.initial.offset),
-            disturbances=disturbances if spec.disturbed else (),
-            noise=SensorNoise(**self.noise.model_dump()),
+            disturbances=tuple(self.disturbances) if spec.disturbed else (),
+            noise=self.noise,
             seed=self.seed,
             branch=self.branch,
             hold_compensation=self.hold_compensation,
-            limits=DivergenceLimits(**self.limits.model_dump()),
-            payload_changes=tuple(
-                PayloadChange(c.time, c.extra_kg) for c in self.faults.payload_changes
-            ),
-            actuator_losses=tuple(
-                ActuatorLoss(c.time, c.joint) for c in self.faults.actuator_losses
-            ),
+            limits=self.limits,
+            payload_changes=tuple(self.faults.payload_changes),
+            actuator_losses=tuple(self.faults.actuator_losses),
         )
 
     def jobs(self) -> list[RunJob]:

@@ -12,12 +12,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field
+from pydantic.dataclasses import dataclass as checked_dataclass
 
 from delta_sim import kinematics
+from delta_sim._types import PARAMETERS, NonNegativeFloat, PositiveFloat, Vector3
 from delta_sim.control import ComputedTorque
 from delta_sim.disturbance import Disturbance, total_disturbance
 from delta_sim.initial import InitialCondition, initial_state
@@ -42,45 +45,45 @@ __all__ = [
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
+@checked_dataclass(frozen=True, config=PARAMETERS)
 class SensorNoise:
     """Gaussian noise (standard deviations) and constant biases on the measured joint angles
     (rad) and rates (rad/s); drawn from a generator seeded by the run's seed."""
 
-    q_std: float = 0.0
-    qdot_std: float = 0.0
-    q_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    qdot_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    q_std: NonNegativeFloat = 0.0
+    qdot_std: NonNegativeFloat = 0.0
+    q_bias: Vector3 = (0.0, 0.0, 0.0)
+    qdot_bias: Vector3 = (0.0, 0.0, 0.0)
 
     @property
     def active(self) -> bool:
         return bool(self.q_std or self.qdot_std or any(self.q_bias) or any(self.qdot_bias))
 
 
-@dataclass(frozen=True)
+@checked_dataclass(frozen=True, config=PARAMETERS)
 class PayloadChange:
     """From time (s) on, the plant's platform carries extra_kg more (the controller's model
-    does not know)."""
+    does not know); extra_kg in [-0.3, 10] (the paper's platform is 0.4 kg)."""
 
-    time: float
-    extra_kg: float
+    time: NonNegativeFloat
+    extra_kg: Annotated[float, Field(ge=-0.3, le=10.0, allow_inf_nan=False)]
 
 
-@dataclass(frozen=True)
+@checked_dataclass(frozen=True, config=PARAMETERS)
 class ActuatorLoss:
     """From time (s) on, joint (1-3) gets zero torque whatever the controller commands."""
 
-    time: float
-    joint: int
+    time: NonNegativeFloat
+    joint: Annotated[int, Field(ge=1, le=3)]
 
 
-@dataclass(frozen=True)
+@checked_dataclass(frozen=True, config=PARAMETERS)
 class DivergenceLimits:
     """A run stops when the loop-closure error (m) or any joint error (rad) exceeds these,
     when the state is not finite, or when MuJoCo raises a warning."""
 
-    loop_closure: float = 1e-3
-    joint_error: float = 1.0
+    loop_closure: PositiveFloat = 1e-3
+    joint_error: PositiveFloat = 1.0
 
 
 @dataclass(frozen=True)

@@ -38,5 +38,10 @@ def test_bad_profiles_are_named() -> None:
         Profile(kind="pulse", start=1.0)
     with pytest.raises(ValueError, match="must come after start"):
         Profile(start=2.0, end=1.0)
-    with pytest.raises(ValueError, match="unknown disturbance target"):
+    # The target's allowed values come from its Literal type (the scenario schema's too).
+    with pytest.raises(ValueError, match="'joint_torque', 'platform_force' or 'platform_torque'"):
         Disturbance("elbow", (1.0, 0.0, 0.0))  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="magnitude"):
+        Disturbance(target="joint_torque", magnitude=(1.0, 0.0))  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="start"):
+        Profile(start=-1.0)

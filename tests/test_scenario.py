@@ -11,7 +11,10 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from delta_sim.control import SupervisorScaling
+from delta_sim.mjcf import PlantSpec
 from delta_sim.scenario import ScenarioError, load_scenario, parse_scenario
+from delta_sim.simulation import DivergenceLimits, SensorNoise
 
 SCENARIOS = sorted((Path(__file__).parent.parent / "scenarios").glob("*.yaml"))
 BASE = yaml.safe_load((Path(__file__).parent.parent / "scenarios" / "disturbance.yaml").read_text())
@@ -78,6 +81,25 @@ BAD = [
     ({"disturbances__0__target": "elbow"}, ["disturbances[0].target", "'elbow'"]),
     ({"disturbances__0__profile__end": 1.0}, ["profile", "end (1.0 s) must come after start"]),
     ({"paper_disturbance_reading": "platform_torque"}, ["no disturbance has that target"]),
+    ({"noise": {"q_std": -1}}, ["noise.q_std", "-1", "greater than or equal to 0"]),
+    ({"noise": {"q_sdt": 0.1}}, ["noise.q_sdt: unknown key"]),
+    ({"plant__dampin": 0.1}, ["plant.dampin: unknown key"]),
+    ({"limits": {"loop_closure": 0}}, ["limits.loop_closure", "got 0", "greater than 0"]),
+    ({"plant__integrator": "Verlet"}, ["plant.integrator", "'Verlet'", "'RK4', 'implicitfast'"]),
+    ({"timestep": 0.02}, ["timestep", "0.02", "less than or equal to 0.01"]),
+    (
+        {"controllers__2__fuzzy__scaling__e": [0.1, -1.0, 0.1]},
+        ["controllers[2].fuzzy.scaling.e[1]", "-1.0", "greater than 0"],
+    ),
+    (
+        {"faults": {"payload_changes": [{"time": 1.0, "extra_kg": 20.0}]}},
+        ["faults.payload_changes[0].extra_kg", "20.0", "less than or equal to 10"],
+    ),
+    (
+        {"faults": {"actuator_losses": [{"time": 1.0, "joint": 4}]}},
+        ["faults.actuator_losses[0].joint", "4", "less than or equal to 3"],
+    ),
+    ({"disturbances__0__profile__kind": "ramp"}, ["profile.kind", "'ramp'", "'step', 'pulse'"]),
     (
         {"trajectory": {"kind": "hold", "point": [0.0, 0.0, -0.6]}},
         ["leaves the workspace at t = 0.000 s", "p = (0.0000, 0.0000, -0.6000) m"],
@@ -94,6 +116,25 @@ BAD = [
         ["the reference", "at t = ", "p = ("],
     ),
 ]
+
+
+def test_unset_sections_are_the_runtime_defaults() -> None:
+    # One source of truth: a scenario that sets nothing gets exactly the runtime classes'
+    # defaults, and what it sets is checked by the runtime classes themselves.
+    data = {k: v for k, v in BASE.items() if k not in ("plant", "timestep", "noise", "limits")}
+    scenario = parse_scenario(data, "minimal.yaml")
+    assert scenario.plant_spec() == PlantSpec()
+    config = scenario.run_config(scenario.controllers[0])
+    assert config.noise == SensorNoise()
+    assert config.limits == DivergenceLimits()
+    fuzzy = scenario.controllers[2].fuzzy
+    assert fuzzy is not None and fuzzy.scaling == SupervisorScaling(e=(0.1,) * 3, edot=(1.0,) * 3)
+    with pytest.raises(ValueError, match="q_std"):
+        SensorNoise(q_std=-1.0)
+    with pytest.raises(ValueError, match="loop_closure"):
+        DivergenceLimits(loop_closure=0.0)
+    with pytest.raises(ValueError, match="need fidelity 'realistic'"):
+        PlantSpec(armature=1e-4)
 
 
 @pytest.mark.parametrize("changes, expected", BAD, ids=[str(c) for c, _ in BAD])
