@@ -39,7 +39,7 @@ import numpy as np
 
 from delta_sim import PAPER_PARAMS, control, dynamics, recording, runner, trajectory
 from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains
-from delta_sim.fuzzy import FuzzyEngine, FuzzySystem, SkfuzzyOracle
+from delta_sim.fuzzy import FuzzyEngine, FuzzySystem
 from delta_sim.plant import Plant, PlantSpec
 from delta_sim.scenario import load_scenario
 from delta_sim.simulation import RunConfig, simulate
@@ -210,6 +210,9 @@ def fast_vs_reference_run(plant: Plant, duration: float) -> float:
 
 def fuzzy_nine(repeats: int, skfuzzy_repeats: int) -> tuple[float, float, float]:
     """(engine us, skfuzzy us, max |engine - skfuzzy|) for the nine evaluations of one step."""
+    sys.path.insert(0, str(ROOT))  # the scikit-fuzzy oracle is test code, not the package's
+    from tests.skfuzzy_oracle import SkfuzzyOracle
+
     engine, oracle = FuzzyEngine(), SkfuzzyOracle(FuzzySystem())
     rng = np.random.default_rng(2026)
     inputs = rng.uniform(-1.2, 1.2, size=(max(repeats, skfuzzy_repeats), 2, 3, 3))

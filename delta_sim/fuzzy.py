@@ -11,9 +11,10 @@ Two implementations live here:
 * :class:`FuzzyEngine` -- the per-step engine. The controller needs 9 evaluations (3 joints x 3
   gains) every 1 ms control step, so it evaluates any broadcastable array of inputs in a single
   vectorised pass (numpy only, no Python loop over elements).
-* :meth:`FuzzySystem.to_skfuzzy` / :class:`SkfuzzyOracle` -- the same system built with
-  scikit-fuzzy 0.5.0. ``ControlSystemSimulation.compute()`` costs tens of milliseconds, far too
-  slow for the control loop, so it serves as the test oracle.
+* the same system built with scikit-fuzzy 0.5.0 (``tests/skfuzzy_oracle.py``: ``to_skfuzzy``,
+  ``SkfuzzyOracle``). ``ControlSystemSimulation.compute()`` costs tens of milliseconds, far too
+  slow for the control loop, so it serves as the test oracle; the runtime never imports
+  scikit-fuzzy.
 
 The engine does not approximate skfuzzy's *continuous* idea of the system; it replicates what
 skfuzzy 0.5.0 actually computes on the discretised universe, step by step:
@@ -38,13 +39,10 @@ points, which keeps that discretisation error small.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
-if TYPE_CHECKING:  # pragma: no cover - typing only, skfuzzy is imported lazily
-    import skfuzzy.control
 
 __all__ = [
     "PAPER_RULES",
@@ -52,8 +50,6 @@ __all__ = [
     "TERM_ABC",
     "FuzzyEngine",
     "FuzzySystem",
-    "SkfuzzyOracle",
-    "skfuzzy_evaluate",
 ]
 
 TERMS: tuple[str, ...] = ("NB", "NM", "NS", "ZO", "PS", "PM", "PB")
@@ -160,31 +156,6 @@ class FuzzySystem:
         """Sampled memberships of the seven terms, shape ``(7, n_points)``, TERMS order."""
         x = self.universe
         return np.stack([_trimf(x, abc) for abc in TERM_ABC])
-
-    def to_skfuzzy(self) -> skfuzzy.control.ControlSystem:
-        """The same system built with scikit-fuzzy: the reference the engine is tested against.
-
-        Antecedents ``e`` and ``edot``, consequent ``u`` (centroid defuzzification), all on
-        ``np.linspace(-1, 1, n_points)`` with ``skfuzzy.trimf`` terms, and the 49 rules
-        ``IF e is TERMS[i] AND edot is TERMS[j] THEN u is rules[i][j]``. skfuzzy (and networkx)
-        are imported here, not at module import, so the control loop never needs them.
-        """
-        import skfuzzy
-        from skfuzzy import control
-
-        universe = self.universe
-        e = control.Antecedent(universe, "e")
-        edot = control.Antecedent(universe, "edot")
-        u = control.Consequent(universe, "u", defuzzify_method="centroid")
-        for var in (e, edot, u):
-            for name, abc in zip(TERMS, TERM_ABC, strict=True):
-                var[name] = skfuzzy.trimf(universe, list(abc))
-        rules = [
-            control.Rule(e[te] & edot[td], u[self.rules[i][j]], label=f"e_{te}__edot_{td}")
-            for i, te in enumerate(TERMS)
-            for j, td in enumerate(TERMS)
-        ]
-        return control.ControlSystem(rules)
 
 
 def _readonly(a: NDArray[Any]) -> NDArray[Any]:
@@ -438,47 +409,3 @@ class FuzzyEngine:
         moment = sums[:, 1] + b.sum(axis=0) / 6.0
         out = moment / np.fmax(area, np.finfo(float).eps)
         return out.reshape(shape)
-
-
-class SkfuzzyOracle:
-    """scikit-fuzzy's own evaluation of a :class:`FuzzySystem`: the test oracle.
-
-    Builds the ``ControlSystem`` and one ``ControlSystemSimulation`` once and reuses them (the
-    build alone costs more than a compute). Each call costs tens of milliseconds, so this is
-    for tests and checks, never the control loop.
-    """
-
-    __slots__ = ("_simulation", "_system")
-
-    def __init__(self, system: FuzzySystem | None = None) -> None:
-        from skfuzzy import control
-
-        self._system = FuzzySystem() if system is None else system
-        self._simulation = control.ControlSystemSimulation(self._system.to_skfuzzy())
-
-    @property
-    def system(self) -> FuzzySystem:
-        """The system this oracle evaluates."""
-        return self._system
-
-    def __call__(self, e: float, edot: float) -> float:
-        """Crisp output for one (e, edot) pair, computed by ``ControlSystemSimulation``."""
-        sim = self._simulation
-        sim.input["e"] = float(e)
-        sim.input["edot"] = float(edot)
-        sim.compute()
-        try:
-            return float(sim.output["u"])
-        except KeyError:  # lenient skfuzzy drops an output whose aggregated membership is empty
-            raise ValueError(
-                f"skfuzzy returned no output for e={e!r}, edot={edot!r}: no rule fired"
-            ) from None
-
-
-def skfuzzy_evaluate(system: FuzzySystem, e: float, edot: float) -> float:
-    """One-off skfuzzy evaluation of ``system`` at (e, edot).
-
-    Builds a fresh :class:`SkfuzzyOracle` each call (no module-level cache); for many
-    evaluations create one ``SkfuzzyOracle(system)`` and call it repeatedly.
-    """
-    return SkfuzzyOracle(system)(e, edot)

@@ -11,11 +11,11 @@ from hypothesis import strategies as st
 from delta_sim import dynamics, trajectory
 from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains
 from delta_sim.disturbance import Disturbance, Profile
-from delta_sim.fuzzy import SkfuzzyOracle
 from delta_sim.initial import InitialCondition
 from delta_sim.kinematics import JointMotion
 from delta_sim.plant import Plant, PlantSpec
 from delta_sim.simulation import RunConfig, simulate
+from tests.skfuzzy_oracle import SkfuzzyOracle
 
 HOLD = trajectory.Hold(point=(0.01, -0.02, -0.3))
 

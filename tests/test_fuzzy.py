@@ -18,14 +18,8 @@ import skfuzzy
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from delta_sim.fuzzy import (
-    PAPER_RULES,
-    TERMS,
-    FuzzyEngine,
-    FuzzySystem,
-    SkfuzzyOracle,
-    skfuzzy_evaluate,
-)
+from delta_sim.fuzzy import PAPER_RULES, TERMS, FuzzyEngine, FuzzySystem
+from tests.skfuzzy_oracle import SkfuzzyOracle, skfuzzy_evaluate, to_skfuzzy
 
 # skfuzzy 0.5.0 calls np.maximum(a, b, out) with `out` positional, deprecated in numpy 2.4.
 pytestmark = pytest.mark.filterwarnings(
@@ -103,7 +97,7 @@ def test_rule_table_is_monotone_along_rows_and_columns() -> None:
 
 
 def test_skfuzzy_system_has_the_paper_terms_and_rules() -> None:
-    ctrl = FuzzySystem().to_skfuzzy()
+    ctrl = to_skfuzzy(FuzzySystem())
     variables = {v.label: v for v in ctrl.fuzzy_variables}
     assert set(variables) == {"e", "edot", "u"}
     for var in variables.values():
@@ -133,7 +127,7 @@ def test_skfuzzy_system_has_the_paper_terms_and_rules() -> None:
 def test_memberships_are_bit_identical_to_skfuzzy_trimf() -> None:
     for n in (241, 201, 13):
         system = FuzzySystem(n_points=n)
-        ctrl = system.to_skfuzzy()
+        ctrl = to_skfuzzy(system)
         u = next(v for v in ctrl.fuzzy_variables if v.label == "u")
         expected = np.stack([u.terms[name].mf for name in TERMS])
         np.testing.assert_array_equal(system.memberships(), expected)
@@ -297,6 +291,20 @@ def test_systems_and_engines_are_immutable_values(engine: FuzzyEngine) -> None:
         engine.output_limit = 1.0  # type: ignore[misc]
     with pytest.raises(ValueError, match="system"):
         FuzzyEngine(system="paper")  # type: ignore[arg-type]
+
+
+def test_runtime_imports_none_of_the_test_only_packages() -> None:
+    # pyproject.toml lists scikit-fuzzy, scipy, networkx and packaging in the test extra only.
+    code = (
+        "import sys; import delta_sim.cli, delta_sim.scenario, delta_sim.runner, "
+        "delta_sim.recording, delta_sim.report, delta_sim.control, delta_sim.simulation; "
+        "bad = sorted({m.split('.')[0] for m in sys.modules} "
+        "& {'skfuzzy', 'scipy', 'networkx', 'packaging'}); "
+        "assert not bad, f'runtime imported test-only packages: {bad}'"
+    )
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
+    subprocess.run([sys.executable, "-c", code], check=True, env=env)
 
 
 def test_engine_does_not_import_skfuzzy() -> None:
