@@ -17,9 +17,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from delta_sim import kinematics
+from delta_sim._types import Array
 from delta_sim.kinematics import Branch
 from delta_sim.params import RobotParams
 from delta_sim.trajectory import Trajectory, joint_reference
@@ -34,8 +35,6 @@ __all__ = [
     "potential_energy",
     "trajectory_torques",
 ]
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

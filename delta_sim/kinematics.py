@@ -16,8 +16,9 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from delta_sim._types import Array
 from delta_sim.params import Geometry
 
 __all__ = [
@@ -45,7 +46,6 @@ __all__ = [
 ]
 
 Branch = Literal["out", "in"]
-Array = NDArray[np.float64]
 
 
 class UnreachableError(ValueError):

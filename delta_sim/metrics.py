@@ -10,11 +10,10 @@ from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
 import numpy as np
-from numpy.typing import NDArray
+
+from delta_sim._types import Array
 
 __all__ = ["RecordedRun", "RunMetrics", "compute_metrics", "iae", "metrics_of"]
-
-Array = NDArray[np.float64]
 
 
 def iae(t: Array, e: Array) -> Array:

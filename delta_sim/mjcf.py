@@ -26,12 +26,11 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from numpy.typing import NDArray
 from pydantic import Field
 from pydantic.dataclasses import dataclass as checked_dataclass
 
 from delta_sim import kinematics
-from delta_sim._types import PARAMETERS, NonNegativeFloat, PositiveFloat
+from delta_sim._types import PARAMETERS, Array, NonNegativeFloat, PositiveFloat
 from delta_sim.kinematics import Branch
 from delta_sim.params import RobotParams
 
@@ -285,15 +284,15 @@ def scene_xml(robot_file: str) -> str:
     )
 
 
-def _rod_angles(direction_local: NDArray[np.float64]) -> tuple[float, float]:
+def _rod_angles(direction_local: Array) -> tuple[float, float]:
     """Universal-joint angles (swing about y, then tilt about the new x) that turn -z into d."""
     dx, dy, dz = direction_local
     return math.atan2(-dx, -dz), math.asin(max(-1.0, min(1.0, dy)))
 
 
 def assembly_qpos(
-    params: RobotParams, p: tuple[float, float, float] | NDArray[np.float64], branch: Branch = "out"
-) -> NDArray[np.float64]:
+    params: RobotParams, p: tuple[float, float, float] | Array, branch: Branch = "out"
+) -> Array:
     """The full qpos (22 numbers) of the assembled mechanism with its platform at p (m).
 
     Order as in the MJCF: per limb q1i then the (swing, tilt) of rods a and b, then the

@@ -13,9 +13,10 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from delta_sim import kinematics
+from delta_sim._types import Array
 from delta_sim.kinematics import Branch, JointMotion
 from delta_sim.params import Geometry
 
@@ -29,7 +30,6 @@ __all__ = [
     "paper_eq37",
 ]
 
-Array = NDArray[np.float64]
 Vector3 = tuple[float, float, float]
 
 
