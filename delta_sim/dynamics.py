@@ -55,7 +55,7 @@ def _upper_link_inertia(params: RobotParams) -> float:
 
 def _inverse_jacobian(q: Array, p: Array, params: RobotParams) -> Array:
     a_mat, b_diag = kinematics.jacobian_factors(q, p, params.geometry)
-    return np.linalg.solve(a_mat, np.eye(3) * b_diag[..., None, :])
+    return np.asarray(np.linalg.solve(a_mat, np.eye(3) * b_diag[..., None, :]), dtype=float)
 
 
 def mass_matrix(q: ArrayLike, params: RobotParams) -> Array:

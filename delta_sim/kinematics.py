@@ -282,7 +282,7 @@ def singularity(q: ArrayLike, p: ArrayLike, geometry: Geometry) -> SingularityMe
     """How far (q, p) is from inverse (B singular) and direct (A singular) singularities."""
     a_mat, b_diag = jacobian_factors(q, p, geometry)
     inverse = np.min(np.abs(b_diag), axis=-1) / (geometry.a * geometry.b)
-    direct = np.linalg.svd(a_mat, compute_uv=False)[..., -1] / geometry.b
+    direct = np.asarray(np.linalg.svd(a_mat, compute_uv=False)[..., -1] / geometry.b, dtype=float)
     return SingularityMeasure(inverse=inverse, direct=direct)
 
 

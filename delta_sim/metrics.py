@@ -87,19 +87,34 @@ def compute_metrics(
 
 
 class RecordedRun(Protocol):
-    """The signals metrics need: a RunResult in memory or a run read back from a recording."""
+    """The signals metrics need: a RunResult in memory or a run read back from a recording.
 
-    controller: str
-    t: Array
-    q: Array
-    q_d: Array
-    p: Array
-    p_d: Array
-    tau: Array
-    loop_closure: Array
-    disturbance: Array
-    status: str
-    message: str
+    Read-only members, so any class holding them matches, status typed as narrowly as it likes
+    (RunResult and RunSignals use Literal["complete", "diverged"]).
+    """
+
+    @property
+    def controller(self) -> str: ...
+    @property
+    def t(self) -> Array: ...
+    @property
+    def q(self) -> Array: ...
+    @property
+    def q_d(self) -> Array: ...
+    @property
+    def p(self) -> Array: ...
+    @property
+    def p_d(self) -> Array: ...
+    @property
+    def tau(self) -> Array: ...
+    @property
+    def loop_closure(self) -> Array: ...
+    @property
+    def disturbance(self) -> Array: ...
+    @property
+    def status(self) -> str: ...
+    @property
+    def message(self) -> str: ...
 
 
 def metrics_of(run: RecordedRun) -> RunMetrics:

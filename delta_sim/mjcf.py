@@ -319,7 +319,11 @@ def write_model_files(directory: Path = MODEL_DIR) -> list[Path]:
     """Write both fidelities and their scenes for the paper's robot; returns the paths."""
     directory.mkdir(parents=True, exist_ok=True)
     written = []
-    for fidelity, scene in (("ideal", "scene.xml"), ("realistic", "scene_realistic.xml")):
+    models: tuple[tuple[Fidelity, str], ...] = (
+        ("ideal", "scene.xml"),
+        ("realistic", "scene_realistic.xml"),
+    )
+    for fidelity, scene in models:
         robot_file = f"delta_3rrpar_{fidelity}.xml"
         (directory / robot_file).write_text(robot_xml(PlantSpec(fidelity=fidelity)))
         (directory / scene).write_text(scene_xml(robot_file))

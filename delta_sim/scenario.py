@@ -172,6 +172,11 @@ class GainsSection(_Strict):
     kd: PerJoint
     ki: PerJoint = 0.0
 
+    def gains(self) -> Gains:
+        """The runtime Gains (Gains broadcasts one number to the three joints)."""
+        kp, kd, ki = (np.asarray(v, dtype=float) for v in (self.kp, self.kd, self.ki))
+        return Gains(kp=kp, kd=kd, ki=ki)
+
 
 class FuzzySection(_Strict):
     """Supervisor settings: the upper gain bounds (the lower ones are the base gains), the
@@ -316,11 +321,11 @@ class Scenario(_Strict):
         return trajectories.Hold(t.point)
 
     def controller(self, spec: ControllerSpec) -> ComputedTorque:
-        gains = Gains(kp=spec.gains.kp, kd=spec.gains.kd, ki=spec.gains.ki)
+        gains = spec.gains.gains()
         supervisor = None
         if spec.fuzzy is not None:
             high = spec.fuzzy.high
-            bounds = GainBounds(low=gains, high=Gains(kp=high.kp, kd=high.kd, ki=high.ki))
+            bounds = GainBounds(low=gains, high=high.gains())
             supervisor = FuzzySupervisor(
                 bounds=bounds,
                 scaling=spec.fuzzy.scaling,

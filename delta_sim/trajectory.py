@@ -52,7 +52,7 @@ def _vector3(value: Sequence[float], name: str) -> Vector3:
     values = tuple(float(v) for v in value)
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise ValueError(f"{name} must be three finite numbers, got {value!r}")
-    return values  # type: ignore[return-value]
+    return values
 
 
 @dataclass(frozen=True)

@@ -142,7 +142,7 @@ def _log_run(
                 path,
                 rr.Transform3D(
                     translation=result.body_pos[0, j].astype(np.float32),
-                    quaternion=_xyzw(result.body_quat[0, j]),
+                    quaternion=rr.Quaternion(xyzw=_xyzw(result.body_quat[0, j])),
                 ),
                 static=True,
                 strict=True,
