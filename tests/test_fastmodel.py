@@ -17,7 +17,7 @@ import threading
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from delta_sim import dynamics, kinematics
@@ -161,7 +161,32 @@ def test_model_is_an_immutable_value_shared_safely_between_threads() -> None:
     assert not failures
 
 
+SUBNORMAL_SPACINGS = 2**12
+
+
+def _subnormal_floor_of_c(q: np.ndarray, qdot: np.ndarray) -> float:
+    """Absolute agreement floor for C (kg m^2/s) where the state's velocities are subnormal.
+
+    Below float64's normal range (|x| < 2.2e-308) every product is rounded to a multiple of the
+    subnormal spacing 2^-1074 = 4.9e-324: an absolute error that does not shrink with the
+    value, so a relative bound cannot hold there. C is linear in qdot, C(q, qdot) =
+    C(q, u) max|qdot| with u = qdot / max|qdot|, so such an error is that of evaluating C at a
+    qdot off by some subnormal spacings: floor = 2^12 spacings x max|C(q, u)|, the magnitude of
+    C per unit joint rate. Over 8000 random reachable states (near-singular ones included)
+    with |qdot| from 1e-324 to 1e-305, wherever the relative bound failed the two
+    implementations differed by at most 442 spacings x max|C(q, u)|. The floor is
+    2e-308 / max|qdot| of the relative bound: nothing for any |qdot| above about 1e-300.
+    """
+    u = qdot / np.max(np.abs(qdot))
+    per_unit_rate = float(np.max(np.abs(dynamics.dynamics_terms(q, u, PAPER_PARAMS).C)))
+    return SUBNORMAL_SPACINGS * float(np.finfo(float).smallest_subnormal) * per_unit_rate
+
+
 @settings(max_examples=200, deadline=None)
+# Seen failing (1 of 16 fresh runs) before the subnormal floor: C about 1e-312, 1.6e-11 relative.
+@example(p=(0.1, 0.1, -0.3), qdot=(2.2e-311, 0.0, 0.0))
+@example(p=(0.05, -0.05, -0.25), qdot=(5e-324, 0.0, -5e-324))  # the smallest subnormal
+@example(p=(0.05, -0.05, -0.25), qdot=(1e-300, 0.0, 0.0))  # tiny but normal: relative bound
 @given(
     p=st.tuples(st.floats(-0.15, 0.15), st.floats(-0.15, 0.15), st.floats(-0.36, -0.2)),
     qdot=st.tuples(*[st.floats(-6.0, 6.0)] * 3),
@@ -183,4 +208,9 @@ def test_property_equals_reference(p: tuple[float, float, float], qdot: tuple[fl
         for name in TERMS:
             np.testing.assert_allclose(getattr(got, name), getattr(ref, name), atol=1e-12)
         return
-    assert max(_relative_errors(got, ref)) <= (RTOL if sing >= SING_MARGIN else 1e-14 / sing)
+    rtol = RTOL if sing >= SING_MARGIN else 1e-14 / sing
+    floors = {"C": _subnormal_floor_of_c(q, np.array(qdot))}
+    for name in TERMS:
+        a, b = getattr(got, name), getattr(ref, name)
+        bound = rtol * np.max(np.abs(b)) + floors.get(name, 0.0)
+        assert np.max(np.abs(a - b)) <= bound, (name, p, qdot, sing)
