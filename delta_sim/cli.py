@@ -133,10 +133,16 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
             "delta_sim: warning: the recomputed metrics differ from the stored ones",
             file=sys.stderr,
         )
-    if not getattr(contents, "complete", True):
-        missing = ", ".join(getattr(contents, "missing", ())) or "unknown"
+    if contents.missing:
         print(
-            f"delta_sim: warning: the recording is incomplete; missing runs: {missing}",
+            "delta_sim: warning: the recording is incomplete (cut short or its writer never "
+            f"closed); missing runs: {', '.join(contents.missing)}",
+            file=sys.stderr,
+        )
+    elif not contents.complete:
+        print(
+            "delta_sim: warning: the recording has no footer (cut short or its writer never "
+            "closed); every run was recovered",
             file=sys.stderr,
         )
     return EXIT_OK

@@ -119,6 +119,29 @@ def test_unreadable_recordings_exit_5(tmp_path, capsys) -> None:
         assert str(path) in capsys.readouterr().err
 
 
+@pytest.mark.filterwarnings("ignore::rerun.error_utils.RerunWarning")  # "no footer"
+def test_inspect_of_a_cut_recording_says_which_runs_are_missing(tmp_path, capsys) -> None:
+    scenario = ROOT / "scenarios" / "disturbance.yaml"
+    assert main(["run", str(scenario), "--out", str(tmp_path), "--duration", "0.2"]) == 0
+    data = (tmp_path / "disturbance.rrd").read_bytes()
+    seen_missing = set()
+    for fraction in (0.5, 0.99):
+        cut = tmp_path / f"cut_{fraction}.rrd"
+        cut.write_bytes(data[: int(len(data) * fraction)])
+        capsys.readouterr()
+        contents = read_recording(cut)  # what the file holds, read independently of the CLI
+        assert not contents.complete
+        assert main(["inspect", str(cut), "--no-scenario"]) == 0
+        err = capsys.readouterr().err
+        assert "unknown" not in err, err
+        if contents.missing:
+            assert f"missing runs: {', '.join(contents.missing)}" in err, err
+        else:
+            assert "every run was recovered" in err, err
+        seen_missing.add(bool(contents.missing))
+    assert seen_missing == {True, False}
+
+
 def test_exit_codes_are_documented_in_the_readme() -> None:
     readme = (ROOT / "README.md").read_text()
     for code in EXIT_CODES:
