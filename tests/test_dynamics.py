@@ -47,12 +47,70 @@ def test_gravity_is_the_gradient_of_the_potential(workspace, params) -> None:
     np.testing.assert_allclose(grav, fd, rtol=1e-7, atol=1e-9)
 
 
-def test_gravity_term_dynamics_terms_agree(workspace, params) -> None:
-    q = kinematics.actuated_angles(workspace[:50], params.geometry)
-    terms = dynamics.dynamics_terms(q, np.zeros_like(q), params)
-    np.testing.assert_allclose(terms.G, dynamics.gravity(q, params), rtol=1e-13)
-    np.testing.assert_allclose(terms.H, terms.G, rtol=1e-13)
-    np.testing.assert_allclose(terms.M, dynamics.mass_matrix(q, params), rtol=1e-13)
+# --- the lumped-mass robot written out from positions, independent of delta_sim.dynamics ----
+
+
+def _d(f, x: np.ndarray, direction: np.ndarray, h: float) -> np.ndarray:
+    """Fourth-order central difference of f at x along direction, step h."""
+    return (
+        f(x - 2 * h * direction) - 8 * f(x - h * direction) + 8 * f(x + h * direction)
+        - f(x + 2 * h * direction)
+    ) / (12 * h)  # fmt: skip
+
+
+def _kinetic(q: np.ndarray, qdot: np.ndarray, params) -> float:
+    """T (J) of the paper's lumped masses: each uniform upper link (m_a) turning about A_i,
+    m_b at each elbow B_i (half of each of its two rods), and the platform m_p with 3 m_b (the
+    rods' other halves at the C_i, which translate with it). Velocities of B_i and of the
+    platform are fourth-order central differences of their positions along qdot."""
+    g, m = params.geometry, params.masses
+    elbows = _d(lambda x: kinematics.elbow_points(x, g), q, qdot, 1e-4)
+    platform = _d(lambda x: kinematics.forward_kinematics(x, g), q, qdot, 1e-4)
+    links = 0.5 * (m.m_a * g.a**2 / 3) * np.sum(qdot**2)
+    return float(
+        links + 0.5 * m.m_b * np.sum(elbows**2) + 0.5 * (m.m_p + 3 * m.m_b) * np.sum(platform**2)
+    )
+
+
+def _potential(q: np.ndarray, params) -> float:
+    """V (J) of the same masses from their heights: link centres (A_i + B_i) / 2, elbows B_i,
+    platform point p (the C_i are at the platform's height)."""
+    g, m = params.geometry, params.masses
+    base, elbows = kinematics.base_points(g), kinematics.elbow_points(q, g)
+    p = kinematics.forward_kinematics(q, g)
+    heights = m.m_a * np.sum((base + elbows)[:, 2] / 2) + m.m_b * np.sum(elbows[:, 2])
+    return float(m.g * (heights + (m.m_p + 3 * m.m_b) * p[2]))
+
+
+def _lagrange_torque(q, qdot, qddot, params) -> np.ndarray:
+    """tau = d/dt dT/dqdot - dT/dq + dV/dq by finite differences of _kinetic and _potential
+    along the motion q(t) = q + qdot t + qddot t^2 / 2."""
+    eye = np.eye(3)
+
+    def momentum(t: float) -> np.ndarray:
+        qt, qdt = q + qdot * t + 0.5 * qddot * t**2, qdot + qddot * t
+        return np.array([_d(lambda v: _kinetic(qt, v, params), qdt, e, 1e-2) for e in eye])
+
+    ddt = (momentum(-2e-3) - 8 * momentum(-1e-3) + 8 * momentum(1e-3) - momentum(2e-3)) / 12e-3
+    dtdq = np.array([_d(lambda x: _kinetic(x, qdot, params), q, e, 1e-4) for e in eye])
+    dvdq = np.array([_d(lambda x: _potential(x, params), q, e, 1e-4) for e in eye])
+    return ddt - dtdq + dvdq
+
+
+def test_dynamics_terms_are_the_written_out_lagrangian_at_rest(workspace, params) -> None:
+    # M is the Hessian of T in qdot, G the gradient of V: both from positions, not the model
+    # (finite-difference error measured at most 1.1e-10 relative for M, 8e-12 for G).
+    q = kinematics.actuated_angles(workspace[:25], params.geometry)
+    eye = np.eye(3)
+    for qi in q:
+        terms = dynamics.dynamics_terms(qi, np.zeros(3), params)
+        grad_v = np.array([_d(lambda x: _potential(x, params), qi, e, 1e-4) for e in eye])
+        np.testing.assert_allclose(terms.G, grad_v, rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(terms.H, grad_v, rtol=1e-8, atol=1e-10)
+        hessian = np.array(
+            [[_kinetic(qi, e + f, params) - _kinetic(qi, e - f, params) for f in eye] for e in eye]
+        )  # T(e + f) - T(e - f) = 2 e^T M f for a quadratic T
+        np.testing.assert_allclose(terms.M, hessian / 2, rtol=1e-8, atol=1e-12)
 
 
 def test_power_balance_along_eq37(params) -> None:
@@ -71,17 +129,18 @@ def test_power_balance_along_eq37(params) -> None:
     assert np.ptp(energy) > 0.1
 
 
-def test_inverse_dynamics_is_m_qddot_plus_h(workspace, params) -> None:
+def test_inverse_dynamics_is_the_written_out_lagrangian(workspace, params) -> None:
+    # Fails for a wrong sign or factor in M, C or G: the torque of the Euler-Lagrange equations
+    # of T and V written out from the masses' positions, by finite differences. Their error,
+    # measured on these states, is at most 3.2e-7 N.m (5e-8 of the largest torque): fourth-order
+    # time differences of the momentum with a 1 ms step, noise of the nested differences below.
     rng = np.random.default_rng(5)
     q = kinematics.actuated_angles(workspace[:20], params.geometry)
-    qdot, qddot = rng.normal(size=q.shape), rng.normal(size=q.shape)
-    terms = dynamics.dynamics_terms(q, qdot, params)
-    expected = (
-        np.einsum("nij,nj->ni", terms.M, qddot) + np.einsum("nij,nj->ni", terms.C, qdot) + terms.G
-    )
-    np.testing.assert_allclose(
-        dynamics.inverse_dynamics(q, qdot, qddot, params), expected, rtol=1e-12
-    )
+    for qi in q:
+        qdot, qddot = rng.normal(size=3), rng.normal(size=3)
+        expected = _lagrange_torque(qi, qdot, qddot, params)
+        got = dynamics.inverse_dynamics(qi, qdot, qddot, params)
+        np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-6)
 
 
 def test_fig7d_torques_in_one_call_equal_eq24_written_out(params) -> None:
