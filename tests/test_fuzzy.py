@@ -294,24 +294,15 @@ def test_systems_and_engines_are_immutable_values(engine: FuzzyEngine) -> None:
 
 
 def test_runtime_imports_none_of_the_test_only_packages() -> None:
-    # pyproject.toml lists scikit-fuzzy, scipy, networkx and packaging in the test extra only.
+    # pyproject.toml lists scikit-fuzzy, scipy, networkx and packaging in the test extra only;
+    # the engine evaluates without them.
     code = (
         "import sys; import delta_sim.cli, delta_sim.scenario, delta_sim.runner, "
         "delta_sim.recording, delta_sim.report, delta_sim.control, delta_sim.simulation; "
+        "from delta_sim.fuzzy import FuzzyEngine; FuzzyEngine().evaluate([0.1], [0.2]); "
         "bad = sorted({m.split('.')[0] for m in sys.modules} "
         "& {'skfuzzy', 'scipy', 'networkx', 'packaging'}); "
         "assert not bad, f'runtime imported test-only packages: {bad}'"
-    )
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
-    subprocess.run([sys.executable, "-c", code], check=True, env=env)
-
-
-def test_engine_does_not_import_skfuzzy() -> None:
-    code = (
-        "import sys; import delta_sim; before = 'skfuzzy' in sys.modules; "
-        "from delta_sim.fuzzy import FuzzyEngine; FuzzyEngine().evaluate([0.1], [0.2]); "
-        "assert ('skfuzzy' in sys.modules) == before, 'engine imported skfuzzy'"
     )
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
