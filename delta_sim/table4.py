@@ -1,0 +1,602 @@
+"""Table IV of the paper, analysed: what its error dynamics (Eqs. 34-35) allow, and how close a
+set of runs comes to its 24 numbers.
+
+Under computed torque with an exact model (Eqs. 28-29) every joint obeys its own linear error
+dynamics, decoupled from the others:
+
+    PD  (Eq. 34):  e'' + K_D e' + K_P e           = w(t)
+    PID (Eq. 35):  e'' + K_D e' + K_P e + K_I z   = w(t),   z = int_0^t e dt
+
+with e = q_d - q (rad) and w (rad/s^2) what a disturbance adds: a joint torque d gives
+w = -(M(q)^-1 d)_i. The IAE (Eq. 36) of these equations is computed exactly here (matrix
+exponential of the companion matrix, absolute value integrated between the sign changes of e,
+located by root finding), so each claim about Table IV below is a number, not prose:
+
+(a) the PD undisturbed row needs nearly equal initial errors on all three joints; a robot at
+    rest at p(0) gives joint 2 none;
+(b) with PD's K_P and K_D, no initial error and no stable K_I gives IAE_PID / IAE_PD near the
+    paper's 0.17;
+(c) a persistent error plus a step disturbance that keeps the disturbed ratio at the paper's
+    0.85-0.95 leaves the undisturbed ratio far above 0.17;
+(d) under 1 N.m at each joint the steady offset -K_P^-1 M^-1 d makes joint 2 the largest along
+    Eq. 37 after 1.15 s, for either assembly branch.
+
+`python -m delta_sim.table4` prints them; docs/table4.md explains them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.linalg import expm
+from scipy.optimize import brentq, minimize
+
+from delta_sim import dynamics
+from delta_sim._types import Array
+from delta_sim.kinematics import Branch
+from delta_sim.params import PAPER_PARAMS, RobotParams
+from delta_sim.trajectory import joint_reference, paper_eq37
+
+__all__ = [
+    "DISTURBANCE_START",
+    "PAPER_TABLE4",
+    "SHIPPED_GAINS",
+    "ClaimA",
+    "ClaimB",
+    "ClaimC",
+    "ClaimD",
+    "ErrorDynamics",
+    "PaperRun",
+    "ReferenceMatch",
+    "StepInput",
+    "claim_a",
+    "claim_b",
+    "claim_c",
+    "claim_d",
+    "error_response",
+    "linear_iae",
+    "main",
+    "reference_match",
+    "runs_from_metrics",
+]
+
+DISTURBANCE_START = 1.15  # s, "exerted ... at t = 1.15 sec" (Section V)
+
+
+@dataclass(frozen=True)
+class PaperRun:
+    """One column of Table IV: controller kind, with or without the disturbance, IAE per joint
+    (the paper's unit label rad; it is rad s)."""
+
+    kind: str
+    disturbed: bool
+    iae_rad: tuple[float, float, float]
+
+
+PAPER_TABLE4: dict[str, PaperRun] = {
+    "pd": PaperRun("pd", False, (0.0487, 0.0484, 0.0501)),
+    "pid": PaperRun("pid", False, (0.0089, 0.0078, 0.0082)),
+    "fuzzy_pd": PaperRun("fuzzy_pd", False, (0.0485, 0.0481, 0.0498)),
+    "fuzzy_pid": PaperRun("fuzzy_pid", False, (0.0080, 0.0068, 0.0073)),
+    "pd_disturbed": PaperRun("pd", True, (0.9494, 0.7993, 0.9695)),
+    "pid_disturbed": PaperRun("pid", True, (0.8562, 0.7165, 0.8650)),
+    "fuzzy_pd_disturbed": PaperRun("fuzzy_pd", True, (0.5925, 0.4982, 0.5975)),
+    "fuzzy_pid_disturbed": PaperRun("fuzzy_pid", True, (0.4525, 0.4161, 0.5604)),
+}
+"""Table IV of the paper, keyed by the run names of scenarios/paper_table4.yaml."""
+
+
+# --- the linear error dynamics (Eqs. 34, 35) -------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ErrorDynamics:
+    """Gains of one joint's error dynamics: K_P (1/s^2), K_D (1/s), K_I (1/s^3; 0 is PD)."""
+
+    kp: float
+    kd: float
+    ki: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "kd", "ki"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be a finite gain >= 0, got {value!r}")
+
+    @property
+    def stable(self) -> bool:
+        """Routh-Hurwitz for s^3 + K_D s^2 + K_P s + K_I (or s^2 + K_D s + K_P when K_I = 0)."""
+        if self.ki == 0.0:
+            return self.kp > 0.0 and self.kd > 0.0
+        return self.kp > 0.0 and self.kd > 0.0 and self.kd * self.kp > self.ki
+
+    def matrix(self, w: float) -> Array:
+        """Generator of the affine system x' = A x for x = (z, e, e', 1) under a constant input
+        w (rad/s^2); z = int e is the PID integral (and, for PD, only an output)."""
+        return np.array(
+            [
+                [0.0, 1.0, 0.0, 0.0],
+                [0.0, 0.0, 1.0, 0.0],
+                [-self.ki, -self.kp, -self.kd, w],
+                [0.0, 0.0, 0.0, 0.0],
+            ]
+        )
+
+    def fastest_oscillation(self) -> float:
+        """Largest |imaginary part| of the characteristic roots (rad/s)."""
+        coeffs = [1.0, self.kd, self.kp, self.ki] if self.ki else [1.0, self.kd, self.kp]
+        return float(np.max(np.abs(np.roots(coeffs).imag), initial=0.0))
+
+
+@dataclass(frozen=True)
+class StepInput:
+    """An input w (rad/s^2) entering the error dynamics from start (s) until end (s): a step
+    when end is inf, a pulse otherwise."""
+
+    magnitude: float
+    start: float = 0.0
+    end: float = math.inf
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.magnitude) and math.isfinite(self.start)):
+            raise ValueError(f"magnitude and start must be finite, got {self!r}")
+        if not (self.start >= 0.0 and self.end > self.start):
+            raise ValueError(f"need 0 <= start < end, got start {self.start}, end {self.end}")
+
+
+def _pieces(horizon: float, inputs: Sequence[StepInput]) -> list[tuple[float, float, float]]:
+    """(t_from, t_to, w) over [0, horizon] with w constant on each piece."""
+    cuts = {0.0, horizon}
+    for u in inputs:
+        cuts.update(t for t in (u.start, u.end) if 0.0 < t < horizon)
+    edges = sorted(cuts)
+    out = []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        mid = 0.5 * (a + b)
+        out.append((a, b, sum(u.magnitude for u in inputs if u.start <= mid < u.end)))
+    return out
+
+
+def _check(horizon: float, dyn: ErrorDynamics) -> None:
+    if not (math.isfinite(horizon) and horizon > 0.0):
+        raise ValueError(f"horizon must be a positive time in s, got {horizon!r}")
+    del dyn
+
+
+def error_response(
+    dyn: ErrorDynamics,
+    t: Array,
+    e0: float = 0.0,
+    edot0: float = 0.0,
+    inputs: Sequence[StepInput] = (),
+) -> Array:
+    """e(t) (rad) of Eq. 34/35 at the sorted times t (s) from e(0) = e0 (rad), e'(0) = edot0
+    (rad/s) and a zero integral, by the matrix exponential of each constant-input piece."""
+    t = np.asarray(t, dtype=float)
+    horizon = float(t[-1]) if t.size and t[-1] > 0 else 1.0
+    x = np.array([0.0, e0, edot0, 1.0])
+    out = np.empty_like(t)
+    for a, b, w in _pieces(horizon, inputs):
+        gen = dyn.matrix(w)
+        last = b == horizon
+        mask = (t >= a) & ((t <= b) if last else (t < b))
+        for k in np.flatnonzero(mask):
+            out[k] = (expm(gen * (t[k] - a)) @ x)[1]
+        x = expm(gen * (b - a)) @ x
+    return out
+
+
+def linear_iae(
+    dyn: ErrorDynamics,
+    horizon: float,
+    e0: float = 0.0,
+    edot0: float = 0.0,
+    inputs: Sequence[StepInput] = (),
+) -> float:
+    """IAE (Eq. 36) of Eq. 34 (ki = 0) or Eq. 35 over [0, horizon] (rad s), exactly.
+
+    On each piece of constant input the state (z, e, e') moves by the matrix exponential; the
+    sign changes of e are bracketed on a grid of at least 40 points per period of the fastest
+    mode and located by Brent's method to 1e-15 s, and int |e| is the sum of |z(t_k+1) - z(t_k)|
+    between them (z = int e is part of the state, so no quadrature error enters).
+    """
+    _check(horizon, dyn)
+    omega = dyn.fastest_oscillation()
+    h_max = min(horizon / 400.0, math.pi / (20.0 * omega) if omega > 0 else math.inf)
+    x = np.array([0.0, e0, edot0, 1.0])
+    total = 0.0
+    for a, b, w in _pieces(horizon, inputs):
+        gen = dyn.matrix(w)
+        n = max(1, math.ceil((b - a) / h_max))
+        h = (b - a) / n
+        step = expm(gen * h)
+        for _ in range(n):
+            nxt = step @ x
+            if x[1] * nxt[1] < 0.0:
+                start = x
+                root = brentq(lambda s: (expm(gen * s) @ start)[1], 0.0, h, xtol=1e-15)
+                at_root = expm(gen * root) @ start
+                total += abs(at_root[0] - x[0]) + abs(nxt[0] - at_root[0])
+            else:
+                total += abs(nxt[0] - x[0])
+            x = nxt
+    return total
+
+
+def _grid_iae(e: Array, z: Array, h: float) -> Array:
+    """Running IAE (rad s) along a grid of spacing h (s) of e and z = int e, shape (n, ...):
+    |dz| per cell, and where e changes sign the integral of |e| with e linear in the cell."""
+    de = np.abs(np.diff(z, axis=0))
+    a, b = e[:-1], e[1:]
+    cross = a * b < 0.0
+    split = 0.5 * h * (a * a + b * b) / np.where(cross, np.abs(a) + np.abs(b), 1.0)
+    cells = np.where(cross, split, de)
+    return np.concatenate([np.zeros((1, *e.shape[1:])), np.cumsum(cells, axis=0)])
+
+
+def _grid_states(dyn: ErrorDynamics, x0: Array, h: float, n: int, inputs: Sequence[StepInput] = ()):
+    """States (n + 1, 4) on the grid k h from x0; input switching times must lie on the grid."""
+    xs = np.empty((n + 1, 4))
+    xs[0] = x0
+    times = np.arange(n + 1) * h
+    steps: dict[float, Array] = {}
+    for k in range(n):
+        mid = times[k] + 0.5 * h
+        w = sum(u.magnitude for u in inputs if u.start <= mid < u.end)
+        if w not in steps:
+            steps[w] = expm(dyn.matrix(w) * h)
+        xs[k + 1] = steps[w] @ xs[k]
+    return xs
+
+
+# --- claim (a): the PD undisturbed row ---------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ClaimA:
+    """What the PD undisturbed row needs, and what a robot at rest at p(0) gives.
+
+    offset_needed: the equal-rate start, e(0) per joint (rad) that gives the row on its own;
+    rate_needed: the start on the path at rest e'(0) per joint (rad/s) that gives it on its own;
+    spread: max/min of either (they are proportional to the row: one direction, no sign change);
+    rest_rate_error: e'(0) = qdot_d(0) (rad/s) of a robot at rest at p(0), per branch;
+    rest_iae: its PD IAE per joint (rad s), per branch; confirmed when joint 2's is below 1 %
+    of the others'.
+    """
+
+    row: tuple[float, float, float]
+    offset_needed: tuple[float, float, float]
+    rate_needed: tuple[float, float, float]
+    spread: float
+    rest_rate_error: dict[str, tuple[float, float, float]]
+    rest_iae: dict[str, tuple[float, float, float]]
+    confirmed: bool
+
+
+SHIPPED_GAINS = ErrorDynamics(kp=85.0, kd=2.0 * math.sqrt(85.0), ki=10.0)
+"""K_P, K_D, K_I of the shipped scenarios (docs/control.md)."""
+
+
+def _pd(dyn: ErrorDynamics) -> ErrorDynamics:
+    return ErrorDynamics(kp=dyn.kp, kd=dyn.kd)
+
+
+def claim_a(
+    gains: ErrorDynamics = SHIPPED_GAINS,
+    params: RobotParams = PAPER_PARAMS,
+    horizon: float = 4.0,
+) -> ClaimA:
+    """Claim (a), computed: with PD's gains, IAE is linear in a one-signed start, so the row
+    fixes the initial errors; a robot at rest at p(0) has e'(0) = qdot_d(0), and joint 2's is 0."""
+    pd = _pd(gains)
+    row = PAPER_TABLE4["pd"].iae_rad
+    unit_offset = linear_iae(pd, horizon, e0=1.0)
+    unit_rate = linear_iae(pd, horizon, edot0=1.0)
+    offset = tuple(v / unit_offset for v in row)
+    rate = tuple(v / unit_rate for v in row)
+    rest_rate: dict[str, tuple[float, float, float]] = {}
+    rest_iae: dict[str, tuple[float, float, float]] = {}
+    ok = True
+    for branch in ("out", "in"):
+        qdot0 = joint_reference(paper_eq37(), 0.0, params.geometry, branch).qdot
+        rest_rate[branch] = _triple(qdot0)
+        values = _triple([linear_iae(pd, horizon, edot0=float(v)) for v in qdot0])
+        rest_iae[branch] = values
+        ok = ok and values[1] < 0.01 * min(values[0], values[2])
+    return ClaimA(
+        row=row,
+        offset_needed=_triple(offset),
+        rate_needed=_triple(rate),
+        spread=max(row) / min(row),
+        rest_rate_error=rest_rate,
+        rest_iae=rest_iae,
+        confirmed=ok,
+    )
+
+
+def _triple(values: Any) -> tuple[float, float, float]:
+    a, b, c = (float(v) for v in values)
+    return (a, b, c)
+
+
+# --- claim (b): PID / PD from an initial error -----------------------------------------------
+
+
+@dataclass(frozen=True)
+class RatioPoint:
+    """Where a searched ratio is lowest: gains, start direction, horizon and the ratio there,
+    from the search grid and recomputed exactly (linear_iae)."""
+
+    kp: float
+    kd: float
+    ki: float
+    e0: float
+    edot0: float
+    horizon: float
+    ratio_grid: float
+    ratio_exact: float
+
+
+@dataclass(frozen=True)
+class ClaimB:
+    """Lowest IAE_PID / IAE_PD over start directions (e0, e'0) and stable K_I (PID with PD's
+    K_P, K_D and a zero integral at t = 0). shipped_*: at the shipped gains; any_*: over the
+    K_P, damping-ratio grid; short: horizons 2-5 s, long: long_horizon. Confirmed when every
+    floor is above twice the paper's 0.17."""
+
+    paper_ratio: float
+    shipped_short: RatioPoint
+    shipped_long: RatioPoint
+    any_short: RatioPoint
+    any_long: RatioPoint
+    confirmed: bool
+
+
+def _paper_ratio(disturbed: bool) -> float:
+    pd = "pd_disturbed" if disturbed else "pd"
+    pid = "pid_disturbed" if disturbed else "pid"
+    return sum(PAPER_TABLE4[pid].iae_rad) / sum(PAPER_TABLE4[pd].iae_rad)
+
+
+def _start_iae(dyn: ErrorDynamics, starts: Array, h: float, n: int) -> Array:
+    """Running IAE (n + 1, N) from each start (e0, e'0) = starts[:, j], by superposition of
+    the responses to e0 = 1 and e'0 = 1 on a grid of spacing h."""
+    xa = _grid_states(dyn, np.array([0.0, 1.0, 0.0, 1.0]), h, n)
+    xb = _grid_states(dyn, np.array([0.0, 0.0, 1.0, 1.0]), h, n)
+    z = xa[:, :1] * starts[0] + xb[:, :1] * starts[1]
+    e = xa[:, 1:2] * starts[0] + xb[:, 1:2] * starts[1]
+    return _grid_iae(e, z, h)
+
+
+def _stable_ki(kp: float, kd: float, n: int) -> Array:
+    """n integral gains spread log-uniformly over the stable range (0, K_P K_D) (1/s^3)."""
+    return np.geomspace(1e-3 * kp * kd / 100.0, 0.99 * kp * kd, n)
+
+
+def _ratio_floor(
+    kp: float, kd: float, horizons: Sequence[float], n_dirs: int, n_ki: int, h: float
+) -> RatioPoint:
+    angles = np.linspace(0.0, math.pi, n_dirs, endpoint=False)
+    starts = np.stack([np.cos(angles), math.sqrt(kp) * np.sin(angles)])
+    n = math.ceil(max(horizons) / h)
+    pd = _start_iae(ErrorDynamics(kp, kd), starts, h, n)
+    best: tuple[float, float, int, float] = (math.inf, 0.0, 0, 0.0)
+    for ki in _stable_ki(kp, kd, n_ki):
+        pid = _start_iae(ErrorDynamics(kp, kd, float(ki)), starts, h, n)
+        for horizon in horizons:
+            k = round(horizon / h)
+            ratio = pid[k] / pd[k]
+            j = int(np.argmin(ratio))
+            if ratio[j] < best[0]:
+                best = (float(ratio[j]), float(ki), j, float(horizon))
+    ratio, ki, j, horizon = best
+    e0, edot0 = float(starts[0, j]), float(starts[1, j])
+    exact = linear_iae(ErrorDynamics(kp, kd, ki), horizon, e0, edot0) / linear_iae(
+        ErrorDynamics(kp, kd), horizon, e0, edot0
+    )
+    return RatioPoint(kp, kd, ki, e0, edot0, horizon, ratio, exact)
+
+
+def claim_b(
+    gains: ErrorDynamics = SHIPPED_GAINS,
+    kp_grid: Sequence[float] = (10.0, 85.0, 250.0),
+    zeta_grid: Sequence[float] = (1.0, 4.0, 8.0),
+    short: Sequence[float] = (2.0, 3.0, 4.0, 5.0),
+    long_horizon: float = 60.0,
+    n_dirs: int = 90,
+    n_ki: int = 30,
+) -> ClaimB:
+    """Claim (b), computed: the lowest IAE_PID / IAE_PD an initial error can give, searched over
+    start directions and stable K_I, at the shipped gains and over a grid of K_P and damping
+    ratios zeta (K_D = 2 zeta sqrt(K_P))."""
+    shipped = (gains.kp, gains.kd)
+    pairs = [shipped] + [(kp, 2.0 * z * math.sqrt(kp)) for kp in kp_grid for z in zeta_grid]
+    short_pts = [_ratio_floor(kp, kd, short, n_dirs, n_ki, 4e-3) for kp, kd in pairs]
+    long_pts = [_ratio_floor(kp, kd, (long_horizon,), n_dirs, n_ki, 0.02) for kp, kd in pairs]
+    any_short = min(short_pts, key=lambda r: r.ratio_exact)
+    any_long = min(long_pts, key=lambda r: r.ratio_exact)
+    paper = _paper_ratio(disturbed=False)
+    return ClaimB(
+        paper_ratio=paper,
+        shipped_short=short_pts[0],
+        shipped_long=long_pts[0],
+        any_short=any_short,
+        any_long=any_long,
+        confirmed=min(any_short.ratio_exact, any_long.ratio_exact) > 2.0 * paper,
+    )
+
+
+# --- claim (c): a persistent error plus the step disturbance ---------------------------------
+
+
+@dataclass(frozen=True)
+class RatioBound:
+    """Lowest undisturbed IAE_PID / IAE_PD found with the disturbed ratio inside the band, for
+    one set of conditions: gains, the persistent input as a fraction rho of the step, and the
+    disturbed ratio and PD undisturbed / disturbed IAE there."""
+
+    kp: float
+    kd: float
+    ki: float
+    rho: float
+    undisturbed_ratio: float
+    disturbed_ratio: float
+    pd_size_ratio: float
+
+
+@dataclass(frozen=True)
+class ClaimC:
+    """Claim (c): a persistent input w0 from t = 0 (a model error: PD keeps an offset, PID
+    removes it) plus the step w1 from 1.15 s, zero initial error, horizon 4 s. consistent: the
+    PD undisturbed / disturbed IAE within 25 % of the paper's 0.054 (so the persistent error has
+    the table's size); unconstrained: any rho. Confirmed when the consistent bound is above twice
+    the paper's 0.17."""
+
+    paper_undisturbed: float
+    band: tuple[float, float]
+    paper_size_ratio: float
+    consistent: RatioBound
+    unconstrained: RatioBound
+    confirmed: bool
+
+
+def _input_iae(dyn: ErrorDynamics, rho: Array, h: float, n: int, start: float) -> tuple[Array, Array]:
+    """IAE over n h of the unit persistent input alone, and of rho x it plus the unit step from
+    start, for every rho (superposition on the grid)."""
+    zero = np.array([0.0, 0.0, 0.0, 1.0])
+    a = _grid_states(dyn, zero, h, n, [StepInput(1.0, 0.0)])
+    b = _grid_states(dyn, zero, h, n, [StepInput(1.0, start)])
+    alone = _grid_iae(a[:, 1], a[:, 0], h)[-1]
+    both = _grid_iae(a[:, 1:2] * rho + b[:, 1:2], a[:, :1] * rho + b[:, :1], h)[-1]
+    return alone, both
+
+
+def claim_c(
+    gains: ErrorDynamics = SHIPPED_GAINS,
+    kp_grid: Sequence[float] = (10.0, 85.0, 250.0),
+    zeta_grid: Sequence[float] = (1.0, 4.0, 8.0),
+    band: tuple[float, float] = (0.85, 0.95),
+    horizon: float = 4.0,
+    n_ki: int = 40,
+) -> ClaimC:
+    """Claim (c), computed on a grid of K_P, damping ratio, stable K_I and rho = w0 / w1."""
+    h = 4e-3
+    n = round(horizon / h)
+    size_target = sum(PAPER_TABLE4["pd"].iae_rad) / sum(PAPER_TABLE4["pd_disturbed"].iae_rad)
+    mags = np.geomspace(1e-3, 2.0, 160)
+    rho = np.concatenate([-mags[::-1], mags])
+    start = round(DISTURBANCE_START / h) * h
+    best: dict[str, RatioBound | None] = {"consistent": None, "unconstrained": None}
+    pairs = [(gains.kp, gains.kd)]
+    pairs += [(kp, 2.0 * z * math.sqrt(kp)) for kp in kp_grid for z in zeta_grid]
+    for kp, kd in pairs:
+        pd_alone, pd_both = _input_iae(ErrorDynamics(kp, kd), rho, h, n, start)
+        size = np.abs(rho) * pd_alone / pd_both
+        sized = np.abs(size / size_target - 1.0) <= 0.25
+        for ki in _stable_ki(kp, kd, n_ki):
+            pid_alone, pid_both = _input_iae(ErrorDynamics(kp, kd, float(ki)), rho, h, n, start)
+            undisturbed = float(pid_alone / pd_alone)
+            disturbed = pid_both / pd_both
+            inside = (disturbed >= band[0]) & (disturbed <= band[1])
+            for key, mask in (("consistent", inside & sized), ("unconstrained", inside)):
+                current = best[key]
+                if mask.any() and (current is None or undisturbed < current.undisturbed_ratio):
+                    j = int(np.flatnonzero(mask)[np.argmin(np.abs(disturbed[mask] - 0.9))])
+                    best[key] = RatioBound(
+                        kp, kd, float(ki), float(rho[j]), undisturbed, float(disturbed[j]),
+                        float(size[j]),
+                    )  # fmt: skip
+    consistent, unconstrained = best["consistent"], best["unconstrained"]
+    if consistent is None or unconstrained is None:
+        raise ValueError("no gains on the grid keep the disturbed ratio inside the band")
+    paper = _paper_ratio(disturbed=False)
+    return ClaimC(
+        paper_undisturbed=paper,
+        band=band,
+        paper_size_ratio=size_target,
+        consistent=consistent,
+        unconstrained=unconstrained,
+        confirmed=consistent.undisturbed_ratio > 2.0 * paper,
+    )
+
+
+# --- claim (d): the joint pattern under 1 N.m at each joint -----------------------------------
+
+
+@dataclass(frozen=True)
+class ClaimD:
+    """Mean |(M^-1 d)_i| (rad/s^2) along Eq. 37 from 1.15 s to the horizon for d = 1 N.m at each
+    joint, per branch; the steady offset of Eq. 34 is -K_P^-1 M^-1 d, so this is the disturbed
+    PD error pattern. j2_ratio: joint 2 over the mean of joints 1 and 3 (paper: 0.833).
+    readings: the same ratio for other disturbance readings (single joints, platform forces),
+    branch 'out'. Confirmed when joint 2 is the largest for both branches."""
+
+    mean_accel: dict[str, tuple[float, float, float]]
+    j2_ratio: dict[str, float]
+    paper_j2_ratio: float
+    readings: dict[str, float]
+    confirmed: bool
+
+
+def _j2_ratio(values: Sequence[float]) -> float:
+    return float(values[1] / (0.5 * (values[0] + values[2])))
+
+
+def disturbance_pattern(
+    generalized: Array,
+    params: RobotParams = PAPER_PARAMS,
+    branch: Branch = "out",
+    start: float = DISTURBANCE_START,
+    horizon: float = 4.0,
+) -> tuple[float, float, float]:
+    """Mean |(M^-1 tau)_i| (rad/s^2) along Eq. 37 over [start, horizon] for the joint torque
+    tau(t) = generalized(t) @ ... given per sample: generalized has shape (n, 3) (N.m) on the
+    1 ms grid of that interval, or (3,) for a constant torque."""
+    t = np.arange(start, horizon + 1e-12, 1e-3)
+    ref = joint_reference(paper_eq37(), t, params.geometry, branch)
+    mass = dynamics.mass_matrix(ref.q, params)
+    tau = np.broadcast_to(np.asarray(generalized, dtype=float), (len(t), 3))
+    accel = np.linalg.solve(mass, tau[..., None])[..., 0]
+    return _triple(np.mean(np.abs(accel), axis=0))
+
+
+def _platform_force_torques(force: Sequence[float], params: RobotParams, branch: Branch) -> Array:
+    """Joint torques equivalent to a platform force f (N): J^-T f (virtual work, Eq. 20)."""
+    from delta_sim import kinematics
+
+    t = np.arange(DISTURBANCE_START, 4.0 + 1e-12, 1e-3)
+    ref = joint_reference(paper_eq37(), t, params.geometry, branch)
+    p = paper_eq37()(t).p
+    jac = kinematics.jacobian(ref.q, p, params.geometry)
+    return np.linalg.solve(np.swapaxes(jac, -1, -2), np.broadcast_to(force, (len(t), 3))[..., None])[..., 0]
+
+
+def claim_d(params: RobotParams = PAPER_PARAMS, horizon: float = 4.0) -> ClaimD:
+    """Claim (d), computed from the analytic M(q) along Eq. 37 for both assembly branches."""
+    mean_accel = {
+        b: disturbance_pattern(np.ones(3), params, b, horizon=horizon) for b in ("out", "in")
+    }
+    ratios = {b: _j2_ratio(v) for b, v in mean_accel.items()}
+    readings: dict[str, float] = {}
+    for k in range(3):
+        unit = np.zeros(3)
+        unit[k] = 1.0
+        readings[f"joint {k + 1} only"] = _j2_ratio(disturbance_pattern(unit, params, "out"))
+    for name, force in (("platform force -z", (0, 0, -1.0)), ("platform force +x", (1.0, 0, 0)),
+                        ("platform force +y", (0, 1.0, 0))):  # fmt: skip
+        tau = _platform_force_torques(force, params, "out")
+        readings[name] = _j2_ratio(disturbance_pattern(tau, params, "out"))
+    largest = all(v[1] > max(v[0], v[2]) for v in mean_accel.values())
+    paper = PAPER_TABLE4["pd_disturbed"].iae_rad
+    return ClaimD(
+        mean_accel=mean_accel,
+        j2_ratio=ratios,
+        paper_j2_ratio=_j2_ratio(paper),
+        readings=readings,
+        confirmed=largest,
+    )
