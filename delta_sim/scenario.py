@@ -22,7 +22,7 @@ from delta_sim import kinematics, trajectory
 from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains, SupervisorScaling
 from delta_sim.disturbance import Disturbance, Profile
 from delta_sim.fuzzy import FuzzySystem
-from delta_sim.initial import InitialCondition
+from delta_sim.initial import InitialCondition, initial_state
 from delta_sim.params import Masses, RobotParams
 from delta_sim.plant import PlantSpec
 from delta_sim.simulation import (
@@ -164,10 +164,25 @@ TrajectorySection = Annotated[
 
 
 class InitialSection(_Strict):
-    """At rest, or moving with the reference velocity, at p(0) + offset (m)."""
+    """At rest, or moving with the reference velocity, at p(0) + offset (m); or, with
+    joint_offset (rad), with every actuated joint at q_d(0) + joint_offset, at rest or at the
+    reference's joint rates (kind on_trajectory)."""
 
     kind: Literal["rest", "on_trajectory"] = "on_trajectory"
     offset: Vector3 = (0.0, 0.0, 0.0)
+    joint_offset: Vector3 | None = None
+
+    @model_validator(mode="after")
+    def _one_offset(self) -> InitialSection:
+        if self.joint_offset is not None and any(self.offset):
+            raise ValueError(
+                "offset (m, Cartesian) and joint_offset (rad, per joint) exclude each other: "
+                "give one of them"
+            )
+        return self
+
+    def condition(self) -> InitialCondition:
+        return InitialCondition(kind=self.kind, offset=self.offset, joint_offset=self.joint_offset)
 
 
 class GainsSection(_Strict):
@@ -286,7 +301,7 @@ class LimitsSection(_Strict):
 
 class Scenario(_Strict):
     """One experiment. paper_disturbance_reading states how the paper's "D = 1 N.m on the
-    mobile platform" is read: as a torque at each actuated joint, as a torque on the
+    mobile platform" is read: as a torque at each actuated joint, as a torque or a force on the
     platform, or not used."""
 
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_\-]+$")]
@@ -305,7 +320,9 @@ class Scenario(_Strict):
     initial: InitialSection = InitialSection()
     controllers: Annotated[list[ControllerSpec], Field(min_length=1)]
     disturbances: list[DisturbanceSection] = []
-    paper_disturbance_reading: Literal["joint_torque", "platform_torque", "none"] = "none"
+    paper_disturbance_reading: Literal[
+        "joint_torque", "platform_torque", "platform_force", "none"
+    ] = "none"
     noise: NoiseSection = NoiseSection()
     faults: FaultsSection = FaultsSection()
     limits: LimitsSection = LimitsSection()
@@ -391,7 +408,7 @@ class Scenario(_Strict):
             duration=self.duration,
             control_period=1.0 / self.control_rate,
             display_rate=self.display_rate,
-            initial=InitialCondition(kind=self.initial.kind, offset=self.initial.offset),
+            initial=self.initial.condition(),
             disturbances=disturbances if spec.disturbed else (),
             noise=SensorNoise(**self.noise.model_dump()),
             seed=self.seed,
@@ -489,7 +506,15 @@ def check_reference(scenario: Scenario, source: str) -> None:
     geometry = scenario.plant_spec().params.geometry
     t = np.append(np.arange(0.0, scenario.duration, CHECK_PERIOD), scenario.duration)
     p = scenario.reference()(t).p
-    start = p[:1] + np.asarray(scenario.initial.offset)
+    try:
+        start = initial_state(
+            scenario.initial.condition(), scenario.reference(), geometry, scenario.branch
+        )[0][None, :]
+    except kinematics.UnreachableError as exc:
+        raise ScenarioError(
+            f"{source}: initial.joint_offset {list(scenario.initial.joint_offset or ())} rad "
+            f"has no assembly: {exc}"
+        ) from None
     for points, times, what in ((start, t[:1], "the initial point"), (p, t, "the reference")):
         try:
             q = kinematics.actuated_angles(points, geometry, scenario.branch)

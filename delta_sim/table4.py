@@ -27,6 +27,7 @@ located by root finding), so each claim about Table IV below is a number, not pr
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -34,7 +35,7 @@ from typing import Any
 
 import numpy as np
 from scipy.linalg import expm
-from scipy.optimize import brentq, minimize
+from scipy.optimize import brentq
 
 from delta_sim import dynamics
 from delta_sim._types import Array
@@ -52,16 +53,21 @@ __all__ = [
     "ClaimD",
     "ErrorDynamics",
     "PaperRun",
+    "RatioBound",
+    "RatioPoint",
     "ReferenceMatch",
     "StepInput",
     "claim_a",
     "claim_b",
     "claim_c",
     "claim_d",
+    "disturbance_pattern",
     "error_response",
     "linear_iae",
     "main",
+    "paper_runs",
     "reference_match",
+    "report_claims",
     "runs_from_metrics",
 ]
 
@@ -156,7 +162,7 @@ def _pieces(horizon: float, inputs: Sequence[StepInput]) -> list[tuple[float, fl
         cuts.update(t for t in (u.start, u.end) if 0.0 < t < horizon)
     edges = sorted(cuts)
     out = []
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
+    for a, b in itertools.pairwise(edges):
         mid = 0.5 * (a + b)
         out.append((a, b, sum(u.magnitude for u in inputs if u.start <= mid < u.end)))
     return out
@@ -218,14 +224,18 @@ def linear_iae(
         for _ in range(n):
             nxt = step @ x
             if x[1] * nxt[1] < 0.0:
-                start = x
-                root = brentq(lambda s: (expm(gen * s) @ start)[1], 0.0, h, xtol=1e-15)
-                at_root = expm(gen * root) @ start
+                root = _sign_change(gen, x, h)
+                at_root = expm(gen * root) @ x
                 total += abs(at_root[0] - x[0]) + abs(nxt[0] - at_root[0])
             else:
                 total += abs(nxt[0] - x[0])
             x = nxt
     return total
+
+
+def _sign_change(gen: Array, x: Array, h: float) -> float:
+    """The time s in (0, h) (s) where e of expm(gen s) x crosses zero, to 1e-15 s."""
+    return float(brentq(lambda s: (expm(gen * s) @ x)[1], 0.0, h, xtol=1e-15))
 
 
 def _grid_iae(e: Array, z: Array, h: float) -> Array:
@@ -465,7 +475,9 @@ class ClaimC:
     confirmed: bool
 
 
-def _input_iae(dyn: ErrorDynamics, rho: Array, h: float, n: int, start: float) -> tuple[Array, Array]:
+def _input_iae(
+    dyn: ErrorDynamics, rho: Array, h: float, n: int, start: float
+) -> tuple[Array, Array]:
     """IAE over n h of the unit persistent input alone, and of rho x it plus the unit step from
     start, for every rho (superposition on the grid)."""
     zero = np.array([0.0, 0.0, 0.0, 1.0])
@@ -573,7 +585,9 @@ def _platform_force_torques(force: Sequence[float], params: RobotParams, branch:
     ref = joint_reference(paper_eq37(), t, params.geometry, branch)
     p = paper_eq37()(t).p
     jac = kinematics.jacobian(ref.q, p, params.geometry)
-    return np.linalg.solve(np.swapaxes(jac, -1, -2), np.broadcast_to(force, (len(t), 3))[..., None])[..., 0]
+    return np.linalg.solve(
+        np.swapaxes(jac, -1, -2), np.broadcast_to(force, (len(t), 3))[..., None]
+    )[..., 0]
 
 
 def claim_d(params: RobotParams = PAPER_PARAMS, horizon: float = 4.0) -> ClaimD:
@@ -600,3 +614,264 @@ def claim_d(params: RobotParams = PAPER_PARAMS, horizon: float = 4.0) -> ClaimD:
         readings=readings,
         confirmed=largest,
     )
+
+
+# --- how close a set of runs comes to the paper's numbers -------------------------------------
+
+
+@dataclass(frozen=True)
+class ReferenceMatch:
+    """A set of runs against their reference figures (Table IV), one number per run and joint.
+
+    Relative error |measured - reference| / |reference|. fitted: the numbers a fit tuned its
+    parameters on (n_parameters of them); predicted: the others, which the fit did not see.
+    Ratios (sums over joints) are None when the runs lack a PD or PID entry of that kind;
+    j2_ratio_disturbed is joint 2 over the mean of joints 1 and 3, summed over disturbed runs.
+    Each ratio comes as (measured, paper).
+    """
+
+    n_numbers: int
+    median_rel_error: float
+    max_rel_error: float
+    within_10: int
+    within_25: int
+    n_parameters: int
+    n_fitted: int
+    n_predicted: int
+    fitted_median_rel_error: float | None
+    predicted_median_rel_error: float | None
+    predicted_max_rel_error: float | None
+    pid_pd_undisturbed: tuple[float, float] | None
+    pid_pd_disturbed: tuple[float, float] | None
+    j2_ratio_disturbed: tuple[float, float] | None
+    worst: str = ""
+    per_run: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+
+    @property
+    def objective(self) -> float:
+        """What a fit minimises: the median relative error over the numbers it fits."""
+        value = self.fitted_median_rel_error
+        return self.median_rel_error if value is None else value
+
+
+def _kind_sums(runs: Sequence[Mapping[str, Any]], key: str, disturbed: bool) -> dict[str, float]:
+    sums: dict[str, float] = {}
+    for run in runs:
+        if bool(run["disturbed"]) == disturbed and run.get("kind") in ("pd", "pid"):
+            sums[run["kind"]] = float(np.sum(run[key]))
+    return sums
+
+
+def _pid_pd(runs: Sequence[Mapping[str, Any]], disturbed: bool) -> tuple[float, float] | None:
+    measured = _kind_sums(runs, "iae_rad", disturbed)
+    paper = _kind_sums(runs, "reference_iae_rad", disturbed)
+    if not ({"pd", "pid"} <= measured.keys()):
+        return None
+    return measured["pid"] / measured["pd"], paper["pid"] / paper["pd"]
+
+
+def reference_match(
+    runs: Sequence[Mapping[str, Any]],
+    fitted_runs: Sequence[str] | None = None,
+    n_parameters: int = 0,
+) -> ReferenceMatch:
+    """Compare runs with their reference figures.
+
+    runs: one mapping per run with "controller" (the run's name), "iae_rad" (3 measured IAE,
+    rad s), "reference_iae_rad" (3 figures or None: such runs are left out), "disturbed" (bool)
+    and optionally "kind" ("pd", "pid", "fuzzy_pd", "fuzzy_pid"; needed for the PID/PD ratios).
+    runs_from_metrics builds them from a metrics.json document. fitted_runs: the names of the
+    runs whose numbers a fit was tuned on (None: all of them, so nothing is predicted);
+    n_parameters: how many parameters that fit tuned. Pure: no file, no state.
+    """
+    used = [r for r in runs if r.get("reference_iae_rad") is not None]
+    if not used:
+        raise ValueError("no run has reference_iae_rad: nothing to compare")
+    names = {str(r["controller"]) for r in used}
+    fitted = names if fitted_runs is None else set(fitted_runs)
+    unknown = sorted(fitted - names)
+    if unknown:
+        raise ValueError(f"fitted_runs names runs without references: {', '.join(unknown)}")
+    errors: list[float] = []
+    fit_err: list[float] = []
+    pred_err: list[float] = []
+    per_run: dict[str, tuple[float, float, float]] = {}
+    worst, worst_err = "", -1.0
+    for run in used:
+        measured = np.asarray(run["iae_rad"], dtype=float)
+        reference = np.asarray(run["reference_iae_rad"], dtype=float)
+        if measured.shape != (3,) or reference.shape != (3,):
+            raise ValueError(f"run {run['controller']!r}: need 3 IAE values and 3 references")
+        if np.any(reference == 0.0):
+            raise ValueError(f"run {run['controller']!r}: a reference of 0 has no relative error")
+        rel = np.abs(measured - reference) / np.abs(reference)
+        per_run[str(run["controller"])] = _triple(rel)
+        errors.extend(rel.tolist())
+        (fit_err if run["controller"] in fitted else pred_err).extend(rel.tolist())
+        j = int(np.argmax(rel))
+        if rel[j] > worst_err:
+            worst, worst_err = f"{run['controller']} joint {j + 1}", float(rel[j])
+    rel_all = np.asarray(errors)
+    disturbed = [r for r in used if r["disturbed"]]
+    j2 = None
+    if disturbed:
+        measured_sum = np.sum([r["iae_rad"] for r in disturbed], axis=0)
+        paper_sum = np.sum([r["reference_iae_rad"] for r in disturbed], axis=0)
+        j2 = (_j2_ratio(measured_sum), _j2_ratio(paper_sum))
+    return ReferenceMatch(
+        n_numbers=len(errors),
+        median_rel_error=float(np.median(rel_all)),
+        max_rel_error=float(np.max(rel_all)),
+        within_10=int(np.sum(rel_all <= 0.10)),
+        within_25=int(np.sum(rel_all <= 0.25)),
+        n_parameters=n_parameters,
+        n_fitted=len(fit_err),
+        n_predicted=len(pred_err),
+        fitted_median_rel_error=float(np.median(fit_err)) if fit_err else None,
+        predicted_median_rel_error=float(np.median(pred_err)) if pred_err else None,
+        predicted_max_rel_error=float(np.max(pred_err)) if pred_err else None,
+        pid_pd_undisturbed=_pid_pd(used, disturbed=False),
+        pid_pd_disturbed=_pid_pd(used, disturbed=True),
+        j2_ratio_disturbed=j2,
+        worst=worst,
+        per_run=per_run,
+    )
+
+
+def runs_from_metrics(document: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The runs of a metrics.json document (`python -m delta_sim run`), each with its
+    controller's kind and reference_iae_rad from the resolved scenario stored beside them."""
+    controllers = {c["name"]: c for c in document["scenario"]["controllers"]}
+    out = []
+    for run in document["runs"]:
+        spec = controllers.get(run["controller"], {})
+        out.append(
+            {
+                "controller": run["controller"],
+                "kind": spec.get("kind"),
+                "disturbed": bool(spec.get("disturbed", run.get("disturbed", False))),
+                "iae_rad": list(run["iae_rad"]),
+                "reference_iae_rad": spec.get("reference_iae_rad"),
+            }
+        )
+    return out
+
+
+def paper_runs() -> list[dict[str, Any]]:
+    """Table IV itself as runs (measured = reference), e.g. to check reference_match."""
+    return [
+        {"controller": name, "kind": r.kind, "disturbed": r.disturbed,
+         "iae_rad": list(r.iae_rad), "reference_iae_rad": list(r.iae_rad)}
+        for name, r in PAPER_TABLE4.items()
+    ]  # fmt: skip
+
+
+# --- command line -----------------------------------------------------------------------------
+
+
+def _fmt(values: Sequence[float], digits: int = 4) -> str:
+    return "(" + ", ".join(f"{v:.{digits}f}" for v in values) + ")"
+
+
+def _verdict(ok: bool) -> str:
+    return "CONFIRMED" if ok else "REFUTED"
+
+
+def report_claims(quick: bool = False) -> str:
+    """The four claims with their numbers, as text (what `python -m delta_sim.table4` prints)."""
+    grid: dict[str, Any] = {"kp_grid": (10.0, 85.0), "zeta_grid": (1.0, 8.0)} if quick else {}
+    a, b, c, d = claim_a(), claim_b(**grid), claim_c(**grid), claim_d()
+    lines = [
+        f"Shipped gains: K_P {SHIPPED_GAINS.kp:g}, K_D {SHIPPED_GAINS.kd:.4f}, "
+        f"K_I {SHIPPED_GAINS.ki:g}; horizon 4 s; IAE in rad s.",
+        "",
+        f"(a) {_verdict(a.confirmed)}: PD undisturbed row {_fmt(a.row)} (max/min {a.spread:.3f})",
+        f"    needs e(0) {_fmt(a.offset_needed)} rad started at the reference rates,",
+        f"    or e'(0) {_fmt(a.rate_needed, 3)} rad/s started on the path at rest;",
+    ]
+    for branch in ("out", "in"):
+        lines.append(
+            f"    at rest at p(0), branch {branch!r}: e'(0) = {_fmt(a.rest_rate_error[branch], 3)}"
+            f" rad/s, PD IAE {_fmt(a.rest_iae[branch])}"
+        )
+    for name, point in (("shipped gains", b.shipped_short), ("any gains", b.any_short)):
+        lines.append(
+            f"(b) {name}, horizon 2-5 s: lowest IAE_PID/IAE_PD {point.ratio_exact:.4f} at "
+            f"K_P {point.kp:g}, K_D {point.kd:.2f}, K_I {point.ki:.3g}, T {point.horizon:g} s"
+        )
+    for name, point in (("shipped gains", b.shipped_long), ("any gains", b.any_long)):
+        lines.append(
+            f"    {name}, horizon {point.horizon:g} s: lowest {point.ratio_exact:.4f} "
+            f"(K_P {point.kp:g}, K_D {point.kd:.2f}, K_I {point.ki:.3g})"
+        )
+    lines.append(f"    {_verdict(b.confirmed)}: paper's ratio {b.paper_ratio:.3f} is out of reach")
+    for name, r in (("table-sized persistent error", c.consistent), ("any size", c.unconstrained)):
+        lines.append(
+            f"(c) {name}: lowest undisturbed ratio {r.undisturbed_ratio:.3f} with disturbed "
+            f"{r.disturbed_ratio:.3f} (K_P {r.kp:g}, K_D {r.kd:.2f}, K_I {r.ki:.3g}, "
+            f"w0/w1 {r.rho:.3f}, PD undisturbed/disturbed {r.pd_size_ratio:.3f}, paper "
+            f"{c.paper_size_ratio:.3f})"
+        )
+    lines.append(
+        f"    {_verdict(c.confirmed)}: paper's undisturbed ratio {c.paper_undisturbed:.3f} "
+        f"needs a persistent error {c.unconstrained.pd_size_ratio:.1f}x the disturbed one"
+    )
+    for branch in ("out", "in"):
+        lines.append(
+            f"(d) branch {branch!r}: mean |M^-1 d| after 1.15 s {_fmt(d.mean_accel[branch], 1)}"
+            f" rad/s^2, j2/mean(j1,j3) {d.j2_ratio[branch]:.3f} (paper {d.paper_j2_ratio:.3f})"
+        )
+    others = ", ".join(f"{k} {v:.3f}" for k, v in d.readings.items())
+    lines.append(f"    {_verdict(d.confirmed)}: joint 2 largest. Other readings: {others}")
+    return "\n".join(lines)
+
+
+def _match_text(match: ReferenceMatch) -> str:
+    def ratio(pair: tuple[float, float] | None) -> str:
+        return "n/a" if pair is None else f"{pair[0]:.3f} (paper {pair[1]:.3f})"
+
+    return "\n".join(
+        [
+            f"{match.n_numbers} numbers: median rel. error {match.median_rel_error:.3f}, max "
+            f"{match.max_rel_error:.3f} ({match.worst}); within 10 %: {match.within_10}, "
+            f"within 25 %: {match.within_25}",
+            f"PID/PD undisturbed {ratio(match.pid_pd_undisturbed)}, disturbed "
+            f"{ratio(match.pid_pd_disturbed)}; j2/mean(j1,j3) disturbed "
+            f"{ratio(match.j2_ratio_disturbed)}",
+            f"fitted {match.n_fitted} numbers with {match.n_parameters} parameters, predicted "
+            f"{match.n_predicted}",
+        ]
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """`python -m delta_sim.table4 [--quick] [--metrics FILE ...]`."""
+    import json
+    from pathlib import Path
+
+    parser = argparse.ArgumentParser(
+        prog="python -m delta_sim.table4",
+        description="Table IV of the paper: the claims about its error dynamics, computed, and "
+        "how close recorded runs come to its figures.",
+    )
+    parser.add_argument("--quick", action="store_true", help="a smaller gain grid for (b), (c)")
+    parser.add_argument(
+        "--metrics", type=Path, nargs="+", help="metrics.json files to compare with the paper"
+    )
+    args = parser.parse_args(argv)
+    if args.metrics:
+        for path in args.metrics:
+            try:
+                document = json.loads(path.read_text(encoding="utf-8"))
+                match = reference_match(runs_from_metrics(document))
+            except (OSError, ValueError, KeyError, TypeError) as exc:
+                print(f"{path}: cannot compare: {exc}")
+                return 3
+            print(f"{path}:\n{_match_text(match)}")
+        return 0
+    print(report_claims(quick=args.quick))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

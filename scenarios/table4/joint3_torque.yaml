@@ -1,0 +1,76 @@
+# Table IV reading "joint torque on one joint" (joint 3 only).
+# Assumes: the paper's 1 N.m acts at actuated joint 3 alone, persistent from t = 1.15 s (the
+# other joints see it only through the coupling of M(q)); the robot starts at rest at p(0) of
+# Eq. 37; exact model, ideal plant, 1 kHz, 4 s. Of the single-joint readings, joint 3 gives a
+# j2 / mean(j1, j3) disturbed ratio nearest the paper's 0.83 (claim (d) of docs/table4.md).
+name: joint3_torque
+description: "Table IV reading: 1 N.m at joint 3 only, robot at rest at p(0)"
+duration: 4.0
+timestep: 0.001
+control_rate: 1000
+seed: 0
+plant:
+  fidelity: ideal
+  torque_limit: 10.0
+trajectory:
+  kind: eq37
+initial:
+  kind: rest
+paper_disturbance_reading: joint_torque
+disturbances:
+  - target: joint_torque
+    magnitude: [0.0, 0.0, 1.0]
+    profile: {kind: step, start: 1.15}
+controllers:
+  - name: pd
+    disturbed: false
+    kind: pd
+    gains: {kp: 85.0, kd: 18.439088914585774}
+    reference_iae_rad: [0.0487, 0.0484, 0.0501]
+  - name: pid
+    disturbed: false
+    kind: pid
+    gains: {kp: 85.0, kd: 18.439088914585774, ki: 10.0}
+    reference_iae_rad: [0.0089, 0.0078, 0.0082]
+  - name: fuzzy_pd
+    disturbed: false
+    kind: fuzzy_pd
+    gains: {kp: 85.0, kd: 18.439088914585774}
+    fuzzy:
+      high: {kp: 170.0, kd: 36.87817782917155}
+      scaling: {e: [0.1, 0.1, 0.1], edot: [1.0, 1.0, 1.0]}
+    reference_iae_rad: [0.0485, 0.0481, 0.0498]
+  - name: fuzzy_pid
+    disturbed: false
+    kind: fuzzy_pid
+    gains: {kp: 85.0, kd: 18.439088914585774, ki: 10.0}
+    fuzzy:
+      high: {kp: 170.0, kd: 36.87817782917155, ki: 20.0}
+      scaling: {e: [0.1, 0.1, 0.1], edot: [1.0, 1.0, 1.0]}
+    reference_iae_rad: [0.0080, 0.0068, 0.0073]
+  - name: pd_disturbed
+    disturbed: true
+    kind: pd
+    gains: {kp: 85.0, kd: 18.439088914585774}
+    reference_iae_rad: [0.9494, 0.7993, 0.9695]
+  - name: pid_disturbed
+    disturbed: true
+    kind: pid
+    gains: {kp: 85.0, kd: 18.439088914585774, ki: 10.0}
+    reference_iae_rad: [0.8562, 0.7165, 0.8650]
+  - name: fuzzy_pd_disturbed
+    disturbed: true
+    kind: fuzzy_pd
+    gains: {kp: 85.0, kd: 18.439088914585774}
+    fuzzy:
+      high: {kp: 170.0, kd: 36.87817782917155}
+      scaling: {e: [0.1, 0.1, 0.1], edot: [1.0, 1.0, 1.0]}
+    reference_iae_rad: [0.5925, 0.4982, 0.5975]
+  - name: fuzzy_pid_disturbed
+    disturbed: true
+    kind: fuzzy_pid
+    gains: {kp: 85.0, kd: 18.439088914585774, ki: 10.0}
+    fuzzy:
+      high: {kp: 170.0, kd: 36.87817782917155, ki: 20.0}
+      scaling: {e: [0.1, 0.1, 0.1], edot: [1.0, 1.0, 1.0]}
+    reference_iae_rad: [0.4525, 0.4161, 0.5604]
