@@ -497,12 +497,12 @@ def claim_c(
     n_ki: int = 40,
 ) -> ClaimC:
     """Claim (c), computed on a grid of K_P, damping ratio, stable K_I and rho = w0 / w1."""
-    h = 4e-3
+    h = 5e-3  # s; 1.15 s and the horizon fall on the grid
     n = round(horizon / h)
     size_target = sum(PAPER_TABLE4["pd"].iae_rad) / sum(PAPER_TABLE4["pd_disturbed"].iae_rad)
     mags = np.geomspace(1e-3, 2.0, 160)
     rho = np.concatenate([-mags[::-1], mags])
-    start = round(DISTURBANCE_START / h) * h
+    start = DISTURBANCE_START
     best: dict[str, RatioBound | None] = {"consistent": None, "unconstrained": None}
     pairs = [(gains.kp, gains.kd)]
     pairs += [(kp, 2.0 * z * math.sqrt(kp)) for kp in kp_grid for z in zeta_grid]

@@ -12,8 +12,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from delta_sim.scenario import ScenarioError, load_scenario, parse_scenario
+from delta_sim.table4 import PAPER_TABLE4
 
-SCENARIOS = sorted((Path(__file__).parent.parent / "scenarios").glob("*.yaml"))
+SCENARIOS = sorted((Path(__file__).parent.parent / "scenarios").rglob("*.yaml"))
 BASE = yaml.safe_load((Path(__file__).parent.parent / "scenarios" / "disturbance.yaml").read_text())
 
 
@@ -31,6 +32,22 @@ def test_shipped_scenarios_load_and_state_their_disturbance_reading(path) -> Non
         d.profile.kind == "step" and d.profile.start == 1.15 for d in scenario.disturbances
     )
     assert (scenario.paper_disturbance_reading != "none") == paper_like
+
+
+@pytest.mark.parametrize(
+    "path", [p for p in SCENARIOS if p.parent.name == "table4"], ids=lambda p: p.stem
+)
+def test_table4_readings_carry_the_papers_figures_and_say_what_they_assume(path) -> None:
+    scenario = load_scenario(path)
+    assert {c.name: c.reference_iae_rad for c in scenario.controllers} == {
+        name: run.iae_rad for name, run in PAPER_TABLE4.items()
+    }
+    assert path.read_text().startswith("# Table IV reading")
+    assert "Assumes:" in path.read_text()
+
+
+def test_five_table4_readings_ship() -> None:
+    assert len([p for p in SCENARIOS if p.parent.name == "table4"]) >= 5
 
 
 def test_paper_table4_has_the_eight_runs_with_the_papers_figures() -> None:
