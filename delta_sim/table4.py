@@ -69,6 +69,7 @@ __all__ = [
     "reference_match",
     "report_claims",
     "runs_from_metrics",
+    "steady_offsets",
 ]
 
 DISTURBANCE_START = 1.15  # s, "exerted ... at t = 1.15 sec" (Section V)
@@ -546,10 +547,15 @@ class ClaimD:
     joint, per branch; the steady offset of Eq. 34 is -K_P^-1 M^-1 d, so this is the disturbed
     PD error pattern. j2_ratio: joint 2 over the mean of joints 1 and 3 (paper: 0.833).
     readings: the same ratio for other disturbance readings (single joints, platform forces),
-    branch 'out'. Confirmed when joint 2 is the largest for both branches."""
+    branch 'out'. offset_iae: the disturbed PD IAE (rad s) the steady offset predicts at the
+    shipped K_P when M is taken at the offset state itself (e = -K_P^-1 M(q_d - e)^-1 d, a
+    fixed point; None where it leaves the workspace), and its j2 ratio. Confirmed when joint 2
+    is the largest for both branches."""
 
     mean_accel: dict[str, tuple[float, float, float]]
     j2_ratio: dict[str, float]
+    offset_iae: dict[str, tuple[float, float, float] | None]
+    offset_j2_ratio: dict[str, float | None]
     paper_j2_ratio: float
     readings: dict[str, float]
     confirmed: bool
@@ -575,6 +581,34 @@ def disturbance_pattern(
     tau = np.broadcast_to(np.asarray(generalized, dtype=float), (len(t), 3))
     accel = np.linalg.solve(mass, tau[..., None])[..., 0]
     return _triple(np.mean(np.abs(accel), axis=0))
+
+
+def steady_offsets(
+    torque: Sequence[float],
+    kp: float,
+    params: RobotParams = PAPER_PARAMS,
+    branch: Branch = "out",
+    t: Array | None = None,
+) -> Array | None:
+    """Steady error e(t) (rad), shape (n, 3), of Eq. 34 under a constant joint torque (N.m)
+    along Eq. 37 at times t (s; default 1.15-4 s every 10 ms): the fixed point
+    e = -K_P^-1 M(q_d - e)^-1 torque, by damped iteration. None if no fixed point is found in
+    the workspace (the offset pushes the robot out of it)."""
+    from delta_sim.kinematics import UnreachableError
+
+    t = np.arange(DISTURBANCE_START, 4.0 + 1e-12, 0.01) if t is None else np.asarray(t)
+    q_d = joint_reference(paper_eq37(), t, params.geometry, branch).q
+    rhs = np.broadcast_to(np.asarray(torque, dtype=float), q_d.shape)[..., None]
+    e = np.zeros_like(q_d)
+    try:
+        for _ in range(400):
+            target = -np.linalg.solve(dynamics.mass_matrix(q_d - e, params), rhs)[..., 0] / kp
+            if np.max(np.abs(target - e)) < 1e-12:
+                return target
+            e = e + 0.3 * (target - e)
+    except UnreachableError:
+        return None
+    return None
 
 
 def _platform_force_torques(force: Sequence[float], params: RobotParams, branch: Branch) -> Array:
@@ -605,11 +639,17 @@ def claim_d(params: RobotParams = PAPER_PARAMS, horizon: float = 4.0) -> ClaimD:
                         ("platform force +y", (0, 1.0, 0))):  # fmt: skip
         tau = _platform_force_torques(force, params, "out")
         readings[name] = _j2_ratio(disturbance_pattern(tau, params, "out"))
+    offset_iae: dict[str, tuple[float, float, float] | None] = {}
+    for b in ("out", "in"):
+        e = steady_offsets(np.ones(3), SHIPPED_GAINS.kp, params, b)
+        offset_iae[b] = None if e is None else _triple(np.mean(np.abs(e), 0) * (4.0 - 1.15))
     largest = all(v[1] > max(v[0], v[2]) for v in mean_accel.values())
     paper = PAPER_TABLE4["pd_disturbed"].iae_rad
     return ClaimD(
         mean_accel=mean_accel,
         j2_ratio=ratios,
+        offset_iae=offset_iae,
+        offset_j2_ratio={b: None if v is None else _j2_ratio(v) for b, v in offset_iae.items()},
         paper_j2_ratio=_j2_ratio(paper),
         readings=readings,
         confirmed=largest,
@@ -779,8 +819,11 @@ def _verdict(ok: bool) -> str:
 
 def report_claims(quick: bool = False) -> str:
     """The four claims with their numbers, as text (what `python -m delta_sim.table4` prints)."""
-    grid: dict[str, Any] = {"kp_grid": (10.0, 85.0), "zeta_grid": (1.0, 8.0)} if quick else {}
-    a, b, c, d = claim_a(), claim_b(**grid), claim_c(**grid), claim_d()
+    grid: dict[str, Any] = {"kp_grid": (10.0,), "zeta_grid": (8.0,)} if quick else {}
+    fewer: dict[str, Any] = {"n_dirs": 30, "n_ki": 12} if quick else {}
+    a, d = claim_a(), claim_d()
+    b = claim_b(**grid, **fewer)
+    c = claim_c(**grid, n_ki=fewer.get("n_ki", 40))
     lines = [
         f"Shipped gains: K_P {SHIPPED_GAINS.kp:g}, K_D {SHIPPED_GAINS.kd:.4f}, "
         f"K_I {SHIPPED_GAINS.ki:g}; horizon 4 s; IAE in rad s.",
@@ -821,6 +864,15 @@ def report_claims(quick: bool = False) -> str:
             f"(d) branch {branch!r}: mean |M^-1 d| after 1.15 s {_fmt(d.mean_accel[branch], 1)}"
             f" rad/s^2, j2/mean(j1,j3) {d.j2_ratio[branch]:.3f} (paper {d.paper_j2_ratio:.3f})"
         )
+    for branch, values in d.offset_iae.items():
+        text = (
+            "no fixed point in the workspace"
+            if values is None
+            else (f"{_fmt(values)} rad s, j2/mean(j1,j3) {d.offset_j2_ratio[branch]:.3f}")
+        )
+        lines.append(
+            f"    offset at the offset state, K_P {SHIPPED_GAINS.kp:g}, {branch!r}: {text}"
+        )
     others = ", ".join(f"{k} {v:.3f}" for k, v in d.readings.items())
     lines.append(f"    {_verdict(d.confirmed)}: joint 2 largest. Other readings: {others}")
     return "\n".join(lines)
@@ -854,7 +906,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         description="Table IV of the paper: the claims about its error dynamics, computed, and "
         "how close recorded runs come to its figures.",
     )
-    parser.add_argument("--quick", action="store_true", help="a smaller gain grid for (b), (c)")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="a coarse search for (b) and (c): seconds, not a minute",
+    )
     parser.add_argument(
         "--metrics", type=Path, nargs="+", help="metrics.json files to compare with the paper"
     )

@@ -104,7 +104,7 @@ def ideal_plant() -> Plant:
 
 
 def _pd_run(plant: Plant, initial: InitialCondition, disturbances=()):
-    controller = ComputedTorque(plant.spec.params, Gains(kp=KP, kd=KD))
+    controller = ComputedTorque(plant.spec.params, Gains(kp=KP, kd=KD), False, 10.0)
     config = RunConfig(duration=4.0, initial=initial, disturbances=tuple(disturbances))
     result = simulate(plant, controller, paper_eq37(), config)
     assert result.complete
@@ -117,7 +117,7 @@ def test_physics_consistency_linear_iae_predicts_the_closed_loop_from_rest(ideal
     measured = _pd_run(ideal_plant, InitialCondition(kind="rest"))
     predicted = table4.claim_a().rest_iae["out"]
     np.testing.assert_allclose(measured[[0, 2]], np.array(predicted)[[0, 2]], rtol=0.02)
-    assert measured[1] < 1e-3 * measured[0]
+    assert measured[1] < 2e-3 * measured[0]  # sampling leaves ~2e-5 rad s
 
 
 def test_claim_a_pd_row_needs_equal_initial_errors_and_rest_gives_joint_2_none() -> None:
@@ -182,20 +182,25 @@ def test_claim_d_joint_2_has_the_largest_offset_under_a_torque_at_each_joint(par
     assert d.paper_j2_ratio == pytest.approx(0.7993 / (0.5 * (0.9494 + 0.9695)))
     for branch in ("out", "in"):
         assert d.j2_ratio[branch] > 1.0 > d.paper_j2_ratio
-    # independent of the claim's code: one point of Eq. 37, M from the dynamics, solved by hand
-    ref = joint_reference(paper_eq37(), 2.0, params.geometry, "out")
-    accel = np.linalg.inv(dynamics.mass_matrix(ref.q, params)) @ np.ones(3)
-    assert np.argmax(np.abs(accel)) == 1
+    # the means again, one point of Eq. 37 at a time on a coarser grid, M^-1 by inversion
+    for branch in ("out", "in"):
+        accel = []
+        for t in np.arange(1.15, 4.0 + 1e-9, 0.01):
+            ref = joint_reference(paper_eq37(), float(t), params.geometry, branch)
+            accel.append(np.abs(np.linalg.inv(dynamics.mass_matrix(ref.q, params)) @ np.ones(3)))
+        np.testing.assert_allclose(np.mean(accel, axis=0), d.mean_accel[branch], rtol=5e-3)
 
 
 def test_physics_consistency_claim_d_pattern_matches_the_closed_loop(ideal_plant) -> None:
     # Started on the trajectory, the disturbed PD error is the response of Eq. 34 to
-    # w = -(M^-1 d)(t); after the transient it is the offset the claim averages.
+    # w = -(M(q)^-1 d)(t); after a transient of ~0.3 s it sits at the steady offset, with M at
+    # the offset state (errors of 0.25-0.5 rad: M(q_d) alone would predict twice the IAE).
     step = Disturbance("joint_torque", (1.0, 1.0, 1.0), Profile("step", start=1.15))
     measured = _pd_run(ideal_plant, InitialCondition(kind="on_trajectory"), [step])
-    pattern = np.array(table4.claim_d().mean_accel["out"]) * (4.0 - 1.15) / KP
+    d = table4.claim_d()
     assert np.argmax(measured) == 1
-    np.testing.assert_allclose(measured, pattern, rtol=0.05)
+    np.testing.assert_allclose(measured, d.offset_iae["out"], rtol=0.05)
+    assert d.offset_j2_ratio["out"] > d.j2_ratio["out"] > 1.0
 
 
 def test_reference_match_of_the_paper_itself_is_perfect() -> None:
