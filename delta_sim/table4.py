@@ -890,8 +890,11 @@ def _match_text(match: ReferenceMatch) -> str:
             f"PID/PD undisturbed {ratio(match.pid_pd_undisturbed)}, disturbed "
             f"{ratio(match.pid_pd_disturbed)}; j2/mean(j1,j3) disturbed "
             f"{ratio(match.j2_ratio_disturbed)}",
-            f"fitted {match.n_fitted} numbers with {match.n_parameters} parameters, predicted "
-            f"{match.n_predicted}",
+            "no fit: every number compared"
+            if match.n_parameters == 0
+            else f"fitted {match.n_fitted} numbers with {match.n_parameters} parameters, "
+            f"predicted {match.n_predicted} (median rel. error of the predicted: "
+            f"{match.predicted_median_rel_error})",
         ]
     )
 

@@ -1,11 +1,12 @@
 # Table IV reading "controller mass scale error".
-# Assumes: the controller's model (M-hat, H-hat of Eq. 28) has every mass 0.8 times the
-# plant's (model.mass_scale; the reading's own parameter): a persistent error from t = 0 that
+# Assumes: the controller's model (M-hat, H-hat of Eq. 28) has every mass 0.967 times the
+# plant's (model.mass_scale, the reading's own parameter, chosen so PD's undisturbed IAE comes
+# near the paper's 0.049 per joint): a persistent error from t = 0 that
 # PD keeps and PID integrates away (the kind of source claim (c) of docs/table4.md analyses).
 # Started on the trajectory; the disturbance is a persistent 1 N.m torque at each actuated
 # joint from t = 1.15 s; ideal plant, 1 kHz, 4 s.
 name: mass_scale
-description: "Table IV reading: controller masses 0.8x the plant, joint torque at each joint"
+description: "Table IV reading: controller masses 0.967x the plant, joint torque at each joint"
 duration: 4.0
 timestep: 0.001
 control_rate: 1000
@@ -16,7 +17,7 @@ plant:
 trajectory:
   kind: eq37
 model:
-  mass_scale: 0.8
+  mass_scale: 0.967
 initial:
   kind: on_trajectory
 paper_disturbance_reading: joint_torque
