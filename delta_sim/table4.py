@@ -28,16 +28,19 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from delta_sim import dynamics
+from delta_sim import dynamics, kinematics
 from delta_sim._types import Array
 from delta_sim.kinematics import Branch
 from delta_sim.params import PAPER_PARAMS, RobotParams
@@ -169,10 +172,9 @@ def _pieces(horizon: float, inputs: Sequence[StepInput]) -> list[tuple[float, fl
     return out
 
 
-def _check(horizon: float, dyn: ErrorDynamics) -> None:
+def _check_horizon(horizon: float) -> None:
     if not (math.isfinite(horizon) and horizon > 0.0):
         raise ValueError(f"horizon must be a positive time in s, got {horizon!r}")
-    del dyn
 
 
 def error_response(
@@ -212,7 +214,7 @@ def linear_iae(
     mode and located by Brent's method to 1e-15 s, and int |e| is the sum of |z(t_k+1) - z(t_k)|
     between them (z = int e is part of the state, so no quadrature error enters).
     """
-    _check(horizon, dyn)
+    _check_horizon(horizon)
     omega = dyn.fastest_oscillation()
     h_max = min(horizon / 400.0, math.pi / (20.0 * omega) if omega > 0 else math.inf)
     x = np.array([0.0, e0, edot0, 1.0])
@@ -250,7 +252,9 @@ def _grid_iae(e: Array, z: Array, h: float) -> Array:
     return np.concatenate([np.zeros((1, *e.shape[1:])), np.cumsum(cells, axis=0)])
 
 
-def _grid_states(dyn: ErrorDynamics, x0: Array, h: float, n: int, inputs: Sequence[StepInput] = ()):
+def _grid_states(
+    dyn: ErrorDynamics, x0: Array, h: float, n: int, inputs: Sequence[StepInput] = ()
+) -> Array:
     """States (n + 1, 4) on the grid k h from x0; input switching times must lie on the grid."""
     xs = np.empty((n + 1, 4))
     xs[0] = x0
@@ -572,9 +576,9 @@ def disturbance_pattern(
     start: float = DISTURBANCE_START,
     horizon: float = 4.0,
 ) -> tuple[float, float, float]:
-    """Mean |(M^-1 tau)_i| (rad/s^2) along Eq. 37 over [start, horizon] for the joint torque
-    tau(t) = generalized(t) @ ... given per sample: generalized has shape (n, 3) (N.m) on the
-    1 ms grid of that interval, or (3,) for a constant torque."""
+    """Mean |(M(q_d)^-1 tau)_i| (rad/s^2) along Eq. 37 over [start, horizon]: K_P times the mean
+    steady PD offset of each joint. tau (N.m) is (3,) for a constant joint torque or (n, 3) on
+    the 1 ms grid of that interval (a platform force mapped to the joints)."""
     t = np.arange(start, horizon + 1e-12, 1e-3)
     ref = joint_reference(paper_eq37(), t, params.geometry, branch)
     mass = dynamics.mass_matrix(ref.q, params)
@@ -584,7 +588,7 @@ def disturbance_pattern(
 
 
 def steady_offsets(
-    torque: Sequence[float],
+    torque: ArrayLike,
     kp: float,
     params: RobotParams = PAPER_PARAMS,
     branch: Branch = "out",
@@ -594,8 +598,6 @@ def steady_offsets(
     along Eq. 37 at times t (s; default 1.15-4 s every 10 ms): the fixed point
     e = -K_P^-1 M(q_d - e)^-1 torque, by damped iteration. None if no fixed point is found in
     the workspace (the offset pushes the robot out of it)."""
-    from delta_sim.kinematics import UnreachableError
-
     t = np.arange(DISTURBANCE_START, 4.0 + 1e-12, 0.01) if t is None else np.asarray(t)
     q_d = joint_reference(paper_eq37(), t, params.geometry, branch).q
     rhs = np.broadcast_to(np.asarray(torque, dtype=float), q_d.shape)[..., None]
@@ -606,15 +608,13 @@ def steady_offsets(
             if np.max(np.abs(target - e)) < 1e-12:
                 return target
             e = e + 0.3 * (target - e)
-    except UnreachableError:
+    except kinematics.UnreachableError:
         return None
     return None
 
 
 def _platform_force_torques(force: Sequence[float], params: RobotParams, branch: Branch) -> Array:
     """Joint torques equivalent to a platform force f (N): J^-T f (virtual work, Eq. 20)."""
-    from delta_sim import kinematics
-
     t = np.arange(DISTURBANCE_START, 4.0 + 1e-12, 1e-3)
     ref = joint_reference(paper_eq37(), t, params.geometry, branch)
     p = paper_eq37()(t).p
@@ -641,8 +641,10 @@ def claim_d(params: RobotParams = PAPER_PARAMS, horizon: float = 4.0) -> ClaimD:
         readings[name] = _j2_ratio(disturbance_pattern(tau, params, "out"))
     offset_iae: dict[str, tuple[float, float, float] | None] = {}
     for b in ("out", "in"):
-        e = steady_offsets(np.ones(3), SHIPPED_GAINS.kp, params, b)
-        offset_iae[b] = None if e is None else _triple(np.mean(np.abs(e), 0) * (4.0 - 1.15))
+        t = np.arange(DISTURBANCE_START, horizon + 1e-12, 0.01)
+        e = steady_offsets(np.ones(3), SHIPPED_GAINS.kp, params, b, t)
+        span = horizon - DISTURBANCE_START
+        offset_iae[b] = None if e is None else _triple(np.mean(np.abs(e), 0) * span)
     largest = all(v[1] > max(v[0], v[2]) for v in mean_accel.values())
     paper = PAPER_TABLE4["pd_disturbed"].iae_rad
     return ClaimD(
@@ -901,9 +903,6 @@ def _match_text(match: ReferenceMatch) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """`python -m delta_sim.table4 [--quick] [--metrics FILE ...]`."""
-    import json
-    from pathlib import Path
-
     parser = argparse.ArgumentParser(
         prog="python -m delta_sim.table4",
         description="Table IV of the paper: the claims about its error dynamics, computed, and "
