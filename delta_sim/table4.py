@@ -669,7 +669,9 @@ class ReferenceMatch:
     parameters on (n_parameters of them); predicted: the others, which the fit did not see.
     Ratios (sums over joints) are None when the runs lack a PD or PID entry of that kind;
     j2_ratio_disturbed is joint 2 over the mean of joints 1 and 3, summed over disturbed runs.
-    Each ratio comes as (measured, paper).
+    Each ratio comes as (measured, paper). peak_torque_nm: the largest applied torque of any
+    run (N.m) when the runs carry "peak_torque_nm", to tell a fit that needs torques beyond the
+    trajectory's.
     """
 
     n_numbers: int
@@ -686,6 +688,7 @@ class ReferenceMatch:
     pid_pd_undisturbed: tuple[float, float] | None
     pid_pd_disturbed: tuple[float, float] | None
     j2_ratio_disturbed: tuple[float, float] | None
+    peak_torque_nm: float | None = None
     worst: str = ""
     per_run: dict[str, tuple[float, float, float]] = field(default_factory=dict)
 
@@ -721,7 +724,8 @@ def reference_match(
 
     runs: one mapping per run with "controller" (the run's name), "iae_rad" (3 measured IAE,
     rad s), "reference_iae_rad" (3 figures or None: such runs are left out), "disturbed" (bool)
-    and optionally "kind" ("pd", "pid", "fuzzy_pd", "fuzzy_pid"; needed for the PID/PD ratios).
+    and optionally "kind" ("pd", "pid", "fuzzy_pd", "fuzzy_pid"; needed for the PID/PD ratios)
+    and "peak_torque_nm" (3 values, N.m).
     runs_from_metrics builds them from a metrics.json document. fitted_runs: the names of the
     runs whose numbers a fit was tuned on (None: all of them, so nothing is predicted);
     n_parameters: how many parameters that fit tuned. Pure: no file, no state.
@@ -760,6 +764,7 @@ def reference_match(
         measured_sum = np.sum([r["iae_rad"] for r in disturbed], axis=0)
         paper_sum = np.sum([r["reference_iae_rad"] for r in disturbed], axis=0)
         j2 = (_j2_ratio(measured_sum), _j2_ratio(paper_sum))
+    peaks = [float(np.max(r["peak_torque_nm"])) for r in used if r.get("peak_torque_nm")]
     return ReferenceMatch(
         n_numbers=len(errors),
         median_rel_error=float(np.median(rel_all)),
@@ -775,6 +780,7 @@ def reference_match(
         pid_pd_undisturbed=_pid_pd(used, disturbed=False),
         pid_pd_disturbed=_pid_pd(used, disturbed=True),
         j2_ratio_disturbed=j2,
+        peak_torque_nm=max(peaks) if peaks else None,
         worst=worst,
         per_run=per_run,
     )
@@ -794,6 +800,7 @@ def runs_from_metrics(document: Mapping[str, Any]) -> list[dict[str, Any]]:
                 "disturbed": bool(spec.get("disturbed", run.get("disturbed", False))),
                 "iae_rad": list(run["iae_rad"]),
                 "reference_iae_rad": spec.get("reference_iae_rad"),
+                "peak_torque_nm": run.get("peak_torque_nm"),
             }
         )
     return out
@@ -891,7 +898,12 @@ def _match_text(match: ReferenceMatch) -> str:
             f"within 25 %: {match.within_25}",
             f"PID/PD undisturbed {ratio(match.pid_pd_undisturbed)}, disturbed "
             f"{ratio(match.pid_pd_disturbed)}; j2/mean(j1,j3) disturbed "
-            f"{ratio(match.j2_ratio_disturbed)}",
+            f"{ratio(match.j2_ratio_disturbed)}"
+            + (
+                ""
+                if match.peak_torque_nm is None
+                else f"; peak torque {match.peak_torque_nm:.3f} N.m"
+            ),
             "no fit: every number compared"
             if match.n_parameters == 0
             else f"fitted {match.n_fitted} numbers with {match.n_parameters} parameters, "

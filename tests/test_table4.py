@@ -5,7 +5,10 @@ asserted; the reference-match figures against the paper's table worked out by ha
 from __future__ import annotations
 
 import itertools
+import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -256,3 +259,32 @@ def test_command_line_prints_every_claim(capsys) -> None:
     out = capsys.readouterr().out
     for claim in ("(a) CONFIRMED", "(b)", "(c)", "(d)"):
         assert claim in out
+
+
+def test_command_line_compares_a_metrics_file_and_refuses_a_bad_one(tmp_path, capsys) -> None:
+    scenario = load_scenario(Path(__file__).parent.parent / "scenarios" / "paper_table4.yaml")
+    runs = [
+        {"controller": c.name, "iae_rad": [2 * v for v in c.reference_iae_rad],
+         "peak_torque_nm": [1.0, 2.5, 1.5]}
+        for c in scenario.controllers
+    ]  # fmt: skip
+    good = tmp_path / "x.metrics.json"
+    good.write_text(json.dumps({"scenario": scenario.resolved(), "runs": runs}))
+    assert table4.main(["--metrics", str(good)]) == 0
+    out = capsys.readouterr().out
+    assert "24 numbers: median rel. error 1.000" in out
+    assert "within 25 %: 0" in out and "peak torque 2.500 N.m" in out
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    assert table4.main(["--metrics", str(bad)]) == 3
+    assert "bad.json: cannot compare" in capsys.readouterr().out
+
+
+def test_a_reading_with_a_joint_offset_runs_from_the_command_line(tmp_path) -> None:
+    path = Path(__file__).parent.parent / "scenarios" / "table4" / "weight_joint_offset.yaml"
+    command = [sys.executable, "-m", "delta_sim", "run", str(path), "--out", str(tmp_path)]
+    done = subprocess.run([*command, "--duration", "0.02", "--no-progress"], capture_output=True)
+    assert done.returncode == 0, done.stderr.decode()
+    document = json.loads((tmp_path / "weight_joint_offset.metrics.json").read_text())
+    # every joint starts 0.2245 rad off its reference (and only converges from there)
+    assert document["runs"][0]["max_abs_error_rad"] == pytest.approx([0.2245] * 3, rel=1e-6)

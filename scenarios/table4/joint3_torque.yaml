@@ -1,8 +1,9 @@
 # Table IV reading "joint torque on one joint" (joint 3 only).
 # Assumes: the paper's 1 N.m acts at actuated joint 3 alone, persistent from t = 1.15 s (the
 # other joints see it only through the coupling of M(q)); the robot starts at rest at p(0) of
-# Eq. 37; exact model, ideal plant, 1 kHz, 4 s. Of the single-joint readings, joint 3 gives a
-# j2 / mean(j1, j3) disturbed ratio nearest the paper's 0.83 (claim (d) of docs/table4.md).
+# Eq. 37; exact model, ideal plant, 1 kHz, 4 s. Of the single-joint readings, joint 3 gives the
+# mean-offset ratio j2 / mean(j1, j3) nearest the paper's 0.83 (0.74, claim (d) of
+# docs/table4.md; the closed loop gives 0.56, joint 1 seeing little of the torque).
 name: joint3_torque
 description: "Table IV reading: 1 N.m at joint 3 only, robot at rest at p(0)"
 duration: 4.0
