@@ -1,0 +1,947 @@
+"""Table IV of the paper, analysed: what its error dynamics (Eqs. 34-35) allow, and how close a
+set of runs comes to its 24 numbers.
+
+Under computed torque with an exact model (Eqs. 28-29) every joint obeys its own linear error
+dynamics, decoupled from the others:
+
+    PD  (Eq. 34):  e'' + K_D e' + K_P e           = w(t)
+    PID (Eq. 35):  e'' + K_D e' + K_P e + K_I z   = w(t),   z = int_0^t e dt
+
+with e = q_d - q (rad) and w (rad/s^2) what a disturbance adds: a joint torque d gives
+w = -(M(q)^-1 d)_i. The IAE (Eq. 36) of these equations is computed exactly here (matrix
+exponential of the companion matrix, absolute value integrated between the sign changes of e,
+located by root finding), so each claim about Table IV below is a number, not prose:
+
+(a) the PD undisturbed row needs nearly equal initial errors on all three joints; a robot at
+    rest at p(0) gives joint 2 none;
+(b) with PD's K_P and K_D, no initial error and no stable K_I gives IAE_PID / IAE_PD near the
+    paper's 0.17;
+(c) a persistent error plus a step disturbance that keeps the disturbed ratio at the paper's
+    0.85-0.95 leaves the undisturbed ratio far above 0.17;
+(d) under 1 N.m at each joint the steady offset -K_P^-1 M^-1 d makes joint 2 the largest along
+    Eq. 37 after 1.15 s, for either assembly branch.
+
+`python -m delta_sim.table4` prints them; docs/table4.md explains them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.linalg import expm
+from scipy.optimize import brentq
+
+from delta_sim import dynamics, kinematics
+from delta_sim._types import Array
+from delta_sim.kinematics import Branch
+from delta_sim.params import PAPER_PARAMS, RobotParams
+from delta_sim.trajectory import joint_reference, paper_eq37
+
+__all__ = [
+    "DISTURBANCE_START",
+    "PAPER_TABLE4",
+    "SHIPPED_GAINS",
+    "ClaimA",
+    "ClaimB",
+    "ClaimC",
+    "ClaimD",
+    "ErrorDynamics",
+    "PaperRun",
+    "RatioBound",
+    "RatioPoint",
+    "ReferenceMatch",
+    "StepInput",
+    "claim_a",
+    "claim_b",
+    "claim_c",
+    "claim_d",
+    "disturbance_pattern",
+    "error_response",
+    "linear_iae",
+    "main",
+    "paper_runs",
+    "reference_match",
+    "report_claims",
+    "runs_from_metrics",
+    "steady_offsets",
+]
+
+DISTURBANCE_START = 1.15  # s, "exerted ... at t = 1.15 sec" (Section V)
+
+
+@dataclass(frozen=True)
+class PaperRun:
+    """One column of Table IV: controller kind, with or without the disturbance, IAE per joint
+    (the paper's unit label rad; it is rad s)."""
+
+    kind: str
+    disturbed: bool
+    iae_rad: tuple[float, float, float]
+
+
+PAPER_TABLE4: dict[str, PaperRun] = {
+    "pd": PaperRun("pd", False, (0.0487, 0.0484, 0.0501)),
+    "pid": PaperRun("pid", False, (0.0089, 0.0078, 0.0082)),
+    "fuzzy_pd": PaperRun("fuzzy_pd", False, (0.0485, 0.0481, 0.0498)),
+    "fuzzy_pid": PaperRun("fuzzy_pid", False, (0.0080, 0.0068, 0.0073)),
+    "pd_disturbed": PaperRun("pd", True, (0.9494, 0.7993, 0.9695)),
+    "pid_disturbed": PaperRun("pid", True, (0.8562, 0.7165, 0.8650)),
+    "fuzzy_pd_disturbed": PaperRun("fuzzy_pd", True, (0.5925, 0.4982, 0.5975)),
+    "fuzzy_pid_disturbed": PaperRun("fuzzy_pid", True, (0.4525, 0.4161, 0.5604)),
+}
+"""Table IV of the paper, keyed by the run names of scenarios/paper_table4.yaml."""
+
+
+# --- the linear error dynamics (Eqs. 34, 35) -------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ErrorDynamics:
+    """Gains of one joint's error dynamics: K_P (1/s^2), K_D (1/s), K_I (1/s^3; 0 is PD)."""
+
+    kp: float
+    kd: float
+    ki: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "kd", "ki"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be a finite gain >= 0, got {value!r}")
+
+    @property
+    def stable(self) -> bool:
+        """Routh-Hurwitz for s^3 + K_D s^2 + K_P s + K_I (or s^2 + K_D s + K_P when K_I = 0)."""
+        if self.ki == 0.0:
+            return self.kp > 0.0 and self.kd > 0.0
+        return self.kp > 0.0 and self.kd > 0.0 and self.kd * self.kp > self.ki
+
+    def matrix(self, w: float) -> Array:
+        """Generator of the affine system x' = A x for x = (z, e, e', 1) under a constant input
+        w (rad/s^2); z = int e is the PID integral (and, for PD, only an output)."""
+        return np.array(
+            [
+                [0.0, 1.0, 0.0, 0.0],
+                [0.0, 0.0, 1.0, 0.0],
+                [-self.ki, -self.kp, -self.kd, w],
+                [0.0, 0.0, 0.0, 0.0],
+            ]
+        )
+
+    def fastest_oscillation(self) -> float:
+        """Largest |imaginary part| of the characteristic roots (rad/s)."""
+        coeffs = [1.0, self.kd, self.kp, self.ki] if self.ki else [1.0, self.kd, self.kp]
+        return float(np.max(np.abs(np.roots(coeffs).imag), initial=0.0))
+
+
+@dataclass(frozen=True)
+class StepInput:
+    """An input w (rad/s^2) entering the error dynamics from start (s) until end (s): a step
+    when end is inf, a pulse otherwise."""
+
+    magnitude: float
+    start: float = 0.0
+    end: float = math.inf
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.magnitude) and math.isfinite(self.start)):
+            raise ValueError(f"magnitude and start must be finite, got {self!r}")
+        if not (self.start >= 0.0 and self.end > self.start):
+            raise ValueError(f"need 0 <= start < end, got start {self.start}, end {self.end}")
+
+
+def _pieces(horizon: float, inputs: Sequence[StepInput]) -> list[tuple[float, float, float]]:
+    """(t_from, t_to, w) over [0, horizon] with w constant on each piece."""
+    cuts = {0.0, horizon}
+    for u in inputs:
+        cuts.update(t for t in (u.start, u.end) if 0.0 < t < horizon)
+    edges = sorted(cuts)
+    out = []
+    for a, b in itertools.pairwise(edges):
+        mid = 0.5 * (a + b)
+        out.append((a, b, sum(u.magnitude for u in inputs if u.start <= mid < u.end)))
+    return out
+
+
+def _check_horizon(horizon: float) -> None:
+    if not (math.isfinite(horizon) and horizon > 0.0):
+        raise ValueError(f"horizon must be a positive time in s, got {horizon!r}")
+
+
+def error_response(
+    dyn: ErrorDynamics,
+    t: Array,
+    e0: float = 0.0,
+    edot0: float = 0.0,
+    inputs: Sequence[StepInput] = (),
+) -> Array:
+    """e(t) (rad) of Eq. 34/35 at the sorted times t (s) from e(0) = e0 (rad), e'(0) = edot0
+    (rad/s) and a zero integral, by the matrix exponential of each constant-input piece."""
+    t = np.asarray(t, dtype=float)
+    horizon = float(t[-1]) if t.size and t[-1] > 0 else 1.0
+    x = np.array([0.0, e0, edot0, 1.0])
+    out = np.empty_like(t)
+    for a, b, w in _pieces(horizon, inputs):
+        gen = dyn.matrix(w)
+        last = b == horizon
+        mask = (t >= a) & ((t <= b) if last else (t < b))
+        for k in np.flatnonzero(mask):
+            out[k] = (expm(gen * (t[k] - a)) @ x)[1]
+        x = expm(gen * (b - a)) @ x
+    return out
+
+
+def linear_iae(
+    dyn: ErrorDynamics,
+    horizon: float,
+    e0: float = 0.0,
+    edot0: float = 0.0,
+    inputs: Sequence[StepInput] = (),
+) -> float:
+    """IAE (Eq. 36) of Eq. 34 (ki = 0) or Eq. 35 over [0, horizon] (rad s), exactly.
+
+    On each piece of constant input the state (z, e, e') moves by the matrix exponential; the
+    sign changes of e are bracketed on a grid of at least 40 points per period of the fastest
+    mode and located by Brent's method to 1e-15 s, and int |e| is the sum of |z(t_k+1) - z(t_k)|
+    between them (z = int e is part of the state, so no quadrature error enters).
+    """
+    _check_horizon(horizon)
+    omega = dyn.fastest_oscillation()
+    h_max = min(horizon / 400.0, math.pi / (20.0 * omega) if omega > 0 else math.inf)
+    x = np.array([0.0, e0, edot0, 1.0])
+    total = 0.0
+    for a, b, w in _pieces(horizon, inputs):
+        gen = dyn.matrix(w)
+        n = max(1, math.ceil((b - a) / h_max))
+        h = (b - a) / n
+        step = expm(gen * h)
+        for _ in range(n):
+            nxt = step @ x
+            if x[1] * nxt[1] < 0.0:
+                root = _sign_change(gen, x, h)
+                at_root = expm(gen * root) @ x
+                total += abs(at_root[0] - x[0]) + abs(nxt[0] - at_root[0])
+            else:
+                total += abs(nxt[0] - x[0])
+            x = nxt
+    return total
+
+
+def _sign_change(gen: Array, x: Array, h: float) -> float:
+    """The time s in (0, h) (s) where e of expm(gen s) x crosses zero, to 1e-15 s."""
+    return float(brentq(lambda s: (expm(gen * s) @ x)[1], 0.0, h, xtol=1e-15))
+
+
+def _grid_iae(e: Array, z: Array, h: float) -> Array:
+    """Running IAE (rad s) along a grid of spacing h (s) of e and z = int e, shape (n, ...):
+    |dz| per cell, and where e changes sign the integral of |e| with e linear in the cell."""
+    de = np.abs(np.diff(z, axis=0))
+    a, b = e[:-1], e[1:]
+    cross = a * b < 0.0
+    split = 0.5 * h * (a * a + b * b) / np.where(cross, np.abs(a) + np.abs(b), 1.0)
+    cells = np.where(cross, split, de)
+    return np.concatenate([np.zeros((1, *e.shape[1:])), np.cumsum(cells, axis=0)])
+
+
+def _grid_states(
+    dyn: ErrorDynamics, x0: Array, h: float, n: int, inputs: Sequence[StepInput] = ()
+) -> Array:
+    """States (n + 1, 4) on the grid k h from x0; input switching times must lie on the grid."""
+    xs = np.empty((n + 1, 4))
+    xs[0] = x0
+    times = np.arange(n + 1) * h
+    steps: dict[float, Array] = {}
+    for k in range(n):
+        mid = times[k] + 0.5 * h
+        w = sum(u.magnitude for u in inputs if u.start <= mid < u.end)
+        if w not in steps:
+            steps[w] = expm(dyn.matrix(w) * h)
+        xs[k + 1] = steps[w] @ xs[k]
+    return xs
+
+
+# --- claim (a): the PD undisturbed row ---------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ClaimA:
+    """What the PD undisturbed row needs, and what a robot at rest at p(0) gives.
+
+    offset_needed: the equal-rate start, e(0) per joint (rad) that gives the row on its own;
+    rate_needed: the start on the path at rest e'(0) per joint (rad/s) that gives it on its own;
+    spread: max/min of either (they are proportional to the row: one direction, no sign change);
+    rest_rate_error: e'(0) = qdot_d(0) (rad/s) of a robot at rest at p(0), per branch;
+    rest_iae: its PD IAE per joint (rad s), per branch; confirmed when joint 2's is below 1 %
+    of the others'.
+    """
+
+    row: tuple[float, float, float]
+    offset_needed: tuple[float, float, float]
+    rate_needed: tuple[float, float, float]
+    spread: float
+    rest_rate_error: dict[str, tuple[float, float, float]]
+    rest_iae: dict[str, tuple[float, float, float]]
+    confirmed: bool
+
+
+SHIPPED_GAINS = ErrorDynamics(kp=85.0, kd=2.0 * math.sqrt(85.0), ki=10.0)
+"""K_P, K_D, K_I of the shipped scenarios (docs/control.md)."""
+
+
+def _pd(dyn: ErrorDynamics) -> ErrorDynamics:
+    return ErrorDynamics(kp=dyn.kp, kd=dyn.kd)
+
+
+def claim_a(
+    gains: ErrorDynamics = SHIPPED_GAINS,
+    params: RobotParams = PAPER_PARAMS,
+    horizon: float = 4.0,
+) -> ClaimA:
+    """Claim (a), computed: with PD's gains, IAE is linear in a one-signed start, so the row
+    fixes the initial errors; a robot at rest at p(0) has e'(0) = qdot_d(0), and joint 2's is 0."""
+    pd = _pd(gains)
+    row = PAPER_TABLE4["pd"].iae_rad
+    unit_offset = linear_iae(pd, horizon, e0=1.0)
+    unit_rate = linear_iae(pd, horizon, edot0=1.0)
+    offset = tuple(v / unit_offset for v in row)
+    rate = tuple(v / unit_rate for v in row)
+    rest_rate: dict[str, tuple[float, float, float]] = {}
+    rest_iae: dict[str, tuple[float, float, float]] = {}
+    ok = True
+    for branch in ("out", "in"):
+        qdot0 = joint_reference(paper_eq37(), 0.0, params.geometry, branch).qdot
+        rest_rate[branch] = _triple(qdot0)
+        values = _triple([linear_iae(pd, horizon, edot0=float(v)) for v in qdot0])
+        rest_iae[branch] = values
+        ok = ok and values[1] < 0.01 * min(values[0], values[2])
+    return ClaimA(
+        row=row,
+        offset_needed=_triple(offset),
+        rate_needed=_triple(rate),
+        spread=max(row) / min(row),
+        rest_rate_error=rest_rate,
+        rest_iae=rest_iae,
+        confirmed=ok,
+    )
+
+
+def _triple(values: Any) -> tuple[float, float, float]:
+    a, b, c = (float(v) for v in values)
+    return (a, b, c)
+
+
+# --- claim (b): PID / PD from an initial error -----------------------------------------------
+
+
+@dataclass(frozen=True)
+class RatioPoint:
+    """Where a searched ratio is lowest: gains, start direction, horizon and the ratio there,
+    from the search grid and recomputed exactly (linear_iae)."""
+
+    kp: float
+    kd: float
+    ki: float
+    e0: float
+    edot0: float
+    horizon: float
+    ratio_grid: float
+    ratio_exact: float
+
+
+@dataclass(frozen=True)
+class ClaimB:
+    """Lowest IAE_PID / IAE_PD over start directions (e0, e'0) and stable K_I (PID with PD's
+    K_P, K_D and a zero integral at t = 0). shipped_*: at the shipped gains; any_*: over the
+    K_P, damping-ratio grid; short: horizons 2-5 s, long: long_horizon. Confirmed when every
+    floor is above twice the paper's 0.17."""
+
+    paper_ratio: float
+    shipped_short: RatioPoint
+    shipped_long: RatioPoint
+    any_short: RatioPoint
+    any_long: RatioPoint
+    confirmed: bool
+
+
+def _paper_ratio(disturbed: bool) -> float:
+    pd = "pd_disturbed" if disturbed else "pd"
+    pid = "pid_disturbed" if disturbed else "pid"
+    return sum(PAPER_TABLE4[pid].iae_rad) / sum(PAPER_TABLE4[pd].iae_rad)
+
+
+def _start_iae(dyn: ErrorDynamics, starts: Array, h: float, n: int) -> Array:
+    """Running IAE (n + 1, N) from each start (e0, e'0) = starts[:, j], by superposition of
+    the responses to e0 = 1 and e'0 = 1 on a grid of spacing h."""
+    xa = _grid_states(dyn, np.array([0.0, 1.0, 0.0, 1.0]), h, n)
+    xb = _grid_states(dyn, np.array([0.0, 0.0, 1.0, 1.0]), h, n)
+    z = xa[:, :1] * starts[0] + xb[:, :1] * starts[1]
+    e = xa[:, 1:2] * starts[0] + xb[:, 1:2] * starts[1]
+    return _grid_iae(e, z, h)
+
+
+def _stable_ki(kp: float, kd: float, n: int) -> Array:
+    """n integral gains spread log-uniformly over the stable range (0, K_P K_D) (1/s^3)."""
+    return np.geomspace(1e-3 * kp * kd / 100.0, 0.99 * kp * kd, n)
+
+
+def _ratio_floor(
+    kp: float, kd: float, horizons: Sequence[float], n_dirs: int, n_ki: int, h: float
+) -> RatioPoint:
+    angles = np.linspace(0.0, math.pi, n_dirs, endpoint=False)
+    starts = np.stack([np.cos(angles), math.sqrt(kp) * np.sin(angles)])
+    n = math.ceil(max(horizons) / h)
+    pd = _start_iae(ErrorDynamics(kp, kd), starts, h, n)
+    best: tuple[float, float, int, float] = (math.inf, 0.0, 0, 0.0)
+    for ki in _stable_ki(kp, kd, n_ki):
+        pid = _start_iae(ErrorDynamics(kp, kd, float(ki)), starts, h, n)
+        for horizon in horizons:
+            k = round(horizon / h)
+            ratio = pid[k] / pd[k]
+            j = int(np.argmin(ratio))
+            if ratio[j] < best[0]:
+                best = (float(ratio[j]), float(ki), j, float(horizon))
+    ratio, ki, j, horizon = best
+    e0, edot0 = float(starts[0, j]), float(starts[1, j])
+    exact = linear_iae(ErrorDynamics(kp, kd, ki), horizon, e0, edot0) / linear_iae(
+        ErrorDynamics(kp, kd), horizon, e0, edot0
+    )
+    return RatioPoint(kp, kd, ki, e0, edot0, horizon, ratio, exact)
+
+
+def claim_b(
+    gains: ErrorDynamics = SHIPPED_GAINS,
+    kp_grid: Sequence[float] = (10.0, 85.0, 250.0),
+    zeta_grid: Sequence[float] = (1.0, 4.0, 8.0),
+    short: Sequence[float] = (2.0, 3.0, 4.0, 5.0),
+    long_horizon: float = 60.0,
+    n_dirs: int = 90,
+    n_ki: int = 30,
+) -> ClaimB:
+    """Claim (b), computed: the lowest IAE_PID / IAE_PD an initial error can give, searched over
+    start directions and stable K_I, at the shipped gains and over a grid of K_P and damping
+    ratios zeta (K_D = 2 zeta sqrt(K_P))."""
+    shipped = (gains.kp, gains.kd)
+    pairs = [shipped] + [(kp, 2.0 * z * math.sqrt(kp)) for kp in kp_grid for z in zeta_grid]
+    short_pts = [_ratio_floor(kp, kd, short, n_dirs, n_ki, 4e-3) for kp, kd in pairs]
+    long_pts = [_ratio_floor(kp, kd, (long_horizon,), n_dirs, n_ki, 0.02) for kp, kd in pairs]
+    any_short = min(short_pts, key=lambda r: r.ratio_exact)
+    any_long = min(long_pts, key=lambda r: r.ratio_exact)
+    paper = _paper_ratio(disturbed=False)
+    return ClaimB(
+        paper_ratio=paper,
+        shipped_short=short_pts[0],
+        shipped_long=long_pts[0],
+        any_short=any_short,
+        any_long=any_long,
+        confirmed=min(any_short.ratio_exact, any_long.ratio_exact) > 2.0 * paper,
+    )
+
+
+# --- claim (c): a persistent error plus the step disturbance ---------------------------------
+
+
+@dataclass(frozen=True)
+class RatioBound:
+    """Lowest undisturbed IAE_PID / IAE_PD found with the disturbed ratio inside the band, for
+    one set of conditions: gains, the persistent input as a fraction rho of the step, and the
+    disturbed ratio and PD undisturbed / disturbed IAE there."""
+
+    kp: float
+    kd: float
+    ki: float
+    rho: float
+    undisturbed_ratio: float
+    disturbed_ratio: float
+    pd_size_ratio: float
+
+
+@dataclass(frozen=True)
+class ClaimC:
+    """Claim (c): a persistent input w0 from t = 0 (a model error: PD keeps an offset, PID
+    removes it) plus the step w1 from 1.15 s, zero initial error, horizon 4 s. consistent: the
+    PD undisturbed / disturbed IAE within 25 % of the paper's 0.054 (so the persistent error has
+    the table's size); unconstrained: any rho. Confirmed when the consistent bound is above twice
+    the paper's 0.17."""
+
+    paper_undisturbed: float
+    band: tuple[float, float]
+    paper_size_ratio: float
+    consistent: RatioBound
+    unconstrained: RatioBound
+    confirmed: bool
+
+
+def _input_iae(
+    dyn: ErrorDynamics, rho: Array, h: float, n: int, start: float
+) -> tuple[Array, Array]:
+    """IAE over n h of the unit persistent input alone, and of rho x it plus the unit step from
+    start, for every rho (superposition on the grid)."""
+    zero = np.array([0.0, 0.0, 0.0, 1.0])
+    a = _grid_states(dyn, zero, h, n, [StepInput(1.0, 0.0)])
+    b = _grid_states(dyn, zero, h, n, [StepInput(1.0, start)])
+    alone = _grid_iae(a[:, 1], a[:, 0], h)[-1]
+    both = _grid_iae(a[:, 1:2] * rho + b[:, 1:2], a[:, :1] * rho + b[:, :1], h)[-1]
+    return alone, both
+
+
+def claim_c(
+    gains: ErrorDynamics = SHIPPED_GAINS,
+    kp_grid: Sequence[float] = (10.0, 85.0, 250.0),
+    zeta_grid: Sequence[float] = (1.0, 4.0, 8.0),
+    band: tuple[float, float] = (0.85, 0.95),
+    horizon: float = 4.0,
+    n_ki: int = 40,
+) -> ClaimC:
+    """Claim (c), computed on a grid of K_P, damping ratio, stable K_I and rho = w0 / w1."""
+    h = 5e-3  # s; 1.15 s and the horizon fall on the grid
+    n = round(horizon / h)
+    size_target = sum(PAPER_TABLE4["pd"].iae_rad) / sum(PAPER_TABLE4["pd_disturbed"].iae_rad)
+    mags = np.geomspace(1e-3, 2.0, 160)
+    rho = np.concatenate([-mags[::-1], mags])
+    start = DISTURBANCE_START
+    best: dict[str, RatioBound | None] = {"consistent": None, "unconstrained": None}
+    pairs = [(gains.kp, gains.kd)]
+    pairs += [(kp, 2.0 * z * math.sqrt(kp)) for kp in kp_grid for z in zeta_grid]
+    for kp, kd in pairs:
+        pd_alone, pd_both = _input_iae(ErrorDynamics(kp, kd), rho, h, n, start)
+        size = np.abs(rho) * pd_alone / pd_both
+        sized = np.abs(size / size_target - 1.0) <= 0.25
+        for ki in _stable_ki(kp, kd, n_ki):
+            pid_alone, pid_both = _input_iae(ErrorDynamics(kp, kd, float(ki)), rho, h, n, start)
+            undisturbed = float(pid_alone / pd_alone)
+            disturbed = pid_both / pd_both
+            inside = (disturbed >= band[0]) & (disturbed <= band[1])
+            for key, mask in (("consistent", inside & sized), ("unconstrained", inside)):
+                current = best[key]
+                if mask.any() and (current is None or undisturbed < current.undisturbed_ratio):
+                    j = int(np.flatnonzero(mask)[np.argmin(np.abs(disturbed[mask] - 0.9))])
+                    best[key] = RatioBound(
+                        kp, kd, float(ki), float(rho[j]), undisturbed, float(disturbed[j]),
+                        float(size[j]),
+                    )  # fmt: skip
+    consistent, unconstrained = best["consistent"], best["unconstrained"]
+    if consistent is None or unconstrained is None:
+        raise ValueError("no gains on the grid keep the disturbed ratio inside the band")
+    paper = _paper_ratio(disturbed=False)
+    return ClaimC(
+        paper_undisturbed=paper,
+        band=band,
+        paper_size_ratio=size_target,
+        consistent=consistent,
+        unconstrained=unconstrained,
+        confirmed=consistent.undisturbed_ratio > 2.0 * paper,
+    )
+
+
+# --- claim (d): the joint pattern under 1 N.m at each joint -----------------------------------
+
+
+@dataclass(frozen=True)
+class ClaimD:
+    """Mean |(M^-1 d)_i| (rad/s^2) along Eq. 37 from 1.15 s to the horizon for d = 1 N.m at each
+    joint, per branch; the steady offset of Eq. 34 is -K_P^-1 M^-1 d, so this is the disturbed
+    PD error pattern. j2_ratio: joint 2 over the mean of joints 1 and 3 (paper: 0.833).
+    readings: the same ratio for other disturbance readings (single joints, platform forces),
+    branch 'out'. offset_iae: the disturbed PD IAE (rad s) the steady offset predicts at the
+    shipped K_P when M is taken at the offset state itself (e = -K_P^-1 M(q_d - e)^-1 d, a
+    fixed point; None where it leaves the workspace), and its j2 ratio. Confirmed when joint 2
+    is the largest for both branches."""
+
+    mean_accel: dict[str, tuple[float, float, float]]
+    j2_ratio: dict[str, float]
+    offset_iae: dict[str, tuple[float, float, float] | None]
+    offset_j2_ratio: dict[str, float | None]
+    paper_j2_ratio: float
+    readings: dict[str, float]
+    confirmed: bool
+
+
+def _j2_ratio(values: Sequence[float]) -> float:
+    return float(values[1] / (0.5 * (values[0] + values[2])))
+
+
+def disturbance_pattern(
+    generalized: Array,
+    params: RobotParams = PAPER_PARAMS,
+    branch: Branch = "out",
+    start: float = DISTURBANCE_START,
+    horizon: float = 4.0,
+) -> tuple[float, float, float]:
+    """Mean |(M(q_d)^-1 tau)_i| (rad/s^2) along Eq. 37 over [start, horizon]: K_P times the mean
+    steady PD offset of each joint. tau (N.m) is (3,) for a constant joint torque or (n, 3) on
+    the 1 ms grid of that interval (a platform force mapped to the joints)."""
+    t = np.arange(start, horizon + 1e-12, 1e-3)
+    ref = joint_reference(paper_eq37(), t, params.geometry, branch)
+    mass = dynamics.mass_matrix(ref.q, params)
+    tau = np.broadcast_to(np.asarray(generalized, dtype=float), (len(t), 3))
+    accel = np.linalg.solve(mass, tau[..., None])[..., 0]
+    return _triple(np.mean(np.abs(accel), axis=0))
+
+
+def steady_offsets(
+    torque: ArrayLike,
+    kp: float,
+    params: RobotParams = PAPER_PARAMS,
+    branch: Branch = "out",
+    t: Array | None = None,
+) -> Array | None:
+    """Steady error e(t) (rad), shape (n, 3), of Eq. 34 under a constant joint torque (N.m)
+    along Eq. 37 at times t (s; default 1.15-4 s every 10 ms): the fixed point
+    e = -K_P^-1 M(q_d - e)^-1 torque, by damped iteration. None if no fixed point is found in
+    the workspace (the offset pushes the robot out of it)."""
+    t = np.arange(DISTURBANCE_START, 4.0 + 1e-12, 0.01) if t is None else np.asarray(t)
+    q_d = joint_reference(paper_eq37(), t, params.geometry, branch).q
+    rhs = np.broadcast_to(np.asarray(torque, dtype=float), q_d.shape)[..., None]
+    e = np.zeros_like(q_d)
+    try:
+        for _ in range(400):
+            target = -np.linalg.solve(dynamics.mass_matrix(q_d - e, params), rhs)[..., 0] / kp
+            if np.max(np.abs(target - e)) < 1e-12:
+                return target
+            e = e + 0.3 * (target - e)
+    except kinematics.UnreachableError:
+        return None
+    return None
+
+
+def _platform_force_torques(force: Sequence[float], params: RobotParams, branch: Branch) -> Array:
+    """Joint torques equivalent to a platform force f (N): J^-T f (virtual work, Eq. 20)."""
+    t = np.arange(DISTURBANCE_START, 4.0 + 1e-12, 1e-3)
+    ref = joint_reference(paper_eq37(), t, params.geometry, branch)
+    p = paper_eq37()(t).p
+    jac = kinematics.jacobian(ref.q, p, params.geometry)
+    return np.linalg.solve(
+        np.swapaxes(jac, -1, -2), np.broadcast_to(force, (len(t), 3))[..., None]
+    )[..., 0]
+
+
+def claim_d(params: RobotParams = PAPER_PARAMS, horizon: float = 4.0) -> ClaimD:
+    """Claim (d), computed from the analytic M(q) along Eq. 37 for both assembly branches."""
+    mean_accel = {
+        b: disturbance_pattern(np.ones(3), params, b, horizon=horizon) for b in ("out", "in")
+    }
+    ratios = {b: _j2_ratio(v) for b, v in mean_accel.items()}
+    readings: dict[str, float] = {}
+    for k in range(3):
+        unit = np.zeros(3)
+        unit[k] = 1.0
+        readings[f"joint {k + 1} only"] = _j2_ratio(disturbance_pattern(unit, params, "out"))
+    for name, force in (("platform force -z", (0, 0, -1.0)), ("platform force +x", (1.0, 0, 0)),
+                        ("platform force +y", (0, 1.0, 0))):  # fmt: skip
+        tau = _platform_force_torques(force, params, "out")
+        readings[name] = _j2_ratio(disturbance_pattern(tau, params, "out"))
+    offset_iae: dict[str, tuple[float, float, float] | None] = {}
+    for b in ("out", "in"):
+        t = np.arange(DISTURBANCE_START, horizon + 1e-12, 0.01)
+        e = steady_offsets(np.ones(3), SHIPPED_GAINS.kp, params, b, t)
+        span = horizon - DISTURBANCE_START
+        offset_iae[b] = None if e is None else _triple(np.mean(np.abs(e), 0) * span)
+    largest = all(v[1] > max(v[0], v[2]) for v in mean_accel.values())
+    paper = PAPER_TABLE4["pd_disturbed"].iae_rad
+    return ClaimD(
+        mean_accel=mean_accel,
+        j2_ratio=ratios,
+        offset_iae=offset_iae,
+        offset_j2_ratio={b: None if v is None else _j2_ratio(v) for b, v in offset_iae.items()},
+        paper_j2_ratio=_j2_ratio(paper),
+        readings=readings,
+        confirmed=largest,
+    )
+
+
+# --- how close a set of runs comes to the paper's numbers -------------------------------------
+
+
+@dataclass(frozen=True)
+class ReferenceMatch:
+    """A set of runs against their reference figures (Table IV), one number per run and joint.
+
+    Relative error |measured - reference| / |reference|. fitted: the numbers a fit tuned its
+    parameters on (n_parameters of them); predicted: the others, which the fit did not see.
+    Ratios (sums over joints) are None when the runs lack a PD or PID entry of that kind;
+    j2_ratio_disturbed is joint 2 over the mean of joints 1 and 3, summed over disturbed runs.
+    Each ratio comes as (measured, paper). peak_torque_nm: the largest applied torque of any
+    run (N.m) when the runs carry "peak_torque_nm", to tell a fit that needs torques beyond the
+    trajectory's.
+    """
+
+    n_numbers: int
+    median_rel_error: float
+    max_rel_error: float
+    within_10: int
+    within_25: int
+    n_parameters: int
+    n_fitted: int
+    n_predicted: int
+    fitted_median_rel_error: float | None
+    predicted_median_rel_error: float | None
+    predicted_max_rel_error: float | None
+    pid_pd_undisturbed: tuple[float, float] | None
+    pid_pd_disturbed: tuple[float, float] | None
+    j2_ratio_disturbed: tuple[float, float] | None
+    peak_torque_nm: float | None = None
+    worst: str = ""
+    per_run: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+
+    @property
+    def objective(self) -> float:
+        """What a fit minimises: the median relative error over the numbers it fits."""
+        value = self.fitted_median_rel_error
+        return self.median_rel_error if value is None else value
+
+
+def _kind_sums(runs: Sequence[Mapping[str, Any]], key: str, disturbed: bool) -> dict[str, float]:
+    sums: dict[str, float] = {}
+    for run in runs:
+        if bool(run["disturbed"]) == disturbed and run.get("kind") in ("pd", "pid"):
+            sums[run["kind"]] = float(np.sum(run[key]))
+    return sums
+
+
+def _pid_pd(runs: Sequence[Mapping[str, Any]], disturbed: bool) -> tuple[float, float] | None:
+    measured = _kind_sums(runs, "iae_rad", disturbed)
+    paper = _kind_sums(runs, "reference_iae_rad", disturbed)
+    if not ({"pd", "pid"} <= measured.keys()):
+        return None
+    return measured["pid"] / measured["pd"], paper["pid"] / paper["pd"]
+
+
+def reference_match(
+    runs: Sequence[Mapping[str, Any]],
+    fitted_runs: Sequence[str] | None = None,
+    n_parameters: int = 0,
+) -> ReferenceMatch:
+    """Compare runs with their reference figures.
+
+    runs: one mapping per run with "controller" (the run's name), "iae_rad" (3 measured IAE,
+    rad s), "reference_iae_rad" (3 figures or None: such runs are left out), "disturbed" (bool)
+    and optionally "kind" ("pd", "pid", "fuzzy_pd", "fuzzy_pid"; needed for the PID/PD ratios)
+    and "peak_torque_nm" (3 values, N.m).
+    runs_from_metrics builds them from a metrics.json document. fitted_runs: the names of the
+    runs whose numbers a fit was tuned on (None: all of them, so nothing is predicted);
+    n_parameters: how many parameters that fit tuned. Pure: no file, no state.
+    """
+    used = [r for r in runs if r.get("reference_iae_rad") is not None]
+    if not used:
+        raise ValueError("no run has reference_iae_rad: nothing to compare")
+    names = {str(r["controller"]) for r in used}
+    fitted = names if fitted_runs is None else set(fitted_runs)
+    unknown = sorted(fitted - names)
+    if unknown:
+        raise ValueError(f"fitted_runs names runs without references: {', '.join(unknown)}")
+    errors: list[float] = []
+    fit_err: list[float] = []
+    pred_err: list[float] = []
+    per_run: dict[str, tuple[float, float, float]] = {}
+    worst, worst_err = "", -1.0
+    for run in used:
+        measured = np.asarray(run["iae_rad"], dtype=float)
+        reference = np.asarray(run["reference_iae_rad"], dtype=float)
+        if measured.shape != (3,) or reference.shape != (3,):
+            raise ValueError(f"run {run['controller']!r}: need 3 IAE values and 3 references")
+        if np.any(reference == 0.0):
+            raise ValueError(f"run {run['controller']!r}: a reference of 0 has no relative error")
+        rel = np.abs(measured - reference) / np.abs(reference)
+        per_run[str(run["controller"])] = _triple(rel)
+        errors.extend(rel.tolist())
+        (fit_err if run["controller"] in fitted else pred_err).extend(rel.tolist())
+        j = int(np.argmax(rel))
+        if rel[j] > worst_err:
+            worst, worst_err = f"{run['controller']} joint {j + 1}", float(rel[j])
+    rel_all = np.asarray(errors)
+    disturbed = [r for r in used if r["disturbed"]]
+    j2 = None
+    if disturbed:
+        measured_sum = np.sum([r["iae_rad"] for r in disturbed], axis=0)
+        paper_sum = np.sum([r["reference_iae_rad"] for r in disturbed], axis=0)
+        j2 = (_j2_ratio(measured_sum), _j2_ratio(paper_sum))
+    peaks = [float(np.max(r["peak_torque_nm"])) for r in used if r.get("peak_torque_nm")]
+    return ReferenceMatch(
+        n_numbers=len(errors),
+        median_rel_error=float(np.median(rel_all)),
+        max_rel_error=float(np.max(rel_all)),
+        within_10=int(np.sum(rel_all <= 0.10)),
+        within_25=int(np.sum(rel_all <= 0.25)),
+        n_parameters=n_parameters,
+        n_fitted=len(fit_err),
+        n_predicted=len(pred_err),
+        fitted_median_rel_error=float(np.median(fit_err)) if fit_err else None,
+        predicted_median_rel_error=float(np.median(pred_err)) if pred_err else None,
+        predicted_max_rel_error=float(np.max(pred_err)) if pred_err else None,
+        pid_pd_undisturbed=_pid_pd(used, disturbed=False),
+        pid_pd_disturbed=_pid_pd(used, disturbed=True),
+        j2_ratio_disturbed=j2,
+        peak_torque_nm=max(peaks) if peaks else None,
+        worst=worst,
+        per_run=per_run,
+    )
+
+
+def runs_from_metrics(document: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The runs of a metrics.json document (`python -m delta_sim run`), each with its
+    controller's kind and reference_iae_rad from the resolved scenario stored beside them."""
+    controllers = {c["name"]: c for c in document["scenario"]["controllers"]}
+    out = []
+    for run in document["runs"]:
+        spec = controllers.get(run["controller"], {})
+        out.append(
+            {
+                "controller": run["controller"],
+                "kind": spec.get("kind"),
+                "disturbed": bool(spec.get("disturbed", run.get("disturbed", False))),
+                "iae_rad": list(run["iae_rad"]),
+                "reference_iae_rad": spec.get("reference_iae_rad"),
+                "peak_torque_nm": run.get("peak_torque_nm"),
+            }
+        )
+    return out
+
+
+def paper_runs() -> list[dict[str, Any]]:
+    """Table IV itself as runs (measured = reference), e.g. to check reference_match."""
+    return [
+        {"controller": name, "kind": r.kind, "disturbed": r.disturbed,
+         "iae_rad": list(r.iae_rad), "reference_iae_rad": list(r.iae_rad)}
+        for name, r in PAPER_TABLE4.items()
+    ]  # fmt: skip
+
+
+# --- command line -----------------------------------------------------------------------------
+
+
+def _fmt(values: Sequence[float], digits: int = 4) -> str:
+    return "(" + ", ".join(f"{v:.{digits}f}" for v in values) + ")"
+
+
+def _verdict(ok: bool) -> str:
+    return "CONFIRMED" if ok else "REFUTED"
+
+
+def report_claims(quick: bool = False) -> str:
+    """The four claims with their numbers, as text (what `python -m delta_sim.table4` prints)."""
+    grid: dict[str, Any] = {"kp_grid": (10.0,), "zeta_grid": (8.0,)} if quick else {}
+    fewer: dict[str, Any] = {"n_dirs": 30, "n_ki": 12} if quick else {}
+    a, d = claim_a(), claim_d()
+    b = claim_b(**grid, **fewer)
+    c = claim_c(**grid, n_ki=fewer.get("n_ki", 40))
+    lines = [
+        f"Shipped gains: K_P {SHIPPED_GAINS.kp:g}, K_D {SHIPPED_GAINS.kd:.4f}, "
+        f"K_I {SHIPPED_GAINS.ki:g}; horizon 4 s; IAE in rad s.",
+        "",
+        f"(a) {_verdict(a.confirmed)}: PD undisturbed row {_fmt(a.row)} (max/min {a.spread:.3f})",
+        f"    needs e(0) {_fmt(a.offset_needed)} rad started at the reference rates,",
+        f"    or e'(0) {_fmt(a.rate_needed, 3)} rad/s started on the path at rest;",
+    ]
+    for branch in ("out", "in"):
+        lines.append(
+            f"    at rest at p(0), branch {branch!r}: e'(0) = {_fmt(a.rest_rate_error[branch], 3)}"
+            f" rad/s, PD IAE {_fmt(a.rest_iae[branch])}"
+        )
+    for name, point in (("shipped gains", b.shipped_short), ("any gains", b.any_short)):
+        lines.append(
+            f"(b) {name}, horizon 2-5 s: lowest IAE_PID/IAE_PD {point.ratio_exact:.4f} at "
+            f"K_P {point.kp:g}, K_D {point.kd:.2f}, K_I {point.ki:.3g}, T {point.horizon:g} s"
+        )
+    for name, point in (("shipped gains", b.shipped_long), ("any gains", b.any_long)):
+        lines.append(
+            f"    {name}, horizon {point.horizon:g} s: lowest {point.ratio_exact:.4f} "
+            f"(K_P {point.kp:g}, K_D {point.kd:.2f}, K_I {point.ki:.3g})"
+        )
+    lines.append(f"    {_verdict(b.confirmed)}: paper's ratio {b.paper_ratio:.3f} is out of reach")
+    for name, r in (("table-sized persistent error", c.consistent), ("any size", c.unconstrained)):
+        lines.append(
+            f"(c) {name}: lowest undisturbed ratio {r.undisturbed_ratio:.3f} with disturbed "
+            f"{r.disturbed_ratio:.3f} (K_P {r.kp:g}, K_D {r.kd:.2f}, K_I {r.ki:.3g}, "
+            f"w0/w1 {r.rho:.3f}, PD undisturbed/disturbed {r.pd_size_ratio:.3f}, paper "
+            f"{c.paper_size_ratio:.3f})"
+        )
+    lines.append(
+        f"    {_verdict(c.confirmed)}: paper's undisturbed ratio {c.paper_undisturbed:.3f} "
+        f"needs a persistent error {c.unconstrained.pd_size_ratio:.1f}x the disturbed one"
+    )
+    for branch in ("out", "in"):
+        lines.append(
+            f"(d) branch {branch!r}: mean |M^-1 d| after 1.15 s {_fmt(d.mean_accel[branch], 1)}"
+            f" rad/s^2, j2/mean(j1,j3) {d.j2_ratio[branch]:.3f} (paper {d.paper_j2_ratio:.3f})"
+        )
+    for branch, values in d.offset_iae.items():
+        text = (
+            "no fixed point in the workspace"
+            if values is None
+            else (f"{_fmt(values)} rad s, j2/mean(j1,j3) {d.offset_j2_ratio[branch]:.3f}")
+        )
+        lines.append(
+            f"    offset at the offset state, K_P {SHIPPED_GAINS.kp:g}, {branch!r}: {text}"
+        )
+    others = ", ".join(f"{k} {v:.3f}" for k, v in d.readings.items())
+    lines.append(f"    {_verdict(d.confirmed)}: joint 2 largest. Other readings: {others}")
+    return "\n".join(lines)
+
+
+def _match_text(match: ReferenceMatch) -> str:
+    def ratio(pair: tuple[float, float] | None) -> str:
+        return "n/a" if pair is None else f"{pair[0]:.3f} (paper {pair[1]:.3f})"
+
+    return "\n".join(
+        [
+            f"{match.n_numbers} numbers: median rel. error {match.median_rel_error:.3f}, max "
+            f"{match.max_rel_error:.3f} ({match.worst}); within 10 %: {match.within_10}, "
+            f"within 25 %: {match.within_25}",
+            f"PID/PD undisturbed {ratio(match.pid_pd_undisturbed)}, disturbed "
+            f"{ratio(match.pid_pd_disturbed)}; j2/mean(j1,j3) disturbed "
+            f"{ratio(match.j2_ratio_disturbed)}"
+            + (
+                ""
+                if match.peak_torque_nm is None
+                else f"; peak torque {match.peak_torque_nm:.3f} N.m"
+            ),
+            "no fit: every number compared"
+            if match.n_parameters == 0
+            else f"fitted {match.n_fitted} numbers with {match.n_parameters} parameters, "
+            f"predicted {match.n_predicted} (median rel. error of the predicted: "
+            f"{match.predicted_median_rel_error})",
+        ]
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """`python -m delta_sim.table4 [--quick] [--metrics FILE ...]`."""
+    parser = argparse.ArgumentParser(
+        prog="python -m delta_sim.table4",
+        description="Table IV of the paper: the claims about its error dynamics, computed, and "
+        "how close recorded runs come to its figures.",
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="a coarse search for (b) and (c): seconds, not a minute",
+    )
+    parser.add_argument(
+        "--metrics", type=Path, nargs="+", help="metrics.json files to compare with the paper"
+    )
+    args = parser.parse_args(argv)
+    if args.metrics:
+        for path in args.metrics:
+            try:
+                document = json.loads(path.read_text(encoding="utf-8"))
+                match = reference_match(runs_from_metrics(document))
+            except (OSError, ValueError, KeyError, TypeError) as exc:
+                print(f"{path}: cannot compare: {exc}")
+                return 3
+            print(f"{path}:\n{_match_text(match)}")
+        return 0
+    print(report_claims(quick=args.quick))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
