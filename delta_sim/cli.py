@@ -1,4 +1,4 @@
-"""Command line: `python -m delta_sim run | inspect | compare | view | validate | schema`.
+"""Command line: `python -m delta_sim run | inspect | compare | plot | view | validate | schema`.
 
 User errors never show a traceback; each has a message and a distinct exit code:
 
@@ -45,11 +45,29 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=float, help="override the scenario's duration (s)")
     run.add_argument("--view", action="store_true", help="open the recording in the Rerun viewer")
     run.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+    run.add_argument(
+        "--plot", action="store_true", help="render the figures (png) into OUT/<scenario>_figures/"
+    )
     inspect = sub.add_parser("inspect", help="print a recording's scenario and metrics (headless)")
     inspect.add_argument("recording", type=Path)
     inspect.add_argument("--no-scenario", action="store_true", help="metrics only")
     compare = sub.add_parser("compare", help="print the runs of several recordings side by side")
     compare.add_argument("recordings", type=Path, nargs="+")
+    plot = sub.add_parser(
+        "plot", help="render the paper's figures from a recording (matplotlib, headless)"
+    )
+    plot.add_argument("recording", type=Path)
+    plot.add_argument(
+        "--out", type=Path, help="output folder (default: <recording>_figures/ beside the file)"
+    )
+    plot.add_argument("--format", choices=("png", "pdf", "svg"), default="png")
+    plot.add_argument(
+        "--only",
+        nargs="+",
+        metavar="FIGURE",
+        help="fig7 fig8 fig9 fig9_all_joints path3d iae (default: all)",
+    )
+    plot.add_argument("--dpi", type=float, help="resolution of png files (default 150)")
     view = sub.add_parser("view", help="open a recording in the Rerun viewer (desktop only)")
     view.add_argument("recording", type=Path)
     validate = sub.add_parser("validate", help="check scenario files without running them")
@@ -97,6 +115,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for m in outcome.metrics:
         if not m.complete:
             print(f"delta_sim: run incomplete: {m.message}", file=sys.stderr)
+    if args.plot:
+        code = _plot(outcome.rrd_path, args.out / f"{scenario.name}_figures", "png", None, None)
+        if code != EXIT_OK:
+            return code
     if args.view:
         from delta_sim.recording import open_viewer
 
@@ -156,6 +178,43 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _plot(
+    recording: Path, out: Path, fmt: str, only: Sequence[str] | None, dpi: float | None
+) -> int:
+    from delta_sim.figures import render_recording
+    from delta_sim.recording import RecordingError, read_recording
+
+    try:
+        contents = read_recording(recording)
+    except RecordingError as exc:
+        return _error(str(exc), EXIT_RECORDING)
+    if not contents.runs:
+        return _error(f"nothing recoverable in {recording}", EXIT_RECORDING)
+    try:
+        paths = render_recording(contents, out, fmt, only, dpi)  # type: ignore[arg-type]
+    except ValueError as exc:
+        return _error(str(exc), EXIT_USAGE)
+    except OSError as exc:
+        return _error(f"cannot write the figures to {out}: {exc}", EXIT_OUTPUT)
+    print(f"wrote {len(paths)} figures to {out}: {', '.join(p.name for p in paths)}")
+    if not contents.complete:
+        missing = ", ".join(contents.missing) or "unknown"
+        print(
+            f"delta_sim: warning: the recording is incomplete; missing runs: {missing}",
+            file=sys.stderr,
+        )
+    return EXIT_OK
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    out = (
+        args.out
+        if args.out is not None
+        else args.recording.with_name(f"{args.recording.stem}_figures")
+    )
+    return _plot(args.recording, out, args.format, args.only, args.dpi)
+
+
 def _cmd_view(args: argparse.Namespace) -> int:
     from delta_sim.recording import open_viewer
 
@@ -192,6 +251,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "run": _cmd_run,
         "inspect": _cmd_inspect,
         "compare": _cmd_compare,
+        "plot": _cmd_plot,
         "view": _cmd_view,
         "validate": _cmd_validate,
         "schema": _cmd_schema,

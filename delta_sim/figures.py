@@ -1,0 +1,431 @@
+"""The paper's figures, rendered with matplotlib from a recording alone (no re-simulation).
+
+Each figure is a function of what :func:`delta_sim.recording.read_recording` returns and gives
+back a :class:`matplotlib.figure.Figure` (built without pyplot, so it works headless and keeps
+no global state); :data:`RECORDING_FIGURES` names them and :func:`render_recording` writes
+them. A study's figures (IAE distributions, tuning history) are one more such function of a
+study's results, registered the same way.
+
+- ``fig7``: joint motion along the reference (Eq. 37): q, qdot, qddot with the desired
+  signals, and the applied torque tau of one run (the paper's Fig. 7 (a)-(d));
+- ``fig8``: tracking per controller, q against q_d and the error e = q_d - q (Fig. 8);
+- ``fig9``: the gains the fuzzy supervisor schedules, K_P, K_I, K_D of joint 3 (Fig. 9);
+  ``fig9_all_joints`` the same for every joint;
+- ``path3d``: the platform's path, desired and actual (m);
+- ``iae``: IAE (Eq. 36) per controller and joint, beside the paper's Table IV figures when the
+  scenario carries ``reference_iae_rad``.
+
+The disturbance instant (the first sample at which any run's recorded disturbance is nonzero)
+is marked on every time axis. Runs keep the scenario's order; colours and labels come from
+:mod:`delta_sim.style`.
+"""
+
+from __future__ import annotations
+
+import os
+import uuid
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from functools import partial
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from matplotlib import rc_context
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from matplotlib.typing import RcKeyType
+
+from delta_sim._types import Array
+from delta_sim.metrics import iae
+from delta_sim.recording import RecordingContents, RunSignals, read_recording
+from delta_sim.style import DESIRED_RGB, JOINT_RGB, RunStyle, hex_color, run_styles
+
+__all__ = [
+    "FORMATS",
+    "RECORDING_FIGURES",
+    "RecordingFigure",
+    "disturbance_onset",
+    "fig7",
+    "fig8",
+    "fig9",
+    "iae_chart",
+    "path3d",
+    "plot_recording",
+    "render_recording",
+    "save_figure",
+]
+
+Format = Literal["png", "pdf", "svg"]
+FORMATS: tuple[Format, ...] = ("png", "pdf", "svg")
+RecordingFigure = Callable[[RecordingContents], Figure]
+
+_JOINT_COLORS = tuple(hex_color(c) for c in JOINT_RGB)
+_DESIRED = hex_color(DESIRED_RGB)
+_DISTURBANCE_COLOR = "#555555"
+_GAINS = (("K_P", "1/s²"), ("K_I", "1/s³"), ("K_D", "1/s"))
+_RC: dict[RcKeyType, Any] = {
+    "font.size": 9,
+    "axes.titlesize": 9,
+    "axes.labelsize": 9,
+    "legend.fontsize": 8,
+    "xtick.labelsize": 8,
+    "ytick.labelsize": 8,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "grid.linewidth": 0.5,
+    "lines.linewidth": 1.2,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "savefig.dpi": 150,
+}
+
+
+# --------------------------------------------------------------------------------------------
+# Helpers
+
+
+def _styles(contents: RecordingContents) -> dict[str, RunStyle]:
+    return run_styles(list(contents.runs), contents.scenario)
+
+
+def disturbance_onset(contents: RecordingContents) -> float | None:
+    """When the disturbance starts (s), or None if no run was disturbed.
+
+    The scenario's profile start where it gives one (the recorded disturbance is sampled after
+    the control instant's physics steps, so its first nonzero sample is one period later);
+    otherwise the first instant at which a run's recorded disturbance is nonzero.
+    """
+    recorded = [
+        float(run.t[np.argmax(active)])
+        for run in contents.runs.values()
+        if (active := np.any(run.disturbance != 0.0, axis=1)).any()
+    ]
+    if not recorded:
+        return None
+    starts = [
+        float(d["profile"]["start"])
+        for d in contents.scenario.get("disturbances", []) or []
+        if isinstance(d, dict)
+        and isinstance(d.get("profile"), dict)
+        and isinstance(d["profile"].get("start"), int | float)
+        and np.any(np.asarray(d.get("magnitude", 1.0), dtype=float) != 0.0)
+    ]
+    return min(starts) if starts else min(recorded)
+
+
+def _mark_disturbance(axes: Iterable[Axes], onset: float | None) -> list[Line2D]:
+    """A dotted vertical line at the disturbance instant on each axes; the legend handle."""
+    if onset is None:
+        return []
+    for ax in axes:
+        ax.axvline(onset, color=_DISTURBANCE_COLOR, linestyle=":", linewidth=1.0, zorder=1)
+    return [
+        Line2D(
+            [], [], color=_DISTURBANCE_COLOR, linestyle=":", label=f"disturbance, t = {onset:g} s"
+        )
+    ]
+
+
+def _title(style: RunStyle, run: RunSignals) -> str:
+    if run.status == "complete":
+        return style.label
+    end = f"{run.t[-1]:.3f} s" if run.n else "the start"
+    return f"{style.label} (diverged at {end})"
+
+
+def _plot(ax: Axes, x: Array, y: Array, gid: str, **kwargs: Any) -> Line2D:
+    """One line, tagged with gid "<run>:<signal>:<joint>" so tests can find it again."""
+    (line,) = ax.plot(x, y, **kwargs)
+    line.set_gid(gid)
+    return line
+
+
+def _joint_handles(desired: str | None) -> list[Line2D]:
+    handles = [Line2D([], [], color=c, label=f"joint {i + 1}") for i, c in enumerate(_JOINT_COLORS)]
+    if desired:
+        handles.append(Line2D([], [], color="#777777", linestyle="--", label=desired))
+    return handles
+
+
+def _legend_below(fig: Figure, handles: Sequence[Any], ncols: int | None = None) -> None:
+    """The figure's legend under the axes, off the data."""
+    fig.legend(
+        handles=list(handles),
+        loc="outside lower center",
+        ncols=ncols or min(len(handles), 6),
+        frameon=False,
+    )
+
+
+def _default_run(contents: RecordingContents, styles: Mapping[str, RunStyle]) -> str:
+    """The run Fig. 7 shows: the first complete undisturbed one, else the first complete one,
+    else the first."""
+    names = list(contents.runs)
+    complete = [n for n in names if contents.runs[n].status == "complete"]
+    undisturbed = [n for n in complete if styles[n].disturbed is False]
+    return (undisturbed or complete or names)[0]
+
+
+# --------------------------------------------------------------------------------------------
+# Figures of one recording
+
+
+def fig7(contents: RecordingContents, run: str | None = None) -> Figure:
+    """The paper's Fig. 7 for one run (default: see _default_run): (a) q (rad), (b) qdot
+    (rad/s), (c) qddot (rad/s²) with the desired signals of Eq. 37 dashed, (d) applied torque
+    tau (N·m), one colour per joint."""
+    styles = _styles(contents)
+    name = run if run is not None else _default_run(contents, styles)
+    signals = contents.runs[name]
+    fig = Figure(figsize=(7.2, 5.2), layout="constrained")
+    axes = fig.subplots(2, 2, sharex=True).ravel()
+    panels = (
+        ("q", "q_d", "(a) joint angle", "q (rad)"),
+        ("qdot", "qdot_d", "(b) joint velocity", "q̇ (rad/s)"),
+        ("qddot", "qddot_d", "(c) joint acceleration", "q̈ (rad/s²)"),
+        ("tau", None, "(d) joint torque (applied)", "τ (N·m)"),
+    )
+    for ax, (sig, des, title, ylabel) in zip(axes, panels, strict=True):
+        for j in range(3):
+            _plot(ax, signals.t, getattr(signals, sig)[:, j], f"{name}:{sig}:{j + 1}",
+                  color=_JOINT_COLORS[j])  # fmt: skip
+            if des:
+                _plot(ax, signals.t, getattr(signals, des)[:, j], f"{name}:{des}:{j + 1}",
+                      color=_JOINT_COLORS[j], linestyle="--", linewidth=0.9, alpha=0.6,
+                      zorder=3)  # fmt: skip
+        ax.set_title(title, loc="left")
+        ax.set_ylabel(ylabel)
+    for ax in axes[2:]:
+        ax.set_xlabel("t (s)")
+    handles = _mark_disturbance(axes, disturbance_onset(contents))
+    fig.suptitle(f"Fig. 7: joint motion along the reference, {_title(styles[name], signals)}")
+    _legend_below(fig, [*_joint_handles("desired (Eq. 37)"), *handles])
+    return fig
+
+
+def fig8(contents: RecordingContents) -> Figure:
+    """The paper's Fig. 8: per run (up to four per row, scenario order), q against q_d (rad)
+    and the error e = q_d - q (rad) per joint; the rows share their y range."""
+    styles = _styles(contents)
+    names = list(contents.runs)
+    ncols = max(1, min(4, len(names)))
+    blocks = max(1, -(-len(names) // ncols))
+    fig = Figure(figsize=(2.4 * ncols + 0.8, 4.2 * blocks), layout="constrained")
+    grid = fig.subplots(2 * blocks, ncols, sharex=True, sharey="row", squeeze=False)
+    for k, name in enumerate(names):
+        run = contents.runs[name]
+        top, bottom = grid[2 * (k // ncols), k % ncols], grid[2 * (k // ncols) + 1, k % ncols]
+        e = run.q_d - run.q
+        for j in range(3):
+            c = _JOINT_COLORS[j]
+            _plot(top, run.t, run.q[:, j], f"{name}:q:{j + 1}", color=c)
+            _plot(top, run.t, run.q_d[:, j], f"{name}:q_d:{j + 1}", color=c, linestyle="--",
+                  linewidth=0.9, alpha=0.6, zorder=3)  # fmt: skip
+            _plot(bottom, run.t, e[:, j], f"{name}:e:{j + 1}", color=c)
+        top.set_title(f"({chr(ord('a') + k)}) {_title(styles[name], run)}", loc="left")
+        bottom.set_xlabel("t (s)")
+        if k % ncols == 0:
+            top.set_ylabel("q, q_d (rad)")
+            bottom.set_ylabel("e = q_d - q (rad)")
+    for k in range(len(names), blocks * ncols):
+        grid[2 * (k // ncols), k % ncols].set_visible(False)
+        grid[2 * (k // ncols) + 1, k % ncols].set_visible(False)
+    handles = _mark_disturbance(grid.ravel(), disturbance_onset(contents))
+    fig.suptitle("Fig. 8: trajectory tracking of the computed-torque controllers")
+    _legend_below(fig, [*_joint_handles("desired q_d"), *handles])
+    return fig
+
+
+def _gain_runs(contents: RecordingContents, styles: Mapping[str, RunStyle]) -> list[str]:
+    """Runs whose gains are scheduled (fuzzy kinds, or gains that change); all if none."""
+    scheduled = [
+        n
+        for n, run in contents.runs.items()
+        if styles[n].kind.startswith("fuzzy")
+        or (run.n > 1 and bool(np.any(np.ptp(run.gains, axis=0) > 0)))
+    ]
+    return scheduled or list(contents.runs)
+
+
+def fig9(contents: RecordingContents, joints: Sequence[int] = (3,)) -> Figure:
+    """The paper's Fig. 9: K_P (1/s²), K_I (1/s³), K_D (1/s) as the fuzzy supervisor schedules
+    them, one row per joint in joints (1-based; the paper shows joint 3), one colour per run."""
+    styles = _styles(contents)
+    names = _gain_runs(contents, styles)
+    fig = Figure(figsize=(7.2, 2.3 * len(joints) + 0.9), layout="constrained")
+    grid = fig.subplots(len(joints), 3, sharex=True, squeeze=False)
+    for row, j in enumerate(joints):
+        for col, (gain, unit) in enumerate(_GAINS):
+            ax = grid[row, col]
+            for name in names:
+                run = contents.runs[name]
+                _plot(ax, run.t, run.gains[:, j - 1, col], f"{name}:{gain}:{j}",
+                      color=styles[name].color)  # fmt: skip
+            ax.set_title(f"({chr(ord('a') + col)}) {gain}, joint {j}", loc="left")
+            ax.set_ylabel(f"{gain} ({unit})")
+            if row == len(joints) - 1:
+                ax.set_xlabel("t (s)")
+    handles = [Line2D([], [], color=styles[n].color, label=styles[n].label) for n in names]
+    handles += _mark_disturbance(grid.ravel(), disturbance_onset(contents))
+    fig.suptitle("Fig. 9: gains readjusted by the fuzzy supervisor")
+    _legend_below(fig, handles, ncols=min(len(handles), 3))
+    return fig
+
+
+def path3d(contents: RecordingContents) -> Figure:
+    """The platform's path (m): the desired path (Eq. 37) dashed, each run's actual path in
+    its colour, start marked."""
+    styles = _styles(contents)
+    fig = Figure(figsize=(6.0, 5.4), layout="constrained")
+    ax = fig.add_subplot(projection="3d")
+    handles: list[Any] = []
+    first = next(iter(contents.runs.values()), None)
+    if first is not None and first.n:
+        (line,) = ax.plot(*first.p_d.T, color="#222222", linestyle="--", linewidth=1.0, zorder=5)
+        line.set_gid(f"{first.controller}:p_d:xyz")
+        ax.scatter(*first.p_d[0], color="#222222", marker="o", s=12)
+        handles.append(Line2D([], [], color="#222222", linestyle="--", label="desired (Eq. 37)"))
+    for name, run in contents.runs.items():
+        (line,) = ax.plot(*run.p.T, color=styles[name].color, linewidth=1.0)
+        line.set_gid(f"{name}:p:xyz")
+        handles.append(Line2D([], [], color=styles[name].color, label=_title(styles[name], run)))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_box_aspect(None, zoom=0.85)
+    ax.ticklabel_format(useOffset=False)
+    ax.locator_params(nbins=5)
+    fig.suptitle("Platform path: desired and actual")
+    _legend_below(fig, handles, ncols=min(len(handles), 3))
+    return fig
+
+
+def _reference_iae(contents: RecordingContents) -> dict[str, list[float]]:
+    out: dict[str, list[float]] = {}
+    for spec in contents.scenario.get("controllers", []) or []:
+        if isinstance(spec, dict) and spec.get("reference_iae_rad"):
+            out[str(spec.get("name"))] = [float(x) for x in spec["reference_iae_rad"]]
+    return out
+
+
+def iae_chart(contents: RecordingContents) -> Figure:
+    """IAE (Eq. 36, rad s; the paper labels it rad) per run and joint, recomputed from the
+    recorded errors; beside each bar, hatched, the paper's Table IV figure where the scenario
+    gives one (reference_iae_rad)."""
+    styles = _styles(contents)
+    names = list(contents.runs)
+    reference = _reference_iae(contents)
+    has_reference = any(n in reference for n in names)
+    fig = Figure(figsize=(max(5.0, 1.05 * len(names) + 2.0), 3.6), layout="constrained")
+    ax = fig.add_subplot()
+    per_group = 6 if has_reference else 3
+    width = 0.8 / per_group
+    groups = np.arange(len(names), dtype=float)
+
+    def at(slot: int) -> Array:
+        return groups - 0.4 + (slot + 0.5) * width
+
+    for j in range(3):
+        measured = [float(iae(contents.runs[n].t, contents.runs[n].q_d - contents.runs[n].q)[j])
+                    for n in names]  # fmt: skip
+        slot = 2 * j if has_reference else j
+        ax.bar(at(slot), measured, width, color=_JOINT_COLORS[j], gid=f"measured:iae:{j + 1}")
+        if has_reference:
+            paper = [reference.get(n, [np.nan] * 3)[j] for n in names]
+            ax.bar(at(slot + 1), paper, width, color="white", edgecolor=_JOINT_COLORS[j],
+                   hatch="////", linewidth=0.8, gid=f"paper:iae:{j + 1}")  # fmt: skip
+    ax.set_xticks(np.arange(len(names)), [styles[n].label for n in names])
+    if len(names) > 4:
+        ax.tick_params(axis="x", labelrotation=25)
+    ax.set_ylabel("IAE (rad s)")
+    ax.grid(axis="x", visible=False)
+    handles: list[Any] = [Patch(color=c, label=f"joint {j + 1}") for j, c in
+                          enumerate(_JOINT_COLORS)]  # fmt: skip
+    if has_reference:
+        handles.append(Patch(facecolor="white", edgecolor="#555555", hatch="////",
+                             label="paper, Table IV"))  # fmt: skip
+    ax.set_title("IAE per controller and joint (Eq. 36)" + (", against the paper's Table IV"
+                 if has_reference else ""))  # fmt: skip
+    _legend_below(fig, handles)
+    return fig
+
+
+RECORDING_FIGURES: dict[str, RecordingFigure] = {
+    "fig7": fig7,
+    "fig8": fig8,
+    "fig9": fig9,
+    "fig9_all_joints": partial(fig9, joints=(1, 2, 3)),
+    "path3d": path3d,
+    "iae": iae_chart,
+}
+"""File stem -> figure of a recording, in the order they are written."""
+
+
+# --------------------------------------------------------------------------------------------
+# Writing
+
+
+def save_figure(fig: Figure, path: Path, dpi: float | None = None) -> Path:
+    """Save fig to path (format from its suffix), atomically: a temporary file beside it,
+    then os.replace, so an earlier figure survives a failed write."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.tmp-{uuid.uuid4().hex[:8]}{path.suffix}")
+    try:
+        fig.savefig(tmp, dpi=dpi if dpi is not None else "figure", metadata=_metadata(path))
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def _metadata(path: Path) -> dict[str, Any] | None:
+    """Reproducible files: no creation date in PDF/SVG (the same recording, the same bytes)."""
+    suffix = path.suffix.lower()
+    if suffix == ".pdf":
+        return {"CreationDate": None}
+    if suffix == ".svg":
+        return {"Date": None}
+    return None
+
+
+def render_recording(
+    contents: RecordingContents,
+    out_dir: Path,
+    fmt: Format = "png",
+    only: Sequence[str] | None = None,
+    dpi: float | None = None,
+) -> list[Path]:
+    """Write the figures of a recording to out_dir as <name>.<fmt>; returns their paths.
+
+    only: names from RECORDING_FIGURES (default all); dpi: for png (default 150). Raises
+    ValueError for an unknown name or format, OSError when out_dir cannot be written.
+    """
+    if fmt not in FORMATS:
+        raise ValueError(f"figure format {fmt!r}: expected one of {', '.join(FORMATS)}")
+    names = list(RECORDING_FIGURES) if only is None else list(only)
+    unknown = [n for n in names if n not in RECORDING_FIGURES]
+    if unknown:
+        raise ValueError(
+            f"unknown figure {', '.join(unknown)}: expected one of {', '.join(RECORDING_FIGURES)}"
+        )
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    with rc_context(_RC):
+        for name in names:
+            fig = RECORDING_FIGURES[name](contents)
+            paths.append(save_figure(fig, out_dir / f"{name}.{fmt}", dpi))
+    return paths
+
+
+def plot_recording(
+    path: Path,
+    out_dir: Path,
+    fmt: Format = "png",
+    only: Sequence[str] | None = None,
+    dpi: float | None = None,
+) -> list[Path]:
+    """read_recording(path), then render_recording: the figures from the file alone."""
+    return render_recording(read_recording(path), out_dir, fmt, only, dpi)
