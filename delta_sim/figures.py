@@ -65,6 +65,7 @@ _JOINT_COLORS = tuple(hex_color(c) for c in JOINT_RGB)
 _DESIRED = hex_color(DESIRED_RGB)
 _DISTURBANCE_COLOR = "#555555"
 _GAINS = (("K_P", "1/s²"), ("K_I", "1/s³"), ("K_D", "1/s"))
+_TEX = {"K_P": "$K_P$", "K_I": "$K_I$", "K_D": "$K_D$"}
 _RC: dict[RcKeyType, Any] = {
     "font.size": 9,
     "axes.titlesize": 9,
@@ -182,19 +183,32 @@ def fig7(contents: RecordingContents, run: str | None = None) -> Figure:
     fig = Figure(figsize=(7.2, 5.2), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True).ravel()
     panels = (
-        ("q", "q_d", "(a) joint angle", "q (rad)"),
-        ("qdot", "qdot_d", "(b) joint velocity", "q̇ (rad/s)"),
-        ("qddot", "qddot_d", "(c) joint acceleration", "q̈ (rad/s²)"),
-        ("tau", None, "(d) joint torque (applied)", "τ (N·m)"),
+        ("q", "q_d", "(a) joint angle", "$q$ (rad)"),
+        ("qdot", "qdot_d", "(b) joint velocity", r"$\dot q$ (rad/s)"),
+        ("qddot", "qddot_d", "(c) joint acceleration", r"$\ddot q$ (rad/s²)"),
+        ("tau", None, "(d) joint torque (applied)", r"$\tau$ (N·m)"),
     )
     for ax, (sig, des, title, ylabel) in zip(axes, panels, strict=True):
         for j in range(3):
-            _plot(ax, signals.t, getattr(signals, sig)[:, j], f"{name}:{sig}:{j + 1}",
-                  color=_JOINT_COLORS[j])  # fmt: skip
+            _plot(
+                ax,
+                signals.t,
+                getattr(signals, sig)[:, j],
+                f"{name}:{sig}:{j + 1}",
+                color=_JOINT_COLORS[j],
+            )
             if des:
-                _plot(ax, signals.t, getattr(signals, des)[:, j], f"{name}:{des}:{j + 1}",
-                      color=_JOINT_COLORS[j], linestyle="--", linewidth=0.9, alpha=0.6,
-                      zorder=3)  # fmt: skip
+                _plot(
+                    ax,
+                    signals.t,
+                    getattr(signals, des)[:, j],
+                    f"{name}:{des}:{j + 1}",
+                    color=_JOINT_COLORS[j],
+                    linestyle="--",
+                    linewidth=0.9,
+                    alpha=0.6,
+                    zorder=3,
+                )
         ax.set_title(title, loc="left")
         ax.set_ylabel(ylabel)
     for ax in axes[2:]:
@@ -221,20 +235,29 @@ def fig8(contents: RecordingContents) -> Figure:
         for j in range(3):
             c = _JOINT_COLORS[j]
             _plot(top, run.t, run.q[:, j], f"{name}:q:{j + 1}", color=c)
-            _plot(top, run.t, run.q_d[:, j], f"{name}:q_d:{j + 1}", color=c, linestyle="--",
-                  linewidth=0.9, alpha=0.6, zorder=3)  # fmt: skip
+            _plot(
+                top,
+                run.t,
+                run.q_d[:, j],
+                f"{name}:q_d:{j + 1}",
+                color=c,
+                linestyle="--",
+                linewidth=0.9,
+                alpha=0.6,
+                zorder=3,
+            )
             _plot(bottom, run.t, e[:, j], f"{name}:e:{j + 1}", color=c)
         top.set_title(f"({chr(ord('a') + k)}) {_title(styles[name], run)}", loc="left")
         bottom.set_xlabel("t (s)")
         if k % ncols == 0:
-            top.set_ylabel("q, q_d (rad)")
-            bottom.set_ylabel("e = q_d - q (rad)")
+            top.set_ylabel("$q$, $q_d$ (rad)")
+            bottom.set_ylabel("$e = q_d - q$ (rad)")
     for k in range(len(names), blocks * ncols):
         grid[2 * (k // ncols), k % ncols].set_visible(False)
         grid[2 * (k // ncols) + 1, k % ncols].set_visible(False)
     handles = _mark_disturbance(grid.ravel(), disturbance_onset(contents))
     fig.suptitle("Fig. 8: trajectory tracking of the computed-torque controllers")
-    _legend_below(fig, [*_joint_handles("desired q_d"), *handles])
+    _legend_below(fig, [*_joint_handles("desired $q_d$"), *handles])
     return fig
 
 
@@ -261,10 +284,15 @@ def fig9(contents: RecordingContents, joints: Sequence[int] = (3,)) -> Figure:
             ax = grid[row, col]
             for name in names:
                 run = contents.runs[name]
-                _plot(ax, run.t, run.gains[:, j - 1, col], f"{name}:{gain}:{j}",
-                      color=styles[name].color)  # fmt: skip
-            ax.set_title(f"({chr(ord('a') + col)}) {gain}, joint {j}", loc="left")
-            ax.set_ylabel(f"{gain} ({unit})")
+                _plot(
+                    ax,
+                    run.t,
+                    run.gains[:, j - 1, col],
+                    f"{name}:{gain}:{j}",
+                    color=styles[name].color,
+                )
+            ax.set_title(f"({chr(ord('a') + col)}) {_TEX[gain]}, joint {j}", loc="left")
+            ax.set_ylabel(f"{_TEX[gain]} ({unit})")
             if row == len(joints) - 1:
                 ax.set_xlabel("t (s)")
     handles = [Line2D([], [], color=styles[n].color, label=styles[n].label) for n in names]
@@ -328,26 +356,40 @@ def iae_chart(contents: RecordingContents) -> Figure:
         return groups - 0.4 + (slot + 0.5) * width
 
     for j in range(3):
-        measured = [float(iae(contents.runs[n].t, contents.runs[n].q_d - contents.runs[n].q)[j])
-                    for n in names]  # fmt: skip
+        measured = [
+            float(iae(contents.runs[n].t, contents.runs[n].q_d - contents.runs[n].q)[j])
+            for n in names
+        ]
         slot = 2 * j if has_reference else j
         ax.bar(at(slot), measured, width, color=_JOINT_COLORS[j], gid=f"measured:iae:{j + 1}")
         if has_reference:
             paper = [reference.get(n, [np.nan] * 3)[j] for n in names]
-            ax.bar(at(slot + 1), paper, width, color="white", edgecolor=_JOINT_COLORS[j],
-                   hatch="////", linewidth=0.8, gid=f"paper:iae:{j + 1}")  # fmt: skip
+            ax.bar(
+                at(slot + 1),
+                paper,
+                width,
+                color="white",
+                edgecolor=_JOINT_COLORS[j],
+                hatch="////",
+                linewidth=0.8,
+                gid=f"paper:iae:{j + 1}",
+            )
     ax.set_xticks(np.arange(len(names)), [styles[n].label for n in names])
     if len(names) > 4:
         ax.tick_params(axis="x", labelrotation=25)
     ax.set_ylabel("IAE (rad s)")
     ax.grid(axis="x", visible=False)
-    handles: list[Any] = [Patch(color=c, label=f"joint {j + 1}") for j, c in
-                          enumerate(_JOINT_COLORS)]  # fmt: skip
+    handles: list[Any] = [
+        Patch(color=c, label=f"joint {j + 1}") for j, c in enumerate(_JOINT_COLORS)
+    ]
     if has_reference:
-        handles.append(Patch(facecolor="white", edgecolor="#555555", hatch="////",
-                             label="paper, Table IV"))  # fmt: skip
-    ax.set_title("IAE per controller and joint (Eq. 36)" + (", against the paper's Table IV"
-                 if has_reference else ""))  # fmt: skip
+        handles.append(
+            Patch(facecolor="white", edgecolor="#555555", hatch="////", label="paper, Table IV")
+        )
+    ax.set_title(
+        "IAE per controller and joint (Eq. 36)"
+        + (", against the paper's Table IV" if has_reference else "")
+    )
     _legend_below(fig, handles)
     return fig
 

@@ -17,11 +17,13 @@ __all__ = [
     "JOINT_DASH",
     "JOINT_RGB",
     "KIND_RGB",
+    "LIMIT_RGB",
     "PAPER_NAMES",
     "RunStyle",
     "hex_color",
     "kind_of",
     "run_styles",
+    "tint",
 ]
 
 PAPER_NAMES: dict[str, str] = {
@@ -51,6 +53,15 @@ JOINT_DASH: tuple[str, ...] = ("-", "--", ":")
 DESIRED_RGB: tuple[int, int, int] = (190, 190, 190)
 """Desired signals: light grey, dashed (visible on white and on a dark background)."""
 
+LIMIT_RGB: tuple[int, int, int] = (255, 80, 80)
+"""Actuator limits."""
+
+
+def tint(rgb: Sequence[int], amount: float) -> tuple[int, int, int]:
+    """rgb moved a fraction amount towards white (desired signals, the undisturbed twin)."""
+    r, g, b = (round(c + (255 - c) * amount) for c in rgb[:3])
+    return (r, g, b)
+
 
 @dataclass(frozen=True)
 class RunStyle:
@@ -61,6 +72,18 @@ class RunStyle:
     label: str
     rgb: tuple[int, int, int]
     disturbed: bool | None
+    index: int = 0
+
+    @property
+    def tag(self) -> str:
+        """The run's letter in scenario order, "(a)", "(b)", ... as the paper labels panels."""
+        k = self.index
+        return f"({chr(ord('a') + k)})" if k < 26 else f"({k + 1})"
+
+    @property
+    def legend(self) -> str:
+        """ "(a) PD": legends sort by name, so the letter keeps them in scenario order."""
+        return f"{self.tag} {self.label}"
 
     @property
     def color(self) -> str:
@@ -71,12 +94,6 @@ class RunStyle:
 def hex_color(rgb: Sequence[int]) -> str:
     """(r, g, b) in 0..255 -> "#rrggbb"."""
     return "#" + "".join(f"{int(c):02x}" for c in rgb[:3])
-
-
-def _tint(rgb: tuple[int, int, int], amount: float) -> tuple[int, int, int]:
-    """rgb moved a fraction amount towards white (the undisturbed twin of a disturbed run)."""
-    r, g, b = (round(c + (255 - c) * amount) for c in rgb)
-    return (r, g, b)
 
 
 def kind_of(name: str, spec: Mapping[str, Any] | None) -> str:
@@ -103,7 +120,7 @@ def run_styles(names: Sequence[str], scenario: Mapping[str, Any]) -> dict[str, R
     kinds = {n: kind_of(n, specs.get(n)) for n in names}
     out: dict[str, RunStyle] = {}
     others = 0
-    for n in names:
+    for index, n in enumerate(names):
         kind = kinds[n]
         spec = specs.get(n, {})
         disturbed = spec.get("disturbed") if isinstance(spec.get("disturbed"), bool) else None
@@ -118,9 +135,9 @@ def run_styles(names: Sequence[str], scenario: Mapping[str, Any]) -> dict[str, R
         if kind:
             rgb = KIND_RGB[kind]
             if disturbed is False and any(specs.get(m, {}).get("disturbed") for m in same):
-                rgb = _tint(rgb, 0.5)
+                rgb = tint(rgb, 0.5)
         else:
             rgb = _OTHER_RGB[others % len(_OTHER_RGB)]
             others += 1
-        out[n] = RunStyle(name=n, kind=kind, label=label, rgb=rgb, disturbed=disturbed)
+        out[n] = RunStyle(n, kind, label, rgb, disturbed, index)
     return out

@@ -136,12 +136,12 @@ def test_round_trip_of_real_runs_is_exact(written, results) -> None:
 
 def test_time_timeline_is_integer_nanoseconds_of_t(written, results) -> None:
     for chunk in _chunks(written):
-        if chunk.entity_path == "/runs/pd/joint_2/q":
+        if chunk.entity_path == "/runs/1_pd/joints":
             ns = pa.array(_column(chunk, "time"), pa.duration("ns")).cast(pa.int64()).to_numpy()
             np.testing.assert_array_equal(ns, np.round(results[0].t * 1e9).astype(np.int64))
             break
     else:
-        pytest.fail("no /runs/pd/joint_2/q chunk")
+        pytest.fail("no /runs/1_pd/joints chunk")
 
 
 def test_recording_name_application_and_properties(written) -> None:
@@ -165,28 +165,98 @@ def test_recording_name_application_and_properties(written) -> None:
     ]
 
 
+def _scalars(chunk) -> np.ndarray:
+    return np.array(_column(chunk, "Scalars:scalars"), dtype=float)
+
+
 def test_every_documented_series_is_written(written, results) -> None:
-    entities = {c.entity_path for c in _chunks(written) if not c.is_static}
-    for run in ("pd", "pd_fast"):
-        for i in (1, 2, 3):
-            for sig in ("q", "q_d", "e", "qdot", "qdot_d", "qddot", "qddot_d", "tau"):
-                assert f"/runs/{run}/joint_{i}/{sig}" in entities
-            for sig in ("tau_command", "kp", "ki", "kd"):
-                assert f"/runs/{run}/joint_{i}/{sig}" in entities
-        for part in ("joint_torque_1", "platform_force_z", "platform_torque_x"):
-            assert f"/runs/{run}/disturbance/{part}" in entities
-        for axis in "xyz":
-            assert f"/runs/{run}/cartesian/{axis}/p" in entities
-            assert f"/runs/{run}/cartesian/{axis}/p_d" in entities
-        assert f"/runs/{run}/cartesian/error_norm" in entities
-        assert f"/runs/{run}/loop_closure" in entities
-    # Derived series hold what they say.
     by_path = {c.entity_path: c for c in _chunks(written) if not c.is_static}
+    # The reference is stored once, the runs' own series once each.
+    assert "/reference/signals" in by_path
+    for part in ("1_pd", "2_pd_fast"):
+        assert {f"/runs/{part}/joints", f"/runs/{part}/cartesian"} <= set(by_path)
+        assert f"/runs/{part}/reference" not in by_path
+    reference = _scalars(by_path["/reference/signals"])
     r = results[1]
-    e2 = np.array(_column(by_path["/runs/pd_fast/joint_2/e"], "Scalars:scalars"))[:, 0]
-    np.testing.assert_array_equal(e2, r.q_d[:, 1] - r.q[:, 1])
-    norm = np.array(_column(by_path["/runs/pd_fast/cartesian/error_norm"], "Scalars:scalars"))
-    np.testing.assert_array_equal(norm[:, 0], np.linalg.norm(r.p_d - r.p, axis=1))
+    np.testing.assert_array_equal(
+        reference, np.column_stack([r.t, r.q_d, r.qdot_d, r.qddot_d, r.p_d])
+    )
+    # Derived display series hold what they say, in the units their names give.
+    joints = _scalars(by_path["/runs/2_pd_fast/joints"])
+    np.testing.assert_array_equal(joints[:, 3:6], r.q_d - r.q)
+    np.testing.assert_array_equal(joints[:, 12:15], r.tau)
+    cartesian = _scalars(by_path["/runs/2_pd_fast/cartesian"])
+    np.testing.assert_array_equal(cartesian[:, 3], 1e3 * np.linalg.norm(r.p_d - r.p, axis=1))
+    np.testing.assert_array_equal(cartesian[:, 4], r.loop_closure)
+    np.testing.assert_array_equal(cartesian[:, 5], 1e6 * r.loop_closure)
+
+
+def test_constant_series_are_stored_as_values_not_series(written, results) -> None:
+    """PD gains never change and these runs are undisturbed: no series, the value in the
+    header; tau_command equals tau (never saturated): not stored."""
+    by_path = {c.entity_path for c in _chunks(written) if not c.is_static}
+    assert not any(p.endswith(("/gains", "/tau_command")) or "/disturbance/" in p for p in by_path)
+    header = _header(written)
+    for run, result in zip(header["runs"], results, strict=True):
+        assert run["tau_command"] == "tau"
+        assert run["constant"]["gains"] == [*result.gains[0, :, 0], *result.gains[0, :, 1],
+                                            *result.gains[0, :, 2]]  # fmt: skip
+        assert run["constant"]["disturbance/joint_torque"] == [0.0, 0.0, 0.0]
+
+
+def test_saturated_and_scheduled_series_are_stored(tmp_path, plant) -> None:
+    """A run whose gains and disturbance vary and whose command saturates keeps them all."""
+    run = _synthetic("fuzzy_pid", plant.model, 120, seed=3)
+    path = write_recording(tmp_path / "s.rrd", "s", {}, {}, [run], plant.model)
+    by_path = {c.entity_path for c in _chunks(path) if not c.is_static}
+    for group in ("gains", "tau_command", "disturbance/joint_torque", "disturbance/platform_force"):
+        assert f"/runs/1_fuzzy_pid/{group}" in by_path
+    _assert_same_signals(read_recording(path).runs["fuzzy_pid"], run)
+
+
+def test_size_of_the_disturbance_scenario_recording(tmp_path) -> None:
+    """The four-run disturbance scenario: the reference once, constants as values. 4 s at
+    1 kHz took 19.4 MB in format 1; the budget is 8 MB. A size, not a timing."""
+    from delta_sim.cli import main
+
+    scenario = Path(__file__).parent.parent / "scenarios" / "disturbance.yaml"
+    assert main(["run", str(scenario), "--out", str(tmp_path), "--no-progress"]) == 0
+    size = (tmp_path / "disturbance.rrd").stat().st_size
+    assert size <= 8_000_000, size
+
+
+def _header(path: Path) -> dict:
+    for chunk in _chunks(path):
+        if chunk.entity_path == "/__properties/delta_sim":
+            return json.loads(_column(chunk, "json")[0][0])
+    raise AssertionError("no delta_sim property")
+
+
+def test_version_1_files_are_still_read(tmp_path, results, plant, monkeypatch) -> None:
+    """A file written by the format-1 writer (main's recording.py before the layout change,
+    from git) reads back bit-exactly."""
+    root = Path(__file__).parent.parent
+    proc = subprocess.run(
+        ["git", "-C", str(root), "show", "5ac6fc6:delta_sim/recording.py"],
+        capture_output=True,
+        text=True,
+    )
+    if proc.returncode != 0:
+        pytest.skip(f"the format-1 writer is not in this checkout's history: {proc.stderr}")
+    old = tmp_path / "recording_v1.py"
+    old.write_text(proc.stdout)
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("recording_v1", old)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, "recording_v1", module)  # dataclasses look it up
+    spec.loader.exec_module(module)
+    path = module.write_recording(tmp_path / "v1.rrd", "v1", SCENARIO, {}, results, plant.model)
+    assert _header(path)["version"] == 1
+    contents = read_recording(path)
+    for result in results:
+        _assert_same_signals(contents.runs[result.controller], result)
 
 
 @pytest.mark.parametrize("n", [150, 1, 0])
@@ -221,8 +291,8 @@ def test_controller_names_are_made_entity_safe_and_kept(tmp_path, plant) -> None
     for run in runs:
         _assert_same_signals(contents.runs[run.controller], run)
     paths = {c.entity_path for c in _chunks(path)}
-    assert "/runs/fuzzy_pid_v2/joint_1/q" in paths
-    assert "/runs/fuzzy_pid_v2_2/joint_1/q" in paths
+    assert "/runs/1_fuzzy_pid_v2/joints" in paths
+    assert "/runs/2_fuzzy_pid_v2/joints" in paths
 
 
 def test_bad_input_is_refused_before_anything_is_written(tmp_path, results, plant) -> None:
@@ -395,15 +465,18 @@ def test_blueprint_builds_with_the_paper_tabs(written) -> None:
             if column in chunk.to_record_batch().schema.names:
                 names.update(v for row in _column(chunk, column) for v in row)
     for tab in (
+        "Summary",
         "Fig. 7 joint motion",
         "Fig. 8 tracking",
         "Fig. 9 gains",
         "3D",
         "Cartesian and loop closure",
+        "Disturbance and saturation",
     ):
         assert tab in names
-    assert "pd_fast: robot and paths" in names
-    assert "Kp 1" in names
+    assert {"PD (pd)", "PD (pd_fast)", "q 1 (rad)", "loop closure (µm)"} <= names
+    fuzzy = make_blueprint(["pd", "fuzzy_pd"])  # no data: every series assumed stored
+    assert isinstance(fuzzy, rrb.Blueprint)
 
 
 def test_3d_has_a_transform_per_body_per_run_and_static_geoms(written, results, plant) -> None:
@@ -415,7 +488,8 @@ def test_3d_has_a_transform_per_body_per_run_and_static_geoms(written, results, 
         if c.is_static:
             static.setdefault(c.entity_path, []).append(c)
     for result in results:
-        base = f"/runs/{result.controller}/robot"
+        part = {"pd": "1_pd", "pd_fast": "2_pd_fast"}[result.controller]
+        base = f"/runs/{part}/robot"
         for body_name in result.body_names:
             body = model.body(body_name).id
             path = f"{base}/{body_name}"
@@ -434,8 +508,8 @@ def test_3d_has_a_transform_per_body_per_run_and_static_geoms(written, results, 
                 for c in static.get(f"{path}/{kind}", []):
                     drawn += len(_column(c, component)[0])
             assert drawn == n_geoms, body_name
-        for which in ("desired", "actual"):
-            (strip,) = static[f"/runs/{result.controller}/path/{which}"]
+        for path in (f"/runs/{part}/path/actual", "/reference/path"):
+            (strip,) = static[path]
             points = _column(strip, "LineStrips3D:strips")[0][0]
             assert len(points) == len(result.t)
 
@@ -512,7 +586,9 @@ def test_writing_is_columnar(tmp_path, plant, monkeypatch) -> None:
         original = getattr(rr.RecordingStream, name)
 
         def counted(self, *args, _name=name, _original=original, **kwargs):
-            calls[_name] += 1
+            # The runs' data only (the default blueprint is logged through the same method).
+            if str(args[0] if args else kwargs.get("entity_path", "")).startswith("runs/"):
+                calls[_name] += 1
             return _original(self, *args, **kwargs)
 
         monkeypatch.setattr(rr.RecordingStream, name, counted)
@@ -527,6 +603,9 @@ def test_writing_is_columnar(tmp_path, plant, monkeypatch) -> None:
     contents = read_recording(path)
     for run in runs:
         _assert_same_signals(contents.runs[run.controller], run)
+    # Random references differ from run to run: each run keeps its own.
+    header = _header(path)
+    assert [r["reference"] for r in header["runs"]] == ["own"] * 4
 
 
 def test_rerun_itself_verifies_the_file(written) -> None:

@@ -1,112 +1,462 @@
-"""The recording's default Rerun blueprint, laid out like the paper's Figs. 7-9."""
+"""The recording's default Rerun blueprint: the paper's Figs. 7-9 and what else a user checks.
+
+Tabs: "Summary" (status and IAE of every run), "Fig. 7 joint motion" (q, qdot, qddot with the
+reference, tau; one view per quantity and joint, every run), "Fig. 8 tracking" (per run: q
+against q_d, and the error), "Fig. 9 gains" (scheduled K_P, K_I, K_D per joint), "3D" (robot
+and paths per run), "Cartesian and loop closure", "Disturbance and saturation" (disturbance,
+tau against tau_command and the actuator limit). "Fig. 8 tracking" is open at start.
+
+Styling is done per view with overrides (Rerun 0.41 ``overrides=`` of a view), so one entity
+can be drawn in the colour of its controller kind where runs are compared and in per-joint
+colours where the joints of one run are; a view that shows one joint of a three-joint entity
+hides the others with ``visible_series``. Rerun 0.41 plots have no dashed lines: desired
+signals are drawn light and wide, underneath the measured ones. Each legend goes to the
+corner where the plotted data leave the most room (computed from the data when given).
+"""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
+import numpy as np
+import rerun as rr
 import rerun.blueprint as rrb
 
-from delta_sim.recording.layout import _AXES, _GAIN_NAMES, TIMELINE, _entity_parts
+from delta_sim._types import Array
+from delta_sim.recording.layout import (
+    GROUPS,
+    REFERENCE,
+    TIMELINE,
+    RunPlan,
+    _entity_parts,
+)
+from delta_sim.style import JOINT_RGB, LIMIT_RGB, RunStyle, run_styles, tint
 
-__all__ = ["make_blueprint"]
+__all__ = ["ViewData", "make_blueprint"]
 
-_FIG7_QUANTITIES = (("q", "rad"), ("qdot", "rad/s"), ("qddot", "rad/s²"), ("tau", "N·m"))
+_RGB = tuple[int, int, int]
+_DESIRED_WIDTH = 4.0
+_WIDTH = 1.5
+_CORNERS = (
+    rrb.Corner2D.RightBottom,
+    rrb.Corner2D.RightTop,
+    rrb.Corner2D.LeftTop,
+    rrb.Corner2D.LeftBottom,
+)
+_UNITS = {"q": "rad", "qdot": "rad/s", "qddot": "rad/s²", "tau": "N·m"}
+_GAIN_TITLES = {"kp": ("K_P", "1/s²"), "ki": ("K_I", "1/s³"), "kd": ("K_D", "1/s")}
 
 
-def _series_view(name: str, entities: Iterable[str]) -> rrb.TimeSeriesView:
-    contents = [f"+ /{path}" for path in entities]
-    return rrb.TimeSeriesView(origin="/", contents=contents or ["- /**"], name=name)
+@dataclass(frozen=True)
+class ViewData:
+    """What the blueprint needs beyond names: the plans, and (optional) data to place legends
+    and frame the 3D views. series: entity path -> (t (n,), values (n, k)); bounds: (lower,
+    upper) corner (m) of everything drawn in 3D."""
+
+    plans: Sequence[RunPlan]
+    series: Mapping[str, tuple[Array, Array]]
+    bounds: tuple[Array, Array] | None = None
+
+
+@dataclass(frozen=True)
+class _Entry:
+    path: str
+    names: list[str]
+    colors: list[_RGB]
+    widths: list[float]
+    visible: list[bool] | None = None
+
+
+def _entry(path: str, group: str, shown: Mapping[str, tuple[str, _RGB]], width: float) -> _Entry:
+    """The entity group at path, showing only the scalars in shown (scalar name -> legend name
+    and colour); the others are hidden and unnamed (Rerun merges unnamed series into one
+    legend entry)."""
+    columns = GROUPS[group]
+    names = [shown[c][0] if c in shown else "" for c in columns]
+    colors = [shown[c][1] if c in shown else (128, 128, 128) for c in columns]
+    visible = None if len(shown) == len(columns) else [c in shown for c in columns]
+    return _Entry(path, names, colors, [width] * len(columns), visible)
+
+
+def _quiet_corner(
+    entries: Sequence[_Entry], data: Mapping[str, tuple[Array, Array]]
+) -> rrb.Corner2D:
+    """The corner whose legend-sized box holds the fewest plotted points (RightBottom on ties
+    or without data)."""
+    curves = []
+    for e in entries:
+        if e.path not in data:
+            continue
+        t, values = data[e.path]
+        values = values.reshape(len(t), -1)
+        for i in range(values.shape[1]):
+            if e.visible is None or e.visible[i]:
+                step = max(1, len(t) // 400)
+                curves.append((t[::step], values[::step, i]))
+    if not curves:
+        return _CORNERS[0]
+    t = np.concatenate([c[0] for c in curves])
+    y = np.concatenate([c[1] for c in curves])
+    keep = np.isfinite(t) & np.isfinite(y)
+    t, y = t[keep], y[keep]
+    if len(t) == 0 or np.ptp(t) == 0:
+        return _CORNERS[0]
+    x = (t - t.min()) / np.ptp(t)
+    span = np.ptp(y)
+    v = (y - y.min()) / span if span > 0 else np.full_like(y, 0.5)
+    entries_shown = len({n for e in entries for n in e.names if n})
+    w, h = 0.3, min(0.9, 0.07 * entries_shown + 0.06)
+    counts = [
+        np.count_nonzero((x > 1 - w) & (v < h)),  # right bottom
+        np.count_nonzero((x > 1 - w) & (v > 1 - h)),  # right top
+        np.count_nonzero((x < w) & (v > 1 - h)),  # left top
+        np.count_nonzero((x < w) & (v < h)),  # left bottom
+    ]
+    return _CORNERS[int(np.argmin(counts))]
+
+
+def _series_view(
+    name: str,
+    entries: Sequence[_Entry],
+    data: Mapping[str, tuple[Array, Array]],
+    legend: bool = True,
+) -> rrb.TimeSeriesView:
+    if not entries:
+        return rrb.TimeSeriesView(origin="/", contents=["- /**"], name=name)
+    overrides = {
+        f"/{e.path}": rr.SeriesLines(
+            names=e.names, colors=e.colors, widths=e.widths, visible_series=e.visible
+        )
+        for e in entries
+    }
+    return rrb.TimeSeriesView(
+        origin="/",
+        contents=[f"+ /{e.path}" for e in entries],
+        name=name,
+        overrides=overrides,  # type: ignore[arg-type]
+        plot_legend=rrb.PlotLegend(_quiet_corner(entries, data), visible=legend),
+    )
+
+
+def _title(style: RunStyle, plan: RunPlan, status: str, t_end: float | None) -> str:
+    if status == "complete":
+        return style.label
+    at = f" at {t_end:.3f} s" if t_end is not None else ""
+    return f"{style.label}: DIVERGED{at}"
+
+
+def _default_plans(controllers: Sequence[str]) -> list[RunPlan]:
+    """Plans as if every series were stored and the reference shared (no data given)."""
+    parts = _entity_parts(controllers)
+    plans = []
+    for c in controllers:
+        plan = RunPlan(c, parts[c], 1, shared_reference=True)
+        plan.series = dict.fromkeys(
+            ("joints", "tau_command", "gains", "disturbance/joint_torque", "cartesian"),
+            np.zeros(0),
+        )
+        plans.append(plan)
+    return plans
 
 
 def make_blueprint(
     controllers: Sequence[str],
     fuzzy: Sequence[str] | None = None,
+    *,
+    scenario: Mapping[str, object] | None = None,
+    data: ViewData | None = None,
+    status: Mapping[str, tuple[str, float | None]] | None = None,
 ) -> rrb.Blueprint:
-    """The default blueprint, laid out like the paper's figures.
+    """The default blueprint (see the module docstring).
 
-    controllers: run names in order; fuzzy: those whose gains are scheduled (default: names
-    containing "fuzzy"; when there are none, the gains tab shows every run). Tabs: "Fig. 7
-    joint motion" (q, qdot, qddot, tau: one view per quantity and joint, all runs), "Fig. 8
-    tracking" (per run: q and q_d per joint, and the joint errors), "Fig. 9 gains" (Kp, Ki, Kd
-    per joint), "3D" (one Spatial3DView per run: robot and paths), "Cartesian and loop
-    closure".
+    controllers: run names in scenario order; fuzzy: those whose gains are scheduled (default:
+    the runs whose gains are stored as series, else names containing "fuzzy"); scenario: the
+    scenario dict (for the paper's controller names and colours); data: the write plans and
+    series (for which series exist, legend corners and the 3D framing); status: run -> (status,
+    last instant) for titles.
     """
-    parts = _entity_parts(controllers)
+    scenario = scenario or {}
+    styles = run_styles(list(controllers), scenario)  # type: ignore[arg-type]
+    plans = list(data.plans) if data is not None else _default_plans(controllers)
+    series = data.series if data is not None else {}
+    status = status or {}
+    by_name = {p.controller: p for p in plans}
+    order = [by_name[c] for c in controllers if c in by_name]
+    titles = {
+        p.controller: _title(styles[p.controller], p, *status.get(p.controller, ("complete", None)))
+        for p in order
+    }
+    shown = [p for p in order if p.series]
     if fuzzy is None:
-        fuzzy = [c for c in controllers if "fuzzy" in c.lower()]
-    gain_runs = [parts[c] for c in (fuzzy or controllers)]
-    runs = [parts[c] for c in controllers]
+        fuzzy = [p.controller for p in shown if "gains" in p.series and data is not None]
+        fuzzy = fuzzy or [c for c in controllers if "fuzzy" in c.lower()]
+    gain_runs = [by_name[c] for c in fuzzy if c in by_name and by_name[c].series]
+
+    def run_entry(
+        p: RunPlan,
+        group: str,
+        columns: Sequence[str],
+        names: Sequence[str] | None = None,
+        colors: Sequence[_RGB] | None = None,
+        width: float = _WIDTH,
+    ) -> _Entry:
+        """Scalars of a run's group, named after the run (or names) in its colour (or colors)."""
+        style = styles[p.controller]
+        names = names or [style.legend] * len(columns)
+        colors = colors or [style.rgb] * len(columns)
+        shown = {c: (n, rgb) for c, n, rgb in zip(columns, names, colors, strict=True)}
+        return _entry(f"{p.entity}/{group}", group, shown, width)
+
+    def desired_entries(
+        plans_: Sequence[RunPlan],
+        columns: Sequence[str],
+        names: Sequence[str],
+        colors: Sequence[_RGB],
+    ) -> list[_Entry]:
+        """The reference, once when shared, else once per run that has its own."""
+        out = []
+        shown = {c: (n, rgb) for c, n, rgb in zip(columns, names, colors, strict=True)}
+        if any(p.shared_reference for p in plans_):
+            out.append(_entry(f"{REFERENCE}/signals", "reference", shown, _DESIRED_WIDTH))
+        for p in plans_:
+            if not p.shared_reference and p.series:
+                own = {
+                    c: (f"{n} ({styles[p.controller].legend})", rgb)
+                    for c, (n, rgb) in shown.items()
+                }
+                out.append(_entry(f"{p.entity}/reference", "reference", own, _DESIRED_WIDTH))
+        return out
+
+    light = [tint(c, 0.55) for c in JOINT_RGB]
+    grey: _RGB = (200, 200, 200)
     joints = (1, 2, 3)
 
-    fig7 = rrb.Grid(
-        contents=[
-            _series_view(f"{sig} {j} ({unit})", (f"runs/{r}/joint_{j}/{sig}" for r in runs))
-            for sig, unit in _FIG7_QUANTITIES
-            for j in joints
-        ],
-        grid_columns=3,
-        name="Fig. 7 joint motion",
-    )
-    fig8 = rrb.Horizontal(
-        contents=[
-            rrb.Vertical(
-                contents=[
-                    *(
-                        _series_view(
-                            f"{c}: q {j}, q_d {j} (rad)",
-                            (f"runs/{parts[c]}/joint_{j}/q", f"runs/{parts[c]}/joint_{j}/q_d"),
-                        )
-                        for j in joints
-                    ),
-                    _series_view(
-                        f"{c}: e = q_d - q (rad)", (f"runs/{parts[c]}/joint_{j}/e" for j in joints)
-                    ),
-                ],
-                name=c,
+    # Fig. 7: one view per quantity and joint, every run (colour of its kind), reference under.
+    fig7_views = []
+    for sig in ("q", "qdot", "qddot", "tau"):
+        for j in joints:
+            entries = (
+                []
+                if sig == "tau"
+                else desired_entries(shown, [f"{sig}_d {j}"], ["desired"], [grey])
             )
-            for c in controllers
-        ],
-        name="Fig. 8 tracking",
-    )
-    fig9 = rrb.Grid(
-        contents=[
-            _series_view(
-                f"{gain.capitalize()} {j}", (f"runs/{r}/joint_{j}/{gain}" for r in gain_runs)
+            entries += [run_entry(p, "joints", [f"{sig} {j}"]) for p in shown]
+            # One legend per row (colours are those of the controller kinds throughout).
+            fig7_views.append(
+                _series_view(f"{sig} {j} ({_UNITS[sig]})", entries, series, legend=j == 3)
             )
-            for gain in _GAIN_NAMES
-            for j in joints
-        ],
-        grid_columns=3,
-        name="Fig. 9 gains",
-    )
-    spatial = rrb.Horizontal(
-        contents=[
-            rrb.Spatial3DView(
-                origin="/",
-                contents=[f"+ /runs/{parts[c]}/robot/**", f"+ /runs/{parts[c]}/path/**"],
-                name=f"{c}: robot and paths",
-            )
-            for c in controllers
-        ],
-        name="3D",
-    )
-    cartesian = rrb.Grid(
-        contents=[
-            *(
+    fig7 = rrb.Grid(contents=fig7_views, grid_columns=3, name="Fig. 7 joint motion")
+
+    # Fig. 8: per run, q against q_d (per-joint colours, desired light and wide) and e.
+    columns = max(1, min(4, len(order)))
+    fig8_views = []
+    for start in range(0, max(len(order), 1), columns):
+        block = order[start : start + columns]
+        for p in block:
+            entries = [
+                *desired_entries(
+                    [p], [f"q_d {j}" for j in joints], [f"q_d {j}" for j in joints], light
+                ),
+                run_entry(
+                    p,
+                    "joints",
+                    [f"q {j}" for j in joints],
+                    [f"q {j}" for j in joints],
+                    list(JOINT_RGB),
+                ),
+            ]
+            # No legend: the error view below has the same joint colours and its legend.
+            fig8_views.append(
                 _series_view(
-                    f"p_{a}, p_d_{a} (m)",
-                    (f"runs/{r}/cartesian/{a}/{s}" for r in runs for s in ("p", "p_d")),
+                    f"{titles[p.controller]}: q and q_d (wide, light) (rad)",
+                    entries if p.series else [],
+                    series,
+                    legend=False,
                 )
-                for a in _AXES
-            ),
-            _series_view("|p_d - p| (m)", (f"runs/{r}/cartesian/error_norm" for r in runs)),
-            _series_view("loop closure (m)", (f"runs/{r}/loop_closure" for r in runs)),
-        ],
-        grid_columns=3,
-        name="Cartesian and loop closure",
+            )
+        for p in block:
+            names = [f"e {j}" for j in joints]
+            entries = [run_entry(p, "joints", names, names, list(JOINT_RGB))]
+            fig8_views.append(
+                _series_view(
+                    f"{titles[p.controller]}: e = q_d - q (rad)",
+                    entries if p.series else [],
+                    series,
+                )
+            )
+    fig8 = rrb.Grid(contents=fig8_views, grid_columns=columns, name="Fig. 8 tracking")
+
+    # Fig. 9: the scheduled gains, one view per gain and joint.
+    if gain_runs:
+        fig9_views = []
+        for gain in ("kp", "ki", "kd"):
+            title, unit = _GAIN_TITLES[gain]
+            for j in joints:
+                entries = [run_entry(p, "gains", [f"{gain} {j}"]) for p in gain_runs]
+                fig9_views.append(
+                    _series_view(f"{title} {j} ({unit})", entries, series, legend=j == 3)
+                )
+        fig9: rrb.Container = rrb.Grid(contents=fig9_views, grid_columns=3, name="Fig. 9 gains")
+    else:
+        fig9 = rrb.Vertical(
+            *_status_views(order, titles, "constant gains: "),
+            name="Fig. 9 gains",
+        )
+
+    # 3D: one view per run, framed on the workspace.
+    rows_3d = max(1, -(-len(order) // columns))
+    eye = _eye(data.bounds if data is not None else None, (1920 / columns) / (1000 / rows_3d))
+    spatial_views = [
+        rrb.Spatial3DView(
+            origin="/",
+            contents=[
+                f"+ /{p.entity}/robot/**",
+                f"+ /{p.entity}/path/**",
+                *([f"+ /{REFERENCE}/path"] if p.shared_reference else []),
+            ],
+            name=titles[p.controller],
+            eye_controls=eye,
+        )
+        for p in order
+    ]
+    spatial = rrb.Grid(contents=spatial_views, grid_columns=columns, name="3D")
+
+    # Cartesian and loop closure.
+    axis_views = []
+    for axis in "xyz":
+        entries = [
+            *desired_entries(shown, [f"p_d {axis}"], ["desired"], [grey]),
+            *(run_entry(p, "cartesian", [f"p {axis}"]) for p in shown),
+        ]
+        axis_views.append(_series_view(f"p_{axis} (m)", entries, series, legend=axis == "z"))
+    error = _series_view(
+        "|p_d - p| (mm)",
+        [run_entry(p, "cartesian", ["error_norm_mm"]) for p in shown],
+        series,
+        legend=False,
+    )
+    loop = _series_view(
+        "loop closure (µm)",
+        [run_entry(p, "cartesian", ["loop_closure_um"]) for p in shown],
+        series,
+    )
+    cartesian = rrb.Vertical(
+        rrb.Horizontal(*axis_views), rrb.Horizontal(error, loop), name="Cartesian and loop closure"
+    )
+
+    # Disturbance and saturation.
+    rows: list[rrb.Container] = []
+    disturbed = [p for p in shown if "disturbance/joint_torque" in p.series]
+    if disturbed:
+        rows.append(
+            rrb.Horizontal(
+                *(
+                    _series_view(
+                        f"disturbance at joint {j} (N·m)",
+                        [
+                            run_entry(p, "disturbance/joint_torque", [f"joint_torque {j}"])
+                            for p in disturbed
+                        ],
+                        series,
+                        legend=j == 3,
+                    )
+                    for j in joints
+                )
+            )
+        )
+    platform = []
+    for group, what, unit in (
+        ("disturbance/platform_force", "force", "N"),
+        ("disturbance/platform_torque", "torque", "N·m"),
+    ):
+        runs = [p for p in shown if group in p.series]
+        if runs:
+            entries = [
+                run_entry(
+                    p,
+                    group,
+                    list(GROUPS[group]),
+                    [f"{styles[p.controller].legend} {a}" for a in "xyz"],
+                    [styles[p.controller].rgb] * 3,
+                )
+                for p in runs
+            ]
+            platform.append(
+                _series_view(f"disturbance on the platform: {what} ({unit})", entries, series)
+            )
+    if platform:
+        rows.append(rrb.Horizontal(*platform))
+    saturation = []
+    for j in joints:
+        entries = []
+        for p in shown:
+            style = styles[p.controller]
+            if "tau_command" in p.series:
+                entries.append(
+                    run_entry(
+                        p,
+                        "tau_command",
+                        [f"tau_command {j}"],
+                        [f"{style.legend} τ_command"],
+                        [tint(style.rgb, 0.5)],
+                        _DESIRED_WIDTH,
+                    )
+                )
+            entries.append(run_entry(p, "joints", [f"tau {j}"], [f"{style.legend} τ"]))
+        if "limits/torque" in series or data is None:
+            entries.append(
+                _Entry("limits/torque", ["+limit", "-limit"], [LIMIT_RGB] * 2, [1.0, 1.0])
+            )
+        saturated = any("tau_command" in p.series for p in shown)
+        title = "applied and commanded" if saturated else "applied (= commanded: never saturated)"
+        saturation.append(_series_view(f"τ {j} {title} (N·m)", entries, series, legend=j == 3))
+    rows.append(rrb.Horizontal(*saturation))
+    if not disturbed and not platform:
+        rows.insert(0, rrb.Horizontal(*_status_views(order, titles, "no disturbance: ")))
+    disturbance = rrb.Vertical(*rows, name="Disturbance and saturation")
+
+    summary = rrb.Horizontal(
+        rrb.TextDocumentView(origin="/summary", name="runs, status and IAE"),
+        rrb.Vertical(*_status_views(order, titles, "")),
+        column_shares=[3, 2],
+        name="Summary",
     )
     return rrb.Blueprint(
-        rrb.Tabs(fig7, fig8, fig9, spatial, cartesian, active_tab=0),
-        rrb.TimePanel(timeline=TIMELINE),
-        collapse_panels=False,
+        rrb.Tabs(summary, fig7, fig8, fig9, spatial, cartesian, disturbance, active_tab=2),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
+    )
+
+
+def _status_views(
+    plans: Sequence[RunPlan], titles: Mapping[str, str], prefix: str
+) -> list[rrb.TextDocumentView]:
+    """One text view per run (a text view shows one document): status, message, constants."""
+    return [
+        rrb.TextDocumentView(origin=f"/{p.entity}/status", name=f"{prefix}{titles[p.controller]}")
+        for p in plans
+    ]
+
+
+def _eye(bounds: tuple[Array, Array] | None, aspect: float = 1.0) -> rrb.EyeControls3D | None:
+    """An orbital eye on the box (m) the robot sweeps: looking at its centre, from the front and
+    a little above, z up, far enough for the box to fit a view of width/height aspect (about
+    55 degrees of vertical field of view: 2.2 radii, more for narrow views)."""
+    if bounds is None:
+        return None
+    lower, upper = (np.asarray(b, dtype=float) for b in bounds)
+    if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
+        return None
+    centre = (lower + upper) / 2
+    radius = max(float(np.linalg.norm(upper - lower)) / 2, 1e-3)
+    direction = np.array([0.9, -1.6, 0.7])
+    distance = 2.2 * radius / min(1.0, max(aspect, 0.2))
+    position = centre + distance * direction / np.linalg.norm(direction)
+    return rrb.EyeControls3D(
+        kind=rrb.Eye3DKind.Orbital,
+        position=position.tolist(),
+        look_target=centre.tolist(),
+        eye_up=[0.0, 0.0, 1.0],
     )

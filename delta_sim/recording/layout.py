@@ -1,105 +1,221 @@
-"""Where each signal lives in a recording: entity paths, series names and styles, constants.
+"""Where each signal lives in a recording: entity paths, what is stored once, what not at all.
 
 The layout itself (every entity path and what it holds) is described in docs/recording.md; this
 module is its single definition, used by the writer, the reader and the blueprint.
+
+Format version 2 stores each vector signal as one entity with one scalar per joint (or axis),
+the reference (t, q_d, qdot_d, qddot_d, p_d) once under ``reference/`` when every run follows
+it, and a series that is constant over the run (the gains of a PD or PID, an all-zero
+disturbance) not as a series but as its value in the ``delta_sim`` property; ``tau_command`` is
+stored only where saturation made it differ from ``tau``. Version 1 files (one entity per
+scalar, everything per run) are still read.
 """
 
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
-import rerun as rr
+from numpy.typing import NDArray
 
 from delta_sim._types import Array
 from delta_sim.simulation import RunResult
 
-__all__ = ["APPLICATION_ID", "FORMAT", "FORMAT_VERSION", "TIMELINE", "run_entity"]
+__all__ = [
+    "APPLICATION_ID",
+    "FORMAT",
+    "FORMAT_VERSION",
+    "GROUPS",
+    "REFERENCE",
+    "TIMELINE",
+    "RunPlan",
+    "plan_runs",
+    "run_entity",
+]
 
 APPLICATION_ID = "delta_sim"
 FORMAT = "delta_sim.recording"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 TIMELINE = "time"
+REFERENCE = "reference"
+"""Entity prefix of the shared reference: ``reference/signals`` and ``reference/path``."""
+SHARED_REFERENCE = f"{REFERENCE}/signals"
 
-_JOINT_SIGNALS = (
+# Version 2: each entity holds several scalars per row (one Rerun series each). Sharing one
+# time column and row ids between them is what makes the file small (about 28 bytes of overhead
+# per row and entity, 8 per scalar).
+_J = (1, 2, 3)
+GROUPS: dict[str, tuple[str, ...]] = {
+    "reference": (
+        "t", *(f"q_d {j}" for j in _J), *(f"qdot_d {j}" for j in _J),
+        *(f"qddot_d {j}" for j in _J), *(f"p_d {a}" for a in ("x", "y", "z")),
+    ),
+    "joints": tuple(f"{s} {j}" for s in ("q", "e", "qdot", "qddot", "tau") for j in _J),
+    "tau_command": tuple(f"tau_command {j}" for j in _J),
+    "gains": tuple(f"{g} {j}" for g in ("kp", "ki", "kd") for j in _J),
+    "disturbance/joint_torque": tuple(f"joint_torque {j}" for j in _J),
+    "disturbance/platform_force": tuple(f"platform_force {a}" for a in ("x", "y", "z")),
+    "disturbance/platform_torque": tuple(f"platform_torque {a}" for a in ("x", "y", "z")),
+    "cartesian": ("p x", "p y", "p z", "error_norm_mm", "loop_closure", "loop_closure_um"),
+}  # fmt: skip
+"""Entity suffix -> the names of its scalars, in order. Units: t s; q, e rad; qdot rad/s; qddot
+rad/s^2; tau, tau_command, joint_torque, platform_torque N.m; platform_force N; p, p_d m;
+error_norm_mm |p_d - p| in mm and loop_closure_um the loop closure in um (display copies);
+loop_closure m; gains in the controller's units (1/s^2, 1/s^3, 1/s)."""
+CONSTANT_CANDIDATES = (
+    "gains", "disturbance/joint_torque", "disturbance/platform_force",
+    "disturbance/platform_torque",
+)  # fmt: skip
+"""Groups stored as a value in the header instead of a series when every row is the same."""
+
+
+def column(group: str, name: str) -> int:
+    """Index of the scalar name in the entity group (e.g. column("joints", "e 2") == 4)."""
+    return GROUPS[group].index(name)
+
+
+# Version 1 (read only).
+V1_JOINT_SIGNALS = (
     "q", "q_d", "e", "qdot", "qdot_d", "qddot", "qddot_d", "tau", "tau_command", "kp", "ki", "kd",
 )  # fmt: skip
-_AXES = ("x", "y", "z")
-_DISTURBANCE_PARTS = (
+AXES = ("x", "y", "z")
+V1_DISTURBANCE_PARTS = (
     *(f"joint_torque_{i}" for i in (1, 2, 3)),
-    *(f"platform_force_{a}" for a in _AXES),
-    *(f"platform_torque_{a}" for a in _AXES),
+    *(f"platform_force_{a}" for a in AXES),
+    *(f"platform_torque_{a}" for a in AXES),
 )
-# RunResult fields of shape (n, 3) stored one column per joint as joint_<i>/<field>.
-_VECTOR_FIELDS = ("q", "q_d", "qdot", "qdot_d", "qddot", "qddot_d", "tau", "tau_command")
-_GAIN_NAMES = ("kp", "ki", "kd")
-# Per-run colours (tab10), RGB.
-_PALETTE = (
-    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
-    (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
-)  # fmt: skip
-_DESIRED_COLOR = (40, 40, 40)
+V1_VECTOR_FIELDS = ("q", "q_d", "qdot", "qdot_d", "qddot", "qddot_d", "tau", "tau_command")
+GAIN_NAMES = ("kp", "ki", "kd")
 
 
 def _entity_parts(controllers: Sequence[str]) -> dict[str, str]:
-    """Unique entity-safe path parts for the controller names, in order."""
+    """Unique entity-safe path parts for the controller names, in order: "<k>_<name>" with k
+    the run's position (1-based, zero-padded), so that the viewer, which orders legends and
+    draws lines by entity path, keeps the scenario's order."""
     parts: dict[str, str] = {}
-    used: set[str] = set()
-    for name in controllers:
+    width = len(str(len(controllers)))
+    for k, name in enumerate(controllers, start=1):
         if name in parts:
             raise ValueError(f"two runs are named {name!r}; controller names must be unique")
         base = re.sub(r"[^A-Za-z0-9_-]", "_", name) or "run"
-        part, k = base, 2
-        while part in used:
-            part, k = f"{base}_{k}", k + 1
-        parts[name] = part
-        used.add(part)
+        parts[name] = f"{k:0{width}d}_{base}"
     return parts
 
 
 def run_entity(part: str) -> str:
-    """The entity path of a run, from its entity part (see the module docstring)."""
+    """The entity path of a run, from its entity part (see docs/recording.md)."""
     return f"runs/{part}"
 
 
-def _scalar_entities(result: RunResult) -> Iterator[tuple[str, Array]]:
-    """(entity suffix, float64 signal of shape (n,)) for every time series of a run."""
-    yield "t", result.t
-    e = result.q_d - result.q
-    per_joint: dict[str, Array] = {
-        "q": result.q, "q_d": result.q_d, "e": e, "qdot": result.qdot, "qdot_d": result.qdot_d,
-        "qddot": result.qddot, "qddot_d": result.qddot_d, "tau": result.tau,
-        "tau_command": result.tau_command, "kp": result.gains[:, :, 0],
-        "ki": result.gains[:, :, 1], "kd": result.gains[:, :, 2],
-    }  # fmt: skip
-    for i in range(3):
-        for name in _JOINT_SIGNALS:
-            yield f"joint_{i + 1}/{name}", per_joint[name][:, i]
-    for k, part in enumerate(_DISTURBANCE_PARTS):
-        yield f"disturbance/{part}", result.disturbance[:, k]
-    for k, axis in enumerate(_AXES):
-        yield f"cartesian/{axis}/p", result.p[:, k]
-        yield f"cartesian/{axis}/p_d", result.p_d[:, k]
-    yield "cartesian/error_norm", np.linalg.norm(result.p_d - result.p, axis=1)
-    yield "loop_closure", result.loop_closure
+def group_values(result: RunResult, group: str) -> Array:
+    """The (n, k) float64 array stored under the entity group (see GROUPS)."""
+    r = result
+    if group == "reference":
+        return np.column_stack([r.t, r.q_d, r.qdot_d, r.qddot_d, r.p_d])
+    if group == "joints":
+        return np.column_stack([r.q, r.q_d - r.q, r.qdot, r.qddot, r.tau])
+    if group == "tau_command":
+        return np.asarray(r.tau_command, dtype=np.float64)
+    if group == "gains":
+        return np.column_stack([r.gains[:, :, k] for k in range(3)])
+    if group.startswith("disturbance/"):
+        k = CONSTANT_CANDIDATES.index(group) - 1
+        return np.asarray(r.disturbance[:, 3 * k : 3 * k + 3], dtype=np.float64)
+    if group == "cartesian":
+        error = np.linalg.norm(r.p_d - r.p, axis=1)
+        return np.column_stack([r.p, 1e3 * error, r.loop_closure, 1e6 * r.loop_closure])
+    raise KeyError(group)
 
 
-def _series_label(suffix: str) -> str:
-    """ "joint_2/q_d" -> "q_d 2", "cartesian/x/p" -> "p x", "disturbance/platform_force_x" ->
-    "platform_force_x"."""
-    parts = suffix.split("/")
-    if parts[0].startswith("joint_"):
-        return f"{parts[1]} {parts[0].removeprefix('joint_')}"
-    if parts[0] == "cartesian" and len(parts) == 3:
-        return f"{parts[2]} {parts[1]}"
-    return parts[-1]
+def _constant_row(values: Array) -> list[float] | None:
+    """The row every sample repeats, bit for bit (so -0.0 and NaN are never merged), or None."""
+    if len(values) == 0:
+        return None
+    bits = np.ascontiguousarray(values, dtype=np.float64).view(np.uint64)
+    if not np.all(bits == bits[0]):
+        return None
+    return [float(v) for v in np.atleast_1d(values[0])]
 
 
-def _series_style(controller: str, suffix: str, color: tuple[int, int, int]) -> rr.SeriesLines:
-    desired = suffix.endswith("_d")
-    return rr.SeriesLines(
-        names=f"{controller}: {_series_label(suffix)}",
-        colors=_DESIRED_COLOR if desired else color,
-        widths=1.0 if desired else 1.5,
-    )
+@dataclass
+class RunPlan:
+    """What is written for one run, and where (version 2).
+
+    series: entity group -> (n, k) float64 values logged under ``runs/<part>/<group>`` (the
+    group ``reference`` too when the run has its own reference); constant: group -> the row
+    every sample repeats (not logged); shared_reference: the run's t and reference are the
+    first n rows of ``reference/signals``; tau_command_is_tau: tau_command is not logged because
+    it equals tau.
+    """
+
+    controller: str
+    part: str
+    n: int
+    shared_reference: bool
+    series: dict[str, Array] = field(default_factory=dict)
+    constant: dict[str, list[float]] = field(default_factory=dict)
+    tau_command_is_tau: bool = False
+
+    @property
+    def entity(self) -> str:
+        return run_entity(self.part)
+
+    def reference_path(self) -> str:
+        """The entity of this run's reference signals."""
+        return SHARED_REFERENCE if self.shared_reference else f"{self.entity}/reference"
+
+    def header(self) -> dict[str, object]:
+        """The run's part of the ``delta_sim`` property beyond name, status and sizes."""
+        return {
+            "reference": "shared" if self.shared_reference else "own",
+            "constant": self.constant,
+            "tau_command": "tau" if self.tau_command_is_tau else "own",
+        }
+
+
+def _bits(values: Array) -> NDArray[np.uint64]:
+    return np.ascontiguousarray(values, dtype=np.float64).view(np.uint64)
+
+
+def _shared_reference(results: Sequence[RunResult]) -> Array | None:
+    """The reference of the longest run when every run's reference is a bit-exact prefix of it
+    (the same trajectory sampled at the same instants); None otherwise."""
+    nonempty = [r for r in results if len(r.t)]
+    if not nonempty:
+        return None
+    ref = group_values(max(nonempty, key=lambda r: len(r.t)), "reference")
+    for r in nonempty:
+        if not np.array_equal(_bits(group_values(r, "reference")), _bits(ref[: len(r.t)])):
+            return None
+    return ref
+
+
+def plan_runs(results: Sequence[RunResult]) -> tuple[Array | None, list[RunPlan]]:
+    """(the shared reference signals (n, 13) or None, one RunPlan per run in order)."""
+    parts = _entity_parts([r.controller for r in results])
+    shared = _shared_reference(results)
+    plans = []
+    for r in results:
+        n = len(r.t)
+        plan = RunPlan(r.controller, parts[r.controller], n, shared is not None and n > 0)
+        if n:
+            if not plan.shared_reference:
+                plan.series["reference"] = group_values(r, "reference")
+            plan.series["joints"] = group_values(r, "joints")
+            if np.array_equal(_bits(r.tau), _bits(r.tau_command)):
+                plan.tau_command_is_tau = True
+            else:
+                plan.series["tau_command"] = group_values(r, "tau_command")
+            for group in CONSTANT_CANDIDATES:
+                values = group_values(r, group)
+                row = _constant_row(values)
+                if row is None:
+                    plan.series[group] = values
+                else:
+                    plan.constant[group] = row
+            plan.series["cartesian"] = group_values(r, "cartesian")
+        plans.append(plan)
+    return shared, plans

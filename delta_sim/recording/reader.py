@@ -34,13 +34,17 @@ from rerun.error_utils import RerunWarning
 
 from delta_sim._types import Array
 from delta_sim.recording.layout import (
-    _AXES,
-    _DISTURBANCE_PARTS,
-    _GAIN_NAMES,
-    _VECTOR_FIELDS,
+    AXES,
     FORMAT,
     FORMAT_VERSION,
+    GAIN_NAMES,
+    GROUPS,
+    READABLE_VERSIONS,
+    REFERENCE,
+    SHARED_REFERENCE,
     TIMELINE,
+    V1_DISTURBANCE_PARTS,
+    V1_VECTOR_FIELDS,
     run_entity,
 )
 
@@ -115,7 +119,7 @@ class RecordingContents:
 @dataclass
 class _Collected:
     properties: dict[str, str] = field(default_factory=dict)
-    # entity path (without the leading "/") -> list of (time ns, values) pieces
+    # entity path (without the leading "/") -> list of (time ns (rows,), values (rows, k)) pieces
     scalars: dict[str, list[tuple[NDArray[np.int64], Array]]] = field(default_factory=dict)
 
 
@@ -136,12 +140,20 @@ def _collect(chunks: Iterable[Any], out: _Collected) -> None:
             for row in values:
                 if row:
                     out.properties[entity.removeprefix("__properties/")] = row[-1]
-        elif "Scalars:scalars" in names and TIMELINE in names and entity.startswith("runs/"):
+        elif (
+            "Scalars:scalars" in names
+            and TIMELINE in names
+            and entity.startswith(("runs/", f"{REFERENCE}/"))
+        ):
             column = _list_values(batch.column("Scalars:scalars"))
             offsets = np.asarray(column.offsets)
-            if np.any(np.diff(offsets) != 1):
-                raise RecordingError(f"{entity}: expected one scalar per row")
+            widths = np.diff(offsets)
+            if len(widths) == 0:
+                continue
+            if np.any(widths != widths[0]) or widths[0] < 1:
+                raise RecordingError(f"{entity}: expected the same number of scalars per row")
             values = np.asarray(column.flatten().to_numpy(zero_copy_only=False), dtype=np.float64)
+            values = values.reshape(len(widths), int(widths[0]))
             time = _list_values(batch.column(TIMELINE)).cast(pa.int64())
             ns = np.asarray(time.to_numpy(zero_copy_only=False), dtype=np.int64)
             out.scalars.setdefault(entity, []).append((ns, values))
@@ -214,51 +226,56 @@ def _read_stream(path: Path, out: _Collected) -> None:
     _collect(rr.chunk.RrdReader(path).stream(), out)
 
 
-def _signal(collected: _Collected, entity: str, n: int) -> Array | None:
+def _signal(collected: _Collected, entity: str, n: int, prefix: bool = False) -> Array | None:
+    """The (n, k) values of entity in time order; None if missing or of another length
+    (prefix: the first n rows of a longer series, for the shared reference)."""
     pieces = collected.scalars.get(entity)
     if n == 0:
-        return np.zeros(0)
+        return np.zeros((0, 1))
     if not pieces:
         return None
     ns = np.concatenate([p[0] for p in pieces])
     values = np.concatenate([p[1] for p in pieces])
     order = np.argsort(ns, kind="stable")
     values = values[order]
+    if prefix and len(values) >= n:
+        return values[:n]
     return values if len(values) == n else None
 
 
-def _run_signals(collected: _Collected, run: dict[str, Any]) -> RunSignals | None:
-    """A run's signals, or None if any of them is missing or incomplete."""
+def _run_signals_v1(collected: _Collected, run: dict[str, Any]) -> RunSignals | None:
+    """A version 1 run (one entity per scalar, everything per run), or None if incomplete."""
     base = run_entity(str(run["entity"]))
     n = int(run["n"])
 
     def get(suffix: str) -> Array | None:
-        return _signal(collected, f"{base}/{suffix}", n)
+        values = _signal(collected, f"{base}/{suffix}", n)
+        return None if values is None else values[:, 0]
 
     t = get("t")
     if t is None:
         return None
     arrays: dict[str, Array] = {}
-    for name in _VECTOR_FIELDS:
+    for name in V1_VECTOR_FIELDS:
         cols = [get(f"joint_{i}/{name}") for i in (1, 2, 3)]
         if any(c is None for c in cols):
             return None
         arrays[name] = np.stack(cols, axis=1).reshape(n, 3)  # type: ignore[arg-type]
     gains = np.zeros((n, 3, 3))
     for i in range(3):
-        for k, gain in enumerate(_GAIN_NAMES):
+        for k, gain in enumerate(GAIN_NAMES):
             col = get(f"joint_{i + 1}/{gain}")
             if col is None:
                 return None
             gains[:, i, k] = col
     disturbance = np.zeros((n, 9))
-    for k, part in enumerate(_DISTURBANCE_PARTS):
+    for k, part in enumerate(V1_DISTURBANCE_PARTS):
         col = get(f"disturbance/{part}")
         if col is None:
             return None
         disturbance[:, k] = col
     p, p_d = np.zeros((n, 3)), np.zeros((n, 3))
-    for k, axis in enumerate(_AXES):
+    for k, axis in enumerate(AXES):
         cp, cd = get(f"cartesian/{axis}/p"), get(f"cartesian/{axis}/p_d")
         if cp is None or cd is None:
             return None
@@ -266,6 +283,19 @@ def _run_signals(collected: _Collected, run: dict[str, Any]) -> RunSignals | Non
     loop = get("loop_closure")
     if loop is None:
         return None
+    return _signals(run, t, gains, disturbance, p, p_d, loop, arrays)
+
+
+def _signals(
+    run: dict[str, Any],
+    t: Array,
+    gains: Array,
+    disturbance: Array,
+    p: Array,
+    p_d: Array,
+    loop: Array,
+    arrays: dict[str, Array],
+) -> RunSignals:
     status = run.get("status", "complete")
     return RunSignals(
         controller=str(run["controller"]),
@@ -279,6 +309,49 @@ def _run_signals(collected: _Collected, run: dict[str, Any]) -> RunSignals | Non
         message=str(run.get("message", "")),
         **arrays,
     )
+
+
+def _run_signals_v2(collected: _Collected, run: dict[str, Any]) -> RunSignals | None:
+    """A version 2 run (see layout.GROUPS): its own groups, the shared reference's first n
+    rows, constants from the header. None if any group is missing or incomplete."""
+    base = run_entity(str(run["entity"]))
+    n = int(run["n"])
+    shared = run.get("reference") == "shared"
+    constant = run.get("constant") or {}
+
+    def get(group: str) -> Array | None:
+        k = len(GROUPS[group])
+        if group in constant:
+            row = np.asarray(constant[group], dtype=np.float64)
+            return np.tile(row, (n, 1)) if row.shape == (k,) else None
+        if n == 0:
+            return np.zeros((0, k))
+        if group == "reference" and shared:
+            values = _signal(collected, SHARED_REFERENCE, n, prefix=True)
+        else:
+            values = _signal(collected, f"{base}/{group}", n)
+        return values if values is not None and values.shape == (n, k) else None
+
+    got: dict[str, Array] = {}
+    for group in GROUPS:
+        if group == "tau_command" and run.get("tau_command") == "tau":
+            continue
+        values = get(group)
+        if values is None:
+            return None
+        got[group] = values
+    ref, joints, cart = got["reference"], got["joints"], got["cartesian"]
+    arrays = {
+        "q_d": ref[:, 1:4], "qdot_d": ref[:, 4:7], "qddot_d": ref[:, 7:10],
+        "q": joints[:, 0:3], "qdot": joints[:, 6:9], "qddot": joints[:, 9:12],
+        "tau": joints[:, 12:15],
+    }  # fmt: skip
+    arrays["tau_command"] = got.get("tau_command", arrays["tau"])
+    arrays = {k: np.ascontiguousarray(v) for k, v in arrays.items()}
+    gains = np.ascontiguousarray(got["gains"].reshape(n, 3, 3).transpose(0, 2, 1))
+    disturbance = np.concatenate([got[g] for g in GROUPS if g.startswith("disturbance/")], axis=1)
+    return _signals(run, ref[:, 0].copy(), gains, disturbance, np.ascontiguousarray(cart[:, 0:3]),
+                    np.ascontiguousarray(ref[:, 10:13]), cart[:, 4].copy(), arrays)  # fmt: skip
 
 
 def _property(collected: _Collected, path: Path, name: str) -> Any:
@@ -307,17 +380,19 @@ def read_recording(path: Path) -> RecordingContents:
     header = _property(collected, path, "delta_sim")
     if not isinstance(header, dict) or header.get("format") != FORMAT:
         raise RecordingError(f"{path}: not a delta_sim recording")
-    if header.get("version") != FORMAT_VERSION:
+    version = header.get("version")
+    if version not in READABLE_VERSIONS:
         raise RecordingError(
-            f"{path}: recording format version {header.get('version')!r}, "
-            f"this reader knows version {FORMAT_VERSION}"
+            f"{path}: recording format version {version!r}, this reader knows versions "
+            f"{', '.join(map(str, READABLE_VERSIONS))} (writes {FORMAT_VERSION})"
         )
+    read_run = _run_signals_v1 if version == 1 else _run_signals_v2
     scenario = _property(collected, path, "scenario")
     metrics = _property(collected, path, "metrics")
     runs: dict[str, RunSignals] = {}
     missing: list[str] = []
     for run in header.get("runs", []):
-        signals = _run_signals(collected, run)
+        signals = read_run(collected, run)
         if signals is None:
             missing.append(str(run["controller"]))
         else:

@@ -22,21 +22,22 @@ from numpy.typing import NDArray
 from rerun.error_utils import catch_and_log_exceptions
 
 from delta_sim._types import Array
-from delta_sim.recording.blueprint import make_blueprint
+from delta_sim.recording.blueprint import ViewData, make_blueprint
 from delta_sim.recording.geometry import _geom_archetypes, _xyzw
 from delta_sim.recording.layout import (
-    _DESIRED_COLOR,
-    _PALETTE,
     APPLICATION_ID,
     FORMAT,
     FORMAT_VERSION,
+    GROUPS,
+    REFERENCE,
+    SHARED_REFERENCE,
     TIMELINE,
+    RunPlan,
     _entity_parts,
-    _scalar_entities,
-    _series_style,
-    run_entity,
+    plan_runs,
 )
 from delta_sim.simulation import RunResult
+from delta_sim.style import DESIRED_RGB, JOINT_RGB, LIMIT_RGB, RunStyle, run_styles
 
 __all__ = ["write_recording"]
 
@@ -70,10 +71,20 @@ def _ns(t: Array) -> NDArray[np.timedelta64]:
 def _check_result(result: RunResult) -> int:
     n = len(result.t)
     shapes = {
-        "q": (n, 3), "q_d": (n, 3), "qdot": (n, 3), "qdot_d": (n, 3), "qddot": (n, 3),
-        "qddot_d": (n, 3), "tau": (n, 3), "tau_command": (n, 3), "gains": (n, 3, 3),
-        "disturbance": (n, 9), "p": (n, 3), "p_d": (n, 3), "loop_closure": (n,),
-    }  # fmt: skip
+        "q": (n, 3),
+        "q_d": (n, 3),
+        "qdot": (n, 3),
+        "qdot_d": (n, 3),
+        "qddot": (n, 3),
+        "qddot_d": (n, 3),
+        "tau": (n, 3),
+        "tau_command": (n, 3),
+        "gains": (n, 3, 3),
+        "disturbance": (n, 9),
+        "p": (n, 3),
+        "p_d": (n, 3),
+        "loop_closure": (n,),
+    }
     for name, shape in shapes.items():
         got = np.shape(getattr(result, name))
         if got != shape:
@@ -92,38 +103,89 @@ def _check_result(result: RunResult) -> int:
     return n
 
 
+def _default_style(label: str, group: str, rgb: tuple[int, int, int]) -> rr.SeriesLines:
+    """The style an entity has outside the blueprint's views (e.g. dragged into a new view):
+    joint colours in turn, each scalar named after the run."""
+    names = GROUPS[group]
+    colors = [JOINT_RGB[k % 3] for k in range(len(names))] if len(names) > 1 else [rgb]
+    return rr.SeriesLines(names=[f"{label}: {n}" for n in names], colors=colors, widths=1.5)
+
+
+def _send_series(
+    rec: rr.RecordingStream,
+    path: str,
+    values: Array,
+    time: list[rr.TimeColumn],
+    style: rr.SeriesLines,
+) -> None:
+    rec.log(path, style, static=True, strict=True)
+    rec.send_columns(
+        path,
+        indexes=time,
+        columns=rr.Scalars.columns(scalars=np.ascontiguousarray(values, dtype=np.float64)),
+        strict=True,
+    )
+
+
+def _log_reference(rec: rr.RecordingStream, reference: Array) -> None:
+    """The shared reference: reference/signals (t, q_d, qdot_d, qddot_d, p_d) and the path."""
+    time = [rr.TimeColumn(TIMELINE, duration=_ns(reference[:, 0]))]
+    style = _default_style("reference", "reference", DESIRED_RGB)
+    _send_series(rec, SHARED_REFERENCE, reference, time, style)
+    path = reference[:, 10:13].astype(np.float32)
+    rec.log(
+        f"{REFERENCE}/path",
+        rr.LineStrips3D([path], colors=DESIRED_RGB, radii=0.0008),
+        static=True,
+        strict=True,
+    )
+
+
+def _log_limits(rec: rr.RecordingStream, t: Array, torque_limit: float | None) -> None:
+    """The actuator limit +-L (N.m) as two horizontal lines (first and last instant only)."""
+    if torque_limit is None or len(t) == 0:
+        return
+    ends = np.array([t[0], t[-1]])
+    style = rr.SeriesLines(names=["+limit", "-limit"], colors=[LIMIT_RGB] * 2, widths=1.0)
+    values = np.array([[torque_limit, -torque_limit]] * 2, dtype=np.float64)
+    _send_series(rec, "limits/torque", values, [rr.TimeColumn(TIMELINE, duration=_ns(ends))], style)
+
+
 def _log_run(
     rec: rr.RecordingStream,
     result: RunResult,
-    part: str,
-    color: tuple[int, int, int],
+    plan: RunPlan,
+    style: RunStyle,
     model: mujoco.MjModel,
 ) -> None:
-    base = run_entity(part)
+    base = plan.entity
     n = len(result.t)
-    name = result.controller
-    text = result.status if not result.message else f"{result.status}: {result.message}"
-    rec.log(f"{base}/status", rr.TextDocument(text), static=True, strict=True)
+    rec.log(
+        f"{base}/status",
+        rr.TextDocument(_status_markdown(style, result, plan), media_type="text/markdown"),
+        static=True,
+        strict=True,
+    )
     if n:
         time = [rr.TimeColumn(TIMELINE, duration=_ns(result.t))]
-        for suffix, values in _scalar_entities(result):
-            path = f"{base}/{suffix}"
-            rec.log(path, _series_style(name, suffix, color), static=True, strict=True)
-            rec.send_columns(
-                path,
-                indexes=time,
-                columns=rr.Scalars.columns(scalars=np.ascontiguousarray(values, dtype=np.float64)),
+        for suffix, values in plan.series.items():
+            _send_series(
+                rec,
+                f"{base}/{suffix}",
+                values,
+                time,
+                _default_style(style.label, suffix, style.rgb),
+            )
+        if not plan.shared_reference:
+            rec.log(
+                f"{base}/path/desired",
+                rr.LineStrips3D([result.p_d.astype(np.float32)], colors=DESIRED_RGB, radii=0.0008),
+                static=True,
                 strict=True,
             )
         rec.log(
-            f"{base}/path/desired",
-            rr.LineStrips3D([result.p_d.astype(np.float32)], colors=_DESIRED_COLOR, radii=0.0008),
-            static=True,
-            strict=True,
-        )
-        rec.log(
             f"{base}/path/actual",
-            rr.LineStrips3D([result.p.astype(np.float32)], colors=color, radii=0.001),
+            rr.LineStrips3D([result.p.astype(np.float32)], colors=style.rgb, radii=0.001),
             static=True,
             strict=True,
         )
@@ -159,6 +221,66 @@ def _log_run(
             )
 
 
+def _status_markdown(style: RunStyle, result: RunResult, plan: RunPlan) -> str:
+    """The run's status, message and the series stored as constants (what they hold)."""
+    mark = "complete" if result.status == "complete" else "**DIVERGED**"
+    lines = [f"### {style.label} (`{result.controller}`): {mark}"]
+    if len(result.t):
+        lines.append(f"{len(result.t)} samples, t = {result.t[0]:g} to {result.t[-1]:g} s")
+    if result.message:
+        lines.append(result.message)
+    constant = [
+        f"- {group}: "
+        + ", ".join(f"{name} = {value:g}" for name, value in zip(GROUPS[group], row, strict=True))
+        for group, row in plan.constant.items()
+    ]
+    if plan.tau_command_is_tau:
+        constant.append("- tau_command = tau (never saturated)")
+    if constant:
+        lines.append(
+            "Constant over the run (stored as values, not series):\n\n" + "\n".join(constant)
+        )
+    return "\n\n".join(lines)
+
+
+def _summary_markdown(
+    scenario_name: str, metrics: dict[str, Any], styles: dict[str, RunStyle]
+) -> str:
+    """A table of every run: status and IAE per joint (the paper's beside it when known)."""
+    rows = metrics.get("runs", []) if isinstance(metrics, dict) else []
+    lines = [f"## {scenario_name}", ""]
+    if not rows:
+        return "\n".join([*lines, "(no metrics stored)"])
+    lines += [
+        "| run | status | IAE 1 | IAE 2 | IAE 3 | IAE sum | max abs e (rad) | peak tau (N.m) |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for row in rows:
+        if not isinstance(row, dict):
+            continue
+        name = str(row.get("controller", ""))
+        label = styles[name].label if name in styles else name
+        iae = row.get("iae_rad") or [float("nan")] * 3
+        status = str(row.get("status", ""))
+        cells = [
+            f"{label} (`{name}`)",
+            status if status == "complete" else f"**{status}**",
+            *(f"{x:.4f}" for x in iae),
+            f"{sum(iae):.4f}",
+            f"{max(row.get('max_abs_error_rad') or [float('nan')]):.3g}",
+            f"{max(row.get('peak_torque_nm') or [float('nan')]):.3g}",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "IAE in rad s (Eq. 36; the paper labels it rad)."]
+    return "\n".join(lines)
+
+
+def _torque_limit(scenario: dict[str, Any]) -> float | None:
+    plant = scenario.get("plant") if isinstance(scenario, dict) else None
+    limit = plant.get("torque_limit") if isinstance(plant, dict) else None
+    return float(limit) if isinstance(limit, int | float) and limit > 0 else None
+
+
 def _log_recording(
     rec: rr.RecordingStream,
     scenario_name: str,
@@ -168,20 +290,28 @@ def _log_recording(
     model: mujoco.MjModel,
 ) -> None:
     """Log a whole scenario into rec (any sink). Properties go first and are flushed, so a cut
-    file still says what it is."""
-    parts = _entity_parts([r.controller for r in results])
+    file still says what it is; then the shared reference, then run after run."""
+    reference, plans = plan_runs(results)
+    scenario = json.loads(scenario_json)
+    styles = run_styles([r.controller for r in results], scenario)
     runs = [
         {
             "controller": r.controller,
-            "entity": parts[r.controller],
+            "entity": plan.part,
             "status": r.status,
             "message": r.message,
             "n": len(r.t),
             "n_pose": len(r.pose_t),
+            **plan.header(),
         }
-        for r in results
+        for r, plan in zip(results, plans, strict=True)
     ]
-    header = {"format": FORMAT, "version": FORMAT_VERSION, "runs": runs}
+    header = {
+        "format": FORMAT,
+        "version": FORMAT_VERSION,
+        "reference_n": 0 if reference is None else len(reference),
+        "runs": runs,
+    }
     # Strict: a misuse of the Rerun API raises instead of being logged as a warning, so a
     # failed write never produces a silently incomplete file.
     with catch_and_log_exceptions(context="delta_sim.recording", strict=True):
@@ -190,22 +320,49 @@ def _log_recording(
         rec.send_property("scenario", rr.AnyValues(json=scenario_json))
         rec.send_property("metrics", rr.AnyValues(json=metrics_json))
         rec.flush()
+        summary = _summary_markdown(scenario_name, json.loads(metrics_json), styles)
+        rec.log(
+            "summary",
+            rr.TextDocument(summary, media_type="text/markdown"),
+            static=True,
+            strict=True,
+        )
         # Geoms of the world body itself (none in this model) are static world geometry.
         for child, archetype in _geom_archetypes(model, 0):
             rec.log(f"world/{child}", archetype, static=True, strict=True)
-        for k, result in enumerate(results):
-            _log_run(rec, result, parts[result.controller], _PALETTE[k % len(_PALETTE)], model)
+        longest = max(results, key=lambda r: len(r.t), default=None)
+        if reference is not None:
+            _log_reference(rec, reference)
+        if longest is not None:
+            _log_limits(rec, longest.t, _torque_limit(scenario))
+        for result, plan in zip(results, plans, strict=True):
+            _log_run(rec, result, plan, styles[result.controller], model)
         rec.flush()
 
 
-def _fuzzy_runs(results: Sequence[RunResult]) -> list[str]:
-    """Runs whose gains are scheduled: named fuzzy*, or with gains that change over time."""
-    out = []
-    for r in results:
-        varying = len(r.gains) > 1 and bool(np.any(np.ptp(r.gains, axis=0) > 0))
-        if "fuzzy" in r.controller.lower() or varying:
-            out.append(r.controller)
-    return out
+def _view_data(
+    results: Sequence[RunResult],
+    reference: Array | None,
+    plans: Sequence[RunPlan],
+    torque_limit: float | None,
+) -> ViewData:
+    """What the blueprint places legends and frames the 3D views with (the logged series)."""
+    series: dict[str, tuple[Array, Array]] = {}
+    for r, plan in zip(results, plans, strict=True):
+        for suffix, values in plan.series.items():
+            series[f"{plan.entity}/{suffix}"] = (r.t, values)
+    if reference is not None:
+        series[SHARED_REFERENCE] = (reference[:, 0], reference)
+    longest = max(results, key=lambda r: len(r.t), default=None)
+    if longest is not None and len(longest.t) and torque_limit is not None:
+        ends = np.array([longest.t[0], longest.t[-1]])
+        series["limits/torque"] = (ends, np.array([[torque_limit, -torque_limit]] * 2))
+    points = [r.body_pos.reshape(-1, 3) for r in results] + [r.p for r in results]
+    points += [r.p_d for r in results]
+    stacked = np.concatenate([np.asarray(x, dtype=float).reshape(-1, 3) for x in points])
+    stacked = stacked[np.all(np.isfinite(stacked), axis=1)]
+    bounds = (stacked.min(axis=0), stacked.max(axis=0)) if len(stacked) else None
+    return ViewData(plans=plans, series=series, bounds=bounds)
 
 
 def write_recording(
@@ -234,7 +391,10 @@ def write_recording(
                 raise ValueError(f"run {r.controller!r}: body {body_name!r} is not in the model")
     scenario_json = _to_json(scenario, "scenario")
     metrics_json = _to_json(metrics, "metrics")
-    blueprint = make_blueprint(names, _fuzzy_runs(results))
+    reference, plans = plan_runs(results)
+    data = _view_data(results, reference, plans, _torque_limit(scenario))
+    status = {r.controller: (r.status, float(r.t[-1]) if len(r.t) else None) for r in results}
+    blueprint = make_blueprint(names, scenario=scenario, data=data, status=status)
 
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
