@@ -197,3 +197,31 @@ def test_metrics_json_is_not_mistaken_for_a_recording(recorded, tmp_path) -> Non
     metrics = recorded.with_suffix(".metrics.json")
     assert json.loads(metrics.read_text())["runs"]
     assert main(["plot", str(metrics), "--out", str(tmp_path / "f")]) == 5
+
+
+def test_readme_shows_the_figures_plot_renders() -> None:
+    """The README's Table IV section shows Fig. 8 and Fig. 9 (committed, small) and says how to
+    regenerate them with `plot`."""
+    readme = (ROOT / "README.md").read_text()
+    for name in ("fig8", "fig9"):
+        image = ROOT / "docs" / "figures" / f"{name}.png"
+        assert f"](docs/figures/{name}.png)" in readme
+        assert image.read_bytes()[:4] == b"\x89PNG"
+        assert image.stat().st_size < 300_000
+    assert "plot runs/disturbance.rrd --out docs/figures --only fig8 fig9" in readme
+
+
+@pytest.mark.parametrize(
+    "scenario", sorted((ROOT / "scenarios").glob("*.yaml")), ids=lambda p: p.stem
+)
+def test_plot_works_on_every_shipped_scenario(scenario, tmp_path) -> None:
+    args = ["run", str(scenario), "--out", str(tmp_path), "--duration", "0.3", "--no-progress"]
+    assert main([*args, "--plot"]) in (0, 1)  # 1: a run diverged, its figures still drawn
+    contents = read_recording(tmp_path / f"{scenario.stem}.rrd")
+    lines = _lines(fig8(contents))
+    for name, run in contents.runs.items():
+        _assert_line(lines[f"{name}:q:1"], run.t, run.q[:, 0])
+    figures = tmp_path / f"{scenario.stem}_figures"
+    assert sorted(f.name for f in figures.iterdir()) == sorted(
+        f"{n}.png" for n in RECORDING_FIGURES
+    )
