@@ -44,6 +44,8 @@ _CORNERS = (
     rrb.Corner2D.LeftTop,
     rrb.Corner2D.LeftBottom,
 )
+_LEGEND_ROWS_IN_A_QUARTER = 7
+"""Legend entries that fit a plot a quarter of a 1080-pixel screen high (about 17 px each)."""
 _UNITS = {"q": "rad", "qdot": "rad/s", "qddot": "rad/s²", "tau": "N·m"}
 _GAIN_TITLES = {"kp": ("K_P", "1/s²"), "ki": ("K_I", "1/s³"), "kd": ("K_D", "1/s")}
 
@@ -232,6 +234,7 @@ def make_blueprint(
     grey: _RGB = (200, 200, 200)
     joints = (1, 2, 3)
 
+    compact = len(shown) + 2 <= _LEGEND_ROWS_IN_A_QUARTER
     # Fig. 7: one view per quantity and joint, every run (colour of its kind), reference under.
     fig7_views = []
     for sig in ("q", "qdot", "qddot", "tau"):
@@ -242,11 +245,23 @@ def make_blueprint(
                 else desired_entries(shown, [f"{sig}_d {j}"], ["desired"], [grey])
             )
             entries += [run_entry(p, "joints", [f"{sig} {j}"]) for p in shown]
-            # One legend per row (colours are those of the controller kinds throughout).
+            # One legend per row (colours are those of the controller kinds throughout), or,
+            # when it would not fit a quarter of the height, one full-height legend beside.
             fig7_views.append(
-                _series_view(f"{sig} {j} ({_UNITS[sig]})", entries, series, legend=j == 3)
+                _series_view(
+                    f"{sig} {j} ({_UNITS[sig]})", entries, series, legend=j == 3 and compact
+                )
             )
-    fig7 = rrb.Grid(contents=fig7_views, grid_columns=3, name="Fig. 7 joint motion")
+    fig7: rrb.Container = rrb.Grid(contents=fig7_views, grid_columns=3)
+    if compact:
+        fig7 = rrb.Grid(contents=fig7_views, grid_columns=3, name="Fig. 7 joint motion")
+    else:
+        entries = [
+            *desired_entries(shown, ["q_d 1"], ["desired"], [grey]),
+            *(run_entry(p, "joints", ["q 1"]) for p in shown),
+        ]
+        side = _series_view("legend (q 1, rad)", entries, series)
+        fig7 = rrb.Horizontal(fig7, side, column_shares=[6, 1], name="Fig. 7 joint motion")
 
     # Fig. 8: per run, q against q_d (per-joint colours, desired light and wide) and e.
     columns = max(1, min(4, len(order)))

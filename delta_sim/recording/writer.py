@@ -244,16 +244,25 @@ def _status_markdown(style: RunStyle, result: RunResult, plan: RunPlan) -> str:
 
 
 def _summary_markdown(
-    scenario_name: str, metrics: dict[str, Any], styles: dict[str, RunStyle]
+    scenario_name: str,
+    metrics: dict[str, Any],
+    styles: dict[str, RunStyle],
+    scenario: dict[str, Any],
 ) -> str:
-    """A table of every run: status and IAE per joint (the paper's beside it when known)."""
+    """A table of every run: status and IAE per joint (the paper's sum beside it when known)."""
     rows = metrics.get("runs", []) if isinstance(metrics, dict) else []
+    paper = {
+        str(c.get("name")): c["reference_iae_rad"]
+        for c in scenario.get("controllers", []) or []
+        if isinstance(c, dict) and c.get("reference_iae_rad")
+    }
     lines = [f"## {scenario_name}", ""]
     if not rows:
         return "\n".join([*lines, "(no metrics stored)"])
     lines += [
-        "| run | status | IAE 1 | IAE 2 | IAE 3 | IAE sum | max abs e (rad) | peak tau (N.m) |",
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| run | status | IAE 1 | IAE 2 | IAE 3 | IAE sum | paper sum | max abs e (rad) "
+        "| peak tau (N.m) |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for row in rows:
         if not isinstance(row, dict):
@@ -267,11 +276,12 @@ def _summary_markdown(
             status if status == "complete" else f"**{status}**",
             *(f"{x:.4f}" for x in iae),
             f"{sum(iae):.4f}",
+            f"{sum(paper[name]):.4f}" if name in paper else "",
             f"{max(row.get('max_abs_error_rad') or [float('nan')]):.3g}",
             f"{max(row.get('peak_torque_nm') or [float('nan')]):.3g}",
         ]
         lines.append("| " + " | ".join(cells) + " |")
-    lines += ["", "IAE in rad s (Eq. 36; the paper labels it rad)."]
+    lines += ["", "IAE in rad s (Eq. 36; the paper labels it rad); paper: Table IV."]
     return "\n".join(lines)
 
 
@@ -320,7 +330,7 @@ def _log_recording(
         rec.send_property("scenario", rr.AnyValues(json=scenario_json))
         rec.send_property("metrics", rr.AnyValues(json=metrics_json))
         rec.flush()
-        summary = _summary_markdown(scenario_name, json.loads(metrics_json), styles)
+        summary = _summary_markdown(scenario_name, json.loads(metrics_json), styles, scenario)
         rec.log(
             "summary",
             rr.TextDocument(summary, media_type="text/markdown"),
