@@ -619,3 +619,19 @@ def test_rerun_itself_verifies_the_file(written) -> None:
     )
     assert proc.returncode == 0, proc.stderr
     assert "verified without error" in proc.stdout + proc.stderr
+
+
+def test_legends_go_to_a_corner_the_data_leave_empty() -> None:
+    """A rising diagonal fills the left-bottom and right-top corners, a falling one the others:
+    the legend goes to a corner the curve does not pass through."""
+    from delta_sim.recording.blueprint import _Entry, _quiet_corner
+
+    t = np.linspace(0.0, 4.0, 2001)
+    entry = _Entry("runs/1_pd/joints", ["PD"], [(0, 0, 255)], [1.5])
+    rising = _quiet_corner([entry], {entry.path: (t, t[:, None])})
+    falling = _quiet_corner([entry], {entry.path: (t, -t[:, None])})
+    assert rising in (rrb.Corner2D.RightBottom, rrb.Corner2D.LeftTop)
+    assert falling in (rrb.Corner2D.RightTop, rrb.Corner2D.LeftBottom)
+    high_right = np.where(t > 3.0, 1.0, 0.0)  # data only along the bottom and the right top
+    corner = _quiet_corner([entry], {entry.path: (t, high_right[:, None])})
+    assert corner == rrb.Corner2D.LeftTop
