@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from delta_sim.cli import EXIT_CODES, main
-from delta_sim.recording import read_recording
+from delta_sim.recording import RecordingError, read_recording
 
 ROOT = Path(__file__).parent.parent
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.yaml"))
@@ -125,12 +125,17 @@ def test_inspect_of_a_cut_recording_says_which_runs_are_missing(tmp_path, capsys
     assert main(["run", str(scenario), "--out", str(tmp_path), "--duration", "0.2"]) == 0
     data = (tmp_path / "disturbance.rrd").read_bytes()
     seen_missing = set()
-    for fraction in (0.5, 0.99):
+    for fraction in [k / 20 for k in range(2, 20)] + [0.99]:
         cut = tmp_path / f"cut_{fraction}.rrd"
         cut.write_bytes(data[: int(len(data) * fraction)])
         capsys.readouterr()
-        contents = read_recording(cut)  # what the file holds, read independently of the CLI
+        try:  # what the file holds, read independently of the CLI
+            contents = read_recording(cut)
+        except RecordingError:
+            continue
         assert not contents.complete
+        if not contents.runs:
+            continue
         assert main(["inspect", str(cut), "--no-scenario"]) == 0
         err = capsys.readouterr().err
         assert "unknown" not in err, err
