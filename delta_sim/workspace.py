@@ -1,0 +1,734 @@
+"""Workspace, singularity and dexterity analysis of the 3-RRPaR robot on a 3D grid.
+
+Definitions (every number in workspace.json follows them):
+
+- reachable: a platform position p below the base plane (z < 0) for which the IK of every limb
+  has a real solution (Eqs. 4 and 7: |c_iy| < b and |k_i| <= 1). It does not depend on the
+  branch. Its boundary is exactly the inverse-singularity locus (det B = 0): there a limb is
+  stretched or folded (q2i = 0 or pi) or its rod lies along y_i; both make u_i . (a_i x b_i) = 0.
+- assembly mode: det A (Eq. 13, rows b_i) changes sign where the platform crosses the plane of
+  the three sphere centres B_i - h x_i, i.e. where the two forward-kinematics solutions meet.
+  Points with the sign of the home pose are the ones the mechanism reaches without passing a
+  direct singularity; forward_kinematics(q, "below") returns them.
+- usable: reachable, in the home assembly mode, both singularity measures of
+  kinematics.singularity at least `margin` (the measure check_reference uses), actuated angles
+  inside the optional joint limits, and connected to the home pose on the grid.
+- largest box / cylinder: centred on the z axis; "inside" means that every grid point of the
+  closed box (or of the closed upright cylinder) is usable, so the reported sizes are the grid's
+  conservative ones (the true largest shape is at most one grid step larger).
+- condition number kappa = sigma_max(J) / sigma_min(J) of J = B^-1 A (Eq. 14, every entry in
+  rad/m, so kappa is unit-free); global conditioning index GCI = mean of 1/kappa over the usable
+  volume (Gosselin and Angeles, 1991).
+- force capability: the radius (N) of the largest ball of platform forces F, centred on zero,
+  that the actuators can exert on the environment while also holding the robot and payload
+  against gravity: at zero velocity tau = J^-T F + G(q) with |tau_i| <= tau_max. That is the
+  minimum over directions of the largest force in that direction; per joint face it is
+  (tau_max - |G_i|) / |(J^-T)_i|, 0 where gravity alone saturates a joint.
+- acceleration capability: the same for platform accelerations a (m/s^2) from rest, with
+  tau = M(q) J a + G(q) (Eq. 26 at zero velocity, qddot = J a).
+
+Grids are cell-centred; volumes are (number of points) x (cell volume), with the grid-convergence
+error estimated as the difference between the grid and one with half the points per axis.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from delta_sim import dynamics, kinematics
+from delta_sim._types import Array
+from delta_sim.kinematics import Branch
+from delta_sim.mjcf import HOME_POSITION
+from delta_sim.params import Geometry, RobotParams
+from delta_sim.trajectory import Trajectory
+
+__all__ = [
+    "SYMMETRIC_PHI",
+    "BoxRegion",
+    "CylinderRegion",
+    "Grid",
+    "Maps",
+    "SingularityLoci",
+    "TrajectoryReport",
+    "WorkspaceAnalysis",
+    "WorkspaceSpec",
+    "analyse",
+    "capability",
+    "distance_to",
+    "evaluate",
+    "grid_for",
+    "largest_box",
+    "largest_cylinder",
+    "reachable",
+    "singularity_loci",
+    "symmetric",
+    "trajectory_report",
+    "usable_region",
+    "volume",
+]
+
+SYMMETRIC_PHI = (0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0)
+_BISECTIONS = 30
+
+
+@dataclass(frozen=True)
+class WorkspaceSpec:
+    """The robot and the conditions of the analysis.
+
+    torque_limit (N.m) per actuator; payload (kg) on the platform; margin: the smallest
+    singularity measure (kinematics.singularity, in [0, 1]) a usable point may have;
+    joint_limits: (low, high) of every actuated angle q1i (rad), None for none.
+    """
+
+    params: RobotParams = field(default_factory=RobotParams)
+    branch: Branch | tuple[Branch, Branch, Branch] = "out"
+    torque_limit: float = 10.0
+    payload: float = 0.0
+    margin: float = 0.1
+    joint_limits: tuple[float, float] | None = None
+    name: str = "paper"
+
+    def __post_init__(self) -> None:
+        kinematics.branch_signs(self.branch)
+        if not (math.isfinite(self.torque_limit) and self.torque_limit > 0):
+            raise ValueError(f"torque_limit must be positive (N.m), got {self.torque_limit!r}")
+        if not (math.isfinite(self.payload) and self.payload >= 0):
+            raise ValueError(f"payload must be a non-negative mass (kg), got {self.payload!r}")
+        if not (0.0 <= self.margin < 1.0):
+            raise ValueError(f"margin must be in [0, 1), got {self.margin!r}")
+        if self.joint_limits is not None and not self.joint_limits[0] < self.joint_limits[1]:
+            raise ValueError(
+                f"joint_limits must be (low, high) with low < high (rad), got {self.joint_limits!r}"
+            )
+
+    @property
+    def loaded(self) -> RobotParams:
+        """The robot with the payload on its platform (the dynamics of the maps)."""
+        return self.params.with_payload(self.payload)
+
+
+def symmetric(spec: WorkspaceSpec) -> WorkspaceSpec:
+    """The same robot and conditions with a Delta robot's phi = 0, 120, 240 degrees."""
+    geometry = replace(spec.params.geometry, phi=SYMMETRIC_PHI)
+    return replace(spec, params=replace(spec.params, geometry=geometry), name="symmetric")
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A cell-centred grid: x, y, z are the point coordinates along each axis (m)."""
+
+    x: Array
+    y: Array
+    z: Array
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return (self.x.size, self.y.size, self.z.size)
+
+    @property
+    def spacing(self) -> Array:
+        """Cell sizes along x, y, z (m)."""
+        return np.array([self.x[1] - self.x[0], self.y[1] - self.y[0], self.z[1] - self.z[0]])
+
+    @property
+    def cell_volume(self) -> float:
+        """m^3."""
+        return float(np.prod(self.spacing))
+
+    def points(self) -> Array:
+        """All points, shape (nx, ny, nz, 3), m."""
+        return np.stack(np.meshgrid(self.x, self.y, self.z, indexing="ij"), axis=-1)
+
+    @staticmethod
+    def over(low: ArrayLike, high: ArrayLike, shape: Sequence[int]) -> Grid:
+        """The cell-centred grid of shape cells over the box [low, high] (m)."""
+        low, high = np.asarray(low, float), np.asarray(high, float)
+        axes = [
+            lo + (np.arange(n) + 0.5) * (hi - lo) / n
+            for lo, hi, n in zip(low, high, shape, strict=True)
+        ]
+        return Grid(*axes)
+
+    def bounds(self) -> tuple[Array, Array]:
+        """The box the cells cover (m)."""
+        half = 0.5 * self.spacing
+        low = np.array([self.x[0], self.y[0], self.z[0]]) - half
+        high = np.array([self.x[-1], self.y[-1], self.z[-1]]) + half
+        return low, high
+
+
+def reachable(p: ArrayLike, geometry: Geometry) -> Array:
+    """True where every limb's IK has a real solution and p is below the base plane (Eqs. 3-7).
+
+    The same conditions under which kinematics.inverse_kinematics raises UnreachableError,
+    evaluated without raising so that a grid can be masked; shape p.shape[:-1].
+    """
+    p = np.asarray(p, dtype=float)
+    rot = kinematics.limb_rotations(geometry)
+    c = np.einsum("lji,...j->...li", rot, p)
+    c[..., 0] += geometry.h - geometry.r
+    a, b = geometry.a, geometry.b
+    ratio = c[..., 1] / b
+    inside = np.abs(ratio) < 1.0
+    b_eff = b * np.sqrt(np.clip(1.0 - ratio**2, 0.0, None))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = (np.sum(c * c, axis=-1) - a**2 - b**2) / (2.0 * a * b_eff)
+    inside &= np.abs(k) <= 1.0
+    return np.all(inside, axis=-1) & (p[..., 2] < 0.0)
+
+
+def grid_for(geometry: Geometry, shape: Sequence[int], coarse: int = 40) -> Grid:
+    """A grid of `shape` points over the reachable set's bounding box (plus one coarse cell).
+
+    The box comes from a coarse scan of the a-priori bound |C_i - A_i| <= a + b below z = 0.
+    """
+    reach = geometry.a + geometry.b
+    side = reach + abs(geometry.r - geometry.h)
+    scan = Grid.over((-side, -side, -reach), (side, side, 0.0), (coarse, coarse, coarse))
+    mask = reachable(scan.points(), geometry)
+    if not mask.any():
+        raise ValueError("the robot reaches no point below its base plane")
+    pts = scan.points()[mask]
+    pad = scan.spacing
+    low = np.maximum(pts.min(axis=0) - pad, (-side, -side, -reach))
+    high = np.minimum(pts.max(axis=0) + pad, (side, side, 0.0))
+    return Grid.over(low, high, shape)
+
+
+@dataclass(frozen=True)
+class Maps:
+    """Every measure at a set of points (shape (...) of the points); NaN where not defined.
+
+    reachable, home_mode, within_limits: booleans. inverse, direct: kinematics.singularity
+    measures; det_a: det A (m^3); condition: kappa(J); force (N), acceleration (m/s^2): the
+    capabilities of the module docstring (NaN outside the home assembly mode); q: actuated
+    angles (rad).
+    """
+
+    reachable: Array
+    home_mode: Array
+    within_limits: Array
+    inverse: Array
+    direct: Array
+    det_a: Array
+    condition: Array
+    force: Array
+    acceleration: Array
+    q: Array
+
+    def usable_pointwise(self, margin: float) -> Array:
+        """Every pointwise condition of "usable" (connectivity is the grid's business)."""
+        with np.errstate(invalid="ignore"):
+            clear = np.fmin(self.inverse, self.direct) >= margin
+        return self.reachable & self.home_mode & self.within_limits & clear
+
+
+def _home_sign(spec: WorkspaceSpec) -> float:
+    home = np.asarray(HOME_POSITION)
+    g = spec.params.geometry
+    a_mat, _ = kinematics.jacobian_factors(
+        kinematics.actuated_angles(home, g, spec.branch), home, g
+    )
+    return float(np.sign(np.linalg.det(a_mat)))
+
+
+def capability(q: ArrayLike, p: ArrayLike, spec: WorkspaceSpec) -> tuple[Array, Array]:
+    """Force (N) and acceleration (m/s^2) capability at (q, p) in the home assembly mode.
+
+    Inscribed-ball radii of the polytopes {F : |J^-T F + G|_i <= tau_max} and
+    {a : |M J a + G|_i <= tau_max} (module docstring); G and M from dynamics (Eq. 26) with the
+    payload on the platform.
+    """
+    q, p = np.asarray(q, float), np.asarray(p, float)
+    params = spec.loaded
+    jac = kinematics.jacobian(q, p, params.geometry)
+    grav = dynamics.gravity(q, params)
+    mass = dynamics.mass_matrix(q, params)
+    headroom = np.clip(spec.torque_limit - np.abs(grav), 0.0, None)
+    j_inv_t = np.swapaxes(np.linalg.inv(jac), -1, -2)
+    force = np.min(headroom / np.linalg.norm(j_inv_t, axis=-1), axis=-1)
+    accel = np.min(headroom / np.linalg.norm(mass @ jac, axis=-1), axis=-1)
+    return force, accel
+
+
+def evaluate(p: ArrayLike, spec: WorkspaceSpec) -> Maps:
+    """All pointwise measures at platform positions p (m), shape (..., 3); vectorised."""
+    p = np.asarray(p, dtype=float)
+    shape = p.shape[:-1]
+    g = spec.params.geometry
+    reach = reachable(p, g)
+    nan = np.full(shape, np.nan)
+    out = {k: nan.copy() for k in ("inverse", "direct", "det_a", "condition", "force", "accel")}
+    q_all = np.full((*shape, 3), np.nan)
+    home_mode = np.zeros(shape, bool)
+    limits = np.zeros(shape, bool)
+    pts = p[reach]
+    if pts.size:
+        q = kinematics.actuated_angles(pts, g, spec.branch)
+        a_mat, b_diag = kinematics.jacobian_factors(q, pts, g)
+        s = kinematics.singularity(q, pts, g)
+        det = np.linalg.det(a_mat)
+        sv = np.linalg.svd(a_mat / b_diag[..., None], compute_uv=False)
+        mode = np.sign(det) == _home_sign(spec)
+        force, accel = np.full(len(pts), np.nan), np.full(len(pts), np.nan)
+        if mode.any():
+            force[mode], accel[mode] = capability(q[mode], pts[mode], spec)
+        lim = spec.joint_limits
+        ok = np.ones(len(pts), bool) if lim is None else np.all((q >= lim[0]) & (q <= lim[1]), -1)
+        for key, value in (
+            ("inverse", s.inverse),
+            ("direct", s.direct),
+            ("det_a", det),
+            ("condition", sv[..., 0] / sv[..., -1]),
+            ("force", force),
+            ("accel", accel),
+        ):
+            out[key][reach] = value
+        q_all[reach] = q
+        home_mode[reach] = mode
+        limits[reach] = ok
+    return Maps(
+        reachable=reach,
+        home_mode=home_mode,
+        within_limits=limits,
+        inverse=out["inverse"],
+        direct=out["direct"],
+        det_a=out["det_a"],
+        condition=out["condition"],
+        force=out["force"],
+        acceleration=out["accel"],
+        q=q_all,
+    )
+
+
+def evaluate_grid(
+    grid: Grid, spec: WorkspaceSpec, progress: Callable[[Any], Any] | None = None
+) -> Maps:
+    """evaluate() over a grid, one x-slab at a time (wrapped in `progress`, e.g. tqdm)."""
+    pts = grid.points()
+    slabs = range(grid.shape[0])
+    parts = [evaluate(pts[i], spec) for i in (progress(slabs) if progress else slabs)]
+    return Maps(**{k: np.stack([getattr(m, k) for m in parts]) for k in Maps.__dataclass_fields__})
+
+
+def usable_region(grid: Grid, maps: Maps, margin: float) -> Array:
+    """The usable mask: pointwise conditions, then the face-connected part holding the home
+    pose (or the largest part if the home pose itself is not usable)."""
+    mask = maps.usable_pointwise(margin)
+    labels, n = ndimage.label(mask)
+    if n <= 1:
+        return mask
+    index = tuple(
+        int(np.argmin(np.abs(axis - c)))
+        for axis, c in zip((grid.x, grid.y, grid.z), HOME_POSITION, strict=True)
+    )
+    keep = labels[index]
+    if keep == 0:
+        keep = int(np.argmax(np.bincount(labels.ravel())[1:])) + 1
+    return labels == keep
+
+
+def volume(grid: Grid, mask: Array) -> float:
+    """Volume of a grid mask (m^3): points times cell volume."""
+    return float(np.count_nonzero(mask)) * grid.cell_volume
+
+
+@dataclass(frozen=True)
+class BoxRegion:
+    """Axis-aligned box centred on the z axis: |x| <= half_x, |y| <= half_y, z_low..z_high (m)."""
+
+    half_x: float
+    half_y: float
+    z_low: float
+    z_high: float
+
+    @property
+    def volume(self) -> float:
+        return 4.0 * self.half_x * self.half_y * (self.z_high - self.z_low)
+
+    def contains(self, p: ArrayLike) -> Array:
+        p = np.asarray(p, float)
+        return (
+            (np.abs(p[..., 0]) <= self.half_x)
+            & (np.abs(p[..., 1]) <= self.half_y)
+            & (p[..., 2] >= self.z_low)
+            & (p[..., 2] <= self.z_high)
+        )
+
+
+@dataclass(frozen=True)
+class CylinderRegion:
+    """Upright cylinder on the z axis: x^2 + y^2 <= radius^2, z_low..z_high (m)."""
+
+    radius: float
+    z_low: float
+    z_high: float
+
+    @property
+    def volume(self) -> float:
+        return math.pi * self.radius**2 * (self.z_high - self.z_low)
+
+    def contains(self, p: ArrayLike) -> Array:
+        p = np.asarray(p, float)
+        rho2 = p[..., 0] ** 2 + p[..., 1] ** 2
+        return (rho2 <= self.radius**2) & (p[..., 2] >= self.z_low) & (p[..., 2] <= self.z_high)
+
+
+def _largest_below(candidates: Array, limits: Array) -> Array:
+    """For each limit, the largest candidate strictly below it (-1 where none)."""
+    values = np.unique(candidates)
+    index = np.searchsorted(values, limits, side="left") - 1
+    return np.where(index >= 0, values[np.clip(index, 0, None)], -1.0)
+
+
+def _slabs(grid: Grid, mask: Array) -> Iterator[tuple[int, int, Array]]:
+    """(k0, k1, ok): ok is True where mask holds on every layer k0..k1 (non-empty only)."""
+    for k0 in range(grid.shape[2]):
+        ok = np.ones(grid.shape[:2], bool)
+        for k1 in range(k0, grid.shape[2]):
+            ok &= mask[:, :, k1]
+            if not ok.any():
+                break
+            yield k0, k1, ok
+
+
+def largest_box(grid: Grid, mask: Array) -> BoxRegion | None:
+    """The largest-volume box centred on the z axis whose grid points are all in mask.
+
+    For a slab of layers z_low..z_high, a row y is blocked beyond the smallest |x| of its bad
+    points; the box of half-width wy is then limited to the grid |x| below the smallest blocking
+    value over the rows |y| <= wy. Every slab and every wy is tried. The box stays inside the
+    grid (a point outside it is not known to be in mask).
+    """
+    ax, ay = np.abs(grid.x), np.abs(grid.y)
+    x_room = min(-grid.x[0], grid.x[-1]) * (1 + 1e-12)
+    y_values = np.unique(ay[ay <= min(-grid.y[0], grid.y[-1]) * (1 + 1e-12)])
+    order = np.argsort(ay, kind="stable")
+    last_row = np.searchsorted(ay[order], y_values, side="right") - 1
+    best: tuple[float, BoxRegion] | None = None
+    for k0, k1, ok in _slabs(grid, mask):
+        bad_x = np.where(~ok, ax[:, None], np.inf).min(axis=0)
+        limit = np.minimum(np.minimum.accumulate(bad_x[order])[last_row], x_room)
+        wx = _largest_below(ax, limit)
+        wx = np.where(wx <= x_room, wx, -1.0)
+        height = grid.z[k1] - grid.z[k0]
+        vol = np.where(wx >= 0, 4.0 * wx * y_values * height, -1.0)
+        j = int(np.argmax(vol))
+        if wx[j] >= 0 and (best is None or vol[j] > best[0]):
+            box = BoxRegion(float(wx[j]), float(y_values[j]), float(grid.z[k0]), float(grid.z[k1]))
+            best = (float(vol[j]), box)
+    return None if best is None else best[1]
+
+
+def largest_cylinder(grid: Grid, mask: Array) -> CylinderRegion | None:
+    """The largest-volume upright cylinder on the z axis whose grid points are all in mask
+    (and which stays inside the grid)."""
+    rho = np.hypot(grid.x[:, None], grid.y[None, :])
+    room = min(-grid.x[0], grid.x[-1], -grid.y[0], grid.y[-1]) * (1 + 1e-12)
+    best: tuple[float, CylinderRegion] | None = None
+    for k0, k1, ok in _slabs(grid, mask):
+        limit = min(float(np.where(~ok, rho, np.inf).min()), room)
+        radius = float(_largest_below(rho.ravel(), np.array([limit]))[0])
+        if radius < 0:
+            continue
+        cyl = CylinderRegion(radius, float(grid.z[k0]), float(grid.z[k1]))
+        if best is None or cyl.volume > best[0]:
+            best = (cyl.volume, cyl)
+    return None if best is None else best[1]
+
+
+@dataclass(frozen=True)
+class SingularityLoci:
+    """Points on the inverse (det B = 0) and direct (det A = 0) loci (m), shape (n, 3) each.
+
+    Found on every grid edge that crosses them and refined by bisection along the edge to
+    below 1e-9 of its length: inverse where reachability changes, direct where det A changes
+    sign between two reachable points (chosen branch).
+    """
+
+    inverse: Array
+    direct: Array
+
+    def distance(self, p: ArrayLike) -> tuple[Array, Array]:
+        """Distance (m) of each point p (..., 3) to the nearest inverse and direct locus point
+        (inf when a locus is empty)."""
+        return distance_to(p, self.inverse), distance_to(p, self.direct)
+
+
+def distance_to(p: ArrayLike, locus: Array) -> Array:
+    """Euclidean distance (m) from each point (..., 3) to the nearest of the locus points."""
+    p = np.asarray(p, float)
+    if len(locus) == 0:
+        return np.full(p.shape[:-1], np.inf)
+    return cKDTree(locus).query(p.reshape(-1, 3), workers=-1)[0].reshape(p.shape[:-1])
+
+
+def _edges(
+    grid: Grid, fields: Sequence[Array], crossing: Callable[[list[Array], list[Array]], Array]
+) -> tuple[Array, Array]:
+    """Endpoints (n, 3) of the grid edges for which crossing(fields at one end, at the other)."""
+    pts = grid.points()
+    starts, ends = [], []
+    for axis in range(3):
+        first, second = np.arange(grid.shape[axis] - 1), np.arange(1, grid.shape[axis])
+        hit = crossing(
+            [np.take(f, first, axis=axis) for f in fields],
+            [np.take(f, second, axis=axis) for f in fields],
+        )
+        starts.append(np.take(pts, first, axis=axis)[hit])
+        ends.append(np.take(pts, second, axis=axis)[hit])
+    return np.concatenate(starts), np.concatenate(ends)
+
+
+def _bisect(inside: Array, outside: Array, test: Callable[[Array], Array]) -> Array:
+    """Move each (inside, outside) pair towards the point where test changes (test(inside)
+    true, test(outside) false); returns the midpoints after _BISECTIONS halvings."""
+    lo, hi = inside.copy(), outside.copy()
+    for _ in range(_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        t = test(mid)
+        lo = np.where(t[:, None], mid, lo)
+        hi = np.where(t[:, None], hi, mid)
+    return 0.5 * (lo + hi)
+
+
+def singularity_loci(grid: Grid, maps: Maps, spec: WorkspaceSpec) -> SingularityLoci:
+    """The inverse and direct loci crossed by the grid's edges (SingularityLoci)."""
+    g = spec.params.geometry
+    reach, sign = maps.reachable, np.sign(np.nan_to_num(maps.det_a))
+    a, b = _edges(grid, [reach], lambda u, v: u[0] != v[0])
+    a_in = reachable(a, g)
+    inside, outside = np.where(a_in[:, None], a, b), np.where(a_in[:, None], b, a)
+    # The z = 0 cut of "below the base plane" is not a singularity: keep crossings of the IK.
+    inv = _bisect(inside, outside, lambda p: reachable(p, g))
+    inv = inv[inv[:, 2] < -1e-9]
+
+    a, b = _edges(grid, [reach, sign], lambda u, v: u[0] & v[0] & (u[1] * v[1] < 0))
+    home = _home_sign(spec)
+
+    def home_side(p: Array) -> Array:
+        ok = reachable(p, g)
+        out = np.zeros(len(p), bool)
+        if ok.any():
+            q = kinematics.actuated_angles(p[ok], g, spec.branch)
+            det = np.linalg.det(kinematics.jacobian_factors(q, p[ok], g)[0])
+            out[ok] = np.sign(det) == home
+        return out
+
+    a_home = home_side(a)
+    direct = (
+        _bisect(np.where(a_home[:, None], a, b), np.where(a_home[:, None], b, a), home_side)
+        if len(a)
+        else np.zeros((0, 3))
+    )
+    direct = direct[reachable(direct, g)] if len(direct) else direct
+    return SingularityLoci(inverse=inv, direct=direct)
+
+
+@dataclass(frozen=True)
+class TrajectoryReport:
+    """Worst values along a platform reference sampled at t (s), and where they occur.
+
+    Each worst_* entry is (value, time s, point m). torque_ratio: max_i |tau_i| / tau_max with
+    tau from the analytic inverse dynamics (Eq. 27) with the payload.
+    """
+
+    inverse: tuple[float, float, tuple[float, ...]]
+    direct: tuple[float, float, tuple[float, ...]]
+    singularity: tuple[float, float, tuple[float, ...]]
+    condition: tuple[float, float, tuple[float, ...]]
+    torque_ratio: tuple[float, float, tuple[float, ...]]
+    distance_inverse: tuple[float, float, tuple[float, ...]]
+    distance_direct: tuple[float, float, tuple[float, ...]]
+    inside_usable: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            name: {"value": v[0], "time_s": v[1], "point_m": list(v[2])}
+            for name, v in self.__dict__.items()
+            if isinstance(v, tuple)
+        } | {"inside_usable": self.inside_usable}
+
+
+def trajectory_report(
+    reference: Trajectory, t: ArrayLike, spec: WorkspaceSpec, loci: SingularityLoci
+) -> TrajectoryReport:
+    """Minimum singularity measures and inverse condition, largest condition number and peak
+    torque ratio along the reference, with the distances to the loci; raises
+    kinematics.UnreachableError if the reference leaves the workspace."""
+    t = np.asarray(t, float)
+    p = reference(t).p
+    maps = evaluate(p, spec)
+    if not maps.reachable.all():
+        k = int(np.argmin(maps.reachable))
+        raise kinematics.UnreachableError(
+            f"the reference leaves the workspace at t = {t[k]:.3f} s, p = {p[k]} m"
+        )
+    torque = dynamics.trajectory_torques(reference, t, spec.loaded, spec.branch)
+    ratio = np.max(np.abs(torque), axis=-1) / spec.torque_limit
+    d_inv, d_dir = loci.distance(p)
+
+    def at(values: Array, worst: Callable[[Array], int]) -> tuple[float, float, tuple[float, ...]]:
+        k = worst(values)
+        return float(values[k]), float(t[k]), tuple(float(v) for v in p[k])
+
+    usable = maps.usable_pointwise(spec.margin)
+    return TrajectoryReport(
+        inverse=at(maps.inverse, np.argmin),
+        direct=at(maps.direct, np.argmin),
+        singularity=at(np.fmin(maps.inverse, maps.direct), np.argmin),
+        condition=at(maps.condition, np.argmax),
+        torque_ratio=at(ratio, np.argmax),
+        distance_inverse=at(d_inv, np.argmin),
+        distance_direct=at(d_dir, np.argmin),
+        inside_usable=bool(usable.all()),
+    )
+
+
+@dataclass(frozen=True)
+class WorkspaceAnalysis:
+    """Everything the workspace command reports for one robot (see to_dict for the JSON)."""
+
+    spec: WorkspaceSpec
+    grid: Grid
+    maps: Maps
+    usable: Array
+    loci: SingularityLoci
+    volume_reachable: tuple[float, float]
+    volume_usable: tuple[float, float]
+    gci: tuple[float, float]
+    box: BoxRegion | None
+    cylinder: CylinderRegion | None
+    trajectory: TrajectoryReport | None = None
+
+    def summary(self) -> dict[str, Any]:
+        """The headline numbers (SI), as in the README table."""
+        m = self.maps
+        u = self.usable
+
+        def stats(values: Array) -> dict[str, float]:
+            v = values[u]
+            if not v.size:
+                return {"min": math.nan, "median": math.nan, "max": math.nan}
+            return {"min": float(v.min()), "median": float(np.median(v)), "max": float(v.max())}
+
+        low, high = self.grid.bounds()
+        reach_pts = self.grid.points()[m.reachable]
+        bbox = (
+            {"low_m": reach_pts.min(0).tolist(), "high_m": reach_pts.max(0).tolist()}
+            if reach_pts.size
+            else None
+        )
+        return {
+            "volume_reachable_m3": self.volume_reachable[0],
+            "volume_reachable_error_m3": abs(self.volume_reachable[0] - self.volume_reachable[1]),
+            "volume_reachable_coarse_m3": self.volume_reachable[1],
+            "volume_usable_m3": self.volume_usable[0],
+            "volume_usable_error_m3": abs(self.volume_usable[0] - self.volume_usable[1]),
+            "volume_usable_coarse_m3": self.volume_usable[1],
+            "volume_home_mode_m3": volume(self.grid, m.reachable & m.home_mode),
+            "gci": self.gci[0],
+            "gci_error": abs(self.gci[0] - self.gci[1]),
+            "gci_coarse": self.gci[1],
+            "bounding_box_reachable": bbox,
+            "bounding_box_usable": (
+                {
+                    "low_m": self.grid.points()[u].min(0).tolist(),
+                    "high_m": self.grid.points()[u].max(0).tolist(),
+                }
+                if u.any()
+                else None
+            ),
+            "largest_box": None
+            if self.box is None
+            else self.box.__dict__ | {"volume_m3": self.box.volume},
+            "largest_cylinder": None
+            if self.cylinder is None
+            else self.cylinder.__dict__ | {"volume_m3": self.cylinder.volume},
+            "condition_number_usable": stats(m.condition),
+            "force_capability_N_usable": stats(m.force),
+            "acceleration_capability_m_s2_usable": stats(m.acceleration),
+            "inverse_measure_usable": stats(m.inverse),
+            "direct_measure_usable": stats(m.direct),
+            "loci_points": {"inverse": len(self.loci.inverse), "direct": len(self.loci.direct)},
+            "grid": {
+                "shape": list(self.grid.shape),
+                "spacing_m": self.grid.spacing.tolist(),
+                "low_m": low.tolist(),
+                "high_m": high.tolist(),
+            },
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        g, s = self.spec.params.geometry, self.spec
+        home = np.asarray(HOME_POSITION)
+        d_inv, d_dir = self.loci.distance(home)
+        return {
+            "name": s.name,
+            "robot": {
+                "geometry": {"r": g.r, "a": g.a, "b": g.b, "h": g.h, "phi_rad": list(g.phi)},
+                "masses": s.params.masses.__dict__,
+            },
+            "conditions": {
+                "branch": s.branch if isinstance(s.branch, str) else list(s.branch),
+                "torque_limit_Nm": s.torque_limit,
+                "payload_kg": s.payload,
+                "singularity_margin": s.margin,
+                "joint_limits_rad": None if s.joint_limits is None else list(s.joint_limits),
+            },
+            "summary": self.summary(),
+            "home": {
+                "point_m": home.tolist(),
+                "distance_to_inverse_locus_m": float(d_inv),
+                "distance_to_direct_locus_m": float(d_dir),
+            },
+            "trajectory": None if self.trajectory is None else self.trajectory.to_dict(),
+        }
+
+
+def _gci(maps: Maps, usable: Array) -> float:
+    return float(np.mean(1.0 / maps.condition[usable])) if usable.any() else math.nan
+
+
+def analyse(
+    spec: WorkspaceSpec,
+    shape: Sequence[int] = (100, 100, 50),
+    reference: tuple[Trajectory, Array] | None = None,
+    progress: Callable[[Any], Any] | None = None,
+) -> WorkspaceAnalysis:
+    """The whole analysis on a grid of `shape` points, with the grid-convergence figures from
+    a grid of half as many points per axis over the same box; reference = (trajectory, times)
+    adds the trajectory report."""
+    g = spec.params.geometry
+    grid = grid_for(g, shape)
+    maps = evaluate_grid(grid, spec, progress)
+    usable = usable_region(grid, maps, spec.margin)
+    low, high = grid.bounds()
+    coarse = Grid.over(low, high, [max(2, n // 2) for n in shape])
+    coarse_maps = evaluate_grid(coarse, spec)
+    coarse_usable = usable_region(coarse, coarse_maps, spec.margin)
+    loci = singularity_loci(grid, maps, spec)
+    report = None
+    if reference is not None:
+        report = trajectory_report(reference[0], reference[1], spec, loci)
+    return WorkspaceAnalysis(
+        spec=spec,
+        grid=grid,
+        maps=maps,
+        usable=usable,
+        loci=loci,
+        volume_reachable=(volume(grid, maps.reachable), volume(coarse, coarse_maps.reachable)),
+        volume_usable=(volume(grid, usable), volume(coarse, coarse_usable)),
+        gci=(_gci(maps, usable), _gci(coarse_maps, coarse_usable)),
+        box=largest_box(grid, usable),
+        cylinder=largest_cylinder(grid, usable),
+        trajectory=report,
+    )
