@@ -1,4 +1,5 @@
-"""Command line: `python -m delta_sim run | inspect | compare | view | validate | schema`.
+"""Command line: `python -m delta_sim run | inspect | compare | view | validate | schema |
+workspace`.
 
 User errors never show a traceback; each has a message and a distinct exit code:
 
@@ -55,7 +56,58 @@ def _parser() -> argparse.ArgumentParser:
     validate = sub.add_parser("validate", help="check scenario files without running them")
     validate.add_argument("scenarios", type=Path, nargs="+")
     sub.add_parser("schema", help="print the JSON Schema of scenario files (for editors)")
+    _workspace_parser(sub)
     return parser
+
+
+def _workspace_parser(sub: argparse._SubParsersAction) -> None:
+    ws = sub.add_parser(
+        "workspace",
+        help="workspace, singularity, dexterity and force-capability analysis of the robot",
+        description="Reachable and usable workspace on a 3D grid, singularity loci, condition "
+        "number, force and acceleration capability, and the reference trajectory's margins; "
+        "writes DIR/workspace.json, PNG slices and DIR/workspace.rrd. Lengths in m, angles of "
+        "--phi in degrees, other angles in rad.",
+    )
+    ws.add_argument(
+        "source",
+        type=Path,
+        nargs="?",
+        help="scenario file (its plant.robot, torque limit, payload, branch, margin and "
+        "reference) or robot file (geometry/masses keys); default: the paper's robot, Eq. 37",
+    )
+    ws.add_argument(
+        "--out", type=Path, default=Path("runs/workspace"), help="output folder (runs/workspace)"
+    )
+    ws.add_argument(
+        "--grid",
+        type=int,
+        nargs=3,
+        metavar=("NX", "NY", "NZ"),
+        default=[100, 100, 50],
+        help="grid points per axis (default 100 100 50; the convergence grid has half)",
+    )
+    ws.add_argument(
+        "--compare", choices=["symmetric"], help="add the same robot with phi = 0, 120, 240 deg"
+    )
+    ws.add_argument("--phi", type=float, nargs=3, metavar="DEG", help="limb angles (degrees)")
+    for name in ("r", "a", "b", "h"):
+        ws.add_argument(f"--{name}", type=float, help=f"geometry {name} of Table I (m)")
+    ws.add_argument("--branch", choices=["out", "in"], help="IK branch of every limb")
+    ws.add_argument(
+        "--margin", type=float, help="smallest singularity measure of a usable point (0.1)"
+    )
+    ws.add_argument(
+        "--joint-limits",
+        type=float,
+        nargs=2,
+        metavar=("LOW", "HIGH"),
+        help="limits of every actuated angle q1i (rad)",
+    )
+    ws.add_argument("--torque-limit", type=float, help="actuator torque limit (N.m)")
+    ws.add_argument("--payload", type=float, help="payload on the platform (kg)")
+    ws.add_argument("--no-recording", action="store_true", help="skip workspace.rrd")
+    ws.add_argument("--no-progress", action="store_true", help="never show a progress bar")
 
 
 def _error(message: str, code: int) -> int:
@@ -186,6 +238,101 @@ def _cmd_schema(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _workspace_specs(args: argparse.Namespace):
+    import math
+    from dataclasses import replace
+
+    from delta_sim.params import PAPER_PARAMS
+    from delta_sim.workspace import WorkspaceSpec, symmetric
+    from delta_sim.workspace_output import load_source
+
+    source = load_source(args.source)
+    lengths = {k: getattr(args, k) for k in ("r", "a", "b", "h") if getattr(args, k) is not None}
+    if args.phi is not None:
+        lengths["phi"] = tuple(math.radians(v) for v in args.phi)
+    geometry = replace(source.params.geometry, **lengths)
+    spec = WorkspaceSpec(
+        params=replace(source.params, geometry=geometry),
+        branch=args.branch or source.branch,
+        torque_limit=source.torque_limit if args.torque_limit is None else args.torque_limit,
+        payload=source.payload if args.payload is None else args.payload,
+        margin=source.margin if args.margin is None else args.margin,
+        joint_limits=None if args.joint_limits is None else tuple(args.joint_limits),
+        name="paper" if geometry == PAPER_PARAMS.geometry else "robot",
+    )
+    specs = [spec] + ([symmetric(spec)] if args.compare == "symmetric" else [])
+    return source, specs
+
+
+def _cmd_workspace(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from delta_sim import __version__, kinematics
+    from delta_sim.scenario import ScenarioError
+    from delta_sim.workspace import analyse
+    from delta_sim.workspace_output import reference_times, write_outputs
+
+    if min(args.grid) < 4:
+        return _error(f"--grid needs at least 4 points per axis, got {args.grid}", EXIT_USAGE)
+    try:
+        source, specs = _workspace_specs(args)
+    except ScenarioError as exc:
+        return _error(str(exc), EXIT_SCENARIO)
+    except ValueError as exc:
+        return _error(f"bad robot or conditions: {exc}", EXIT_SCENARIO)
+    times = reference_times(source.duration)
+    analyses = []
+    for spec in specs:
+        bar = None if not args.no_progress else True
+
+        def progress(it, name=spec.name, disable=bar):
+            return tqdm(it, desc=f"{name} grid", unit="slab", disable=disable, leave=False)
+
+        try:
+            analyses.append(analyse(spec, args.grid, (source.reference, times), progress))
+        except kinematics.UnreachableError as exc:
+            print(f"delta_sim: warning: {spec.name}: {exc}; no trajectory report", file=sys.stderr)
+            analyses.append(analyse(spec, args.grid, None, progress))
+    header = {
+        "delta_sim_version": __version__,
+        "source": source.description,
+        "reference_samples": len(times),
+    }
+    try:
+        written = write_outputs(
+            analyses, args.out, header, source.reference(times).p, not args.no_recording
+        )
+    except OSError as exc:
+        return _error(f"cannot write to {args.out}: {exc}", EXIT_OUTPUT)
+    for a in analyses:
+        s, t = a.summary(), a.trajectory
+        box, cyl = s["largest_box"], s["largest_cylinder"]
+        print(
+            f"{a.spec.name}: reachable {s['volume_reachable_m3'] * 1e3:.3f} L "
+            f"(+-{s['volume_reachable_error_m3'] * 1e3:.3f}), usable "
+            f"{s['volume_usable_m3'] * 1e3:.3f} L, GCI {s['gci']:.4f}"
+        )
+        if box:
+            print(
+                f"  box |x| <= {box['half_x']:.3f}, |y| <= {box['half_y']:.3f}, "
+                f"z {box['z_low']:.3f}..{box['z_high']:.3f} m ({box['volume_m3'] * 1e3:.3f} L)"
+            )
+        if cyl:
+            print(
+                f"  cylinder r {cyl['radius']:.3f}, z {cyl['z_low']:.3f}..{cyl['z_high']:.3f} m"
+                f" ({cyl['volume_m3'] * 1e3:.3f} L)"
+            )
+        if t is not None:
+            print(
+                f"  reference: min singularity measure {t.singularity[0]:.3f} at "
+                f"t = {t.singularity[1]:.3f} s, max condition {t.condition[0]:.2f}, peak torque "
+                f"ratio {t.torque_ratio[0]:.3f}, {t.distance_direct[0] * 1e3:.1f} mm from det A"
+                f" = 0, {t.distance_inverse[0] * 1e3:.1f} mm from det B = 0"
+            )
+    print("wrote " + ", ".join(str(p) for p in written))
+    return EXIT_OK
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     handlers = {
@@ -195,6 +342,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "view": _cmd_view,
         "validate": _cmd_validate,
         "schema": _cmd_schema,
+        "workspace": _cmd_workspace,
     }
     try:
         return handlers[args.command](args)
