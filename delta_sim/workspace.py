@@ -9,13 +9,15 @@ Definitions (every number in workspace.json follows them):
 - assembly mode: det A (Eq. 13, rows b_i) changes sign where the platform crosses the plane of
   the three sphere centres B_i - h x_i, i.e. where the two forward-kinematics solutions meet.
   Points with the sign of the home pose are the ones the mechanism reaches without passing a
-  direct singularity; forward_kinematics(q, "below") returns them.
+  direct singularity (forward_kinematics' "below" is a different, height-based choice that
+  disagrees with it where the plane of the sphere centres is steep).
 - usable: reachable, in the home assembly mode, both singularity measures of
   kinematics.singularity at least `margin` (the measure check_reference uses), actuated angles
   inside the optional joint limits, and connected to the home pose on the grid.
 - largest box / cylinder: centred on the z axis; "inside" means that every grid point of the
-  closed box (or of the closed upright cylinder) is usable, so the reported sizes are the grid's
-  conservative ones (the true largest shape is at most one grid step larger).
+  closed box (or of the closed upright cylinder) is usable. The grid is symmetric about the
+  z axis, so the box's faces are grid planes; between grid points a measure can dip below the
+  margin by as much as it varies over one grid step (a finer grid tightens that).
 - condition number kappa = sigma_max(J) / sigma_min(J) of J = B^-1 A (Eq. 14, every entry in
   rad/m, so kappa is unit-free); global conditioning index GCI = mean of 1/kappa over the usable
   volume (Gosselin and Angeles, 1991).
@@ -151,8 +153,9 @@ class Grid:
     def over(low: ArrayLike, high: ArrayLike, shape: Sequence[int]) -> Grid:
         """The cell-centred grid of shape cells over the box [low, high] (m)."""
         low, high = np.asarray(low, float), np.asarray(high, float)
+        # Offsets from the centre: a box symmetric about 0 gives exactly opposite coordinates.
         axes = [
-            lo + (np.arange(n) + 0.5) * (hi - lo) / n
+            0.5 * (lo + hi) + (np.arange(n) - 0.5 * (n - 1)) * ((hi - lo) / n)
             for lo, hi, n in zip(low, high, shape, strict=True)
         ]
         return Grid(*axes)
@@ -185,10 +188,12 @@ def reachable(p: ArrayLike, geometry: Geometry) -> Array:
     return np.all(inside, axis=-1) & (p[..., 2] < 0.0)
 
 
-def grid_for(geometry: Geometry, shape: Sequence[int], coarse: int = 40) -> Grid:
-    """A grid of `shape` points over the reachable set's bounding box (plus one coarse cell).
+def grid_for(geometry: Geometry, shape: Sequence[int], coarse: int = 60) -> Grid:
+    """A grid of `shape` points over the reachable set's bounding box, symmetric about the z
+    axis in x and y (so that boxes and cylinders centred on it have grid points on their faces).
 
-    The box comes from a coarse scan of the a-priori bound |C_i - A_i| <= a + b below z = 0.
+    The box comes from a coarse scan of the a-priori bound |C_i - A_i| <= a + b below z = 0,
+    padded by two coarse cells and clipped to that bound.
     """
     reach = geometry.a + geometry.b
     side = reach + abs(geometry.r - geometry.h)
@@ -197,9 +202,10 @@ def grid_for(geometry: Geometry, shape: Sequence[int], coarse: int = 40) -> Grid
     if not mask.any():
         raise ValueError("the robot reaches no point below its base plane")
     pts = scan.points()[mask]
-    pad = scan.spacing
-    low = np.maximum(pts.min(axis=0) - pad, (-side, -side, -reach))
-    high = np.minimum(pts.max(axis=0) + pad, (side, side, 0.0))
+    pad = 2.0 * scan.spacing
+    half = np.minimum(np.abs(pts[:, :2]).max(axis=0) + pad[:2], side)
+    low = (-half[0], -half[1], max(pts[:, 2].min() - pad[2], -reach))
+    high = (half[0], half[1], min(pts[:, 2].max() + pad[2], 0.0))
     return Grid.over(low, high, shape)
 
 
@@ -241,20 +247,22 @@ def _home_sign(spec: WorkspaceSpec) -> float:
 
 
 def capability(q: ArrayLike, p: ArrayLike, spec: WorkspaceSpec) -> tuple[Array, Array]:
-    """Force (N) and acceleration (m/s^2) capability at (q, p) in the home assembly mode.
+    """Force (N) and acceleration (m/s^2) capability at (q, p).
 
     Inscribed-ball radii of the polytopes {F : |J^-T F + G|_i <= tau_max} and
-    {a : |M J a + G|_i <= tau_max} (module docstring); G and M from dynamics (Eq. 26) with the
-    payload on the platform.
+    {a : |M J a + G|_i <= tau_max} (module docstring); G and M of Eq. 26 with the payload on the
+    platform, evaluated at the given p: dynamics.gravity and mass_matrix would find p by
+    forward kinematics, whose "below" solution is the other assembly mode where the plane of
+    the sphere centres is steep.
     """
     q, p = np.asarray(q, float), np.asarray(p, float)
     params = spec.loaded
     jac = kinematics.jacobian(q, p, params.geometry)
-    grav = dynamics.gravity(q, params)
-    mass = dynamics.mass_matrix(q, params)
+    j_inv = np.linalg.inv(jac)
+    grav = dynamics._gravity(q, j_inv, params)
+    mass = dynamics._mass(j_inv, params)
     headroom = np.clip(spec.torque_limit - np.abs(grav), 0.0, None)
-    j_inv_t = np.swapaxes(np.linalg.inv(jac), -1, -2)
-    force = np.min(headroom / np.linalg.norm(j_inv_t, axis=-1), axis=-1)
+    force = np.min(headroom / np.linalg.norm(np.swapaxes(j_inv, -1, -2), axis=-1), axis=-1)
     accel = np.min(headroom / np.linalg.norm(mass @ jac, axis=-1), axis=-1)
     return force, accel
 
