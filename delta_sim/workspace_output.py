@@ -172,7 +172,7 @@ def write_outputs(
 ) -> list[Path]:
     """Write workspace.json, the PNG slices and workspace.rrd into out; returns the paths.
     Raises OSError when the folder or a file cannot be written."""
-    from delta_sim.workspace_plots import MEASURES, slice_figure, write_png
+    from delta_sim.workspace_plots import MEASURES, planes, slice_figure, write_png
     from delta_sim.workspace_recording import write_recording
 
     out.mkdir(parents=True, exist_ok=True)
@@ -182,8 +182,9 @@ def write_outputs(
     }
     written = [write_json(out / "workspace.json", content)]
     for analysis in analyses:
+        slices = planes(analysis)
         for key, measure in MEASURES.items():
-            fig = slice_figure(analysis, measure, path_points)
+            fig = slice_figure(analysis, measure, path_points, slices)
             written.append(write_png(fig, out / f"slices_{analysis.spec.name}_{key}.png"))
     if recording:
         written.append(write_recording(analyses, out / "workspace.rrd", path_points))

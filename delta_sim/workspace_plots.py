@@ -20,11 +20,22 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.image import AxesImage
 
 from delta_sim._types import Array
 from delta_sim.workspace import Maps, WorkspaceAnalysis, evaluate
 
-__all__ = ["MEASURES", "Measure", "comparison_figure", "slice_figure", "slice_heights", "write_png"]
+__all__ = [
+    "MEASURES",
+    "Measure",
+    "Plane",
+    "comparison_figure",
+    "plane",
+    "planes",
+    "slice_figure",
+    "slice_heights",
+    "write_png",
+]
 
 
 @dataclass(frozen=True)
@@ -55,48 +66,63 @@ def slice_heights(analysis: WorkspaceAnalysis, n: int = 4) -> Array:
     return np.linspace(low, high, n + 2)[1:-1]
 
 
-def _plane(
-    analysis: WorkspaceAnalysis, kind: str, level: float, n: int
-) -> tuple[Array, Array, Maps]:
+@dataclass(frozen=True)
+class Plane:
+    """The maps on one slice: kind "xy", "xz" or "yz" at `level` (m) of the third axis, on
+    the regular grid u x v (m) of the two others; maps has shape (v.size, u.size)."""
+
+    kind: str
+    level: float
+    u: Array
+    v: Array
+    maps: Maps
+
+
+_AXES = {"xy": (0, 1, 2), "xz": (0, 2, 1), "yz": (1, 2, 0)}
+_NAMES = {"xy": ("x", "y", "z"), "xz": ("x", "z", "y"), "yz": ("y", "z", "x")}
+
+
+def plane(analysis: WorkspaceAnalysis, kind: str, level: float, n: int = 160) -> Plane:
+    """Evaluate every map on an n x n slice over the analysis grid's box."""
     low, high = analysis.grid.bounds()
-    axes = {"xy": (0, 1, 2), "xz": (0, 2, 1), "yz": (1, 2, 0)}[kind]
-    u = np.linspace(low[axes[0]], high[axes[0]], n)
-    v = np.linspace(low[axes[1]], high[axes[1]], n)
-    uu, vv = np.meshgrid(u, v, indexing="xy")
-    p = np.zeros((*uu.shape, 3))
-    p[..., axes[0]], p[..., axes[1]], p[..., axes[2]] = uu, vv, level
-    return uu, vv, evaluate(p, analysis.spec)
+    a, b, c = _AXES[kind]
+    u, v = np.linspace(low[a], high[a], n), np.linspace(low[b], high[b], n)
+    p = np.zeros((n, n, 3))
+    p[..., a], p[..., b], p[..., c] = u[None, :], v[:, None], level
+    return Plane(kind, level, u, v, evaluate(p, analysis.spec))
+
+
+def planes(
+    analysis: WorkspaceAnalysis, heights: Sequence[float] | None = None, n: int = 160
+) -> list[Plane]:
+    """xy slices at `heights` (default slice_heights), then xz (y = 0) and yz (x = 0)."""
+    heights = list(slice_heights(analysis) if heights is None else heights)
+    kinds = [("xy", z) for z in heights] + [("xz", 0.0), ("yz", 0.0)]
+    return [plane(analysis, kind, level, n) for kind, level in kinds]
 
 
 def _draw(
-    ax: Axes,
-    analysis: WorkspaceAnalysis,
-    kind: str,
-    level: float,
-    measure: Measure,
-    vmax: float,
-    path: Array | None,
-    n: int,
-) -> object:
-    uu, vv, maps = _plane(analysis, kind, level, n)
-    usable = maps.usable_pointwise(analysis.spec.margin)
+    ax: Axes, sl: Plane, margin: float, measure: Measure, vmax: float, path: Array | None
+) -> AxesImage:
+    maps = sl.maps
+    usable = maps.usable_pointwise(margin)
+    extent = (sl.u[0], sl.u[-1], sl.v[0], sl.v[-1])
     grey = np.where(maps.reachable & ~usable, 0.5, np.nan)
-    ax.pcolormesh(uu, vv, grey, cmap="Greys", vmin=0, vmax=1, shading="auto")
+    ax.imshow(grey, origin="lower", extent=extent, cmap="Greys", vmin=0, vmax=1)
     shown = np.where(usable, measure.values(maps), np.nan)
-    mesh = ax.pcolormesh(uu, vv, shown, cmap="viridis", vmin=0, vmax=vmax, shading="auto")
+    image = ax.imshow(shown, origin="lower", extent=extent, cmap="viridis", vmin=0, vmax=vmax)
     det = np.where(maps.reachable, maps.det_a, np.nan)
     if np.nanmin(det, initial=np.inf) < 0 < np.nanmax(det, initial=-np.inf):
-        ax.contour(uu, vv, det, levels=[0.0], colors="red", linestyles="--", linewidths=0.8)
+        ax.contour(sl.u, sl.v, det, levels=[0.0], colors="red", linestyles="--", linewidths=0.8)
     if path is not None:
-        cols = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}[kind]
-        ax.plot(path[:, cols[0]], path[:, cols[1]], "k-", lw=0.8)
-    names = {"xy": ("x", "y", "z"), "xz": ("x", "z", "y"), "yz": ("y", "z", "x")}[kind]
-    ax.set_title(f"{names[2]} = {level:+.3f} m", fontsize=8)
+        a, b, _ = _AXES[sl.kind]
+        ax.plot(path[:, a], path[:, b], "k-", lw=0.8)
+    names = _NAMES[sl.kind]
+    ax.set_title(f"{names[2]} = {sl.level:+.3f} m", fontsize=8)
     ax.set_xlabel(f"{names[0]} (m)", fontsize=7)
-    ax.set_ylabel(f"{names[1]} (m)", fontsize=7)
+    ax.set_ylabel(f"{names[1]} (m)", fontsize=7, labelpad=1)
     ax.tick_params(labelsize=6)
-    ax.set_aspect("equal")
-    return mesh
+    return image
 
 
 def _vmax(analyses: Sequence[WorkspaceAnalysis], measure: Measure) -> float:
@@ -105,29 +131,37 @@ def _vmax(analyses: Sequence[WorkspaceAnalysis], measure: Measure) -> float:
     return float(np.percentile(values, 99)) if values.size else 1.0
 
 
+def _figure(width: float, height: float) -> Figure:
+    fig = Figure(figsize=(width, height))
+    FigureCanvasAgg(fig)
+    return fig
+
+
 def slice_figure(
     analysis: WorkspaceAnalysis,
     measure: Measure,
     path: Array | None = None,
-    heights: Sequence[float] | None = None,
-    n: int = 160,
+    slices: Sequence[Plane] | None = None,
 ) -> Figure:
-    """xy slices at several heights, then xz (y = 0) and yz (x = 0) through the z axis."""
-    heights = list(slice_heights(analysis) if heights is None else heights)
-    panels = [("xy", z) for z in heights] + [("xz", 0.0), ("yz", 0.0)]
+    """The slices (default planes(analysis)) coloured by one measure, three per row."""
+    slices = planes(analysis) if slices is None else slices
     cols = 3
-    rows = -(-len(panels) // cols)
-    fig = Figure(figsize=(3.2 * cols, 3.0 * rows), layout="constrained")
-    FigureCanvasAgg(fig)
+    rows = -(-len(slices) // cols)
+    fig = _figure(3.3 * cols + 1.0, 3.0 * rows + 0.4)
     axes = fig.subplots(rows, cols, squeeze=False)
+    fig.subplots_adjust(left=0.07, right=0.86, bottom=0.07, top=0.9, wspace=0.35, hspace=0.4)
     vmax = _vmax([analysis], measure)
-    mesh = None
-    for ax, (kind, level) in zip(axes.ravel(), panels, strict=False):
-        mesh = _draw(ax, analysis, kind, level, measure, vmax, path, n)
-    for ax in axes.ravel()[len(panels) :]:
+    image = None
+    for ax, sl in zip(axes.ravel(), slices, strict=False):
+        image = _draw(ax, sl, analysis.spec.margin, measure, vmax, path)
+    for ax in axes.ravel()[len(slices) :]:
         ax.axis("off")
-    fig.suptitle(f"{analysis.spec.name}: {measure.label}", fontsize=10)
-    fig.colorbar(mesh, ax=axes.ravel().tolist(), shrink=0.6, label=measure.label)
+    fig.suptitle(
+        f"{analysis.spec.name}: {measure.label} (grey: reachable, not usable; red dashed: "
+        "det A = 0; black: reference)",
+        fontsize=9,
+    )
+    fig.colorbar(image, cax=fig.add_axes((0.89, 0.2, 0.015, 0.6)), label=measure.label)
     return fig
 
 
@@ -139,18 +173,19 @@ def comparison_figure(
     n: int = 120,
 ) -> Figure:
     """One row per robot: xy at `height`, xz and yz through the axis, one shared colour scale."""
-    fig = Figure(figsize=(8.4, 2.7 * len(analyses)), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = _figure(8.6, 2.6 * len(analyses) + 0.2)
     axes = fig.subplots(len(analyses), 3, squeeze=False)
+    fig.subplots_adjust(left=0.08, right=0.86, bottom=0.1, top=0.95, wspace=0.35, hspace=0.4)
     vmax = _vmax(analyses, measure)
-    mesh = None
+    image = None
     for row, analysis in zip(axes, analyses, strict=True):
         for ax, (kind, level) in zip(row, (("xy", height), ("xz", 0.0), ("yz", 0.0)), strict=True):
-            mesh = _draw(ax, analysis, kind, level, measure, vmax, path, n)
+            sl = plane(analysis, kind, level, n)
+            image = _draw(ax, sl, analysis.spec.margin, measure, vmax, path)
         row[0].annotate(
-            analysis.spec.name, (0.02, 0.95), xycoords="axes fraction", fontsize=8, va="top"
+            analysis.spec.name, (0.03, 0.96), xycoords="axes fraction", fontsize=8, va="top"
         )
-    fig.colorbar(mesh, ax=axes.ravel().tolist(), shrink=0.7, label=measure.label)
+    fig.colorbar(image, cax=fig.add_axes((0.89, 0.2, 0.015, 0.6)), label=measure.label)
     return fig
 
 
