@@ -5,8 +5,10 @@ singularity margin and reference trajectory), a robot file (a mapping with `geom
 `masses`, the same keys as a scenario's `plant.robot`), or nothing (the paper's robot); without
 a scenario the reference is Eq. 37 over 4 s.
 
-Output folder: workspace.json (every number, with the definitions), slices_<robot>_<measure>.png
-and workspace.rrd, each written beside its final name and renamed into place.
+Output folder: workspace.json (every number, with the definitions), slices_<robot>_<measure>.png,
+comparison_<measure>.png (robots side by side, xy at the home height z = -0.29 m) when there
+are several robots, and workspace.rrd, each written beside its final name and renamed into
+place.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import yaml
 from pydantic import ValidationError
 
 from delta_sim._types import Array
+from delta_sim.mjcf import HOME_POSITION
 from delta_sim.params import RobotParams
 from delta_sim.scenario import RobotOverrides, ScenarioError, load_scenario
 from delta_sim.trajectory import Trajectory, paper_eq37
@@ -172,7 +175,13 @@ def write_outputs(
 ) -> list[Path]:
     """Write workspace.json, the PNG slices and workspace.rrd into out; returns the paths.
     Raises OSError when the folder or a file cannot be written."""
-    from delta_sim.workspace_plots import MEASURES, planes, slice_figure, write_png
+    from delta_sim.workspace_plots import (
+        MEASURES,
+        comparison_figure,
+        planes,
+        slice_figure,
+        write_png,
+    )
     from delta_sim.workspace_recording import write_recording
 
     out.mkdir(parents=True, exist_ok=True)
@@ -186,6 +195,10 @@ def write_outputs(
         for key, measure in MEASURES.items():
             fig = slice_figure(analysis, measure, path_points, slices)
             written.append(write_png(fig, out / f"slices_{analysis.spec.name}_{key}.png"))
+    if len(analyses) > 1:
+        for key in ("conditioning", "force"):
+            fig = comparison_figure(analyses, MEASURES[key], HOME_POSITION[2], path_points)
+            written.append(write_png(fig, out / f"comparison_{key}.png", dpi=90))
     if recording:
         written.append(write_recording(analyses, out / "workspace.rrd", path_points))
     return written
