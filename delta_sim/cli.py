@@ -106,6 +106,15 @@ def _workspace_parser(sub: argparse._SubParsersAction) -> None:
     )
     ws.add_argument("--torque-limit", type=float, help="actuator torque limit (N.m)")
     ws.add_argument("--payload", type=float, help="payload on the platform (kg)")
+    ws.add_argument(
+        "--point",
+        type=float,
+        nargs=3,
+        action="append",
+        default=[],
+        metavar=("X", "Y", "Z"),
+        help="also report the measures and singularity distances at this point (m); repeatable",
+    )
     ws.add_argument("--no-recording", action="store_true", help="skip workspace.rrd")
     ws.add_argument("--no-progress", action="store_true", help="never show a progress bar")
 
@@ -264,13 +273,24 @@ def _workspace_specs(args: argparse.Namespace):
     return source, specs
 
 
+def _ticking(items, bar):
+    for item in items:
+        yield item
+        bar.update()
+
+
 def _cmd_workspace(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from delta_sim import __version__, kinematics
+    from delta_sim import __version__
     from delta_sim.scenario import ScenarioError
     from delta_sim.workspace import analyse
-    from delta_sim.workspace_output import reference_times, write_outputs
+    from delta_sim.workspace_output import (
+        reference_times,
+        summary_text,
+        with_reference,
+        write_outputs,
+    )
 
     if min(args.grid) < 4:
         return _error(f"--grid needs at least 4 points per axis, got {args.grid}", EXIT_USAGE)
@@ -283,16 +303,21 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
     times = reference_times(source.duration)
     analyses = []
     for spec in specs:
-        bar = None if not args.no_progress else True
-
-        def progress(it, name=spec.name, disable=bar):
-            return tqdm(it, desc=f"{name} grid", unit="slab", disable=disable, leave=False)
-
-        try:
-            analyses.append(analyse(spec, args.grid, (source.reference, times), progress))
-        except kinematics.UnreachableError as exc:
-            print(f"delta_sim: warning: {spec.name}: {exc}; no trajectory report", file=sys.stderr)
-            analyses.append(analyse(spec, args.grid, None, progress))
+        bar = tqdm(
+            desc=f"{spec.name} grid",
+            unit="slab",
+            disable=True if args.no_progress else None,
+            leave=False,
+            total=args.grid[0],
+        )
+        with bar:
+            analysis = analyse(spec, args.grid, progress=lambda it, b=bar: _ticking(it, b))
+        analysis, warning = with_reference(analysis, source.reference, times)
+        if warning:
+            print(
+                f"delta_sim: warning: {spec.name}: {warning}; no trajectory report", file=sys.stderr
+            )
+        analyses.append(analysis)
     header = {
         "delta_sim_version": __version__,
         "source": source.description,
@@ -300,35 +325,11 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
     }
     try:
         written = write_outputs(
-            analyses, args.out, header, source.reference(times).p, not args.no_recording
+            analyses, args.out, header, source.reference(times).p, not args.no_recording, args.point
         )
     except OSError as exc:
         return _error(f"cannot write to {args.out}: {exc}", EXIT_OUTPUT)
-    for a in analyses:
-        s, t = a.summary(), a.trajectory
-        box, cyl = s["largest_box"], s["largest_cylinder"]
-        print(
-            f"{a.spec.name}: reachable {s['volume_reachable_m3'] * 1e3:.3f} L "
-            f"(+-{s['volume_reachable_error_m3'] * 1e3:.3f}), usable "
-            f"{s['volume_usable_m3'] * 1e3:.3f} L, GCI {s['gci']:.4f}"
-        )
-        if box:
-            print(
-                f"  box |x| <= {box['half_x']:.3f}, |y| <= {box['half_y']:.3f}, "
-                f"z {box['z_low']:.3f}..{box['z_high']:.3f} m ({box['volume_m3'] * 1e3:.3f} L)"
-            )
-        if cyl:
-            print(
-                f"  cylinder r {cyl['radius']:.3f}, z {cyl['z_low']:.3f}..{cyl['z_high']:.3f} m"
-                f" ({cyl['volume_m3'] * 1e3:.3f} L)"
-            )
-        if t is not None:
-            print(
-                f"  reference: min singularity measure {t.singularity[0]:.3f} at "
-                f"t = {t.singularity[1]:.3f} s, max condition {t.condition[0]:.2f}, peak torque "
-                f"ratio {t.torque_ratio[0]:.3f}, {t.distance_direct[0] * 1e3:.1f} mm from det A"
-                f" = 0, {t.distance_inverse[0] * 1e3:.1f} mm from det B = 0"
-            )
+    print(summary_text(analyses, args.point))
     print("wrote " + ", ".join(str(p) for p in written))
     return EXIT_OK
 

@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -66,9 +67,11 @@ __all__ = [
     "capability",
     "distance_to",
     "evaluate",
+    "evaluate_grid",
     "grid_for",
     "largest_box",
     "largest_cylinder",
+    "point_report",
     "reachable",
     "singularity_loci",
     "symmetric",
@@ -110,6 +113,22 @@ class WorkspaceSpec:
             raise ValueError(
                 f"joint_limits must be (low, high) with low < high (rad), got {self.joint_limits!r}"
             )
+        self.home  # noqa: B018 -- fails here, not mid-analysis, for a robot with no home pose
+
+    @cached_property
+    def home(self) -> Array:
+        """The home pose (m): mjcf.HOME_POSITION if the robot reaches it, else the point of the
+        z axis farthest from both singularities. Raises ValueError if no axis point is."""
+        g = self.params.geometry
+        if reachable(np.asarray(HOME_POSITION), g):
+            return np.asarray(HOME_POSITION, dtype=float)
+        axis = np.zeros((399, 3))
+        axis[:, 2] = np.linspace(-(g.a + g.b), 0.0, 401)[1:-1]
+        axis = axis[reachable(axis, g)]
+        if not len(axis):
+            raise ValueError("the robot reaches no point of the z axis below its base plane")
+        s = kinematics.singularity(kinematics.actuated_angles(axis, g, self.branch), axis, g)
+        return axis[int(np.argmax(np.minimum(s.inverse, s.direct)))]
 
     @property
     def loaded(self) -> RobotParams:
@@ -238,7 +257,7 @@ class Maps:
 
 
 def _home_sign(spec: WorkspaceSpec) -> float:
-    home = np.asarray(HOME_POSITION)
+    home = spec.home
     g = spec.params.geometry
     a_mat, _ = kinematics.jacobian_factors(
         kinematics.actuated_angles(home, g, spec.branch), home, g
@@ -285,6 +304,8 @@ def evaluate(p: ArrayLike, spec: WorkspaceSpec) -> Maps:
         s = kinematics.singularity(q, pts, g)
         det = np.linalg.det(a_mat)
         sv = np.linalg.svd(a_mat / b_diag[..., None], compute_uv=False)
+        with np.errstate(divide="ignore"):
+            condition = sv[..., 0] / sv[..., -1]
         mode = np.sign(det) == _home_sign(spec)
         force, accel = np.full(len(pts), np.nan), np.full(len(pts), np.nan)
         if mode.any():
@@ -295,7 +316,7 @@ def evaluate(p: ArrayLike, spec: WorkspaceSpec) -> Maps:
             ("inverse", s.inverse),
             ("direct", s.direct),
             ("det_a", det),
-            ("condition", sv[..., 0] / sv[..., -1]),
+            ("condition", condition),
             ("force", force),
             ("accel", accel),
         ):
@@ -327,16 +348,16 @@ def evaluate_grid(
     return Maps(**{k: np.stack([getattr(m, k) for m in parts]) for k in Maps.__dataclass_fields__})
 
 
-def usable_region(grid: Grid, maps: Maps, margin: float) -> Array:
+def usable_region(grid: Grid, maps: Maps, margin: float, home: ArrayLike = HOME_POSITION) -> Array:
     """The usable mask: pointwise conditions, then the face-connected part holding the home
-    pose (or the largest part if the home pose itself is not usable)."""
+    pose `home` (m; the largest part if the home pose itself is not usable)."""
     mask = maps.usable_pointwise(margin)
     labels, n = ndimage.label(mask)
     if n <= 1:
         return mask
     index = tuple(
         int(np.argmin(np.abs(axis - c)))
-        for axis, c in zip((grid.x, grid.y, grid.z), HOME_POSITION, strict=True)
+        for axis, c in zip((grid.x, grid.y, grid.z), np.asarray(home, float), strict=True)
     )
     keep = labels[index]
     if keep == 0:
@@ -675,9 +696,10 @@ class WorkspaceAnalysis:
             },
         }
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self, points: Sequence[Sequence[float]] = ()) -> dict[str, Any]:
+        """Everything as JSON-able data; `points` (m) adds point_report for each of them."""
         g, s = self.spec.params.geometry, self.spec
-        home = np.asarray(HOME_POSITION)
+        home = s.home
         d_inv, d_dir = self.loci.distance(home)
         return {
             "name": s.name,
@@ -699,7 +721,28 @@ class WorkspaceAnalysis:
                 "distance_to_direct_locus_m": float(d_dir),
             },
             "trajectory": None if self.trajectory is None else self.trajectory.to_dict(),
+            "points": [point_report(self, p) for p in points],
         }
+
+
+def point_report(analysis: WorkspaceAnalysis, p: Sequence[float]) -> dict[str, Any]:
+    """Every measure at one platform position p (m) and its distances (m) to the loci."""
+    point = np.asarray(p, dtype=float)
+    m = evaluate(point, analysis.spec)
+    d_inv, d_dir = analysis.loci.distance(point)
+    return {
+        "point_m": point.tolist(),
+        "reachable": bool(m.reachable),
+        "usable_pointwise": bool(m.usable_pointwise(analysis.spec.margin)),
+        "home_mode": bool(m.home_mode),
+        "inverse_measure": float(m.inverse),
+        "direct_measure": float(m.direct),
+        "condition_number": float(m.condition),
+        "force_capability_N": float(m.force),
+        "acceleration_capability_m_s2": float(m.acceleration),
+        "distance_to_inverse_locus_m": float(d_inv),
+        "distance_to_direct_locus_m": float(d_dir),
+    }
 
 
 def _gci(maps: Maps, usable: Array) -> float:
@@ -718,11 +761,11 @@ def analyse(
     g = spec.params.geometry
     grid = grid_for(g, shape)
     maps = evaluate_grid(grid, spec, progress)
-    usable = usable_region(grid, maps, spec.margin)
+    usable = usable_region(grid, maps, spec.margin, spec.home)
     low, high = grid.bounds()
     coarse = Grid.over(low, high, [max(2, n // 2) for n in shape])
     coarse_maps = evaluate_grid(coarse, spec)
-    coarse_usable = usable_region(coarse, coarse_maps, spec.margin)
+    coarse_usable = usable_region(coarse, coarse_maps, spec.margin, spec.home)
     loci = singularity_loci(grid, maps, spec)
     report = None
     if reference is not None:

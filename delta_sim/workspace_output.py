@@ -6,7 +6,8 @@ singularity margin and reference trajectory), a robot file (a mapping with `geom
 a scenario the reference is Eq. 37 over 4 s.
 
 Output folder: workspace.json (every number, with the definitions), slices_<robot>_<measure>.png,
-comparison_<measure>.png (robots side by side, xy at the home height z = -0.29 m) when there
+comparison_<measure>.png (robots side by side, xy at the home height, z = -0.29 m for the
+paper's robot) when there
 are several robots, and workspace.rrd, each written beside its final name and renamed into
 place.
 """
@@ -18,7 +19,7 @@ import math
 import os
 import uuid
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -27,17 +28,19 @@ import yaml
 from pydantic import ValidationError
 
 from delta_sim._types import Array
-from delta_sim.mjcf import HOME_POSITION
+from delta_sim.kinematics import UnreachableError
 from delta_sim.params import RobotParams
 from delta_sim.scenario import RobotOverrides, ScenarioError, load_scenario
 from delta_sim.trajectory import Trajectory, paper_eq37
-from delta_sim.workspace import WorkspaceAnalysis
+from delta_sim.workspace import WorkspaceAnalysis, point_report, trajectory_report
 
 __all__ = [
     "DEFINITIONS",
     "WorkspaceSource",
     "load_source",
     "reference_times",
+    "summary_text",
+    "with_reference",
     "write_json",
     "write_outputs",
 ]
@@ -140,6 +143,60 @@ def reference_times(duration: float) -> Array:
     return np.linspace(0.0, duration, n)
 
 
+def with_reference(
+    analysis: WorkspaceAnalysis, reference: Trajectory, times: Array
+) -> tuple[WorkspaceAnalysis, str | None]:
+    """The analysis with its trajectory report, or unchanged with the reason it has none (the
+    reference leaves this robot's workspace)."""
+    try:
+        report = trajectory_report(reference, times, analysis.spec, analysis.loci)
+    except UnreachableError as exc:
+        return analysis, str(exc)
+    return replace(analysis, trajectory=report), None
+
+
+def summary_text(
+    analyses: Sequence[WorkspaceAnalysis], points: Sequence[Sequence[float]] = ()
+) -> str:
+    """The headline numbers of each robot, one block per robot (volumes in litres)."""
+    lines = []
+    for a in analyses:
+        s, t = a.summary(), a.trajectory
+        lines.append(
+            f"{a.spec.name}: reachable {s['volume_reachable_m3'] * 1e3:.3f} L "
+            f"(+-{s['volume_reachable_error_m3'] * 1e3:.3f}), usable "
+            f"{s['volume_usable_m3'] * 1e3:.3f} L (+-{s['volume_usable_error_m3'] * 1e3:.3f}), "
+            f"GCI {s['gci']:.4f}"
+        )
+        if a.box is not None:
+            b = a.box
+            lines.append(
+                f"  box |x| <= {b.half_x:.3f}, |y| <= {b.half_y:.3f}, z {b.z_low:.3f}.."
+                f"{b.z_high:.3f} m ({b.volume * 1e3:.3f} L)"
+            )
+        if a.cylinder is not None:
+            c = a.cylinder
+            lines.append(
+                f"  cylinder r {c.radius:.3f}, z {c.z_low:.3f}..{c.z_high:.3f} m "
+                f"({c.volume * 1e3:.3f} L)"
+            )
+        if t is not None:
+            lines.append(
+                f"  reference: min singularity measure {t.singularity[0]:.3f} at "
+                f"t = {t.singularity[1]:.3f} s, max condition {t.condition[0]:.2f}, peak torque "
+                f"ratio {t.torque_ratio[0]:.3f}, {t.distance_direct[0] * 1e3:.1f} mm from "
+                f"det A = 0, {t.distance_inverse[0] * 1e3:.1f} mm from det B = 0"
+            )
+        for p in points:
+            r = point_report(a, p)
+            lines.append(
+                f"  point {r['point_m']} m: reachable {r['reachable']}, usable "
+                f"{r['usable_pointwise']}, {r['distance_to_direct_locus_m'] * 1e3:.1f} mm from "
+                f"det A = 0, {r['distance_to_inverse_locus_m'] * 1e3:.1f} mm from det B = 0"
+            )
+    return "\n".join(lines)
+
+
 def _replace_into(path: Path, write: Any) -> Path:
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
     try:
@@ -172,9 +229,11 @@ def write_outputs(
     header: dict[str, Any],
     path_points: Array | None,
     recording: bool = True,
+    points: Sequence[Sequence[float]] = (),
 ) -> list[Path]:
-    """Write workspace.json, the PNG slices and workspace.rrd into out; returns the paths.
-    Raises OSError when the folder or a file cannot be written."""
+    """Write workspace.json (with a point report for each of `points`, m), the PNG slices and
+    workspace.rrd into out; returns the paths. Raises OSError when the folder or a file cannot
+    be written."""
     from delta_sim.workspace_plots import (
         MEASURES,
         comparison_figure,
@@ -187,7 +246,7 @@ def write_outputs(
     out.mkdir(parents=True, exist_ok=True)
     content = header | {
         "definitions": DEFINITIONS,
-        "robots": {a.spec.name: a.to_dict() for a in analyses},
+        "robots": {a.spec.name: a.to_dict(points) for a in analyses},
     }
     written = [write_json(out / "workspace.json", content)]
     for analysis in analyses:
@@ -197,7 +256,7 @@ def write_outputs(
             written.append(write_png(fig, out / f"slices_{analysis.spec.name}_{key}.png"))
     if len(analyses) > 1:
         for key in ("conditioning", "force"):
-            fig = comparison_figure(analyses, MEASURES[key], HOME_POSITION[2], path_points)
+            fig = comparison_figure(analyses, MEASURES[key], analyses[0].spec.home[2], path_points)
             written.append(write_png(fig, out / f"comparison_{key}.png", dpi=90))
     if recording:
         written.append(write_recording(analyses, out / "workspace.rrd", path_points))

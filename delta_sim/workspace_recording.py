@@ -26,7 +26,6 @@ from matplotlib import colormaps
 
 from delta_sim import kinematics
 from delta_sim._types import Array
-from delta_sim.mjcf import HOME_POSITION
 from delta_sim.workspace import WorkspaceAnalysis
 from delta_sim.workspace_plots import MEASURES
 
@@ -41,11 +40,12 @@ _MAX_LOCUS_POINTS = 40_000
 _MAX_MAP_POINTS = 60_000
 
 
-def robot_strips(analysis: WorkspaceAnalysis, p: Sequence[float] = HOME_POSITION) -> list[Array]:
-    """Line strips (m) of the robot with its platform at p: base and platform triangles, the
-    upper links A_iB_i and both rods of each parallelogram (offset +-rod_spacing/2 along y_i)."""
+def robot_strips(analysis: WorkspaceAnalysis, p: Sequence[float] | None = None) -> list[Array]:
+    """Line strips (m) of the robot with its platform at p (default: its home pose): base and
+    platform triangles, the upper links A_iB_i and both rods of each parallelogram (offset
+    +-rod_spacing/2 along y_i)."""
     g = analysis.spec.params.geometry
-    p = np.asarray(p, float)
+    p = analysis.spec.home if p is None else np.asarray(p, float)
     q = kinematics.actuated_angles(p, g, analysis.spec.branch)
     base, elbows = kinematics.base_points(g), kinematics.elbow_points(q, g)
     plat = kinematics.platform_points(p, g)

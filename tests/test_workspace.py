@@ -398,6 +398,7 @@ def test_cli_takes_geometry_flags_and_scenario_files(tmp_path: Path) -> None:
         "0",
         "120",
         "240",
+        *("--point", "0", "0", "-0.29", "--point", "0.3", "0", "-0.2"),
         "--torque-limit",
         "3",
         "--payload",
@@ -422,6 +423,9 @@ def test_cli_takes_geometry_flags_and_scenario_files(tmp_path: Path) -> None:
         "joint_limits_rad": [-2.0, 1.0],
     }
     assert not (tmp_path / "a" / "workspace.rrd").exists()
+    near, far = robot_json["points"]
+    assert near["reachable"] and not far["reachable"] and far["condition_number"] is None
+    assert near["distance_to_inverse_locus_m"] > 0.05
     scenario = Path(__file__).resolve().parent.parent / "scenarios" / "model_mismatch.yaml"
     done = _run(
         str(scenario), "--grid", "12", "12", "6", "--no-recording", "--out", str(tmp_path / "b")
@@ -446,3 +450,22 @@ def test_cli_errors_have_their_exit_codes(tmp_path: Path) -> None:
     assert done.returncode == 4 and "cannot write" in done.stderr
     done = _run("--grid", "2", "8", "4")
     assert done.returncode == 2
+
+
+def test_home_pose_falls_back_to_the_best_axis_point_for_a_small_robot() -> None:
+    from dataclasses import replace
+
+    from delta_sim.params import Geometry, RobotParams
+
+    small_robot = WorkspaceSpec(params=RobotParams(geometry=Geometry(a=0.1, b=0.1)))
+    home = small_robot.home
+    assert home[0] == home[1] == 0.0 and -0.2 < home[2] < 0.0
+    assert not reachable(np.asarray(HOME_POSITION), small_robot.params.geometry)
+    m = evaluate(home, small_robot)
+    z = np.linspace(-0.2, 0.0, 401)[1:-1]
+    axis = np.column_stack([np.zeros_like(z), np.zeros_like(z), z])
+    others = evaluate(axis, small_robot)
+    assert np.fmin(m.inverse, m.direct) >= np.nanmax(np.fmin(others.inverse, others.direct)) - 1e-12
+    assert analyse(small_robot, (16, 16, 8)).usable.any()
+    with pytest.raises(ValueError, match="z axis"):
+        replace(small_robot, params=RobotParams(geometry=Geometry(a=0.02, b=0.02, r=0.3)))

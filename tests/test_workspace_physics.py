@@ -49,10 +49,17 @@ def test_plant_free_motion_map_degenerates_at_the_direct_locus(name: str) -> Non
     spec = SPECS[name]
     _, _, loci = _loci(spec)
     home = np.asarray(HOME_POSITION)
-    star = loci.direct[np.argmin(np.linalg.norm(loci.direct - home, axis=1))]
+    # The nearest locus point where the platform centre crosses the plane of the sphere centres
+    # S_i = B_i - h x_i (not one where two S_i coincide on the z axis).
+    g = spec.params.geometry
+    q = kinematics.actuated_angles(loci.direct, g)
+    s_points = kinematics.elbow_points(q, g) - g.h * kinematics.limb_rotations(g)[:, :, 0]
+    normal = np.cross(s_points[:, 1] - s_points[:, 0], s_points[:, 2] - s_points[:, 0])
+    candidates = loci.direct[np.linalg.norm(normal, axis=1) > 1e-4]
+    star = candidates[np.argmin(np.linalg.norm(candidates - home, axis=1))]
     plant = Plant(PlantSpec(params=spec.params))
-    s_values = np.array([0.8, 0.9, 0.95, 0.98, 0.99, 0.995, 0.999])
-    measure, sigma, inertia, model_inertia = [], [], [], []
+    s_values = np.array([0.8, 0.9, 0.95, 0.98, 0.99, 0.995, 0.999, 0.9997])
+    measure, stretch, inertia, model_inertia = [], [], [], []
     for s in s_values:
         p = home + s * (star - home)
         maps = evaluate(p, spec)
@@ -60,24 +67,32 @@ def test_plant_free_motion_map_degenerates_at_the_direct_locus(name: str) -> Non
         plant.reset(p)
         assert plant.loop_closure_error() < 1e-12
         measure.append(float(maps.direct))
-        sigma.append(np.linalg.svd(_passive_block(plant), compute_uv=False)[-1])
+        # The plant's own platform velocity per unit actuated rate (its J^-1, from the loop
+        # closures): its largest gain grows without bound at a direct singularity.
+        plant_map = plant.platform_velocity_map()
+        stretch.append(np.linalg.svd(plant_map, compute_uv=False)[0])
+        np.testing.assert_allclose(
+            plant_map, np.linalg.inv(kinematics.jacobian(maps.q, p, g)), atol=1e-6 * stretch[-1]
+        )
         inertia.append(np.linalg.eigvalsh(plant.effective_dynamics().M)[-1])
         model_inertia.append(np.linalg.eigvalsh(dynamics.mass_matrix(maps.q, spec.params))[-1])
-    measure, sigma, inertia = np.array(measure), np.array(sigma), np.array(inertia)
-    assert measure[-1] < measure[0] / 50, "the path really approaches det A = 0"
-    # The plant's passive block loses rank in proportion to the analytic direct measure (a
-    # plant that did not degenerate would have this ratio grow like 1 / measure) ...
-    ratio = sigma / measure
-    assert ratio.max() < 2.0 * ratio.min()
-    # ... and has lost it at the analytic locus point itself (s = 1).
+    measure, stretch, inertia = np.array(measure), np.array(stretch), np.array(inertia)
+    assert np.all(np.diff(measure) < 0) and measure[-1] < measure[0] / 50, "approaches det A = 0"
+    # The gain grows without bound, like 1 / measure as the locus is reached (over the last two
+    # points the measure falls 3-fold; a plant that did not degenerate would stay bounded).
+    assert stretch[-1] > 20 * stretch[0]
+    scaled = stretch * measure
+    assert scaled[-2:].max() < 1.2 * scaled[-2:].min()
+    # At the analytic locus point itself the plant's loop closures lose rank in the passive
+    # joints: the platform can move with the actuators locked.
     plant.reset(star)
-    at_locus = np.linalg.svd(_passive_block(plant), compute_uv=False)[-1]
-    assert at_locus < 1e-6 * sigma[0]
+    singular_values = np.linalg.svd(_passive_block(plant), compute_uv=False)
+    assert singular_values[-1] < 1e-7 * singular_values[0]
     # The effective inertia through the plant's free motions blows up like 1 / measure^2,
     # and equals the model's J^-T M_p J^-1 + I_a all the way.
-    assert inertia[-1] > 100 * inertia[0]
+    assert inertia[-1] > 300 * inertia[0]
     scaled = inertia * measure**2
-    assert scaled[-4:].max() < 2.0 * scaled[-4:].min()
+    assert scaled[-2:].max() < 1.3 * scaled[-2:].min()
     np.testing.assert_allclose(inertia, model_inertia, rtol=2e-3)
 
 
