@@ -1,9 +1,10 @@
 """The workspace analysis as a Rerun recording (rerun-sdk 0.41), written atomically.
 
 Per robot NAME (entity /NAME):
-- maps/<measure>: the usable grid points (every `stride`-th per axis) coloured by the measure
-  (viridis, dark = low), one cloud per measure; legend: a text document with each colour
-  scale's range (legend/text) and the colour ramp (legend/ramp);
+- maps/<measure>: the usable grid points of every 4th z layer (thinned in x and y to at most
+  60 000 points) coloured by the measure (viridis, dark = low), one cloud per measure;
+  legend: a text document with each colour scale's range (legend/text) and the colour ramp
+  (legend/ramp);
 - singularities/inverse (orange) and singularities/direct (red): points on the loci;
 - regions/box and regions/cylinder: the largest usable box and cylinder, wireframe;
 - trajectory: the reference's path; robot: the robot at its home pose (base, upper links, both
@@ -38,6 +39,7 @@ _TRAJECTORY_COLOR = (255, 255, 255)
 _ROBOT_COLOR = (70, 130, 180)
 _MAX_LOCUS_POINTS = 40_000
 _MAX_MAP_POINTS = 60_000
+_LAYER_STRIDE = 4
 
 
 def robot_strips(analysis: WorkspaceAnalysis, p: Sequence[float] | None = None) -> list[Array]:
@@ -72,9 +74,11 @@ def _log_robot(rec: rr.RecordingStream, analysis: WorkspaceAnalysis, path: Array
     name = analysis.spec.name
     maps, usable = analysis.maps, analysis.usable
     pts = analysis.grid.points()
-    stride = max(1, int(np.ceil(np.sqrt(np.count_nonzero(usable) / _MAX_MAP_POINTS))))
+    # Every _LAYER_STRIDE-th z layer, so that the inside shows between the layers.
+    layers = usable[:, :, ::_LAYER_STRIDE]
+    stride = max(1, int(np.ceil(np.sqrt(np.count_nonzero(layers) / _MAX_MAP_POINTS))))
     sub = np.zeros_like(usable)
-    sub[::stride, ::stride, :] = True
+    sub[::stride, ::stride, ::_LAYER_STRIDE] = True
     chosen = usable & sub
     legend = [f"# {name}: colour scales (viridis: dark = low, bright = high)", ""]
     for key, measure in MEASURES.items():
