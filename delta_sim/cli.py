@@ -17,8 +17,18 @@ import argparse
 import json
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
+from functools import partial
 from pathlib import Path
+from typing import TYPE_CHECKING, TypeVar
+
+if TYPE_CHECKING:
+    from tqdm import tqdm
+
+    from delta_sim.workspace import WorkspaceSpec
+    from delta_sim.workspace_output import WorkspaceSource
+
+T = TypeVar("T")
 
 __all__ = ["EXIT_CODES", "main"]
 
@@ -247,7 +257,7 @@ def _cmd_schema(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _workspace_specs(args: argparse.Namespace):
+def _workspace_specs(args: argparse.Namespace) -> tuple[WorkspaceSource, list[WorkspaceSpec]]:
     import math
     from dataclasses import replace
 
@@ -273,7 +283,8 @@ def _workspace_specs(args: argparse.Namespace):
     return source, specs
 
 
-def _ticking(items, bar):
+def _ticking(items: Iterable[T], bar: tqdm) -> Iterator[T]:
+    """Yield items, advancing the progress bar after each."""
     for item in items:
         yield item
         bar.update()
@@ -311,7 +322,7 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
             total=args.grid[0],
         )
         with bar:
-            analysis = analyse(spec, args.grid, progress=lambda it, b=bar: _ticking(it, b))
+            analysis = analyse(spec, args.grid, progress=partial(_ticking, bar=bar))
         analysis, warning = with_reference(analysis, source.reference, times)
         if warning:
             print(

@@ -42,7 +42,7 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
@@ -59,6 +59,7 @@ __all__ = [
     "CylinderRegion",
     "Grid",
     "Maps",
+    "Mask",
     "SingularityLoci",
     "TrajectoryReport",
     "WorkspaceAnalysis",
@@ -81,6 +82,8 @@ __all__ = [
 ]
 
 SYMMETRIC_PHI = (0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0)
+Mask = NDArray[np.bool_]
+"""A boolean numpy array over points or grid points."""
 _BISECTIONS = 30
 
 
@@ -187,7 +190,7 @@ class Grid:
         return low, high
 
 
-def reachable(p: ArrayLike, geometry: Geometry) -> Array:
+def reachable(p: ArrayLike, geometry: Geometry) -> Mask:
     """True where every limb's IK has a real solution and p is below the base plane (Eqs. 3-7).
 
     The same conditions under which kinematics.inverse_kinematics raises UnreachableError,
@@ -238,9 +241,9 @@ class Maps:
     angles (rad).
     """
 
-    reachable: Array
-    home_mode: Array
-    within_limits: Array
+    reachable: Mask
+    home_mode: Mask
+    within_limits: Mask
     inverse: Array
     direct: Array
     det_a: Array
@@ -249,7 +252,7 @@ class Maps:
     acceleration: Array
     q: Array
 
-    def usable_pointwise(self, margin: float) -> Array:
+    def usable_pointwise(self, margin: float) -> Mask:
         """Every pointwise condition of "usable" (connectivity is the grid's business)."""
         with np.errstate(invalid="ignore"):
             clear = np.fmin(self.inverse, self.direct) >= margin
@@ -277,7 +280,7 @@ def capability(q: ArrayLike, p: ArrayLike, spec: WorkspaceSpec) -> tuple[Array, 
     q, p = np.asarray(q, float), np.asarray(p, float)
     params = spec.loaded
     jac = kinematics.jacobian(q, p, params.geometry)
-    j_inv = np.linalg.inv(jac)
+    j_inv = np.asarray(np.linalg.inv(jac), dtype=float)
     grav = dynamics._gravity(q, j_inv, params)
     mass = dynamics._mass(j_inv, params)
     headroom = np.clip(spec.torque_limit - np.abs(grav), 0.0, None)
@@ -348,7 +351,7 @@ def evaluate_grid(
     return Maps(**{k: np.stack([getattr(m, k) for m in parts]) for k in Maps.__dataclass_fields__})
 
 
-def usable_region(grid: Grid, maps: Maps, margin: float, home: ArrayLike = HOME_POSITION) -> Array:
+def usable_region(grid: Grid, maps: Maps, margin: float, home: ArrayLike = HOME_POSITION) -> Mask:
     """The usable mask: pointwise conditions, then the face-connected part holding the home
     pose `home` (m; the largest part if the home pose itself is not usable)."""
     mask = maps.usable_pointwise(margin)
@@ -365,7 +368,7 @@ def usable_region(grid: Grid, maps: Maps, margin: float, home: ArrayLike = HOME_
     return labels == keep
 
 
-def volume(grid: Grid, mask: Array) -> float:
+def volume(grid: Grid, mask: Mask) -> float:
     """Volume of a grid mask (m^3): points times cell volume."""
     return float(np.count_nonzero(mask)) * grid.cell_volume
 
@@ -383,7 +386,7 @@ class BoxRegion:
     def volume(self) -> float:
         return 4.0 * self.half_x * self.half_y * (self.z_high - self.z_low)
 
-    def contains(self, p: ArrayLike) -> Array:
+    def contains(self, p: ArrayLike) -> Mask:
         p = np.asarray(p, float)
         return (
             (np.abs(p[..., 0]) <= self.half_x)
@@ -405,7 +408,7 @@ class CylinderRegion:
     def volume(self) -> float:
         return math.pi * self.radius**2 * (self.z_high - self.z_low)
 
-    def contains(self, p: ArrayLike) -> Array:
+    def contains(self, p: ArrayLike) -> Mask:
         p = np.asarray(p, float)
         rho2 = p[..., 0] ** 2 + p[..., 1] ** 2
         return (rho2 <= self.radius**2) & (p[..., 2] >= self.z_low) & (p[..., 2] <= self.z_high)
@@ -418,7 +421,7 @@ def _largest_below(candidates: Array, limits: Array) -> Array:
     return np.where(index >= 0, values[np.clip(index, 0, None)], -1.0)
 
 
-def _slabs(grid: Grid, mask: Array) -> Iterator[tuple[int, int, Array]]:
+def _slabs(grid: Grid, mask: Mask) -> Iterator[tuple[int, int, Mask]]:
     """(k0, k1, ok): ok is True where mask holds on every layer k0..k1 (non-empty only)."""
     for k0 in range(grid.shape[2]):
         ok = np.ones(grid.shape[:2], bool)
@@ -429,7 +432,7 @@ def _slabs(grid: Grid, mask: Array) -> Iterator[tuple[int, int, Array]]:
             yield k0, k1, ok
 
 
-def largest_box(grid: Grid, mask: Array) -> BoxRegion | None:
+def largest_box(grid: Grid, mask: Mask) -> BoxRegion | None:
     """The largest-volume box centred on the z axis whose grid points are all in mask.
 
     For a slab of layers z_low..z_high, a row y is blocked beyond the smallest |x| of its bad
@@ -457,7 +460,7 @@ def largest_box(grid: Grid, mask: Array) -> BoxRegion | None:
     return None if best is None else best[1]
 
 
-def largest_cylinder(grid: Grid, mask: Array) -> CylinderRegion | None:
+def largest_cylinder(grid: Grid, mask: Mask) -> CylinderRegion | None:
     """The largest-volume upright cylinder on the z axis whose grid points are all in mask
     (and which stays inside the grid)."""
     rho = np.hypot(grid.x[:, None], grid.y[None, :])
@@ -501,7 +504,9 @@ def distance_to(p: ArrayLike, locus: Array) -> Array:
 
 
 def _edges(
-    grid: Grid, fields: Sequence[Array], crossing: Callable[[list[Array], list[Array]], Array]
+    grid: Grid,
+    fields: Sequence[NDArray[Any]],
+    crossing: Callable[[list[NDArray[Any]], list[NDArray[Any]]], Mask],
 ) -> tuple[Array, Array]:
     """Endpoints (n, 3) of the grid edges for which crossing(fields at one end, at the other)."""
     pts = grid.points()
@@ -517,7 +522,7 @@ def _edges(
     return np.concatenate(starts), np.concatenate(ends)
 
 
-def _bisect(inside: Array, outside: Array, test: Callable[[Array], Array]) -> Array:
+def _bisect(inside: Array, outside: Array, test: Callable[[Array], Mask]) -> Array:
     """Move each (inside, outside) pair towards the point where test changes (test(inside)
     true, test(outside) false); returns the midpoints after _BISECTIONS halvings."""
     lo, hi = inside.copy(), outside.copy()
@@ -533,7 +538,7 @@ def singularity_loci(grid: Grid, maps: Maps, spec: WorkspaceSpec) -> Singularity
     """The inverse and direct loci crossed by the grid's edges (SingularityLoci)."""
     g = spec.params.geometry
     reach, sign = maps.reachable, np.sign(np.nan_to_num(maps.det_a))
-    a, b = _edges(grid, [reach], lambda u, v: u[0] != v[0])
+    a, b = _edges(grid, [reach], lambda u, v: np.asarray(u[0] != v[0]))
     a_in = reachable(a, g)
     inside, outside = np.where(a_in[:, None], a, b), np.where(a_in[:, None], b, a)
     # The z = 0 cut of "below the base plane" is not a singularity: keep crossings of the IK.
@@ -543,7 +548,7 @@ def singularity_loci(grid: Grid, maps: Maps, spec: WorkspaceSpec) -> Singularity
     a, b = _edges(grid, [reach, sign], lambda u, v: u[0] & v[0] & (u[1] * v[1] < 0))
     home = _home_sign(spec)
 
-    def home_side(p: Array) -> Array:
+    def home_side(p: Array) -> Mask:
         ok = reachable(p, g)
         out = np.zeros(len(p), bool)
         if ok.any():
@@ -629,7 +634,7 @@ class WorkspaceAnalysis:
     spec: WorkspaceSpec
     grid: Grid
     maps: Maps
-    usable: Array
+    usable: Mask
     loci: SingularityLoci
     volume_reachable: tuple[float, float]
     volume_usable: tuple[float, float]
@@ -745,7 +750,7 @@ def point_report(analysis: WorkspaceAnalysis, p: Sequence[float]) -> dict[str, A
     }
 
 
-def _gci(maps: Maps, usable: Array) -> float:
+def _gci(maps: Maps, usable: Mask) -> float:
     return float(np.mean(1.0 / maps.condition[usable])) if usable.any() else math.nan
 
 

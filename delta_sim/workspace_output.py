@@ -28,7 +28,7 @@ import yaml
 from pydantic import ValidationError
 
 from delta_sim._types import Array
-from delta_sim.kinematics import UnreachableError
+from delta_sim.kinematics import Branch, UnreachableError
 from delta_sim.params import RobotParams
 from delta_sim.scenario import RobotOverrides, ScenarioError, load_scenario
 from delta_sim.trajectory import Trajectory, paper_eq37
@@ -86,7 +86,7 @@ class WorkspaceSource:
     params: RobotParams
     torque_limit: float
     payload: float
-    branch: str
+    branch: Branch
     margin: float
     reference: Trajectory
     duration: float

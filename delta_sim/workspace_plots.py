@@ -151,9 +151,10 @@ def slice_figure(
     axes = fig.subplots(rows, cols, squeeze=False)
     fig.subplots_adjust(left=0.07, right=0.86, bottom=0.07, top=0.9, wspace=0.35, hspace=0.4)
     vmax = _vmax([analysis], measure)
-    image = None
-    for ax, sl in zip(axes.ravel(), slices, strict=False):
-        image = _draw(ax, sl, analysis.spec.margin, measure, vmax, path)
+    images = [
+        _draw(ax, sl, analysis.spec.margin, measure, vmax, path)
+        for ax, sl in zip(axes.ravel(), slices, strict=False)
+    ]
     for ax in axes.ravel()[len(slices) :]:
         ax.axis("off")
     fig.suptitle(
@@ -161,7 +162,7 @@ def slice_figure(
         "det A = 0; black: reference)",
         fontsize=9,
     )
-    fig.colorbar(image, cax=fig.add_axes((0.89, 0.2, 0.015, 0.6)), label=measure.label)
+    fig.colorbar(images[-1], cax=fig.add_axes((0.89, 0.2, 0.015, 0.6)), label=measure.label)
     return fig
 
 
@@ -177,15 +178,15 @@ def comparison_figure(
     axes = fig.subplots(len(analyses), 3, squeeze=False)
     fig.subplots_adjust(left=0.08, right=0.86, bottom=0.1, top=0.95, wspace=0.35, hspace=0.4)
     vmax = _vmax(analyses, measure)
-    image = None
+    images = []
     for row, analysis in zip(axes, analyses, strict=True):
         for ax, (kind, level) in zip(row, (("xy", height), ("xz", 0.0), ("yz", 0.0)), strict=True):
             sl = plane(analysis, kind, level, n)
-            image = _draw(ax, sl, analysis.spec.margin, measure, vmax, path)
+            images.append(_draw(ax, sl, analysis.spec.margin, measure, vmax, path))
         row[0].annotate(
             analysis.spec.name, (0.03, 0.96), xycoords="axes fraction", fontsize=8, va="top"
         )
-    fig.colorbar(image, cax=fig.add_axes((0.89, 0.2, 0.015, 0.6)), label=measure.label)
+    fig.colorbar(images[-1], cax=fig.add_axes((0.89, 0.2, 0.015, 0.6)), label=measure.label)
     return fig
 
 

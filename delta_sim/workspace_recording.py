@@ -47,10 +47,10 @@ def robot_strips(analysis: WorkspaceAnalysis, p: Sequence[float] | None = None) 
     platform triangles, the upper links A_iB_i and both rods of each parallelogram (offset
     +-rod_spacing/2 along y_i)."""
     g = analysis.spec.params.geometry
-    p = analysis.spec.home if p is None else np.asarray(p, float)
-    q = kinematics.actuated_angles(p, g, analysis.spec.branch)
+    pose = analysis.spec.home if p is None else np.asarray(p, dtype=float)
+    q = kinematics.actuated_angles(pose, g, analysis.spec.branch)
     base, elbows = kinematics.base_points(g), kinematics.elbow_points(q, g)
-    plat = kinematics.platform_points(p, g)
+    plat = kinematics.platform_points(pose, g)
     y_axes = kinematics.limb_rotations(g)[:, :, 1]
     strips = [np.vstack([base, base[:1]]), np.vstack([plat, plat[:1]])]
     strips += [np.vstack([base[i], elbows[i]]) for i in range(3)]
