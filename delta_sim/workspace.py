@@ -643,6 +643,24 @@ class WorkspaceAnalysis:
     cylinder: CylinderRegion | None
     trajectory: TrajectoryReport | None = None
 
+    def half_volumes(self) -> dict[str, dict[str, float]]:
+        """Reachable and usable volume (m^3) on each side of the planes x = 0 and y = 0: how
+        lopsided the workspace is."""
+        pts = self.grid.points()
+        sides = {
+            "x<0": pts[..., 0] < 0,
+            "x>0": pts[..., 0] > 0,
+            "y<0": pts[..., 1] < 0,
+            "y>0": pts[..., 1] > 0,
+        }
+        return {
+            name: {
+                "reachable": volume(self.grid, self.maps.reachable & side),
+                "usable": volume(self.grid, self.usable & side),
+            }
+            for name, side in sides.items()
+        }
+
     def summary(self) -> dict[str, Any]:
         """The headline numbers (SI), as in the README table."""
         m = self.maps
@@ -669,6 +687,7 @@ class WorkspaceAnalysis:
             "volume_usable_error_m3": abs(self.volume_usable[0] - self.volume_usable[1]),
             "volume_usable_coarse_m3": self.volume_usable[1],
             "volume_home_mode_m3": volume(self.grid, m.reachable & m.home_mode),
+            "volume_by_half_m3": self.half_volumes(),
             "gci": self.gci[0],
             "gci_error": abs(self.gci[0] - self.gci[1]),
             "gci_coarse": self.gci[1],

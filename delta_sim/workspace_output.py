@@ -71,6 +71,7 @@ DEFINITIONS = {
     "tau = M J a + G (Eq. 26)",
     "inverse_measure / direct_measure": "kinematics.singularity: min_i |B_ii| / (a b) and "
     "sigma_min(A) / b, both 0 at the singularity (the measure check_reference uses)",
+    "volume_by_half_m3": "reachable and usable volume on each side of the planes x = 0, y = 0",
     "loci": "points on det B = 0 (reachable boundary) and det A = 0 (sign change inside the "
     "reachable set), bisected along every grid edge that crosses them",
     "distance_*_m": "Euclidean distance to the nearest locus point (m)",
