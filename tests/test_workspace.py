@@ -469,3 +469,19 @@ def test_home_pose_falls_back_to_the_best_axis_point_for_a_small_robot() -> None
     assert analyse(small_robot, (16, 16, 8)).usable.any()
     with pytest.raises(ValueError, match="z axis"):
         replace(small_robot, params=RobotParams(geometry=Geometry(a=0.02, b=0.02, r=0.3)))
+
+
+def test_half_volumes_add_up_and_follow_each_robots_mirror_symmetry() -> None:
+    paper, delta = analyse(PAPER, (24, 24, 12)), analyse(SYMMETRIC, (24, 24, 12))
+    for result in (paper, delta):
+        halves = result.half_volumes()
+        for kind, total in (
+            ("reachable", result.volume_reachable[0]),
+            ("usable", result.volume_usable[0]),
+        ):
+            assert halves["x<0"][kind] + halves["x>0"][kind] == pytest.approx(total)
+            assert halves["y<0"][kind] + halves["y>0"][kind] == pytest.approx(total)
+    # phi = 0, 90, 180 deg is symmetric under x -> -x; 0, 120, 240 under y -> -y.
+    assert paper.half_volumes()["x<0"] == pytest.approx(paper.half_volumes()["x>0"])
+    assert delta.half_volumes()["y<0"] == pytest.approx(delta.half_volumes()["y>0"])
+    assert paper.half_volumes()["y<0"]["usable"] < 0.7 * paper.half_volumes()["y>0"]["usable"]
