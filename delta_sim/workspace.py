@@ -6,11 +6,14 @@ Definitions (every number in workspace.json follows them):
   has a real solution (Eqs. 4 and 7: |c_iy| < b and |k_i| <= 1). It does not depend on the
   branch. Its boundary is exactly the inverse-singularity locus (det B = 0): there a limb is
   stretched or folded (q2i = 0 or pi) or its rod lies along y_i; both make u_i . (a_i x b_i) = 0.
-- assembly mode: det A (Eq. 13, rows b_i) changes sign where the platform crosses the plane of
-  the three sphere centres B_i - h x_i, i.e. where the two forward-kinematics solutions meet.
-  Points with the sign of the home pose are the ones the mechanism reaches without passing a
-  direct singularity (forward_kinematics' "below" is a different, height-based choice that
-  disagrees with it where the plane of the sphere centres is steep).
+- assembly mode: det A (Eq. 13, rows b_i = P - S_i with S_i = B_i - h x_i) equals
+  (P - S_1) . ((S_2 - S_1) x (S_3 - S_1)): it changes sign where the platform crosses the plane
+  of the S_i (there the two forward-kinematics solutions meet) and where the S_i become
+  collinear or two of them coincide (r - h < a lets them meet on the z axis; the rods then
+  pivot about one point). Both are direct singularities. Points with the sign of the home
+  pose are the ones the mechanism reaches without passing a direct singularity
+  (forward_kinematics' "below" is a different, height-based choice that disagrees with it
+  where the plane of the sphere centres is steep).
 - usable: reachable, in the home assembly mode, both singularity measures of
   kinematics.singularity at least `margin` (the measure check_reference uses), actuated angles
   inside the optional joint limits, and connected to the home pose on the grid.
