@@ -24,21 +24,25 @@ robot runs; the gain law and its reasoning are in docs/control.md.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from delta_sim import dynamics
-from delta_sim.fastmodel import fast_dynamics_terms
+from delta_sim import dynamics, kernels, kinematics
+from delta_sim._types import Array
+from delta_sim.fastmodel import FastModel, evaluate_many
 from delta_sim.fuzzy import FuzzyEngine, FuzzySystem
 from delta_sim.kinematics import JointMotion
 from delta_sim.params import RobotParams
 
 __all__ = [
     "ComputedTorque",
+    "ComputedTorqueBatch",
     "ControlOutput",
+    "Controller",
     "ControllerKind",
     "FuzzySupervisor",
     "GainBounds",
@@ -46,7 +50,6 @@ __all__ = [
     "SupervisorScaling",
 ]
 
-Array = NDArray[np.float64]
 ControllerKind = Literal["pd", "pid", "fuzzy_pd", "fuzzy_pid"]
 GAIN_NAMES = ("kp", "ki", "kd")
 
@@ -152,14 +155,46 @@ class FuzzySupervisor:
 
 @dataclass(frozen=True)
 class ControlOutput:
-    """One control step: applied torque (N.m, saturated), the unsaturated command, the gains
-    used (3 joints x kp, ki, kd), the joint error e = q_d - q (rad) and its rate (rad/s)."""
+    """One control step of one run: the torque to apply (N.m, within the controller's range)
+    and what the run records about it.
+
+    tau_command: the unsaturated command (N.m; default tau); gains: the gains used (3 joints x
+    kp, ki, kd; default NaN for a controller without such gains); e, edot: the joint error
+    q_d - q (rad) and its rate (rad/s) (default: from the reference and measured state);
+    signals: any other named values to record, each a float or a fixed-shape array per step.
+    """
 
     tau: Array
-    tau_command: Array
-    gains: Array
-    e: Array
-    edot: Array
+    tau_command: Array | None = None
+    gains: Array | None = None
+    e: Array | None = None
+    edot: Array | None = None
+    signals: Mapping[str, float | Array] = field(default_factory=dict)
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """What the closed loop needs from a controller of one run (the plug-in interface).
+
+    The loop calls reset() once before the run, then at every control instant t_k
+    ``controller(q, qdot, ref, dt)`` with the MEASURED actuated joint angles q (rad) and rates
+    qdot (rad/s), each of shape (3,), the reference at t_k (``ref.q``, ``ref.qdot``,
+    ``ref.qddot``: rad, rad/s, rad/s^2, shape (3,)) and the control period dt (s). It returns a
+    ControlOutput (or just the torque, shape (3,), N.m), held on the plant for one period.
+    kind names the controller in recordings when the run has no name of its own. The plant
+    saturates the torque to its actuator range; divergence, recording and metrics are the
+    loop's. ComputedTorque implements this protocol and is evaluated for all the runs of a
+    batch in one vectorised call; any other Controller is called once per run and step.
+    """
+
+    @property
+    def kind(self) -> str: ...
+
+    def reset(self) -> None: ...
+
+    def __call__(
+        self, q: Array, qdot: Array, ref: JointMotion, dt: float
+    ) -> ControlOutput | Array: ...
 
 
 class ComputedTorque:
@@ -168,7 +203,9 @@ class ComputedTorque:
     model: the controller's own robot parameters (M-hat, H-hat). integral: PID if True.
     torque_limit: actuator range (N.m). supervisor: fuzzy gain scheduling, or None for
     constant gains. anti_windup: conditional integration (off only to study windup). The
-    integrator state is the only state; reset() clears it.
+    integrator state is the only state; reset() clears it. The control law itself lives in
+    ComputedTorqueBatch (one implementation for a single run and for a batch); calling this
+    object runs a batch of one.
     """
 
     def __init__(
@@ -188,8 +225,8 @@ class ComputedTorque:
         self.torque_limit = float(torque_limit)
         self.supervisor = supervisor
         self.anti_windup = anti_windup
-        self._int_e = np.zeros(3)
-        self._saturated = np.zeros(3)
+        self.fast_model = FastModel(model)
+        self._single: ComputedTorqueBatch | None = None
 
     @property
     def kind(self) -> ControllerKind:
@@ -199,11 +236,11 @@ class ComputedTorque:
     @property
     def integral_state(self) -> Array:
         """int_0^t e dt per joint (rad s)."""
-        return self._int_e.copy()
+        return np.zeros(3) if self._single is None else self._single.int_e[0].copy()
 
     def reset(self) -> None:
-        self._int_e[:] = 0.0
-        self._saturated[:] = 0.0
+        if self._single is not None:
+            self._single.reset()
 
     def hold_corrections(self, ref: JointMotion, ref_mid: JointMotion) -> Array:
         """tau_d(t_k + T/2) - tau_d(t_k) (N.m) for references sampled at the control instants
@@ -222,26 +259,157 @@ class ComputedTorque:
     ) -> ControlOutput:
         """Torque for the measured state (q rad, qdot rad/s) and the reference at this instant;
         dt (s) is the control period, used to integrate the error; hold_correction (N.m) is
-        this instant's row of hold_corrections, or None for none."""
-        q, qdot = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
-        e = ref.q - q
-        edot = ref.qdot - qdot
-        if self.supervisor is not None:
-            gains = self.supervisor.gains(e, edot)
-        else:
-            gains = self.base_gains.as_matrix()
-        kp, ki, kd = gains[:, 0], gains[:, 1], gains[:, 2]
-        u = ref.qddot + kd * edot + kp * e
-        if self.integral:
+        this instant's row of hold_corrections, or None for none. Raises like the model
+        (kinematics.UnreachableError, numpy.linalg.LinAlgError) at a state it cannot assemble."""
+        if self._single is None:
+            self._single = ComputedTorqueBatch([self])
+        rows = np.zeros(1, dtype=np.intp)
+        hold = None if hold_correction is None else np.asarray(hold_correction, float)[None]
+        step = self._single.step(
+            rows,
+            np.asarray(q, dtype=float)[None],
+            np.asarray(qdot, dtype=float)[None],
+            np.asarray(ref.q, dtype=float)[None],
+            np.asarray(ref.qdot, dtype=float)[None],
+            np.asarray(ref.qddot, dtype=float)[None],
+            np.array([dt]),
+            hold,
+        )
+        if step.failures:
+            raise step.failures[0]
+        return ControlOutput(
+            tau=step.tau[0],
+            tau_command=step.command[0],
+            gains=step.gains[0],
+            e=step.e[0],
+            edot=step.edot[0],
+        )
+
+
+@dataclass(frozen=True)
+class BatchStep:
+    """One control step of the rows of a ComputedTorqueBatch: torque (N.m, saturated), command
+    (unsaturated), gains (rows, 3 joints, kp ki kd), error and rate (rad, rad/s), and the
+    model's failure per row position (an exception) where it could not assemble the state."""
+
+    tau: Array
+    command: Array
+    gains: Array
+    e: Array
+    edot: Array
+    failures: dict[int, Exception]
+
+
+class ComputedTorqueBatch:
+    """The computed-torque law (Eqs. 28, 32, 33) of N controllers, evaluated for all at once.
+
+    Each controller keeps its own model, gains, bounds, torque range and integrator; the
+    fuzzy supervisors of all rows with the same FuzzySystem are evaluated in one engine call
+    on (rows, 3 joints, 3 gains) inputs, and the models through fastmodel.evaluate_many. The
+    per-row arithmetic does not depend on which other rows share the batch.
+    """
+
+    def __init__(self, controllers: Sequence[ComputedTorque]) -> None:
+        n = len(controllers)
+        self.controllers = tuple(controllers)
+        self.models = tuple(c.fast_model for c in controllers)
+        self.base = np.array([c.base_gains.as_matrix() for c in controllers]).reshape(n, 3, 3)
+        self.limit = np.array([c.torque_limit for c in controllers])[:, None]
+        self.integral = np.array([c.integral for c in controllers])
+        self.anti_windup = np.array([c.anti_windup for c in controllers])[:, None]
+        self.int_e = np.zeros((n, 3))
+        self.saturated = np.zeros((n, 3))
+        groups: dict[FuzzySystem, list[int]] = {}
+        for i, c in enumerate(controllers):
+            if c.supervisor is not None:
+                groups.setdefault(c.supervisor.system, []).append(i)
+        self.fuzzy = np.zeros(n, dtype=bool)
+        self.fuzzy[[i for rows in groups.values() for i in rows]] = True
+        self._groups = [
+            (FuzzyEngine(system), np.array(rows, dtype=np.intp)) for system, rows in groups.items()
+        ]
+        sup = [c.supervisor for c in controllers]
+        one, zero = np.ones(3), np.zeros((3, 3))
+        self.e_scale = np.array([one if s is None else s._e_scale for s in sup]).reshape(n, 3)
+        self.edot_scale = np.array([one if s is None else s._edot_scale for s in sup]).reshape(n, 3)
+        self.low = np.array(
+            [
+                c.base_gains.as_matrix() if s is None else s._low
+                for c, s in zip(controllers, sup, strict=True)
+            ]
+        ).reshape(n, 3, 3)
+        self.span = np.array([zero if s is None else s._span for s in sup]).reshape(n, 3, 3)
+
+    def reset(self) -> None:
+        self.int_e[:] = 0.0
+        self.saturated[:] = 0.0
+
+    def gains(self, rows: Array, e: Array, edot: Array) -> Array:
+        """Gains (len(rows), 3 joints, kp ki kd) of the given rows for their errors (rad) and
+        rates (rad/s), each (len(rows), 3): constant, or scheduled by the supervisor."""
+        gains = self.base[rows]
+        if not self._groups:
+            return gains
+        position = np.full(len(self.controllers), -1, dtype=np.intp)
+        position[rows] = np.arange(len(rows))
+        for engine, members in self._groups:
+            at = position[members]
+            at = at[at >= 0]
+            if not len(at):
+                continue
+            idx = rows[at]
+            e_n = e[at, :, None] / self.e_scale[idx, None, :]
+            edot_n = edot[at, :, None] / self.edot_scale[idx, None, :]
+            if kernels.ENABLED and kernels.HAS_FUZZY:
+                u = engine.evaluate(e_n, edot_n)
+            else:
+                # One (3, 3) call per run: numpy's matrix products inside the engine may round
+                # differently for other batch sizes, and a run must not see its batch.
+                u = np.stack([engine.evaluate(a, b) for a, b in zip(e_n, edot_n, strict=True)])
+            level = np.minimum(np.abs(u) / engine.output_limit, 1.0)
+            gains[at] = self.low[idx] + self.span[idx] * level
+        return gains
+
+    def step(
+        self,
+        rows: Array,
+        q: Array,
+        qdot: Array,
+        q_d: Array,
+        qdot_d: Array,
+        qddot_d: Array,
+        dt: Array,
+        hold: Array | None,
+    ) -> BatchStep:
+        """Torques of the controllers at rows (indices, increasing) for their measured states
+        and references, each (len(rows), 3); dt (len(rows),) the control periods (s); hold the
+        rows' hold corrections (N.m) or None. Updates the rows' integrators."""
+        e = q_d - q
+        edot = qdot_d - qdot
+        gains = self.gains(rows, e, edot)
+        kp, ki, kd = gains[:, :, 0], gains[:, :, 1], gains[:, :, 2]
+        u = qddot_d + kd * edot + kp * e
+        integral = self.integral[rows]
+        if integral.any():
+            at = rows[integral]
+            e_i = e[integral]
             # Conditional integration: skip joints whose last command was saturated in the
             # direction this error would push.
-            winding = (self._saturated * e > 0) & self.anti_windup
-            self._int_e += np.where(winding, 0.0, e) * dt
-            u = u + ki * self._int_e
-        terms = fast_dynamics_terms(q, qdot, self.model)
-        command = terms.M @ u + terms.H
-        if hold_correction is not None:
-            command = command + hold_correction
-        tau = np.clip(command, -self.torque_limit, self.torque_limit)
-        self._saturated = np.sign(command) * (np.abs(command) > self.torque_limit)
-        return ControlOutput(tau=tau, tau_command=command, gains=gains, e=e, edot=edot)
+            winding = (self.saturated[at] * e_i > 0) & self.anti_windup[at]
+            self.int_e[at] += np.where(winding, 0.0, e_i) * dt[integral, None]
+            u[integral] = u[integral] + ki[integral] * self.int_e[at]
+        M, H, failures = evaluate_many([self.models[i] for i in rows], q, qdot)
+        command = (
+            M[:, :, 0] * u[:, 0, None] + M[:, :, 1] * u[:, 1, None] + M[:, :, 2] * u[:, 2, None]
+        )
+        command += H
+        if hold is not None:
+            command = command + hold
+        limit = self.limit[rows]
+        tau = np.clip(command, -limit, limit)
+        self.saturated[rows] = np.sign(command) * (np.abs(command) > limit)
+        return BatchStep(tau, command, gains, e, edot, failures)
+
+
+ModelFailure = (kinematics.UnreachableError, np.linalg.LinAlgError)
+"""What the controller's model raises at a state it cannot assemble."""

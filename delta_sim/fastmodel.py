@@ -33,16 +33,18 @@ returns non-finite C and H), and non-finite angles.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from delta_sim import dynamics
+from delta_sim import dynamics, kernels, kinematics
+from delta_sim._types import Array
 from delta_sim.dynamics import DynamicsTerms
 from delta_sim.params import RobotParams
 
-__all__ = ["FastModel", "fast_dynamics_terms"]
+__all__ = ["FastModel", "evaluate_many", "fast_dynamics_terms"]
 
 _Constants = tuple[float, float, float, float, float, float, float, float, float, float, float,
                    float, float, float]  # fmt: skip
@@ -252,3 +254,33 @@ def fast_dynamics_terms(q: ArrayLike, qdot: ArrayLike, params: RobotParams) -> D
     :class:`FastModel` to skip that. Raises kinematics.UnreachableError like the reference.
     """
     return _evaluate(_constants(params), params, q, qdot)
+
+
+def evaluate_many(
+    models: Sequence[FastModel], q: Array, qdot: Array
+) -> tuple[Array, Array, dict[int, Exception]]:
+    """M (N, 3, 3, kg m^2) and H (N, 3, N.m) of N robots, row i at (q[i] rad, qdot[i] rad/s).
+
+    The closed loop's model call for a whole batch. Row i equals ``models[i](q[i], qdot[i])``;
+    a row whose state cannot be assembled gets NaN and its exception (what the single-state
+    call raises: kinematics.UnreachableError or numpy.linalg.LinAlgError) in the returned
+    dict. With compiled kernels (delta_sim.kernels) all rows go through one compiled call and
+    only degenerate rows through the single-state path.
+    """
+    n = len(models)
+    M, H = np.empty((n, 3, 3)), np.empty((n, 3))
+    failures: dict[int, Exception] = {}
+    todo: Sequence[int] = range(n)
+    if n and kernels.ENABLED:
+        constants = np.array([m._k for m in models]).reshape(n, -1)
+        ok = kernels.model_terms(constants, q, qdot, M, H)
+        todo = np.flatnonzero(~ok).tolist()
+    for i in todo:
+        try:
+            terms = models[i](q[i], qdot[i])
+        except (kinematics.UnreachableError, np.linalg.LinAlgError) as exc:
+            M[i], H[i] = np.nan, np.nan
+            failures[i] = exc
+        else:
+            M[i], H[i] = terms.M, terms.H
+    return M, H, failures

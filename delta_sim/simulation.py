@@ -1,25 +1,40 @@
-"""The run loop: one controller driving the plant along a trajectory, every signal buffered.
+"""The closed loop: many runs, each a controller driving its plant along a reference, stepped
+together; every signal buffered. A single run is a batch of one (simulate wraps simulate_batch).
 
-Data flows one way: the reference is computed for all control instants up front (closed form,
-vectorised), then each control step reads the (possibly noisy) sensors, asks the controller for
-a torque, holds it for the physics steps of one control period while the disturbances act, and
-writes the step into preallocated arrays. The run stops early, cleanly, when it diverges; what
-was simulated until then is kept and marked incomplete.
+Data flows one way. Up front, for every run: the reference at all control instants (closed
+form, vectorised, shared by the runs with the same reference and timing), the hold
+corrections, and the initial state (initial.initial_state, the one place it is decided). Then
+each control step, for all live runs of a group at once: read the plant state from the
+mujoco.batch.Batch views, add each run's own seeded sensor noise, ask the controllers for
+torques (ComputedTorque rows in one vectorised call, any other Controller per run), apply
+faults, set the disturbances of each physics substep from each run's precomputed timeline,
+step the batch on its thread pool, write the step into preallocated (runs, steps, ...) arrays,
+and check every run for divergence. A diverged run is frozen (no longer stepped), its partial
+result kept and marked; the others go on. Every signal at index k is the value AT t_k = k T:
+q, qdot before the step, qddot the plant's acceleration at that state under the torque and
+disturbance applied from t_k, the disturbance at t_k.
+
+A run's numbers do not depend on which runs share its batch or on the thread count: MuJoCo's
+batch is bit-identical to one MjData per run, each run draws its noise from its own generator,
+and the controller arithmetic of a row does not depend on the other rows.
 """
 
 from __future__ import annotations
 
+import copy
 import math
-from collections.abc import Callable, Sequence
+import os
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
+import mujoco
+import mujoco.batch
 import numpy as np
-from numpy.typing import NDArray
 
-from delta_sim import kinematics
-from delta_sim.control import ComputedTorque
-from delta_sim.disturbance import Disturbance, total_disturbance
+from delta_sim._types import Array
+from delta_sim.control import ComputedTorque, ComputedTorqueBatch, Controller, ControlOutput
+from delta_sim.disturbance import TARGETS, Disturbance
 from delta_sim.initial import InitialCondition, initial_state
 from delta_sim.kinematics import Branch, JointMotion
 from delta_sim.plant import Plant, PlantSpec
@@ -38,8 +53,6 @@ __all__ = [
     "simulate",
     "simulate_batch",
 ]
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -110,7 +123,10 @@ class RunResult:
     reference; tau: applied torque, tau_command: unsaturated (N.m); gains: (n, 3 joints,
     kp ki kd); disturbance: (n, 9) joint torque (N.m), platform force (N), platform torque
     (N.m); p, p_d: platform actual and desired (m); loop_closure (m). Poses: body positions
-    (m) and quaternions (w, x, y, z) at pose_t.
+    (m) and quaternions (w, x, y, z) at pose_t. signals: a user controller's own named
+    signals (ControlOutput.signals), (n, ...) each. Arrays that are the same for every step or
+    every run (t and the reference of runs that share them, constant gains, an absent
+    disturbance) may be shared read-only views; copy before writing into them.
     """
 
     controller: str
@@ -135,6 +151,7 @@ class RunResult:
     n: int = 0
     status: Literal["complete", "diverged"] = "complete"
     message: str = ""
+    signals: dict[str, Array] = field(default_factory=dict)
 
     @property
     def complete(self) -> bool:
@@ -160,21 +177,9 @@ class RunResult:
             n=n,
             status=self.status,
             message=self.message,
+            signals={k: v[:n] for k, v in self.signals.items()},
             **fields,
         )
-
-
-def _allocate(controller: str, n: int, n_pose: int, names: tuple[str, ...]) -> RunResult:
-    z3 = lambda: np.full((n, 3), np.nan)  # noqa: E731
-    return RunResult(
-        controller=controller,
-        t=np.full(n, np.nan),
-        q=z3(), qdot=z3(), qddot=z3(), q_d=z3(), qdot_d=z3(), qddot_d=z3(),
-        tau=z3(), tau_command=z3(), gains=np.full((n, 3, 3), np.nan),
-        disturbance=np.full((n, 9), np.nan), p=z3(), p_d=z3(), loop_closure=np.full(n, np.nan),
-        pose_t=np.full(n_pose, np.nan), body_pos=np.full((n_pose, len(names), 3), np.nan),
-        body_quat=np.full((n_pose, len(names), 4), np.nan), body_names=names,
-    )  # fmt: skip
 
 
 def physics_substeps(control_period: float, timestep: float) -> int:
@@ -189,9 +194,24 @@ def physics_substeps(control_period: float, timestep: float) -> int:
     return n_sub
 
 
+@dataclass(frozen=True)
+class RunJob:
+    """One run to simulate: the plant it runs on, its controller, reference and conditions.
+
+    A scenario gives one job per controller entry; a study gives one per sample and entry.
+    controller: a ComputedTorque (vectorised over the batch) or any Controller.
+    """
+
+    plant: PlantSpec
+    controller: Controller
+    trajectory: Trajectory
+    config: RunConfig
+    name: str
+
+
 def simulate(
     plant: Plant,
-    controller: ComputedTorque,
+    controller: Controller,
     trajectory: Trajectory,
     config: RunConfig,
     name: str | None = None,
@@ -199,127 +219,13 @@ def simulate(
 ) -> RunResult:
     """Run one controller on the plant along the trajectory; never raises on divergence.
 
-    progress, if given, is called with the number of control steps done, every 100 steps.
+    A batch of one on plant's model (the same loop as simulate_batch); afterwards plant.data
+    holds the run's final state. progress, if given, is called with the number of control
+    steps done, every 100 steps.
     """
-    dt = plant.model.opt.timestep
-    n_sub = physics_substeps(config.control_period, dt)
-    n = round(config.duration / config.control_period) + 1
-    t = np.arange(n) * config.control_period
-    geometry = plant.spec.params.geometry
-    ref = joint_reference(trajectory, t, geometry, config.branch)
-    path = trajectory(t).p
-    corrections = None
-    if config.hold_compensation:
-        ref_mid = joint_reference(
-            trajectory, t + 0.5 * config.control_period, geometry, config.branch
-        )
-        corrections = controller.hold_corrections(ref, ref_mid)
-    pose_every = max(1, round(1.0 / (config.display_rate * config.control_period)))
-    names = tuple(plant.model.body(i).name for i in range(1, plant.model.nbody))
-    out = _allocate(name or controller.kind, n, (n - 1) // pose_every + 1, names)
-
-    p0, pdot0 = initial_state(config.initial, trajectory, geometry, config.branch)
-    plant.reset(p0, pdot0, branch=config.branch)
-    plant.set_disturbance()
-    controller.reset()
-    rng = np.random.default_rng(config.seed)
-    noise = config.noise
-    disturbances: Sequence[Disturbance] = config.disturbances
-    limits = config.limits
-    dist_vec = np.zeros(9)
-    alive = np.ones(3)
-    payloads = sorted(config.payload_changes, key=lambda c: c.time)
-
-    closure = plant.loop_closure_error()
-    for k in range(n):
-        q, qdot, p = plant.q, plant.qdot, plant.platform_position
-        if k % pose_every == 0:
-            j = k // pose_every
-            out.pose_t[j] = t[k]
-            out.body_pos[j] = plant.data.xpos[1:]
-            out.body_quat[j] = plant.data.xquat[1:]
-        q_meas, qdot_meas = q, qdot
-        if noise.active:
-            q_meas = q + np.asarray(noise.q_bias) + noise.q_std * rng.standard_normal(3)
-            qdot_meas = qdot + np.asarray(noise.qdot_bias) + noise.qdot_std * rng.standard_normal(3)
-        ref_k = JointMotion(q=ref.q[k], qdot=ref.qdot[k], qddot=ref.qddot[k])
-        status = None
-        try:
-            command = controller(
-                q_meas,
-                qdot_meas,
-                ref_k,
-                config.control_period,
-                None if corrections is None else corrections[k],
-            )
-        except (kinematics.UnreachableError, np.linalg.LinAlgError) as exc:
-            status = f"the controller's model failed at the measured state: {exc}"
-        if status is None:
-            while payloads and payloads[0].time <= t[k] + 1e-12:
-                plant.set_payload_change(payloads.pop(0).extra_kg)
-            for loss in config.actuator_losses:
-                if loss.time <= t[k] + 1e-12:
-                    alive[loss.joint - 1] = 0.0
-            applied = command.tau * alive
-            for _ in range(n_sub):
-                if disturbances:
-                    dist_vec = total_disturbance(disturbances, plant.time)
-                    plant.set_disturbance(dist_vec[:3], dist_vec[3:6], dist_vec[6:])
-                plant.step(applied)
-            out.t[k], out.q[k], out.qdot[k] = t[k], q, qdot
-            out.qddot[k] = plant.qddot
-            out.q_d[k], out.qdot_d[k], out.qddot_d[k] = ref.q[k], ref.qdot[k], ref.qddot[k]
-            out.tau[k], out.tau_command[k], out.gains[k] = (
-                applied,
-                command.tau_command,
-                command.gains,
-            )
-            out.disturbance[k] = dist_vec
-            out.p_d[k] = path[k]
-            out.p[k] = p
-            out.loop_closure[k] = closure
-            out.n = k + 1
-            closure = plant.loop_closure_error()
-            status = _diverged(plant, closure, q, ref.q[k], limits)
-        if status is not None:
-            out.status = "diverged"
-            out.message = f"{out.controller}: stopped at t = {plant.time:.3f} s: {status}"
-            break
-        if progress is not None and k % 100 == 0:
-            progress(k)
-    return out if out.complete else out.truncated()
-
-
-def _diverged(
-    plant: Plant, closure: float, q: Array, q_d: Array, limits: DivergenceLimits
-) -> str | None:
-    """Why the run must stop after this step, or None; closure is the loop closure now (m)."""
-    data = plant.data
-    if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
-        return "the state is not finite (NaN or inf)"
-    warnings = plant.warnings()
-    if warnings:
-        return f"MuJoCo warning {warnings}"
-    if closure > limits.loop_closure:
-        return f"loop-closure error {closure:.3g} m exceeds {limits.loop_closure} m"
-    error = np.max(np.abs(q_d - q))
-    if error > limits.joint_error:
-        return f"joint error {error:.3g} rad exceeds {limits.joint_error} rad"
-    return None
-
-
-@dataclass(frozen=True)
-class RunJob:
-    """One run to simulate: the plant it runs on, its controller, reference and conditions.
-
-    A scenario gives one job per controller entry; a study gives one per sample and entry.
-    """
-
-    plant: PlantSpec
-    controller: ComputedTorque
-    trajectory: Trajectory
-    config: RunConfig
-    name: str
+    job = RunJob(plant.spec, controller, trajectory, config, name or controller.kind)
+    (result,) = _simulate([job], [plant], nthread=1, progress=progress, keep=plant)
+    return result
 
 
 def simulate_batch(
@@ -329,26 +235,536 @@ def simulate_batch(
 ) -> list[RunResult]:
     """Simulate every job; results in the order of jobs, each equal to the job run alone.
 
-    progress, if given, is called with the total number of control steps done so far.
-    nthread: threads for the physics (None: the machine's cores).
+    Jobs whose plants have the same MuJoCo layout, integrator, timestep and control period are
+    stepped together as one mujoco.batch.Batch (a model per distinct PlantSpec); the groups run
+    one after another. progress, if given, is called with the total number of control steps
+    done so far. nthread: threads for the physics (None: the machine's cores); results are the
+    same for any thread count.
     """
-    del nthread
     plants: dict[PlantSpec, Plant] = {}
-    results: list[RunResult] = []
-    done = 0
     for job in jobs:
-        plant = plants.get(job.plant)
-        if plant is None:
-            plant = plants[job.plant] = Plant(job.plant)
-        steps_before = done
+        if job.plant not in plants:
+            plants[job.plant] = Plant(job.plant)
+    return _simulate(jobs, [plants[j.plant] for j in jobs], nthread, progress)
 
-        def advance(k: int, base: int = steps_before) -> None:
+
+def _simulate(
+    jobs: Sequence[RunJob],
+    plants: Sequence[Plant],
+    nthread: int | None,
+    progress: Callable[[int], None] | None,
+    keep: Plant | None = None,
+) -> list[RunResult]:
+    groups: dict[Hashable, list[int]] = {}
+    for i, (job, plant) in enumerate(zip(jobs, plants, strict=True)):
+        m = plant.model
+        dt = float(m.opt.timestep)
+        n_sub = physics_substeps(job.config.control_period, dt)
+        layout = (m.nq, m.nv, m.nu, m.na, m.nbody, m.njnt, m.ngeom, m.nsite, m.neq)
+        key = (layout, int(m.opt.integrator), dt, n_sub, job.config.control_period)
+        groups.setdefault(key, []).append(i)
+    results: list[RunResult | None] = [None] * len(jobs)
+    threads = (os.cpu_count() or 1) if nthread is None else max(1, int(nthread))
+    done = 0
+    for members in groups.values():
+        group = _Group([jobs[i] for i in members], [plants[i] for i in members], threads)
+
+        def report(k: int, base: int = done) -> None:
             if progress is not None:
                 progress(base + k)
 
-        result = simulate(plant, job.controller, job.trajectory, job.config, job.name, advance)
-        done += round(job.config.duration / job.config.control_period) + 1
-        if progress is not None:
-            progress(done)
-        results.append(result)
-    return results
+        for i, result in zip(members, group.run(report), strict=True):
+            results[i] = result
+        done += group.total_steps
+        if keep is not None:
+            group.batch.get_data(0, keep.data)
+    if progress is not None:
+        progress(done)
+    return [r for r in results if r is not None]
+
+
+_CHUNK = 256
+"""Control steps of noise and disturbance timeline drawn/evaluated at a time (bounded memory)."""
+
+
+def _hashable(x: Any) -> Hashable:
+    try:
+        hash(x)
+    except TypeError:
+        return id(x)
+    return x  # type: ignore[no-any-return]
+
+
+class _Group:
+    """Runs of one timing and MuJoCo layout, stepped together as one mujoco.batch.Batch."""
+
+    def __init__(self, jobs: Sequence[RunJob], plants: Sequence[Plant], nthread: int) -> None:
+        self.jobs, self.plants = jobs, plants
+        N = self.N = len(jobs)
+        plant0 = plants[0]
+        model0 = plant0.model
+        self.dt = float(model0.opt.timestep)
+        self.period = jobs[0].config.control_period
+        self.n_sub = physics_substeps(self.period, self.dt)
+        self.rk4 = model0.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+        self.n = np.array([round(j.config.duration / self.period) + 1 for j in jobs])
+        self.total_steps = int(self.n.sum())
+        n_max = int(self.n.max())
+        self.qadr, self.dadr = plant0._qadr, plant0._dadr
+        self.padr = plant0._platform_qadr
+        self.platform = plant0._platform_body
+        self.loop_sites = plant0._loop_sites
+        self.names = tuple(model0.body(i).name for i in range(1, model0.nbody))
+
+        # Initial states (the plants' own assembly, Plant.reset), then the models: one per
+        # distinct plant, a private copy for a run whose payload changes.
+        start = []
+        for job, plant in zip(jobs, plants, strict=True):
+            c = job.config
+            geometry = plant.spec.params.geometry
+            p0, pdot0 = initial_state(c.initial, job.trajectory, geometry, c.branch)
+            plant.reset(p0, pdot0, branch=c.branch)
+            start.append((plant.data.qpos.copy(), plant.data.qvel.copy(), float(plant.data.time)))
+        self.start = start
+        self.models = [
+            copy.copy(p.model) if j.config.payload_changes else p.model
+            for j, p in zip(jobs, plants, strict=True)
+        ]
+        self.batch = mujoco.batch.Batch(model0, N, min(nthread, N), persistent=True)
+        if any(m is not model0 for m in self.models):
+            self.batch.set_models(self.models)
+        b = self.batch
+        self.qpos, self.qvel = b.bind("qpos"), b.bind("qvel")
+        self.ctrl, self.time = b.bind("ctrl"), b.bind("time")
+        self.qfrc, self.xfrc = b.bind("qfrc_applied"), b.bind("xfrc_applied")
+        self.qacc, self.site_xpos = b.bind("qacc"), b.bind("site_xpos")
+        self.xpos, self.xquat = b.bind("xpos"), b.bind("xquat")
+        self.warning = b.warning
+
+        # References, shared by runs with the same trajectory, timing and branch.
+        refs: dict[Hashable, tuple[Array, JointMotion, Array, JointMotion | None]] = {}
+        holds: dict[Hashable, Array] = {}
+        self.t: list[Array] = []
+        self.ref: list[JointMotion] = []
+        self.path: list[Array] = []
+        self.hold: list[Array | None] = []
+        for job, plant, n in zip(jobs, plants, self.n, strict=True):
+            c = job.config
+            geometry = plant.spec.params.geometry
+            key = (_hashable(job.trajectory), int(n), self.period, geometry, c.branch)
+            if key not in refs:
+                t = np.arange(n) * self.period
+                ref = joint_reference(job.trajectory, t, geometry, c.branch)
+                refs[key] = (t, ref, job.trajectory(t).p, None)
+            t, ref, path, mid = refs[key]
+            correction = None
+            if c.hold_compensation and isinstance(job.controller, ComputedTorque):
+                if mid is None:
+                    mid = joint_reference(job.trajectory, t + 0.5 * self.period, geometry, c.branch)
+                    refs[key] = (t, ref, path, mid)
+                hkey = (key, job.controller.model)
+                if hkey not in holds:
+                    holds[hkey] = job.controller.hold_corrections(ref, mid)
+                correction = holds[hkey]
+            for arr in (t, ref.q, ref.qdot, ref.qddot, path):
+                arr.setflags(write=False)
+            self.t.append(t)
+            self.ref.append(ref)
+            self.path.append(path)
+            self.hold.append(correction)
+        self.ref_q = [r.q for r in self.ref]
+
+        # Controllers: ComputedTorque rows vectorised, any other Controller called per run.
+        self.ct_rows = np.array(
+            [i for i, j in enumerate(jobs) if isinstance(j.controller, ComputedTorque)],
+            dtype=np.intp,
+        )
+        self.ct = ComputedTorqueBatch([jobs[i].controller for i in self.ct_rows])  # type: ignore[misc]
+        self.ct_pos = np.full(N, -1, dtype=np.intp)
+        self.ct_pos[self.ct_rows] = np.arange(len(self.ct_rows))
+        seen: set[int] = set()
+        self.user: dict[int, Controller] = {}
+        for i, job in enumerate(jobs):
+            if i in set(self.ct_rows.tolist()):
+                continue
+            ctrl = job.controller
+            if id(ctrl) in seen:  # own state per run
+                ctrl = copy.deepcopy(ctrl)
+            seen.add(id(ctrl))
+            self.user[i] = ctrl
+        self.has_hold = np.array([h is not None for h in self.hold])
+        self.limit = np.array([p.torque_limit for p in plants])[:, None]
+
+        # Buffers (runs, steps, ...); only what varies is stored per run.
+        def buffer(*shape: int) -> Array:  # filled now, so memory does not grow while running
+            return np.full((N, n_max, *shape), np.nan)
+
+        self.q_buf, self.qdot_buf, self.qddot_buf = buffer(3), buffer(3), buffer(3)
+        self.tau_buf, self.cmd_buf, self.p_buf = buffer(3), buffer(3), buffer(3)
+        self.closure_buf = buffer()
+        variable_gains = [
+            i for i, j in enumerate(jobs)
+            if not (isinstance(j.controller, ComputedTorque) and j.controller.supervisor is None)
+        ]  # fmt: skip
+        self.gain_slot = np.full(N, -1, dtype=np.intp)
+        self.gain_slot[variable_gains] = np.arange(len(variable_gains))
+        self.gain_buf = np.full((len(variable_gains), n_max, 3, 3), np.nan)
+        disturbed = [i for i, j in enumerate(jobs) if j.config.disturbances]
+        self.dist_rows = np.array(disturbed, dtype=np.intp)
+        self.dist_buf = np.full((len(disturbed), n_max, 9), np.nan)
+        self.pose_every = np.array(
+            [max(1, round(1.0 / (j.config.display_rate * self.period))) for j in jobs]
+        )
+        n_pose = (self.n - 1) // self.pose_every + 1
+        self.pose_buf = np.full((N, int(n_pose.max()), len(self.names), 7), np.nan)
+        self.signals: dict[int, dict[str, Array]] = {i: {} for i in self.user}
+
+        # Faults, noise and disturbances per run.
+        self.noisy = np.array([j.config.noise.active for j in jobs])
+        self.q_bias = np.array([j.config.noise.q_bias for j in jobs], dtype=float).reshape(N, 3)
+        self.qdot_bias = np.array([j.config.noise.qdot_bias for j in jobs], dtype=float).reshape(
+            N, 3
+        )
+        self.q_std = np.array([j.config.noise.q_std for j in jobs], dtype=float)
+        self.qdot_std = np.array([j.config.noise.qdot_std for j in jobs], dtype=float)
+        self.rngs = [np.random.default_rng(j.config.seed) for j in jobs]
+        self.payloads = [sorted(j.config.payload_changes, key=lambda c: c.time) for j in jobs]
+        self.losses = [j.config.actuator_losses for j in jobs]
+        self.alive = np.ones((N, 3))
+        self.joint_limit = np.array([j.config.limits.joint_error for j in jobs])
+        self.closure_limit = np.array([j.config.limits.loop_closure for j in jobs])
+
+        # Run state.
+        self.count = np.zeros(N, dtype=np.intp)
+        self.status = ["complete"] * N
+        self.message = [""] * N
+
+    # --- set-up ---------------------------------------------------------------------------
+
+    def _reset(self) -> None:
+        """Every run at its initial state (assembled by Plant.reset in __init__), controllers
+        reset."""
+        b = self.batch
+        b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+        for i, (qpos, qvel, time) in enumerate(self.start):
+            self.qpos[i], self.qvel[i], self.time[i] = qpos, qvel, time
+        for ctrl in self.user.values():
+            ctrl.reset()
+        self.ct.reset()
+        b.forward()
+
+    def _disturbance_chunk(self, times: Array) -> Array:
+        """Disturbances (len(dist_rows), len(times), 9) of the disturbed runs at the physics
+        substep times (s), summed as disturbance.total_disturbance sums them."""
+        out = np.zeros((len(self.dist_rows), len(times), 9))
+        values: dict[Hashable, Array] = {}
+        for slot, i in enumerate(self.dist_rows):
+            for d in self.jobs[i].config.disturbances:
+                key = _hashable(d.profile)
+                if key not in values:
+                    profile = d.profile
+                    values[key] = np.array([profile(t) for t in times.tolist()])
+                start = 3 * TARGETS.index(d.target)
+                out[slot, :, start : start + 3] += values[key][:, None] * np.asarray(
+                    d.magnitude, dtype=float
+                )
+        return out
+
+    # --- the loop -------------------------------------------------------------------------
+
+    def run(self, progress: Callable[[int], None]) -> list[RunResult]:
+        self._reset()
+        N, n_sub = self.N, self.n_sub
+        live = np.ones(N, dtype=bool)
+        closure = self._closure(np.arange(N))
+        noise = np.zeros((N, _CHUNK, 6))
+        dist = np.zeros((len(self.dist_rows), _CHUNK * n_sub, 9))
+        dist_slot = np.full(N, -1, dtype=np.intp)
+        dist_slot[self.dist_rows] = np.arange(len(self.dist_rows))
+        sim_time = 0.0
+        done = 0
+        n_max = int(self.n.max())
+        for k in range(n_max):
+            live &= k < self.n
+            rows = np.flatnonzero(live)
+            if not len(rows):
+                break
+            c = k % _CHUNK
+            if c == 0:
+                for i in np.flatnonzero(self.noisy & live):
+                    m = min(_CHUNK, int(self.n[i]) - k)
+                    noise[i, :m] = self.rngs[i].standard_normal((m, 6))
+                if len(self.dist_rows):
+                    m = min(_CHUNK, n_max - k) * n_sub
+                    times = np.empty(m)
+                    for j in range(m):
+                        times[j] = sim_time
+                        sim_time += self.dt
+                    dist[:, :m] = self._disturbance_chunk(times)
+            q = self.qpos[rows][:, self.qadr]
+            qdot = self.qvel[rows][:, self.dadr]
+            p = self.qpos[rows, self.padr : self.padr + 3]
+            pose = rows[k % self.pose_every[rows] == 0]
+            if len(pose):
+                j = k // self.pose_every[pose]
+                self.pose_buf[pose, j, :, :3] = self.xpos[pose, 1:]
+                self.pose_buf[pose, j, :, 3:] = self.xquat[pose, 1:]
+            q_meas, qdot_meas = q, qdot
+            noisy = self.noisy[rows]
+            if noisy.any():
+                r = rows[noisy]
+                q_meas, qdot_meas = q.copy(), qdot.copy()
+                q_meas[noisy] = q[noisy] + self.q_bias[r] + self.q_std[r, None] * noise[r, c, :3]
+                qdot_meas[noisy] = (
+                    qdot[noisy] + self.qdot_bias[r] + self.qdot_std[r, None] * noise[r, c, 3:]
+                )
+            tau, command, gains, failed = self._control(k, rows, q_meas, qdot_meas)
+            t_k = self.period * k
+            for at, why in failed.items():
+                i = int(rows[at])
+                self._stop(i, why, t_k)
+                live[i] = False
+            if failed:
+                keep = np.array([at not in failed for at in range(len(rows))])
+                rows, q, qdot, p = rows[keep], q[keep], qdot[keep], p[keep]
+                tau, command, gains = tau[keep], command[keep], gains[keep]
+                if not len(rows):
+                    continue
+            self._faults(rows, t_k)
+            applied = tau * self.alive[rows]
+            self.ctrl[rows] = np.clip(applied, -self.limit[rows], self.limit[rows])
+            qddot, disturbance = self._step(rows, c, dist, dist_slot)
+            # Record step k: every signal at t_k.
+            self.q_buf[rows, k], self.qdot_buf[rows, k], self.qddot_buf[rows, k] = q, qdot, qddot
+            self.tau_buf[rows, k], self.cmd_buf[rows, k], self.p_buf[rows, k] = applied, command, p
+            self.closure_buf[rows, k] = closure[rows]
+            slots = self.gain_slot[rows]
+            has = slots >= 0
+            if has.any():
+                self.gain_buf[slots[has], k] = gains[has]
+            if disturbance is not None:
+                self.dist_buf[disturbance[0], k] = disturbance[1]
+            self.count[rows] = k + 1
+            done += len(rows)
+            closure[rows] = self._closure(rows)
+            for i, why in self._diverged(rows, q, closure[rows], k):
+                self._stop(i, why, self.period * (k + 1))
+                live[i] = False
+            if (k + 1) % 100 == 0:
+                progress(done)
+        return [self._result(i) for i in range(N)]
+
+    def _control(
+        self, k: int, rows: Array, q: Array, qdot: Array
+    ) -> tuple[Array, Array, Array, dict[int, str]]:
+        """Torque (saturated by the controller), command and gains of the live rows."""
+        n = len(rows)
+        tau, command = np.empty((n, 3)), np.empty((n, 3))
+        gains = np.full((n, 3, 3), np.nan)
+        failed: dict[int, str] = {}
+        pos = self.ct_pos[rows]
+        is_ct = pos >= 0
+        if is_ct.any():
+            r = rows[is_ct]
+            q_d = np.array([self.ref[i].q[k] for i in r])
+            qdot_d = np.array([self.ref[i].qdot[k] for i in r])
+            qddot_d = np.array([self.ref[i].qddot[k] for i in r])
+            hold = None
+            if self.has_hold[r].any():
+                hold = np.array(
+                    [np.zeros(3) if h is None else h[k] for h in (self.hold[i] for i in r)]
+                )
+            step = self.ct.step(
+                pos[is_ct], q[is_ct], qdot[is_ct], q_d, qdot_d, qddot_d,
+                np.full(len(r), self.period), hold,
+            )  # fmt: skip
+            tau[is_ct], command[is_ct], gains[is_ct] = step.tau, step.command, step.gains
+            at = np.flatnonzero(is_ct)
+            for j, exc in step.failures.items():
+                failed[int(at[j])] = f"the controller's model failed at the measured state: {exc}"
+        for at in np.flatnonzero(~is_ct):
+            i = int(rows[at])
+            ref = self.ref[i]
+            motion = JointMotion(q=ref.q[k], qdot=ref.qdot[k], qddot=ref.qddot[k])
+            try:
+                out = self.user[i](q[at].copy(), qdot[at].copy(), motion, self.period)
+                out = out if isinstance(out, ControlOutput) else ControlOutput(tau=out)
+                tau[at] = np.broadcast_to(np.asarray(out.tau, dtype=float), (3,))
+                command[at] = tau[at] if out.tau_command is None else out.tau_command
+                if out.gains is not None:
+                    gains[at] = out.gains
+                self._signals(i, k, out.signals)
+            except Exception as exc:  # a user's controller: keep the other runs going
+                failed[int(at)] = f"the controller raised {type(exc).__name__}: {exc}"
+                continue
+            if not np.all(np.isfinite(tau[at])):
+                failed[int(at)] = f"the controller returned a non-finite torque {tau[at]}"
+        return tau, command, gains, failed
+
+    def _signals(self, i: int, k: int, signals: Any) -> None:
+        store = self.signals[i]
+        for name, value in dict(signals).items():
+            value = np.asarray(value, dtype=float)
+            if name not in store:
+                store[name] = np.full((int(self.n[i]), *value.shape), np.nan)
+            store[name][k] = value
+
+    def _faults(self, rows: Array, t_k: float) -> None:
+        """Payload changes and actuator losses due at t_k (s)."""
+        changed = False
+        for i in rows.tolist():
+            pending = self.payloads[i]
+            while pending and pending[0].time <= t_k + 1e-12:
+                self._set_payload(i, pending.pop(0).extra_kg)
+                changed = True
+            for loss in self.losses[i]:
+                if loss.time <= t_k + 1e-12:
+                    self.alive[i, loss.joint - 1] = 0.0
+        if changed:
+            self.batch.set_models(self.models)
+
+    def _set_payload(self, i: int, extra_kg: float) -> None:
+        """As Plant.set_payload_change, on run i's own model."""
+        plant, model = self.plants[i], self.models[i]
+        mass = plant._platform_mass + extra_kg
+        if not mass > 0:
+            raise ValueError(f"platform mass would become {mass} kg")
+        model.body_mass[self.platform] = mass
+        model.body_inertia[self.platform] = plant._platform_inertia * mass / plant._platform_mass
+
+    def _step(
+        self, rows: Array, c: int, dist: Array, dist_slot: Array
+    ) -> tuple[Array, tuple[Array, Array] | None]:
+        """One control period of the live rows: the substeps with their disturbances.
+
+        Returns qddot at t_k (rad/s^2) and (slots, disturbance at t_k) of the disturbed rows."""
+        ids = None if len(rows) == self.N else rows.astype(np.int32)
+        slots = dist_slot[rows]
+        d_rows, d_slots = rows[slots >= 0], slots[slots >= 0]
+        n_sub = self.n_sub
+        recorded = self._disturb(d_rows, dist[d_slots, c * n_sub]) if len(d_rows) else None
+        qddot = None
+        if self.rk4:  # RK4 leaves a later stage's acceleration in qacc: take it at t_k first
+            self.batch.forward(ids)
+            qddot = self.qacc[rows][:, self.dadr]
+        if len(d_rows) and n_sub > 1:  # the disturbance may change within the period
+            for j in range(n_sub):
+                if j:
+                    self._disturb(d_rows, dist[d_slots, c * n_sub + j])
+                self._advance(ids, 1)
+                if qddot is None:
+                    qddot = self.qacc[rows][:, self.dadr]
+        elif qddot is None and n_sub > 1:
+            self._advance(ids, 1)
+            qddot = self.qacc[rows][:, self.dadr]
+            self._advance(ids, n_sub - 1)
+        else:
+            self._advance(ids, n_sub)
+            if qddot is None:
+                qddot = self.qacc[rows][:, self.dadr]
+        return qddot, None if recorded is None else (d_slots, recorded)
+
+    def _disturb(self, d_rows: Array, d: Array) -> Array:
+        """Apply disturbances d (rows, 9) to the disturbed rows, as Plant.set_disturbance."""
+        self.qfrc[np.ix_(d_rows, self.dadr)] = d[:, :3]
+        self.xfrc[d_rows, self.platform, :3] = d[:, 3:6]
+        self.xfrc[d_rows, self.platform, 3:] = d[:, 6:]
+        return d
+
+    def _advance(self, ids: Array | None, nstep: int) -> None:
+        try:
+            self.batch.step(ids, nstep=nstep)
+        except mujoco.batch.SimulationError as exc:
+            for i in np.asarray(exc.ids).tolist():
+                self._stop(i, f"MuJoCo error: {self.batch.error(i)}", float(self.time[i]))
+
+    def _closure(self, rows: Array) -> Array:
+        """Largest distance between a rod end and its platform site (m), per row."""
+        x = self.site_xpos[rows]
+        gap = x[:, self.loop_sites[:, 0]] - x[:, self.loop_sites[:, 1]]
+        return np.sqrt((gap * gap).sum(axis=2).max(axis=1))
+
+    def _diverged(self, rows: Array, q: Array, gap: Array, k: int) -> list[tuple[int, str]]:
+        """(run, why) of the rows that must stop after step k; q the true angles at t_k, gap
+        the loop closure after the step (m)."""
+        qpos, qvel = self.qpos[rows], self.qvel[rows]
+        finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
+        warned = self.warning[rows, :, 1].any(axis=1)
+        out: list[tuple[int, str]] = []
+        q_d = np.array([self.ref_q[i][k] for i in rows])
+        error = np.max(np.abs(q_d - q), axis=1)
+        bad = ~finite | warned | (gap > self.closure_limit[rows]) | (error > self.joint_limit[rows])
+        bad |= np.array([self.status[i] != "complete" for i in rows])
+        for at in np.flatnonzero(bad):
+            i = int(rows[at])
+            if self.status[i] != "complete":
+                out.append((i, ""))
+            elif not finite[at]:
+                out.append((i, "the state is not finite (NaN or inf)"))
+            elif warned[at]:
+                numbers = self.warning[i, :, 1]
+                names = {
+                    mujoco.mjtWarning(w).name: int(numbers[w]) for w in np.flatnonzero(numbers)
+                }
+                out.append((i, f"MuJoCo warning {names}"))
+            elif gap[at] > self.closure_limit[i]:
+                limit = self.closure_limit[i]
+                out.append((i, f"loop-closure error {gap[at]:.3g} m exceeds {limit} m"))
+            else:
+                limit = self.joint_limit[i]
+                out.append((i, f"joint error {error[at]:.3g} rad exceeds {limit} rad"))
+        return out
+
+    def _stop(self, i: int, why: str, time: float) -> None:
+        if self.status[i] != "complete" or not why:
+            return
+        self.status[i] = "diverged"
+        self.message[i] = f"{self.jobs[i].name}: stopped at t = {time:.3f} s: {why}"
+
+    def _result(self, i: int) -> RunResult:
+        n = int(self.count[i])
+        slot = self.gain_slot[i]
+        if slot >= 0:
+            gains = self.gain_buf[slot, :n]
+        else:
+            base = self.ct.base[self.ct_pos[i]].copy()
+            base.setflags(write=False)
+            gains = np.broadcast_to(base, (n, 3, 3))
+        d_slot = np.flatnonzero(self.dist_rows == i)
+        if len(d_slot):
+            disturbance = self.dist_buf[int(d_slot[0]), :n]
+        else:
+            disturbance = np.broadcast_to(_ZERO9, (n, 9))
+        every = int(self.pose_every[i])
+        m = (n - 1) // every + 1 if n else 0
+        pose = self.pose_buf[i, :m]
+        ref = self.ref[i]
+        return RunResult(
+            controller=self.jobs[i].name,
+            t=self.t[i][:n],
+            q=self.q_buf[i, :n],
+            qdot=self.qdot_buf[i, :n],
+            qddot=self.qddot_buf[i, :n],
+            q_d=ref.q[:n],
+            qdot_d=ref.qdot[:n],
+            qddot_d=ref.qddot[:n],
+            tau=self.tau_buf[i, :n],
+            tau_command=self.cmd_buf[i, :n],
+            gains=gains,
+            disturbance=disturbance,
+            p=self.p_buf[i, :n],
+            p_d=self.path[i][:n],
+            loop_closure=self.closure_buf[i, :n],
+            pose_t=self.t[i][::every][:m],
+            body_pos=pose[:, :, :3],
+            body_quat=pose[:, :, 3:],
+            body_names=self.names,
+            n=n,
+            status=self.status[i],  # type: ignore[arg-type]
+            message=self.message[i],
+            signals={name: v[:n] for name, v in self.signals.get(i, {}).items()},
+        )
+
+
+_ZERO9 = np.zeros(9)
+_ZERO9.setflags(write=False)

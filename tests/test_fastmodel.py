@@ -21,7 +21,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from delta_sim import dynamics, kinematics
-from delta_sim.fastmodel import FastModel, fast_dynamics_terms
+from delta_sim.fastmodel import FastModel, evaluate_many, fast_dynamics_terms
 from delta_sim.params import PAPER_PARAMS, Geometry, Masses, RobotParams
 
 OTHER_PARAMS = RobotParams(
@@ -184,3 +184,25 @@ def test_property_equals_reference(p: tuple[float, float, float], qdot: tuple[fl
             np.testing.assert_allclose(getattr(got, name), getattr(ref, name), atol=1e-12)
         return
     assert max(_relative_errors(got, ref)) <= (RTOL if sing >= SING_MARGIN else 1e-14 / sing)
+
+
+def test_evaluate_many_equals_the_reference_row_by_row_and_flags_bad_rows() -> None:
+    """Batched model of robots with different parameters (compiled kernel or the single-state
+    path), against dynamics.dynamics_terms per row; unassemblable rows get their exception."""
+    states = _states(PAPER_PARAMS, 40, 3) + _states(OTHER_PARAMS, 40, 4)
+    models = [FastModel(PAPER_PARAMS)] * 40 + [FastModel(OTHER_PARAMS)] * 40
+    q = np.array([s[0] for s in states])
+    qdot = np.array([s[1] for s in states])
+    q[5] = (0.0, 0.0, 0.0)  # links level: limbs 1 and 3 are farther apart than 2 b
+    q[50, 1] = np.nan
+    M, H, failures = evaluate_many(models, q, qdot)
+    assert set(failures) == {5, 50}
+    assert isinstance(failures[5], kinematics.UnreachableError)
+    for i, (model, s) in enumerate(zip(models, states, strict=True)):
+        if i in failures:
+            assert np.all(np.isnan(M[i])) and np.all(np.isnan(H[i]))
+            continue
+        ref = dynamics.dynamics_terms(s[0], s[1], model.params)
+        bound = RTOL if s[3] >= SING_MARGIN else 1e-14 / s[3]
+        assert np.max(np.abs(M[i] - ref.M)) <= bound * np.max(np.abs(ref.M))
+        assert np.max(np.abs(H[i] - ref.H)) <= bound * np.max(np.abs(ref.H))

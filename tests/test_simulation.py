@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import mujoco
+import mujoco.batch
 import numpy as np
 import pytest
 
 from delta_sim import dynamics, trajectory
 from delta_sim.control import ComputedTorque, Gains
+from delta_sim.disturbance import Disturbance, Profile, total_disturbance
 from delta_sim.plant import Plant, PlantSpec
 from delta_sim.simulation import (
     ActuatorLoss,
@@ -82,26 +85,26 @@ def test_lost_actuator_gets_zero_torque_and_the_run_stops_cleanly(plant, params)
 
 
 def test_non_finite_state_stops_the_run_with_its_time(plant, params, monkeypatch) -> None:
-    step = plant.step
+    step = mujoco.batch.Batch.step
 
-    def poisoned(tau, n_steps=1):
-        applied = step(tau, n_steps)
-        if plant.time > 0.1:
-            plant.data.qvel[0] = np.nan
-        return applied
+    def poisoned(self, ids=None, nstep=1, stage=0):
+        step(self, ids, nstep, stage)
+        if self.bind("time")[0] > 0.1:
+            self.bind("qvel")[0, 0] = np.nan
 
-    monkeypatch.setattr(plant, "step", poisoned)
+    monkeypatch.setattr(mujoco.batch.Batch, "step", poisoned)
     result = simulate(plant, pd(params), HOLD, RunConfig(1.0))
     assert result.status == "diverged" and "not finite" in result.message
     assert 0.098 <= result.t[-1] <= 0.101
     assert "t = 0.10" in result.message
 
 
-def test_mujoco_warning_stops_the_run(plant, params, monkeypatch) -> None:
-    monkeypatch.setattr(plant, "warnings", lambda: {"mjWARN_BADQACC": 1})
-    result = simulate(plant, pd(params), HOLD, RunConfig(1.0))
+def test_mujoco_warning_stops_the_run(plant, params) -> None:
+    # 1e12 N.m on joint 1 from t = 0.1 s: MuJoCo flags the acceleration (and resets its data).
+    kick = Disturbance("joint_torque", (1e12, 0.0, 0.0), Profile(start=0.1))
+    result = simulate(plant, pd(params), HOLD, RunConfig(1.0, disturbances=(kick,)))
     assert result.status == "diverged" and "mjWARN_BADQACC" in result.message
-    assert result.n == 1
+    assert result.n == 101 and "t = 0.101 s" in result.message
 
 
 def test_control_period_must_be_whole_timesteps(plant, params) -> None:
@@ -115,3 +118,31 @@ def test_slower_control_rate_holds_the_torque(plant, params) -> None:
     )
     assert len(result.t) == 201 and result.complete
     assert np.max(np.abs(result.q_d - result.q)) < 1e-3
+
+
+def _aligned_run(plant: Plant, params, period: float):
+    """PD holding still under a 50 Hz joint-torque sinusoid, controlled every `period` s."""
+    shake = Disturbance("joint_torque", (0.5, -0.3, 0.4), Profile("sinusoid", 0.0, frequency=50.0))
+    config = RunConfig(0.3, control_period=period, disturbances=(shake,))
+    return simulate(plant, pd(params), HOLD, config), (shake,)
+
+
+def test_disturbance_is_recorded_at_its_instant_at_250_hz(plant, params) -> None:
+    result, shake = _aligned_run(plant, params, 0.004)
+    expected = np.array([total_disturbance(shake, t) for t in result.t])
+    # The profile at t_k, not at the last physics substep of the period (t_k + 3 ms).
+    np.testing.assert_allclose(result.disturbance, expected, rtol=0, atol=1e-9)
+
+
+def test_qddot_is_the_acceleration_at_its_instant_at_250_hz(plant, params) -> None:
+    """Physics consistency: the recorded qddot[k] is the plant's acceleration at (q[k], qdot[k])
+    under tau[k] and the disturbance at t_k: the analytic forward dynamics (Eq. 26 solved for
+    qddot, dynamics.dynamics_terms) predicts it to the ideal plant's model accuracy, while the
+    acceleration 3 ms later (the 50 Hz disturbance has moved by ~0.8 of its amplitude) does not."""
+    result, shake = _aligned_run(plant, params, 0.004)
+    joint = np.array([total_disturbance(shake, t)[:3] for t in result.t])
+    terms = dynamics.dynamics_terms(result.q, result.qdot, params)
+    force = result.tau + joint - terms.H
+    expected = np.linalg.solve(terms.M, force[..., None])[..., 0]
+    scale = np.max(np.abs(expected))
+    assert np.max(np.abs(result.qddot - expected)) < 0.02 * scale

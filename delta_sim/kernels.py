@@ -1,0 +1,203 @@
+"""Compiled kernels of the closed loop (numba), with the selection of compiled or pure numpy.
+
+The loop's per-step cost is dominated by per-call overhead of small numpy operations, not by
+arithmetic. The two hot paths (the analytic model M-hat, H-hat of every run, and the nine
+fuzzy evaluations of every supervised run) are compiled here, ONE module so that numba's
+on-disk cache stays consistent (editing a module does not invalidate cached callers in other
+modules). Each kernel is the same arithmetic, operation for operation, as its pure-Python /
+numpy original (fastmodel._evaluate, FuzzyEngine.evaluate_numpy), and the tests check they
+agree (tests/test_kernels.py).
+
+Selection: the environment variable DELTA_SIM_KERNELS=numpy forces the pure numpy path;
+otherwise the kernels are used when numba imports. ENABLED says which is in force. The cache
+goes to the package's __pycache__; when that is not writable and NUMBA_CACHE_DIR is unset, to
+a per-user cache folder (numba would otherwise fail with "cannot cache function").
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from delta_sim._types import Array
+
+__all__ = ["ENABLED", "fuzzy_evaluate", "model_terms"]
+
+
+def _cache_dir() -> None:
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    here = Path(__file__).resolve().parent
+    target = here / "__pycache__"
+    try:
+        target.mkdir(exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=target):
+            pass
+    except OSError:
+        base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+        os.environ["NUMBA_CACHE_DIR"] = str(base / "delta_sim" / "numba")
+
+
+def _load() -> Any:
+    if os.environ.get("DELTA_SIM_KERNELS", "numba").lower() in ("numpy", "0", "off", "none"):
+        return None
+    _cache_dir()
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a dependency; keep the numpy path working
+        return None
+    return numba
+
+
+_numba = _load()
+ENABLED: bool = _numba is not None
+"""True when the compiled kernels are in use (numba importable, not disabled)."""
+
+
+def _jit(fn: Any) -> Any:
+    if _numba is None:
+        return fn
+    return _numba.njit(cache=True, nogil=True)(fn)
+
+
+@_jit
+def _model_terms(k: Array, q: Array, qdot: Array, M: Array, H: Array, ok: Array) -> None:
+    for i in range(q.shape[0]):
+        ok[i] = False
+        c0, s0, c1, s1, c2, s2 = k[i, 0], k[i, 1], k[i, 2], k[i, 3], k[i, 4], k[i, 5]
+        rh, a, b2, a2, ia, mp, mpg, gl = (
+            k[i, 6], k[i, 7], k[i, 8], k[i, 9], k[i, 10], k[i, 11], k[i, 12], k[i, 13],
+        )  # fmt: skip
+        q0, q1, q2 = q[i, 0], q[i, 1], q[i, 2]
+        v0, v1, v2 = qdot[i, 0], qdot[i, 1], qdot[i, 2]
+        if not (math.isfinite(q0) and math.isfinite(q1) and math.isfinite(q2)):
+            continue
+        cq0, cq1, cq2 = math.cos(q0), math.cos(q1), math.cos(q2)
+        sq0, sq1, sq2 = math.sin(q0), math.sin(q1), math.sin(q2)
+        rho0, rho1, rho2 = rh + a * cq0, rh + a * cq1, rh + a * cq2
+        zt0, zt1, zt2 = a * sq0, a * sq1, a * sq2
+        sx0, sy0 = rho0 * c0, rho0 * s0
+        sx1, sy1 = rho1 * c1, rho1 * s1
+        sx2, sy2 = rho2 * c2, rho2 * s2
+        e1x, e1y, e1z = sx1 - sx0, sy1 - sy0, zt1 - zt0
+        e2x, e2y, e2z = sx2 - sx0, sy2 - sy0, zt2 - zt0
+        nx = e1y * e2z - e1z * e2y
+        ny = e1z * e2x - e1x * e2z
+        nz = e1x * e2y - e1y * e2x
+        n2 = nx * nx + ny * ny + nz * nz
+        if not n2 > 0.0:
+            continue
+        l1 = e1x * e1x + e1y * e1y + e1z * e1z
+        l2 = e2x * e2x + e2y * e2y + e2z * e2z
+        wx, wy, wz = l1 * e2x - l2 * e1x, l1 * e2y - l2 * e1y, l1 * e2z - l2 * e1z
+        f = 0.5 / n2
+        ox = (wy * nz - wz * ny) * f
+        oy = (wz * nx - wx * nz) * f
+        oz = (wx * ny - wy * nx) * f
+        depth2 = b2 - (ox * ox + oy * oy + oz * oz)
+        if not depth2 >= 0.0:
+            continue
+        d = math.sqrt(depth2) / math.sqrt(n2)
+        if nz > 0.0:
+            d = -d
+        px, py, pz = sx0 + ox + d * nx, sy0 + oy + d * ny, zt0 + oz + d * nz
+        bx0, by0, bz0 = px - sx0, py - sy0, pz - zt0
+        bx1, by1, bz1 = px - sx1, py - sy1, pz - zt1
+        bx2, by2, bz2 = px - sx2, py - sy2, pz - zt2
+        tx0, ty0 = -zt0 * c0, -zt0 * s0
+        tx1, ty1 = -zt1 * c1, -zt1 * s1
+        tx2, ty2 = -zt2 * c2, -zt2 * s2
+        tz0, tz1, tz2 = a * cq0, a * cq1, a * cq2
+        B0 = tx0 * bx0 + ty0 * by0 + tz0 * bz0
+        B1 = tx1 * bx1 + ty1 * by1 + tz1 * bz1
+        B2 = tx2 * bx2 + ty2 * by2 + tz2 * bz2
+        ax0, ay0, az0 = by1 * bz2 - bz1 * by2, bz1 * bx2 - bx1 * bz2, bx1 * by2 - by1 * bx2
+        ax1, ay1, az1 = by2 * bz0 - bz2 * by0, bz2 * bx0 - bx2 * bz0, bx2 * by0 - by2 * bx0
+        ax2, ay2, az2 = by0 * bz1 - bz0 * by1, bz0 * bx1 - bx0 * bz1, bx0 * by1 - by0 * bx1
+        det = bx0 * ax0 + by0 * ay0 + bz0 * az0
+        if det == 0.0 or B0 == 0.0 or B1 == 0.0 or B2 == 0.0:
+            continue
+        f0, f1, f2 = B0 / det, B1 / det, B2 / det
+        wx0, wy0, wz0 = ax0 * f0, ay0 * f0, az0 * f0
+        wx1, wy1, wz1 = ax1 * f1, ay1 * f1, az1 * f1
+        wx2, wy2, wz2 = ax2 * f2, ay2 * f2, az2 * f2
+        ux = wx0 * v0 + wx1 * v1 + wx2 * v2
+        uy = wy0 * v0 + wy1 * v1 + wy2 * v2
+        uz = wz0 * v0 + wz1 * v1 + wz2 * v2
+        r0, r1, r2 = 1.0 / B0, 1.0 / B1, 1.0 / B2
+        ab0 = a * (cq0 * (c0 * bx0 + s0 * by0) + sq0 * bz0)
+        ab1 = a * (cq1 * (c1 * bx1 + s1 * by1) + sq1 * bz1)
+        ab2 = a * (cq2 * (c2 * bx2 + s2 * by2) + sq2 * bz2)
+        g0 = (tx0 * ux + ty0 * uy + tz0 * uz - v0 * (a2 + ab0)) * r0 * r0
+        g1 = (tx1 * ux + ty1 * uy + tz1 * uz - v1 * (a2 + ab1)) * r1 * r1
+        g2 = (tx2 * ux + ty2 * uy + tz2 * uz - v2 * (a2 + ab2)) * r2 * r2
+        jx0 = (ux - v0 * tx0) * r0 - g0 * bx0
+        jy0 = (uy - v0 * ty0) * r0 - g0 * by0
+        jz0 = (uz - v0 * tz0) * r0 - g0 * bz0
+        jx1 = (ux - v1 * tx1) * r1 - g1 * bx1
+        jy1 = (uy - v1 * ty1) * r1 - g1 * by1
+        jz1 = (uz - v1 * tz1) * r1 - g1 * bz1
+        jx2 = (ux - v2 * tx2) * r2 - g2 * bx2
+        jy2 = (uy - v2 * ty2) * r2 - g2 * by2
+        jz2 = (uz - v2 * tz2) * r2 - g2 * bz2
+        x00 = jx0 * wx0 + jy0 * wy0 + jz0 * wz0
+        x01 = jx0 * wx1 + jy0 * wy1 + jz0 * wz1
+        x02 = jx0 * wx2 + jy0 * wy2 + jz0 * wz2
+        x10 = jx1 * wx0 + jy1 * wy0 + jz1 * wz0
+        x11 = jx1 * wx1 + jy1 * wy1 + jz1 * wz1
+        x12 = jx1 * wx2 + jy1 * wy2 + jz1 * wz2
+        x20 = jx2 * wx0 + jy2 * wy0 + jz2 * wz0
+        x21 = jx2 * wx1 + jy2 * wy1 + jz2 * wz1
+        x22 = jx2 * wx2 + jy2 * wy2 + jz2 * wz2
+        k00 = mp * (wx0 * wx0 + wy0 * wy0 + wz0 * wz0)
+        k11 = mp * (wx1 * wx1 + wy1 * wy1 + wz1 * wz1)
+        k22 = mp * (wx2 * wx2 + wy2 * wy2 + wz2 * wz2)
+        k01 = mp * (wx0 * wx1 + wy0 * wy1 + wz0 * wz1)
+        k02 = mp * (wx0 * wx2 + wy0 * wy2 + wz0 * wz2)
+        k12 = mp * (wx1 * wx2 + wy1 * wy2 + wz1 * wz2)
+        c00 = -(k00 * x00 + k01 * x10 + k02 * x20)
+        c01 = -(k00 * x01 + k01 * x11 + k02 * x21)
+        c02 = -(k00 * x02 + k01 * x12 + k02 * x22)
+        c10 = -(k01 * x00 + k11 * x10 + k12 * x20)
+        c11 = -(k01 * x01 + k11 * x11 + k12 * x21)
+        c12 = -(k01 * x02 + k11 * x12 + k12 * x22)
+        c20 = -(k02 * x00 + k12 * x10 + k22 * x20)
+        c21 = -(k02 * x01 + k12 * x11 + k22 * x21)
+        c22 = -(k02 * x02 + k12 * x12 + k22 * x22)
+        G0, G1, G2 = gl * cq0 + mpg * wz0, gl * cq1 + mpg * wz1, gl * cq2 + mpg * wz2
+        M[i, 0, 0], M[i, 0, 1], M[i, 0, 2] = ia + k00, k01, k02
+        M[i, 1, 0], M[i, 1, 1], M[i, 1, 2] = k01, ia + k11, k12
+        M[i, 2, 0], M[i, 2, 1], M[i, 2, 2] = k02, k12, ia + k22
+        H[i, 0] = c00 * v0 + c01 * v1 + c02 * v2 + G0
+        H[i, 1] = c10 * v0 + c11 * v1 + c12 * v2 + G1
+        H[i, 2] = c20 * v0 + c21 * v1 + c22 * v2 + G2
+        ok[i] = True
+
+
+def model_terms(constants: Array, q: Array, qdot: Array, M: Array, H: Array) -> Array:
+    """Fill M (N, 3, 3) and H (N, 3) of N robots (fastmodel constants (N, 14)) at joint states
+    q, qdot (N, 3); returns ok (N,) bool, False where the state is degenerate (not finite,
+    unreachable, singular): those rows are left for the single-state path to decide."""
+    ok = np.zeros(len(q), dtype=np.bool_)
+    _model_terms(
+        np.ascontiguousarray(constants, dtype=np.float64),
+        np.ascontiguousarray(q, dtype=np.float64),
+        np.ascontiguousarray(qdot, dtype=np.float64),
+        M,
+        H,
+        ok,
+    )
+    return ok
+
+
+HAS_FUZZY = False
+"""Whether the fuzzy engine has a compiled kernel (until then FuzzyEngine's numpy path)."""
+
+
+def fuzzy_evaluate(*args: Any) -> Array:
+    raise NotImplementedError("no compiled fuzzy kernel yet")

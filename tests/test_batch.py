@@ -1,0 +1,137 @@
+"""The batched closed loop: every run gives the same numbers in a batch as alone, whatever
+shares its batch, in which order, on how many threads; a diverging run is frozen and kept."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from delta_sim import trajectory
+from delta_sim.control import ComputedTorque, ControlOutput, Gains
+from delta_sim.disturbance import Disturbance, Profile
+from delta_sim.kinematics import JointMotion
+from delta_sim.metrics import metrics_of
+from delta_sim.params import PAPER_PARAMS
+from delta_sim.plant import PlantSpec
+from delta_sim.scenario import load_scenario, parse_scenario
+from delta_sim.simulation import RunConfig, RunJob, RunResult, SensorNoise, simulate_batch
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = sorted((ROOT / "scenarios").glob("*.yaml"))
+ARRAYS = (
+    "t", "q", "qdot", "qddot", "q_d", "qdot_d", "qddot_d", "tau", "tau_command", "gains",
+    "disturbance", "p", "p_d", "loop_closure", "pose_t", "body_pos", "body_quat",
+)  # fmt: skip
+
+
+def assert_same_run(a: RunResult, b: RunResult) -> None:
+    """Bit for bit: MuJoCo's batch is bit-identical to one MjData per run, and nothing else in
+    a run's arithmetic may depend on the rest of the batch."""
+    assert (a.controller, a.n, a.status, a.message) == (b.controller, b.n, b.status, b.message)
+    for name in ARRAYS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert a.signals.keys() == b.signals.keys()
+    for name in a.signals:
+        np.testing.assert_array_equal(a.signals[name], b.signals[name], err_msg=name)
+    assert metrics_of(a) == metrics_of(b)
+
+
+def shortened(path: Path, duration: float = 1.5):
+    data = load_scenario(path).model_dump(mode="json")
+    data["duration"] = duration
+    return parse_scenario(data, f"{path.name} ({duration} s)")
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
+def test_every_shipped_scenario_gives_each_run_the_same_numbers_in_a_batch_as_alone(path) -> None:
+    jobs = shortened(path).jobs()
+    together = simulate_batch(jobs, nthread=2)
+    for job, run in zip(jobs, together, strict=True):
+        (alone,) = simulate_batch([job], nthread=1)
+        assert_same_run(alone, run)
+
+
+class PDPlusGravity:
+    """A user controller through the Controller protocol only: PD on the joint error plus the
+    model's gravity torque, logging its error norm."""
+
+    kind = "pd_gravity"
+
+    def __init__(self) -> None:
+        from delta_sim import dynamics
+
+        self._gravity = dynamics.gravity
+        self.calls = 0
+
+    def reset(self) -> None:
+        self.calls = 0
+
+    def __call__(self, q, qdot, ref: JointMotion, dt: float) -> ControlOutput:
+        self.calls += 1
+        e, edot = ref.q - q, ref.qdot - qdot
+        tau = np.clip(0.8 * e + 0.05 * edot + self._gravity(q, PAPER_PARAMS), -10.0, 10.0)
+        return ControlOutput(tau=tau, signals={"error_norm": float(np.linalg.norm(e))})
+
+
+def mixed_jobs() -> list[RunJob]:
+    """Runs that must not see each other: noise (own seeds), a payload change, an actuator
+    loss, sinusoidal disturbances, another plant, another control rate, a user controller,
+    and one run that diverges early."""
+    faults = shortened(ROOT / "scenarios" / "faults.yaml", 1.0).jobs()
+    disturbed = shortened(ROOT / "scenarios" / "disturbance.yaml", 1.3).jobs()
+    base = disturbed[3]
+    kick = Disturbance("joint_torque", (1e3, 0.0, 0.0), Profile(start=0.1))
+    diverging = RunJob(
+        base.plant, base.controller, base.trajectory,
+        dataclasses.replace(base.config, disturbances=(kick,)), "diverging",
+    )  # fmt: skip
+    noisy = RunJob(
+        base.plant, base.controller, base.trajectory,
+        dataclasses.replace(base.config, noise=SensorNoise(q_std=1e-3, qdot_std=1e-2), seed=7),
+        "noisy_fuzzy_pid",
+    )  # fmt: skip
+    slow = RunJob(
+        base.plant, base.controller, base.trajectory,
+        dataclasses.replace(base.config, control_period=0.004, duration=1.0), "fuzzy_pid_250hz",
+    )  # fmt: skip
+    pd = ComputedTorque(PAPER_PARAMS, Gains(kp=100.0, kd=20.0), False, 10.0)
+    hold = trajectory.Hold(point=(0.0, 0.02, -0.3))
+    user = RunJob(PlantSpec(), PDPlusGravity(), hold, RunConfig(0.5), "user")
+    from delta_sim.simulation import ActuatorLoss
+
+    lossy = RunJob(PlantSpec(), pd, hold, RunConfig(0.6, actuator_losses=(ActuatorLoss(0.2, 2),)),
+                   "lossy")  # fmt: skip
+    return [*faults, disturbed[0], diverging, noisy, slow, user, lossy, disturbed[3]]
+
+
+def test_mixed_batches_in_any_order_and_thread_count_equal_each_run_alone() -> None:
+    jobs = mixed_jobs()
+    alone = [simulate_batch([job], nthread=1)[0] for job in jobs]
+    assert alone[jobs.index(next(j for j in jobs if j.name == "diverging"))].status == "diverged"
+    assert sum(r.complete for r in alone) == len(jobs) - 1
+    assert "error_norm" in alone[-3].signals and alone[-3].signals["error_norm"].shape == (501,)
+    for nthread, order in ((1, jobs), (2, jobs[::-1]), (2, jobs[1::2] + jobs[::2])):
+        together = simulate_batch(order, nthread=nthread)
+        for job, run in zip(order, together, strict=True):
+            assert_same_run(alone[jobs.index(job)], run)
+
+
+def test_a_diverging_run_is_frozen_and_kept_while_the_others_complete() -> None:
+    jobs = mixed_jobs()
+    runs = {r.controller: r for r in simulate_batch(jobs, nthread=2)}
+    bad = runs["diverging"]
+    assert bad.status == "diverged" and bad.message.startswith("diverging: stopped at t = 0.1")
+    assert 100 < bad.n < 200 and len(bad.t) == bad.n and np.all(np.isfinite(bad.q))
+    assert bad.t[-1] == pytest.approx(bad.n * 0.001 - 0.001)
+    assert all(r.complete for name, r in runs.items() if name != "diverging")
+
+
+def test_progress_counts_every_control_step_of_every_run() -> None:
+    jobs = mixed_jobs()[:3]
+    seen: list[int] = []
+    simulate_batch(jobs, progress=seen.append)
+    total = sum(round(j.config.duration / j.config.control_period) + 1 for j in jobs)
+    assert seen[-1] == total and seen == sorted(seen)

@@ -1,0 +1,38 @@
+"""The compiled kernels against the pure-Python/numpy code they replace (same arithmetic)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from delta_sim import kernels, kinematics
+from delta_sim.fastmodel import FastModel
+from delta_sim.params import PAPER_PARAMS, Geometry, Masses, RobotParams
+
+pytestmark = pytest.mark.skipif(not kernels.ENABLED, reason="compiled kernels disabled")
+OTHER = RobotParams(
+    geometry=Geometry(r=0.21, a=0.23, b=0.31, h=0.07, phi=(0.1, 2.2, 4.1)),
+    masses=Masses(m_p=0.9, m_a=0.45, m_b=0.07, g=9.81),
+)
+
+
+def test_model_kernel_is_bit_identical_to_the_single_state_fast_model() -> None:
+    rng = np.random.default_rng(11)
+    models, qs = [], []
+    while len(qs) < 300:
+        params = PAPER_PARAMS if len(qs) % 2 else OTHER
+        p = rng.uniform([-0.15, -0.15, -0.36], [0.15, 0.15, -0.2])
+        try:
+            qs.append(kinematics.actuated_angles(p, params.geometry, "out"))
+        except kinematics.UnreachableError:
+            continue
+        models.append(FastModel(params))
+    q, qdot = np.array(qs), rng.normal(0.0, 2.0, (300, 3))
+    constants = np.array([m._k for m in models])
+    M, H = np.empty((300, 3, 3)), np.empty((300, 3))
+    ok = kernels.model_terms(constants, q, qdot, M, H)
+    assert ok.all()
+    for i, model in enumerate(models):
+        ref = model(q[i], qdot[i])
+        np.testing.assert_array_equal(M[i], ref.M)
+        np.testing.assert_array_equal(H[i], ref.H)
