@@ -360,7 +360,7 @@ class ComputedTorqueBatch:
             idx = rows[at]
             e_n = e[at, :, None] / self.e_scale[idx, None, :]
             edot_n = edot[at, :, None] / self.edot_scale[idx, None, :]
-            if kernels.ENABLED and kernels.HAS_FUZZY:
+            if kernels.ENABLED:
                 u = engine.evaluate(e_n, edot_n)
             else:
                 # One (3, 3) call per run: numpy's matrix products inside the engine may round

@@ -43,6 +43,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from delta_sim import kernels
+
 if TYPE_CHECKING:  # pragma: no cover - typing only, skfuzzy is imported lazily
     import skfuzzy.control
 
@@ -286,6 +288,8 @@ class FuzzyEngine:
     _grid_mf: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     _edges: tuple[NDArray[np.float64], ...] = field(init=False, repr=False, compare=False)
     _weights: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    kernel_tables: tuple[NDArray[Any], ...] = field(init=False, repr=False, compare=False)
+    """The same tables in the layout of the compiled kernel (delta_sim.kernels.fuzzy_evaluate)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.system, FuzzySystem):
@@ -333,10 +337,12 @@ class FuzzyEngine:
         width = max(1, int(nonzero.sum(axis=0).max()))
         select = np.zeros((_N_TERMS + 1, width, n))
         grid_mf = np.zeros((width, n))
+        term_at = np.full((width, n), _N_TERMS, dtype=np.intp)  # the zero term where none
         for i in range(n):
             for t, k in enumerate(np.flatnonzero(nonzero[:, i])):
                 select[k, t, i] = 1.0
                 grid_mf[t, i] = mf[k, i]
+                term_at[t, i] = k
         set_(self, "_grid_select", _readonly(select.reshape(_N_TERMS + 1, width * n)))
         set_(self, "_grid_mf", _readonly(grid_mf.reshape(width * n)))
 
@@ -347,6 +353,12 @@ class FuzzyEngine:
         set_(self, "_weights", _readonly(weights))
         area, moment = mf[_TERM_INDEX["PB"]] @ weights
         set_(self, "output_limit", float(moment / max(area, np.finfo(float).eps)))
+        rules = np.array([(i, j, k) for k, i, j in pairs], dtype=np.intp).reshape(-1, 3)
+        kernel = (
+            grid, mf8, slope8, rules[:, 0].copy(), rules[:, 1].copy(), rules[:, 2].copy(),
+            term_at, grid_mf, levels, positions, lo, hi, offsets, weights,
+        )  # fmt: skip
+        set_(self, "kernel_tables", tuple(map(_readonly, kernel)))
 
     def _interp(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
         """All sampled memberships at x inside the universe, and the cell index of each x.
@@ -365,6 +377,21 @@ class FuzzyEngine:
 
     def evaluate(self, e: ArrayLike, edot: ArrayLike) -> NDArray[np.float64]:
         """Crisp normalised outputs for normalised inputs of any broadcastable shapes.
+
+        With compiled kernels (delta_sim.kernels) one compiled pass, equal to evaluate_numpy to
+        rounding (each evaluation then does not depend on the other inputs of the call);
+        otherwise evaluate_numpy.
+        """
+        if kernels.ENABLED:
+            e_arr, d_arr = np.broadcast_arrays(
+                np.asarray(e, dtype=np.float64), np.asarray(edot, dtype=np.float64)
+            )
+            out = kernels.fuzzy_evaluate(self.kernel_tables, e_arr.ravel(), d_arr.ravel())
+            return out.reshape(e_arr.shape)
+        return self.evaluate_numpy(e, edot)
+
+    def evaluate_numpy(self, e: ArrayLike, edot: ArrayLike) -> NDArray[np.float64]:
+        """Crisp normalised outputs for normalised inputs of any broadcastable shapes (numpy).
 
         Returns an array of the broadcast shape (0-d for scalar inputs), e.g. (3, 3) for
         3 joints x 3 gains, computed in one vectorised pass.

@@ -195,9 +195,140 @@ def model_terms(constants: Array, q: Array, qdot: Array, M: Array, H: Array) -> 
     return ok
 
 
-HAS_FUZZY = False
-"""Whether the fuzzy engine has a compiled kernel (until then FuzzyEngine's numpy path)."""
+@_jit
+def _searchsorted_right(xs: Array, x: float) -> int:
+    lo, hi = 0, xs.shape[0]
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if xs[mid] <= x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
 
 
-def fuzzy_evaluate(*args: Any) -> Array:
-    raise NotImplementedError("no compiled fuzzy kernel yet")
+@_jit
+def _interp(x: float, xp: Array, fp: Array) -> float:
+    """numpy.interp for one x on a strictly increasing xp (numpy's formula and NaN retry)."""
+    n = xp.shape[0]
+    if x < xp[0]:
+        return fp[0]
+    if x > xp[n - 1]:
+        return fp[n - 1]
+    if x == xp[n - 1]:
+        return fp[n - 1]
+    j = _searchsorted_right(xp, x) - 1
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    out = slope * (x - xp[j]) + fp[j]
+    if math.isnan(out):
+        out = slope * (x - xp[j + 1]) + fp[j + 1]
+        if math.isnan(out) and fp[j] == fp[j + 1]:
+            out = fp[j]
+    return out
+
+
+@_jit
+def _fuzzy(
+    e: Array, edot: Array, grid: Array, mf: Array, slope: Array, rule_e: Array,
+    rule_d: Array, rule_k: Array, sel: Array, grid_mf: Array, levels: Array,
+    positions: Array, lo: Array, hi: Array, offsets: Array, weights: Array, out: Array,
+) -> None:  # fmt: skip
+    n = grid.shape[0]
+    n_terms = mf.shape[0]  # 7 terms + the zero term
+    width = sel.shape[0]
+    deg_e = np.empty(n_terms)
+    deg_d = np.empty(n_terms)
+    cut = np.empty(n_terms)
+    p = np.empty(2 * (n_terms - 1))
+    y_p = np.empty_like(p)
+    a = np.empty_like(p)
+    b = np.empty_like(p)
+    y_a = np.empty_like(p)
+    y_b = np.empty_like(p)
+    mu = np.empty(n)
+    eps = np.finfo(np.float64).eps
+    for r in range(e.shape[0]):
+        xe, xd = e[r], edot[r]
+        if math.isnan(xe) or math.isnan(xd):
+            out[r] = math.nan
+            continue
+        xe = min(max(xe, -1.0), 1.0)
+        xd = min(max(xd, -1.0), 1.0)
+        je = _searchsorted_right(grid, xe) - 1
+        jd = _searchsorted_right(grid, xd) - 1
+        for k in range(n_terms):
+            deg_e[k] = slope[k, je] * (xe - grid[je]) + mf[k, je]
+            deg_d[k] = slope[k, jd] * (xd - grid[jd]) + mf[k, jd]
+            cut[k] = -math.inf
+        for m in range(rule_k.shape[0]):
+            k = rule_k[m]
+            f = min(deg_e[rule_e[m]], deg_d[rule_d[m]])
+            if f > cut[k]:
+                cut[k] = f
+        for k in range(n_terms):
+            if cut[k] == -math.inf:
+                cut[k] = 0.0
+        cut[n_terms - 1] = 0.0
+        # Cut crossings on the rising (m < 7) and falling edges, sorted.
+        n_edges = p.shape[0]
+        for m in range(n_edges):
+            query = min(max(cut[m % (n_terms - 1)], lo[m]), hi[m]) + offsets[m]
+            p[m] = _interp(query, levels, positions)
+        for m in range(1, n_edges):
+            v = p[m]
+            j = m - 1
+            while j >= 0 and p[j] > v:
+                p[j + 1] = p[j]
+                j -= 1
+            p[j + 1] = v
+        # Aggregated membership on the grid and at the crossings.
+        for i in range(n):
+            best = min(cut[sel[0, i]], grid_mf[0, i])
+            for t in range(1, width):
+                v = min(cut[sel[t, i]], grid_mf[t, i])
+                if v > best:
+                    best = v
+            mu[i] = best
+        for m in range(n_edges):
+            x = p[m]
+            j = _searchsorted_right(grid, x) - 1
+            best = -math.inf
+            for k in range(n_terms):
+                v = min(slope[k, j] * (x - grid[j]) + mf[k, j], cut[k])
+                if v > best:
+                    best = v
+            y_p[m] = best
+            c = min(j, n - 2)
+            a[m], b[m] = grid[c], grid[c + 1]
+            y_a[m], y_b[m] = mu[c], mu[c + 1]
+        for m in range(n_edges - 1, 0, -1):
+            if a[m] == a[m - 1]:
+                a[m] = p[m - 1]
+                y_a[m] = y_p[m - 1]
+        area = 0.0
+        moment = 0.0
+        for i in range(n):
+            area += mu[i] * weights[i, 0]
+            moment += mu[i] * weights[i, 1]
+        hat_area = 0.0
+        hat_moment = 0.0
+        for m in range(n_edges):
+            hat2 = (b[m] - a[m]) * (y_p[m] - y_a[m]) - (y_b[m] - y_a[m]) * (p[m] - a[m])
+            hat_area += hat2
+            hat_moment += (b[m] + a[m] + p[m]) * hat2
+        area = area + 0.5 * hat_area
+        moment = moment + hat_moment / 6.0
+        out[r] = moment / max(area, eps)
+
+
+def fuzzy_evaluate(tables: tuple[Array, ...], e: Array, edot: Array) -> Array:
+    """FuzzyEngine.evaluate of flat inputs e, edot (B,) with the engine's kernel tables
+    (FuzzyEngine.kernel_tables); one compiled pass, each evaluation independent of the rest."""
+    out = np.empty(len(e))
+    _fuzzy(
+        np.ascontiguousarray(e, dtype=np.float64),
+        np.ascontiguousarray(edot, dtype=np.float64),
+        *tables,
+        out,
+    )
+    return out

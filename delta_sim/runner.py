@@ -1,8 +1,10 @@
 """Runs a scenario: every controller on a fresh plant state, metrics, and the two output files.
 
-scenario -> plant + model + controller -> simulation.simulate -> metrics + recording. Output
-files are written beside their final name and renamed into place, so an earlier result is only
-replaced by a complete new one.
+Compute and write are separate steps: run(scenario) -> ScenarioResults (the runs of every
+controller stepped together by simulation.simulate_batch, and their metrics; no file touched),
+then write_results(results, out_dir) -> the recording and the metrics file. run_scenario is the
+two in a row, as the CLI uses it. Output files are written beside their final name and renamed
+into place, so an earlier result is only replaced by a complete new one.
 """
 
 from __future__ import annotations
@@ -18,14 +20,23 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+import mujoco
 from tqdm import tqdm
 
 from delta_sim.metrics import RunMetrics, metrics_of
 from delta_sim.plant import Plant
-from delta_sim.scenario import Scenario
-from delta_sim.simulation import RunResult, simulate
+from delta_sim.scenario import Scenario, load_scenario
+from delta_sim.simulation import RunResult, simulate_batch
 
-__all__ = ["OutputError", "ScenarioOutcome", "package_versions", "run_scenario"]
+__all__ = [
+    "OutputError",
+    "ScenarioOutcome",
+    "ScenarioResults",
+    "package_versions",
+    "run",
+    "run_scenario",
+    "write_results",
+]
 
 
 class OutputError(OSError):
@@ -97,27 +108,48 @@ def metrics_document(
     }
 
 
-def run_scenario(
-    scenario: Scenario,
-    out_dir: Path,
-    source: str = "<scenario>",
-    show_progress: bool | None = None,
-) -> ScenarioOutcome:
-    """Run every controller of the scenario and write <name>.rrd and <name>.metrics.json.
+@dataclass
+class ScenarioResults:
+    """What running a scenario computed, in memory: one RunResult and its RunMetrics per
+    controller entry (scenario order), and the plant's MuJoCo model (for the recording's 3D
+    geometry). Nothing is written until write_results."""
 
-    show_progress None: a progress bar on a terminal only, and only for runs longer than a
-    moment. Divergence never raises: the run is kept, marked incomplete.
+    scenario: Scenario
+    results: list[RunResult]
+    metrics: list[RunMetrics]
+    model: mujoco.MjModel
+
+    @property
+    def complete(self) -> bool:
+        return all(m.complete for m in self.metrics)
+
+    def __getitem__(self, name: str) -> RunResult:
+        """The run of the controller entry called name."""
+        for result in self.results:
+            if result.controller == name:
+                return result
+        names = ", ".join(r.controller for r in self.results)
+        raise KeyError(f"no run named {name!r} in scenario {self.scenario.name!r} ({names})")
+
+
+def run(
+    scenario: Scenario | str | Path,
+    nthread: int | None = None,
+    show_progress: bool | None = False,
+) -> ScenarioResults:
+    """Run every controller of the scenario (a Scenario or a scenario file) without writing.
+
+    All runs are stepped together (simulation.simulate_batch, nthread physics threads, None:
+    the machine's cores); divergence never raises: the run is kept, marked incomplete.
+    show_progress None: a progress bar on a terminal only, for runs longer than a moment.
     """
-    from delta_sim.recording import write_recording
-
-    _writable_dir(out_dir)
-    plant = Plant(scenario.plant_spec())
-    reference = scenario.reference()
-    steps = round(scenario.duration * scenario.control_rate) + 1
-    results: list[RunResult] = []
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    jobs = scenario.jobs()
+    total = sum(round(j.config.duration / j.config.control_period) + 1 for j in jobs)
     disable = None if show_progress is None else not show_progress
     with tqdm(
-        total=steps * len(scenario.controllers),
+        total=total,
         desc=scenario.name,
         unit="step",
         unit_scale=True,
@@ -126,33 +158,50 @@ def run_scenario(
         file=sys.stderr,
         leave=False,
     ) as bar:
-        for spec in scenario.controllers:
-            bar.set_postfix_str(spec.name)
-            done = [0]
 
-            def advance(k: int, done: list[int] = done) -> None:
-                bar.update(k - done[0])
-                done[0] = k
+        def advance(done: int) -> None:
+            bar.update(done - bar.n)
 
-            result = simulate(
-                plant,
-                scenario.controller(spec),
-                reference,
-                scenario.run_config(spec),
-                name=spec.name,
-                progress=advance,
-            )
-            bar.update(steps - done[0])
-            results.append(result)
+        results = simulate_batch(jobs, nthread=nthread, progress=advance)
     metrics = [metrics_of(r) for r in results]
-    document = metrics_document(scenario, source, metrics)
+    return ScenarioResults(scenario, results, metrics, Plant(scenario.plant_spec()).model)
+
+
+def write_results(
+    results: ScenarioResults, out_dir: Path, source: str = "<scenario>"
+) -> tuple[Path, Path]:
+    """Write <name>.rrd and <name>.metrics.json of computed results into out_dir; returns
+    their paths. OutputError when the folder or a file cannot be written."""
+    from delta_sim.recording import write_recording
+
+    _writable_dir(out_dir)
+    scenario = results.scenario
+    document = metrics_document(scenario, source, results.metrics)
     rrd_path = out_dir / f"{scenario.name}.rrd"
     metrics_path = out_dir / f"{scenario.name}.metrics.json"
     try:
         write_recording(
-            rrd_path, scenario.name, document["scenario"], document, results, plant.model
+            rrd_path, scenario.name, document["scenario"], document, results.results, results.model
         )
         write_json_atomic(metrics_path, document)
     except OSError as exc:
         raise OutputError(f"cannot write results to {out_dir}: {exc}") from None
-    return ScenarioOutcome(scenario, results, metrics, rrd_path, metrics_path)
+    return rrd_path, metrics_path
+
+
+def run_scenario(
+    scenario: Scenario,
+    out_dir: Path,
+    source: str = "<scenario>",
+    show_progress: bool | None = None,
+) -> ScenarioOutcome:
+    """Run every controller of the scenario and write <name>.rrd and <name>.metrics.json:
+    run() then write_results(). The output folder is checked before the runs start.
+
+    show_progress None: a progress bar on a terminal only, and only for runs longer than a
+    moment. Divergence never raises: the run is kept, marked incomplete.
+    """
+    _writable_dir(out_dir)
+    results = run(scenario, show_progress=show_progress)
+    rrd_path, metrics_path = write_results(results, out_dir, source)
+    return ScenarioOutcome(scenario, results.results, results.metrics, rrd_path, metrics_path)

@@ -7,6 +7,7 @@ import pytest
 
 from delta_sim import kernels, kinematics
 from delta_sim.fastmodel import FastModel
+from delta_sim.fuzzy import FuzzyEngine, FuzzySystem
 from delta_sim.params import PAPER_PARAMS, Geometry, Masses, RobotParams
 
 pytestmark = pytest.mark.skipif(not kernels.ENABLED, reason="compiled kernels disabled")
@@ -36,3 +37,23 @@ def test_model_kernel_is_bit_identical_to_the_single_state_fast_model() -> None:
         ref = model(q[i], qdot[i])
         np.testing.assert_array_equal(M[i], ref.M)
         np.testing.assert_array_equal(H[i], ref.H)
+
+
+@pytest.mark.parametrize("n_points", [13, 201, 241])
+def test_fuzzy_kernel_equals_the_numpy_engine_on_edges_out_of_range_and_nan(n_points) -> None:
+    engine = FuzzyEngine(FuzzySystem(n_points=n_points))
+    rng = np.random.default_rng(n_points)
+    grid = np.linspace(-1.0, 1.0, n_points)
+    peaks = np.linspace(-1.0, 1.0, 7)
+    special = [np.inf, -np.inf, np.nan, 0.0, 1.0, -1.0, 1.7, -3.0]
+    e = np.concatenate([rng.uniform(-1.3, 1.3, 4000), grid, np.repeat(peaks, 7), special])
+    edot = np.concatenate([rng.uniform(-1.3, 1.3, 4000), grid[::-1], np.tile(peaks, 7),
+                           special[::-1]])  # fmt: skip
+    ours = kernels.fuzzy_evaluate(engine.kernel_tables, e, edot)
+    numpy_engine = engine.evaluate_numpy(e, edot)
+    np.testing.assert_array_equal(np.isnan(ours), np.isnan(numpy_engine))
+    np.testing.assert_allclose(ours, numpy_engine, rtol=0, atol=1e-14, equal_nan=True)
+    # One evaluation does not depend on the others of the call.
+    alone = [kernels.fuzzy_evaluate(engine.kernel_tables, e[i : i + 1], edot[i : i + 1])[0]
+             for i in range(0, len(e), 97)]  # fmt: skip
+    np.testing.assert_array_equal(alone, ours[::97])
