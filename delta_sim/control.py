@@ -319,6 +319,8 @@ class ComputedTorqueBatch:
         self.anti_windup = np.array([c.anti_windup for c in controllers])[:, None]
         self.int_e = np.zeros((n, 3))
         self.saturated = np.zeros((n, 3))
+        self._state: tuple[Array, ...] | None = None
+        self._tables: tuple[tuple[Array, ...], float] = ((), 1.0)
         groups: dict[FuzzySystem, list[int]] = {}
         for i, c in enumerate(controllers):
             if c.supervisor is not None:
@@ -384,6 +386,8 @@ class ComputedTorqueBatch:
         """Torques of the controllers at rows (indices, increasing) for their measured states
         and references, each (len(rows), 3); dt (len(rows),) the control periods (s); hold the
         rows' hold corrections (N.m) or None. Updates the rows' integrators."""
+        if kernels.ENABLED and len(self._groups) <= 1:
+            return self._compiled_step(rows, q, qdot, q_d, qdot_d, qddot_d, dt, hold)
         e = q_d - q
         edot = qdot_d - qdot
         gains = self.gains(rows, e, edot)
@@ -409,6 +413,49 @@ class ComputedTorqueBatch:
         tau = np.clip(command, -limit, limit)
         self.saturated[rows] = np.sign(command) * (np.abs(command) > limit)
         return BatchStep(tau, command, gains, e, edot, failures)
+
+    def _compiled_step(
+        self,
+        rows: Array,
+        q: Array,
+        qdot: Array,
+        q_d: Array,
+        qdot_d: Array,
+        qddot_d: Array,
+        dt: Array,
+        hold: Array | None,
+    ) -> BatchStep:
+        """step() in one compiled call (delta_sim.kernels.computed_torque), same arithmetic;
+        degenerate model states finish through the single-state model, as in step()."""
+        if self._state is None:
+            self._state = (
+                np.array([m._k for m in self.models]).reshape(len(self.models), -1),
+                self.base, self.low, self.span, self.e_scale, self.edot_scale, self.fuzzy,
+                self.integral, self.anti_windup[:, 0].copy(), self.limit[:, 0].copy(),
+                self.int_e, self.saturated,
+            )  # fmt: skip
+            engine = self._groups[0][0] if self._groups else FuzzyEngine()
+            self._tables = (engine.kernel_tables, engine.output_limit)
+        rows = np.ascontiguousarray(rows, dtype=np.intp)
+        step_dt = float(dt[0]) if len(dt) else 0.0
+        zero_hold = np.zeros((len(rows), 3)) if hold is None else hold
+        tau, command, gains, u, ok = kernels.computed_torque(
+            rows, q, qdot, q_d, qdot_d, qddot_d, zero_hold, step_dt, self._state, *self._tables
+        )
+        failures: dict[int, Exception] = {}
+        for r in np.flatnonzero(~ok).tolist():
+            M, H, failed = evaluate_many([self.models[rows[r]]], q[r : r + 1], qdot[r : r + 1])
+            if failed:
+                failures[r] = failed[0]
+                tau[r] = command[r] = np.nan
+                continue
+            c = M[0, :, 0] * u[r, 0] + M[0, :, 1] * u[r, 1] + M[0, :, 2] * u[r, 2] + H[0]
+            if hold is not None:
+                c = c + hold[r]
+            limit = self.limit[rows[r]]
+            command[r], tau[r] = c, np.clip(c, -limit, limit)
+            self.saturated[rows[r]] = np.sign(c) * (np.abs(c) > limit)
+        return BatchStep(tau, command, gains, q_d - q, qdot_d - qdot, failures)
 
 
 ModelFailure = (kinematics.UnreachableError, np.linalg.LinAlgError)

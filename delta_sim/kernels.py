@@ -26,7 +26,7 @@ import numpy as np
 
 from delta_sim._types import Array
 
-__all__ = ["ENABLED", "fuzzy_evaluate", "model_terms"]
+__all__ = ["ENABLED", "computed_torque", "fuzzy_evaluate", "model_terms"]
 
 
 def _cache_dir() -> None:
@@ -332,3 +332,84 @@ def fuzzy_evaluate(tables: tuple[Array, ...], e: Array, edot: Array) -> Array:
         out,
     )
     return out
+
+
+@_jit
+def _computed_torque(
+    rows: Array, q: Array, qdot: Array, q_d: Array, qdot_d: Array, qddot_d: Array,
+    hold: Array, dt: float, consts: Array, base: Array, low: Array, span: Array,
+    e_scale: Array, edot_scale: Array, fuzzy: Array, integral: Array, anti_windup: Array,
+    limit: Array, int_e: Array, saturated: Array, tables: tuple, output_limit: float,
+    tau: Array, command: Array, gains: Array, u_out: Array, ok: Array,
+) -> None:  # fmt: skip
+    R = rows.shape[0]
+    e = q_d - q
+    edot = qdot_d - qdot
+    e_n = np.empty(9 * R)
+    d_n = np.empty(9 * R)
+    n_f = 0
+    for r in range(R):
+        i = rows[r]
+        if fuzzy[i]:
+            for j in range(3):
+                for g in range(3):
+                    e_n[n_f] = e[r, j] / e_scale[i, g]
+                    d_n[n_f] = edot[r, j] / edot_scale[i, g]
+                    n_f += 1
+    u_f = np.empty(n_f)
+    if n_f:
+        _fuzzy(e_n[:n_f], d_n[:n_f], *tables, u_f)
+    at = 0
+    for r in range(R):
+        i = rows[r]
+        for j in range(3):
+            for g in range(3):
+                if fuzzy[i]:
+                    level = min(abs(u_f[at]) / output_limit, 1.0)
+                    gains[r, j, g] = low[i, j, g] + span[i, j, g] * level
+                    at += 1
+                else:
+                    gains[r, j, g] = base[i, j, g]
+    M = np.empty((R, 3, 3))
+    H = np.empty((R, 3))
+    _model_terms(consts[rows], q, qdot, M, H, ok)
+    for r in range(R):
+        i = rows[r]
+        for j in range(3):
+            kp, ki, kd = gains[r, j, 0], gains[r, j, 1], gains[r, j, 2]
+            u = qddot_d[r, j] + kd * edot[r, j] + kp * e[r, j]
+            if integral[i]:
+                winding = saturated[i, j] * e[r, j] > 0 and anti_windup[i]
+                int_e[i, j] += (0.0 if winding else e[r, j]) * dt
+                u = u + ki * int_e[i, j]
+            u_out[r, j] = u
+        if not ok[r]:
+            continue
+        lim = limit[i]
+        for j in range(3):
+            c = M[r, j, 0] * u_out[r, 0] + M[r, j, 1] * u_out[r, 1] + M[r, j, 2] * u_out[r, 2]
+            c += H[r, j]
+            c = c + hold[r, j]
+            command[r, j] = c
+            tau[r, j] = min(max(c, -lim), lim)
+            saturated[i, j] = (1.0 if c > 0 else (-1.0 if c < 0 else 0.0)) * (abs(c) > lim)
+
+
+def computed_torque(
+    rows: Array, q: Array, qdot: Array, q_d: Array, qdot_d: Array, qddot_d: Array,
+    hold: Array, dt: float, state: tuple[Array, ...], tables: tuple[Array, ...],
+    output_limit: float,
+) -> tuple[Array, Array, Array, Array, Array]:  # fmt: skip
+    """The computed-torque law of ComputedTorqueBatch.step for the given rows in one compiled
+    call: (tau, command, gains, u, ok). state holds the batch's per-row arrays (constants,
+    base, low, span, e_scale, edot_scale, fuzzy, integral, anti_windup, limit, int_e,
+    saturated); int_e and saturated are updated. Rows with ok False (degenerate model states)
+    have gains, u and the integrator updated but no command: the caller finishes them."""
+    R = len(rows)
+    tau, command = np.empty((R, 3)), np.empty((R, 3))
+    gains, u, ok = np.empty((R, 3, 3)), np.empty((R, 3)), np.zeros(R, dtype=np.bool_)
+    _computed_torque(
+        rows, q, qdot, q_d, qdot_d, qddot_d, hold, dt, *state, tables, output_limit,
+        tau, command, gains, u, ok,
+    )  # fmt: skip
+    return tau, command, gains, u, ok

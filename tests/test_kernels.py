@@ -8,7 +8,9 @@ import pytest
 from delta_sim import kernels, kinematics
 from delta_sim.fastmodel import FastModel
 from delta_sim.fuzzy import FuzzyEngine, FuzzySystem
+from delta_sim.metrics import metrics_of
 from delta_sim.params import PAPER_PARAMS, Geometry, Masses, RobotParams
+from delta_sim.simulation import simulate_batch
 
 pytestmark = pytest.mark.skipif(not kernels.ENABLED, reason="compiled kernels disabled")
 OTHER = RobotParams(
@@ -57,3 +59,30 @@ def test_fuzzy_kernel_equals_the_numpy_engine_on_edges_out_of_range_and_nan(n_po
     alone = [kernels.fuzzy_evaluate(engine.kernel_tables, e[i : i + 1], edot[i : i + 1])[0]
              for i in range(0, len(e), 97)]  # fmt: skip
     np.testing.assert_array_equal(alone, ours[::97])
+
+
+@pytest.mark.parametrize("name", ["disturbance", "faults", "model_mismatch"])
+def test_the_closed_loop_with_kernels_equals_the_pure_numpy_loop(name, monkeypatch) -> None:
+    """Every controller kind, noise, faults and a wrong model: the same runs with the compiled
+    kernels and with DELTA_SIM_KERNELS=numpy's path agree to rounding (1e-11 relative)."""
+    from tests.test_batch import ROOT, shortened
+
+    jobs = shortened(ROOT / "scenarios" / f"{name}.yaml", 1.5).jobs()
+    compiled = simulate_batch(jobs, nthread=2)
+    monkeypatch.setattr(kernels, "ENABLED", False)
+    plain = simulate_batch(jobs, nthread=2)
+    for a, b in zip(compiled, plain, strict=True):
+        assert (a.n, a.status) == (b.n, b.status)
+        for field in ("q", "qdot", "tau", "tau_command", "gains", "p"):
+            # Rounding differences (the kernel's sums vs numpy's matrix products, ~1e-16) carried
+            # through 1500 closed-loop steps.
+            np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=1e-11, atol=1e-12)
+        # qacc goes through the stiff loop-closure constraints (solref 2 ms): rounding-level
+        # differences of the state (1e-16 m) move it by ~1e-9 rad/s^2 of ~50.
+        np.testing.assert_allclose(a.qddot, b.qddot, rtol=1e-7, atol=1e-9)
+        ma, mb = metrics_of(a).to_dict(), metrics_of(b).to_dict()
+        for key, value in ma.items():
+            if isinstance(value, float):
+                assert value == pytest.approx(mb[key], rel=1e-11, abs=1e-12), key
+            elif isinstance(value, list):
+                np.testing.assert_allclose(value, mb[key], rtol=1e-11, atol=1e-12)
