@@ -26,7 +26,7 @@ import numpy as np
 
 from delta_sim._types import Array
 
-__all__ = ["ENABLED", "computed_torque", "fuzzy_evaluate", "model_terms"]
+__all__ = ["ENABLED", "check_runs", "computed_torque", "fuzzy_evaluate", "model_terms"]
 
 
 def _cache_dir() -> None:
@@ -413,3 +413,66 @@ def computed_torque(
         tau, command, gains, u, ok,
     )  # fmt: skip
     return tau, command, gains, u, ok
+
+
+@_jit
+def _check(
+    rows: Array, qpos: Array, qvel: Array, site_xpos: Array, warning: Array, loop_sites: Array,
+    q: Array, q_d: Array, closure_limit: Array, joint_limit: Array, closure: Array,
+    error: Array, code: Array,
+) -> None:  # fmt: skip
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        finite = True
+        for j in range(qpos.shape[1]):
+            if not math.isfinite(qpos[i, j]):
+                finite = False
+        for j in range(qvel.shape[1]):
+            if not math.isfinite(qvel[i, j]):
+                finite = False
+        warned = False
+        for w in range(warning.shape[1]):
+            if warning[i, w, 1] != 0:
+                warned = True
+        worst = -math.inf
+        for s in range(loop_sites.shape[0]):
+            a, b = loop_sites[s, 0], loop_sites[s, 1]
+            g0 = site_xpos[i, a, 0] - site_xpos[i, b, 0]
+            g1 = site_xpos[i, a, 1] - site_xpos[i, b, 1]
+            g2 = site_xpos[i, a, 2] - site_xpos[i, b, 2]
+            d2 = g0 * g0 + g1 * g1 + g2 * g2
+            if d2 > worst or math.isnan(d2):
+                worst = d2
+        closure[r] = math.sqrt(worst)
+        e = -math.inf
+        for j in range(3):
+            v = abs(q_d[r, j] - q[r, j])
+            if v > e or math.isnan(v):
+                e = v
+        error[r] = e
+        if not finite:
+            code[r] = 1
+        elif warned:
+            code[r] = 2
+        elif closure[r] > closure_limit[i]:
+            code[r] = 3
+        elif error[r] > joint_limit[i]:
+            code[r] = 4
+        else:
+            code[r] = 0
+
+
+def check_runs(
+    rows: Array, qpos: Array, qvel: Array, site_xpos: Array, warning: Array,
+    loop_sites: Array, q: Array, q_d: Array, closure_limit: Array, joint_limit: Array,
+) -> tuple[Array, Array, Array]:  # fmt: skip
+    """After a step, per row: loop closure (m), largest joint error (rad) and why it must stop
+    (0 fine, 1 state not finite, 2 MuJoCo warning, 3 loop closure, 4 joint error), checked in
+    that order, as simulation's divergence rule says."""
+    n = len(rows)
+    closure, error, code = np.empty(n), np.empty(n), np.empty(n, dtype=np.intp)
+    _check(
+        rows, qpos, qvel, site_xpos, warning, loop_sites, q, q_d, closure_limit, joint_limit,
+        closure, error, code,
+    )  # fmt: skip
+    return closure, error, code

@@ -32,6 +32,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from delta_sim import kernels
 from delta_sim._types import Array
 from delta_sim.control import ComputedTorque, ComputedTorqueBatch, Controller, ControlOutput
 from delta_sim.disturbance import TARGETS, Disturbance
@@ -372,7 +373,31 @@ class _Group:
             self.ref.append(ref)
             self.path.append(path)
             self.hold.append(correction)
-        self.ref_q = [r.q for r in self.ref]
+        # Stacks of the distinct references and hold corrections, (U, n_max, 3); a view of
+        # the one reference when all runs share it.
+        ref_ids: dict[int, int] = {}
+        self.ref_id = np.array([ref_ids.setdefault(id(r), len(ref_ids)) for r in self.ref])
+        unique = {id(r): r for r in self.ref}.values()
+
+        def stack(arrays: Sequence[Array]) -> Array:
+            if len(arrays) == 1 and len(arrays[0]) == n_max:
+                return arrays[0][None]
+            out = np.zeros((len(arrays), n_max, 3))
+            for u, a in enumerate(arrays):
+                out[u, : len(a)] = a
+            return out
+
+        self.ref_stack = tuple(
+            stack([getattr(r, name) for r in unique]) for name in ("q", "qdot", "qddot")
+        )
+        hold_ids: dict[int, int] = {}
+        self.hold_id = np.array(
+            [-1 if h is None else hold_ids.setdefault(id(h), len(hold_ids)) for h in self.hold]
+        )
+        held = {id(h): h for h in self.hold if h is not None}.values()
+        self.hold_stack = stack(list(held)) if held else np.zeros((1, 1, 3))
+        self.q0 = np.zeros((N, 3))
+        self.ref_q0 = np.zeros((N, 3))
 
         # Controllers: ComputedTorque rows vectorised, any other Controller called per run.
         self.ct_rows = np.array(
@@ -431,6 +456,11 @@ class _Group:
         self.payloads = [sorted(j.config.payload_changes, key=lambda c: c.time) for j in jobs]
         self.losses = [j.config.actuator_losses for j in jobs]
         self.alive = np.ones((N, 3))
+        self.losses = [sorted(losses, key=lambda c: c.time) for losses in self.losses]
+        self.next_fault = self._next_fault()
+        self.any_noise = bool(self.noisy.any())
+        self.next_end = int(self.n.min())
+        self.errored = False
         self.joint_limit = np.array([j.config.limits.joint_error for j in jobs])
         self.closure_limit = np.array([j.config.limits.loop_closure for j in jobs])
 
@@ -476,7 +506,7 @@ class _Group:
         self._reset()
         N, n_sub = self.N, self.n_sub
         live = np.ones(N, dtype=bool)
-        closure = self._closure(np.arange(N))
+        closure = self._check(np.arange(N), self.q0, self.ref_q0)[0]
         noise = np.zeros((N, _CHUNK, 6))
         dist = np.zeros((len(self.dist_rows), _CHUNK * n_sub, 9))
         dist_slot = np.full(N, -1, dtype=np.intp)
@@ -484,11 +514,18 @@ class _Group:
         sim_time = 0.0
         done = 0
         n_max = int(self.n.max())
+        same_pose = bool(np.all(self.pose_every == self.pose_every[0]))
+        any_gains = len(self.gain_buf) > 0
+        rows = np.arange(N)
+        changed = False
         for k in range(n_max):
-            live &= k < self.n
-            rows = np.flatnonzero(live)
-            if not len(rows):
-                break
+            if changed or k == self.next_end:
+                live &= k < self.n
+                rows = np.flatnonzero(live)
+                self.next_end = int(self.n[live].min()) if len(rows) else n_max
+                changed = False
+                if not len(rows):
+                    break
             c = k % _CHUNK
             if c == 0:
                 for i in np.flatnonzero(self.noisy & live):
@@ -501,87 +538,116 @@ class _Group:
                         times[j] = sim_time
                         sim_time += self.dt
                     dist[:, :m] = self._disturbance_chunk(times)
-            q = self.qpos[rows][:, self.qadr]
+            qpos = self.qpos[rows]
+            q = qpos[:, self.qadr]
             qdot = self.qvel[rows][:, self.dadr]
-            p = self.qpos[rows, self.padr : self.padr + 3]
-            pose = rows[k % self.pose_every[rows] == 0]
-            if len(pose):
-                j = k // self.pose_every[pose]
-                self.pose_buf[pose, j, :, :3] = self.xpos[pose, 1:]
-                self.pose_buf[pose, j, :, 3:] = self.xquat[pose, 1:]
+            p = qpos[:, self.padr : self.padr + 3]
+            if same_pose:
+                if k % self.pose_every[0] == 0:
+                    j = k // self.pose_every[0]
+                    self.pose_buf[rows, j, :, :3] = self.xpos[rows, 1:]
+                    self.pose_buf[rows, j, :, 3:] = self.xquat[rows, 1:]
+            else:
+                pose = rows[k % self.pose_every[rows] == 0]
+                if len(pose):
+                    j = k // self.pose_every[pose]
+                    self.pose_buf[pose, j, :, :3] = self.xpos[pose, 1:]
+                    self.pose_buf[pose, j, :, 3:] = self.xquat[pose, 1:]
             q_meas, qdot_meas = q, qdot
-            noisy = self.noisy[rows]
-            if noisy.any():
-                r = rows[noisy]
-                q_meas, qdot_meas = q.copy(), qdot.copy()
-                q_meas[noisy] = q[noisy] + self.q_bias[r] + self.q_std[r, None] * noise[r, c, :3]
-                qdot_meas[noisy] = (
-                    qdot[noisy] + self.qdot_bias[r] + self.qdot_std[r, None] * noise[r, c, 3:]
-                )
+            if self.any_noise:
+                noisy = self.noisy[rows]
+                if noisy.any():
+                    r = rows[noisy]
+                    q_meas, qdot_meas = q.copy(), qdot.copy()
+                    q_meas[noisy] = (
+                        q[noisy] + self.q_bias[r] + self.q_std[r, None] * noise[r, c, :3]
+                    )
+                    qdot_meas[noisy] = (
+                        qdot[noisy] + self.qdot_bias[r] + self.qdot_std[r, None] * noise[r, c, 3:]
+                    )
             tau, command, gains, failed = self._control(k, rows, q_meas, qdot_meas)
             t_k = self.period * k
-            for at, why in failed.items():
-                i = int(rows[at])
-                self._stop(i, why, t_k)
-                live[i] = False
             if failed:
+                for at, why in failed.items():
+                    i = int(rows[at])
+                    self._stop(i, why, t_k)
+                    live[i] = False
+                changed = True
                 keep = np.array([at not in failed for at in range(len(rows))])
                 rows, q, qdot, p = rows[keep], q[keep], qdot[keep], p[keep]
                 tau, command, gains = tau[keep], command[keep], gains[keep]
                 if not len(rows):
                     continue
-            self._faults(rows, t_k)
+            if t_k + 1e-12 >= self.next_fault:
+                self._faults(rows, t_k)
             applied = tau * self.alive[rows]
-            self.ctrl[rows] = np.clip(applied, -self.limit[rows], self.limit[rows])
+            limit = self.limit[rows]
+            self.ctrl[rows] = np.clip(applied, -limit, limit)
             qddot, disturbance = self._step(rows, c, dist, dist_slot)
             # Record step k: every signal at t_k.
             self.q_buf[rows, k], self.qdot_buf[rows, k], self.qddot_buf[rows, k] = q, qdot, qddot
             self.tau_buf[rows, k], self.cmd_buf[rows, k], self.p_buf[rows, k] = applied, command, p
             self.closure_buf[rows, k] = closure[rows]
-            slots = self.gain_slot[rows]
-            has = slots >= 0
-            if has.any():
-                self.gain_buf[slots[has], k] = gains[has]
+            if any_gains:
+                slots = self.gain_slot[rows]
+                has = slots >= 0
+                if has.any():
+                    self.gain_buf[slots[has], k] = gains[has]
             if disturbance is not None:
                 self.dist_buf[disturbance[0], k] = disturbance[1]
             self.count[rows] = k + 1
             done += len(rows)
-            closure[rows] = self._closure(rows)
-            for i, why in self._diverged(rows, q, closure[rows], k):
-                self._stop(i, why, self.period * (k + 1))
-                live[i] = False
+            now, error, code = self._check(rows, q, self.ref_stack[0][self.ref_id[rows], k])
+            closure[rows] = now
+            if code.any() or self.errored:
+                for i, why in self._diverged(rows, now, error, code):
+                    self._stop(i, why, self.period * (k + 1))
+                    live[i] = False
+                changed = True
+                self.errored = False
             if (k + 1) % 100 == 0:
                 progress(done)
         return [self._result(i) for i in range(N)]
+
+    def _check(self, rows: Array, q: Array, q_d: Array) -> tuple[Array, Array, Array]:
+        """Loop closure (m), largest joint error (rad) and stop code of rows after a step (see
+        kernels.check_runs); q the true angles and q_d the reference at the step's t_k."""
+        if kernels.ENABLED:
+            return kernels.check_runs(
+                rows, self.qpos, self.qvel, self.site_xpos, self.warning, self.loop_sites, q,
+                q_d, self.closure_limit, self.joint_limit,
+            )  # fmt: skip
+        qpos, qvel = self.qpos[rows], self.qvel[rows]
+        finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
+        warned = self.warning[rows, :, 1].any(axis=1)
+        x = self.site_xpos[rows]
+        gap = x[:, self.loop_sites[:, 0]] - x[:, self.loop_sites[:, 1]]
+        closure = np.sqrt((gap * gap).sum(axis=2).max(axis=1))
+        error = np.max(np.abs(q_d - q), axis=1)
+        code = np.select(
+            [~finite, warned, closure > self.closure_limit[rows], error > self.joint_limit[rows]],
+            [1, 2, 3, 4],
+            0,
+        )
+        return closure, error, code
 
     def _control(
         self, k: int, rows: Array, q: Array, qdot: Array
     ) -> tuple[Array, Array, Array, dict[int, str]]:
         """Torque (saturated by the controller), command and gains of the live rows."""
+        pos = self.ct_pos[rows]
+        if not self.user:  # every row a ComputedTorque: no per-run work at all
+            return self._computed_torque(k, rows, pos, q, qdot)
         n = len(rows)
         tau, command = np.empty((n, 3)), np.empty((n, 3))
         gains = np.full((n, 3, 3), np.nan)
         failed: dict[int, str] = {}
-        pos = self.ct_pos[rows]
         is_ct = pos >= 0
         if is_ct.any():
-            r = rows[is_ct]
-            q_d = np.array([self.ref[i].q[k] for i in r])
-            qdot_d = np.array([self.ref[i].qdot[k] for i in r])
-            qddot_d = np.array([self.ref[i].qddot[k] for i in r])
-            hold = None
-            if self.has_hold[r].any():
-                hold = np.array(
-                    [np.zeros(3) if h is None else h[k] for h in (self.hold[i] for i in r)]
-                )
-            step = self.ct.step(
-                pos[is_ct], q[is_ct], qdot[is_ct], q_d, qdot_d, qddot_d,
-                np.full(len(r), self.period), hold,
-            )  # fmt: skip
-            tau[is_ct], command[is_ct], gains[is_ct] = step.tau, step.command, step.gains
             at = np.flatnonzero(is_ct)
-            for j, exc in step.failures.items():
-                failed[int(at[j])] = f"the controller's model failed at the measured state: {exc}"
+            out = self._computed_torque(k, rows[is_ct], pos[is_ct], q[is_ct], qdot[is_ct])
+            tau[is_ct], command[is_ct], gains[is_ct] = out[:3]
+            failed = {int(at[j]): why for j, why in out[3].items()}
         for at in np.flatnonzero(~is_ct):
             i = int(rows[at])
             ref = self.ref[i]
@@ -601,6 +667,23 @@ class _Group:
                 failed[int(at)] = f"the controller returned a non-finite torque {tau[at]}"
         return tau, command, gains, failed
 
+    def _computed_torque(
+        self, k: int, rows: Array, pos: Array, q: Array, qdot: Array
+    ) -> tuple[Array, Array, Array, dict[int, str]]:
+        """The ComputedTorque rows in one vectorised (or compiled) call."""
+        ref = self.ref_id[rows]
+        q_d, qdot_d, qddot_d = (stack[ref, k] for stack in self.ref_stack)
+        hold = None
+        hold_id = self.hold_id[rows]
+        if hold_id.max() >= 0:
+            hold = self.hold_stack[hold_id, k] * (hold_id >= 0)[:, None]
+        step = self.ct.step(
+            pos, q, qdot, q_d, qdot_d, qddot_d, np.full(len(rows), self.period), hold
+        )
+        why = "the controller's model failed at the measured state"
+        failed = {j: f"{why}: {exc}" for j, exc in step.failures.items()}
+        return step.tau, step.command, step.gains, failed
+
     def _signals(self, i: int, k: int, signals: Any) -> None:
         store = self.signals[i]
         for name, value in dict(signals).items():
@@ -608,6 +691,11 @@ class _Group:
             if name not in store:
                 store[name] = np.full((int(self.n[i]), *value.shape), np.nan)
             store[name][k] = value
+
+    def _next_fault(self) -> float:
+        """Time (s) of the next pending payload change or actuator loss of any run."""
+        pending = [c[0].time for c in (*self.payloads, *self.losses) if c]
+        return min(pending, default=math.inf)
 
     def _faults(self, rows: Array, t_k: float) -> None:
         """Payload changes and actuator losses due at t_k (s)."""
@@ -617,11 +705,12 @@ class _Group:
             while pending and pending[0].time <= t_k + 1e-12:
                 self._set_payload(i, pending.pop(0).extra_kg)
                 changed = True
-            for loss in self.losses[i]:
-                if loss.time <= t_k + 1e-12:
-                    self.alive[i, loss.joint - 1] = 0.0
+            losses = self.losses[i]
+            while losses and losses[0].time <= t_k + 1e-12:
+                self.alive[i, losses.pop(0).joint - 1] = 0.0
         if changed:
             self.batch.set_models(self.models)
+        self.next_fault = self._next_fault()
 
     def _set_payload(self, i: int, extra_kg: float) -> None:
         """As Plant.set_payload_change, on run i's own model."""
@@ -677,40 +766,29 @@ class _Group:
         except mujoco.batch.SimulationError as exc:
             for i in np.asarray(exc.ids).tolist():
                 self._stop(i, f"MuJoCo error: {self.batch.error(i)}", float(self.time[i]))
+            self.errored = True
 
-    def _closure(self, rows: Array) -> Array:
-        """Largest distance between a rod end and its platform site (m), per row."""
-        x = self.site_xpos[rows]
-        gap = x[:, self.loop_sites[:, 0]] - x[:, self.loop_sites[:, 1]]
-        return np.sqrt((gap * gap).sum(axis=2).max(axis=1))
-
-    def _diverged(self, rows: Array, q: Array, gap: Array, k: int) -> list[tuple[int, str]]:
-        """(run, why) of the rows that must stop after step k; q the true angles at t_k, gap
-        the loop closure after the step (m)."""
-        qpos, qvel = self.qpos[rows], self.qvel[rows]
-        finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
-        warned = self.warning[rows, :, 1].any(axis=1)
+    def _diverged(
+        self, rows: Array, closure: Array, error: Array, code: Array
+    ) -> list[tuple[int, str]]:
+        """(run, why) of the rows that must stop after this step, from _check's results."""
         out: list[tuple[int, str]] = []
-        q_d = np.array([self.ref_q[i][k] for i in rows])
-        error = np.max(np.abs(q_d - q), axis=1)
-        bad = ~finite | warned | (gap > self.closure_limit[rows]) | (error > self.joint_limit[rows])
-        bad |= np.array([self.status[i] != "complete" for i in rows])
-        for at in np.flatnonzero(bad):
+        for at in range(len(rows)):
             i = int(rows[at])
-            if self.status[i] != "complete":
+            if self.status[i] != "complete":  # stopped by a MuJoCo error during the step
                 out.append((i, ""))
-            elif not finite[at]:
+            elif code[at] == 1:
                 out.append((i, "the state is not finite (NaN or inf)"))
-            elif warned[at]:
+            elif code[at] == 2:
                 numbers = self.warning[i, :, 1]
                 names = {
                     mujoco.mjtWarning(w).name: int(numbers[w]) for w in np.flatnonzero(numbers)
                 }
                 out.append((i, f"MuJoCo warning {names}"))
-            elif gap[at] > self.closure_limit[i]:
+            elif code[at] == 3:
                 limit = self.closure_limit[i]
-                out.append((i, f"loop-closure error {gap[at]:.3g} m exceeds {limit} m"))
-            else:
+                out.append((i, f"loop-closure error {closure[at]:.3g} m exceeds {limit} m"))
+            elif code[at] == 4:
                 limit = self.joint_limit[i]
                 out.append((i, f"joint error {error[at]:.3g} rad exceeds {limit} rad"))
         return out
