@@ -386,7 +386,7 @@ class ComputedTorqueBatch:
         """Torques of the controllers at rows (indices, increasing) for their measured states
         and references, each (len(rows), 3); dt (len(rows),) the control periods (s); hold the
         rows' hold corrections (N.m) or None. Updates the rows' integrators."""
-        if kernels.ENABLED and len(self._groups) <= 1:
+        if self.compiled:
             return self._compiled_step(rows, q, qdot, q_d, qdot_d, qddot_d, dt, hold)
         e = q_d - q
         edot = qdot_d - qdot
@@ -414,6 +414,25 @@ class ComputedTorqueBatch:
         self.saturated[rows] = np.sign(command) * (np.abs(command) > limit)
         return BatchStep(tau, command, gains, e, edot, failures)
 
+    def compiled_state(self) -> tuple[tuple[Array, ...], tuple[tuple[Array, ...], float]]:
+        """The per-row arrays and fuzzy tables the compiled kernels take (views of this
+        batch's state: the kernels update int_e and saturated in place)."""
+        if self._state is None:
+            self._state = (
+                np.array([m._k for m in self.models], dtype=float).reshape(-1, 14),
+                self.base, self.low, self.span, self.e_scale, self.edot_scale, self.fuzzy,
+                self.integral, self.anti_windup[:, 0].copy(), self.limit[:, 0].copy(),
+                self.int_e, self.saturated,
+            )  # fmt: skip
+            engine = self._groups[0][0] if self._groups else FuzzyEngine()
+            self._tables = (engine.kernel_tables, engine.output_limit)
+        return self._state, self._tables
+
+    @property
+    def compiled(self) -> bool:
+        """Whether step() runs as one compiled call (kernels on, at most one FuzzySystem)."""
+        return kernels.ENABLED and len(self._groups) <= 1
+
     def _compiled_step(
         self,
         rows: Array,
@@ -427,15 +446,7 @@ class ComputedTorqueBatch:
     ) -> BatchStep:
         """step() in one compiled call (delta_sim.kernels.computed_torque), same arithmetic;
         degenerate model states finish through the single-state model, as in step()."""
-        if self._state is None:
-            self._state = (
-                np.array([m._k for m in self.models]).reshape(len(self.models), -1),
-                self.base, self.low, self.span, self.e_scale, self.edot_scale, self.fuzzy,
-                self.integral, self.anti_windup[:, 0].copy(), self.limit[:, 0].copy(),
-                self.int_e, self.saturated,
-            )  # fmt: skip
-            engine = self._groups[0][0] if self._groups else FuzzyEngine()
-            self._tables = (engine.kernel_tables, engine.output_limit)
+        self.compiled_state()
         rows = np.ascontiguousarray(rows, dtype=np.intp)
         step_dt = float(dt[0]) if len(dt) else 0.0
         zero_hold = np.zeros((len(rows), 3)) if hold is None else hold

@@ -476,3 +476,90 @@ def check_runs(
         closure, error, code,
     )  # fmt: skip
     return closure, error, code
+
+
+@_jit
+def _pre_step(
+    rows: Array, pos: Array, k: int, c: int, qpos: Array, qvel: Array, qadr: Array,
+    dadr: Array, padr: int, noisy: Array, q_bias: Array, qdot_bias: Array, q_std: Array,
+    qdot_std: Array, noise: Array, ref_id: Array, ref_q: Array, ref_qdot: Array,
+    ref_qddot: Array, hold_id: Array, hold_stack: Array, dt: float, state: tuple,
+    tables: tuple, output_limit: float, alive: Array, plant_limit: Array, ctrl: Array,
+    closure: Array, q_buf: Array, qdot_buf: Array, tau_buf: Array, cmd_buf: Array,
+    p_buf: Array, closure_buf: Array, gain_slot: Array, gain_buf: Array, ok: Array,
+) -> None:  # fmt: skip
+    R = rows.shape[0]
+    q, qdot = np.empty((R, 3)), np.empty((R, 3))
+    q_m, qdot_m = np.empty((R, 3)), np.empty((R, 3))
+    q_d, qdot_d, qddot_d = np.empty((R, 3)), np.empty((R, 3)), np.empty((R, 3))
+    hold = np.zeros((R, 3))
+    for r in range(R):
+        i = rows[r]
+        u = ref_id[i]
+        h = hold_id[i]
+        for j in range(3):
+            q[r, j] = qpos[i, qadr[j]]
+            qdot[r, j] = qvel[i, dadr[j]]
+            if noisy[i]:
+                q_m[r, j] = q[r, j] + q_bias[i, j] + q_std[i] * noise[i, c, j]
+                qdot_m[r, j] = qdot[r, j] + qdot_bias[i, j] + qdot_std[i] * noise[i, c, 3 + j]
+            else:
+                q_m[r, j] = q[r, j]
+                qdot_m[r, j] = qdot[r, j]
+            q_d[r, j] = ref_q[u, k, j]
+            qdot_d[r, j] = ref_qdot[u, k, j]
+            qddot_d[r, j] = ref_qddot[u, k, j]
+            if h >= 0:
+                hold[r, j] = hold_stack[h, k, j]
+    tau, command = np.empty((R, 3)), np.empty((R, 3))
+    gains, u_out = np.empty((R, 3, 3)), np.empty((R, 3))
+    (consts, base, low, span, e_scale, edot_scale, fuzzy, integral, anti_windup, limit,
+     int_e, saturated) = state  # fmt: skip
+    _computed_torque(
+        pos, q_m, qdot_m, q_d, qdot_d, qddot_d, hold, dt, consts, base, low, span, e_scale,
+        edot_scale, fuzzy, integral, anti_windup, limit, int_e, saturated, tables,
+        output_limit, tau, command, gains, u_out, ok,
+    )  # fmt: skip
+    for r in range(R):
+        if not ok[r]:
+            continue
+        i = rows[r]
+        lim = plant_limit[i]
+        for j in range(3):
+            applied = tau[r, j] * alive[i, j]
+            ctrl[i, j] = min(max(applied, -lim), lim)
+            q_buf[i, k, j] = q[r, j]
+            qdot_buf[i, k, j] = qdot[r, j]
+            tau_buf[i, k, j] = applied
+            cmd_buf[i, k, j] = command[r, j]
+            p_buf[i, k, j] = qpos[i, padr + j]
+        closure_buf[i, k] = closure[i]
+        s = gain_slot[i]
+        if s >= 0:
+            for j in range(3):
+                for g in range(3):
+                    gain_buf[s, k, j, g] = gains[r, j, g]
+
+
+def pre_step(*args: Any) -> None:
+    """One control step of ComputedTorque rows before the physics, in one compiled call: read
+    q, qdot, p of the rows from the batch state, add each run's noise, the computed-torque law
+    (as computed_torque), apply actuator losses and the plant's range to ctrl, and write the
+    step's signals into the buffers. ok (last argument) is False for rows whose model state is
+    degenerate: nothing of them is written, the caller finishes them. See simulation._Group."""
+    _pre_step(*args)
+
+
+@_jit
+def _post_step(
+    rows: Array, k: int, qacc: Array, dadr: Array, qddot_buf: Array,
+) -> None:  # fmt: skip
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        for j in range(3):
+            qddot_buf[i, k, j] = qacc[i, dadr[j]]
+
+
+def record_qddot(rows: Array, k: int, qacc: Array, dadr: Array, qddot_buf: Array) -> None:
+    """qddot_buf[rows, k] = qacc[rows][:, dadr] in one compiled call."""
+    _post_step(rows, k, qacc, dadr, qddot_buf)

@@ -36,6 +36,7 @@ from delta_sim import kernels
 from delta_sim._types import Array
 from delta_sim.control import ComputedTorque, ComputedTorqueBatch, Controller, ControlOutput
 from delta_sim.disturbance import TARGETS, Disturbance
+from delta_sim.fastmodel import evaluate_many
 from delta_sim.initial import InitialCondition, initial_state
 from delta_sim.kinematics import Branch, JointMotion
 from delta_sim.plant import Plant, PlantSpec
@@ -461,6 +462,10 @@ class _Group:
         self.any_noise = bool(self.noisy.any())
         self.next_end = int(self.n.min())
         self.errored = False
+        self.same_pose = bool(np.all(self.pose_every == self.pose_every[0]))
+        self.plant_limit = self.limit[:, 0].copy()
+        self.fused = bool(not self.user and self.ct.compiled)
+        self.fused_failed: list[tuple[int, str]] = []
         self.joint_limit = np.array([j.config.limits.joint_error for j in jobs])
         self.closure_limit = np.array([j.config.limits.loop_closure for j in jobs])
 
@@ -514,8 +519,6 @@ class _Group:
         sim_time = 0.0
         done = 0
         n_max = int(self.n.max())
-        same_pose = bool(np.all(self.pose_every == self.pose_every[0]))
-        any_gains = len(self.gain_buf) > 0
         rows = np.arange(N)
         changed = False
         for k in range(n_max):
@@ -538,66 +541,26 @@ class _Group:
                         times[j] = sim_time
                         sim_time += self.dt
                     dist[:, :m] = self._disturbance_chunk(times)
-            qpos = self.qpos[rows]
-            q = qpos[:, self.qadr]
-            qdot = self.qvel[rows][:, self.dadr]
-            p = qpos[:, self.padr : self.padr + 3]
-            if same_pose:
-                if k % self.pose_every[0] == 0:
-                    j = k // self.pose_every[0]
-                    self.pose_buf[rows, j, :, :3] = self.xpos[rows, 1:]
-                    self.pose_buf[rows, j, :, 3:] = self.xquat[rows, 1:]
+            if self.fused:
+                self._fused_step(k, c, rows, noise, closure, dist, dist_slot)
+                done += len(rows)
+                if self.fused_failed:
+                    for i, why in self.fused_failed:
+                        self._stop(i, why, self.period * k)
+                        live[i] = False
+                    self.fused_failed = []
+                    changed = True
+                    rows = rows[live[rows]]
+                q_k = self.q_buf[rows, k]
             else:
-                pose = rows[k % self.pose_every[rows] == 0]
-                if len(pose):
-                    j = k // self.pose_every[pose]
-                    self.pose_buf[pose, j, :, :3] = self.xpos[pose, 1:]
-                    self.pose_buf[pose, j, :, 3:] = self.xquat[pose, 1:]
-            q_meas, qdot_meas = q, qdot
-            if self.any_noise:
-                noisy = self.noisy[rows]
-                if noisy.any():
-                    r = rows[noisy]
-                    q_meas, qdot_meas = q.copy(), qdot.copy()
-                    q_meas[noisy] = (
-                        q[noisy] + self.q_bias[r] + self.q_std[r, None] * noise[r, c, :3]
-                    )
-                    qdot_meas[noisy] = (
-                        qdot[noisy] + self.qdot_bias[r] + self.qdot_std[r, None] * noise[r, c, 3:]
-                    )
-            tau, command, gains, failed = self._control(k, rows, q_meas, qdot_meas)
-            t_k = self.period * k
-            if failed:
-                for at, why in failed.items():
-                    i = int(rows[at])
-                    self._stop(i, why, t_k)
-                    live[i] = False
-                changed = True
-                keep = np.array([at not in failed for at in range(len(rows))])
-                rows, q, qdot, p = rows[keep], q[keep], qdot[keep], p[keep]
-                tau, command, gains = tau[keep], command[keep], gains[keep]
-                if not len(rows):
-                    continue
-            if t_k + 1e-12 >= self.next_fault:
-                self._faults(rows, t_k)
-            applied = tau * self.alive[rows]
-            limit = self.limit[rows]
-            self.ctrl[rows] = np.clip(applied, -limit, limit)
-            qddot, disturbance = self._step(rows, c, dist, dist_slot)
-            # Record step k: every signal at t_k.
-            self.q_buf[rows, k], self.qdot_buf[rows, k], self.qddot_buf[rows, k] = q, qdot, qddot
-            self.tau_buf[rows, k], self.cmd_buf[rows, k], self.p_buf[rows, k] = applied, command, p
-            self.closure_buf[rows, k] = closure[rows]
-            if any_gains:
-                slots = self.gain_slot[rows]
-                has = slots >= 0
-                if has.any():
-                    self.gain_buf[slots[has], k] = gains[has]
-            if disturbance is not None:
-                self.dist_buf[disturbance[0], k] = disturbance[1]
+                done += self._numpy_step(k, c, rows, noise, closure, dist, dist_slot, live)
+                changed |= not live[rows].all()
+                rows = rows[live[rows]]
+                q_k = self.q_buf[rows, k]
+            if not len(rows):
+                continue
             self.count[rows] = k + 1
-            done += len(rows)
-            now, error, code = self._check(rows, q, self.ref_stack[0][self.ref_id[rows], k])
+            now, error, code = self._check(rows, q_k, self.ref_stack[0][self.ref_id[rows], k])
             closure[rows] = now
             if code.any() or self.errored:
                 for i, why in self._diverged(rows, now, error, code):
@@ -608,6 +571,118 @@ class _Group:
             if (k + 1) % 100 == 0:
                 progress(done)
         return [self._result(i) for i in range(N)]
+
+    def _poses(self, k: int, rows: Array) -> None:
+        if self.same_pose:
+            if k % self.pose_every[0] == 0:
+                j = k // self.pose_every[0]
+                self.pose_buf[rows, j, :, :3] = self.xpos[rows, 1:]
+                self.pose_buf[rows, j, :, 3:] = self.xquat[rows, 1:]
+            return
+        pose = rows[k % self.pose_every[rows] == 0]
+        if len(pose):
+            j = k // self.pose_every[pose]
+            self.pose_buf[pose, j, :, :3] = self.xpos[pose, 1:]
+            self.pose_buf[pose, j, :, 3:] = self.xquat[pose, 1:]
+
+    def _fused_step(
+        self, k: int, c: int, rows: Array, noise: Array, closure: Array, dist: Array,
+        dist_slot: Array,
+    ) -> None:  # fmt: skip
+        """Step k of ComputedTorque-only rows with the compiled kernels (see _numpy_step)."""
+        self._poses(k, rows)
+        t_k = self.period * k
+        if t_k + 1e-12 >= self.next_fault:
+            self._faults(rows, t_k)
+        ok = np.zeros(len(rows), dtype=np.bool_)
+        state, (tables, output_limit) = self.ct.compiled_state()
+        kernels.pre_step(
+            rows, self.ct_pos[rows], k, c, self.qpos, self.qvel, self.qadr, self.dadr,
+            self.padr, self.noisy, self.q_bias, self.qdot_bias, self.q_std, self.qdot_std,
+            noise, self.ref_id, *self.ref_stack, self.hold_id, self.hold_stack, self.period,
+            state, tables, output_limit, self.alive, self.plant_limit, self.ctrl, closure,
+            self.q_buf, self.qdot_buf, self.tau_buf, self.cmd_buf, self.p_buf,
+            self.closure_buf, self.gain_slot, self.gain_buf, ok,
+        )  # fmt: skip
+        if not ok.all():
+            rows = self._fused_failures(k, c, rows, ok, noise)
+            if not len(rows):
+                return
+        qddot, disturbance = self._step(rows, c, dist, dist_slot)
+        self.qddot_buf[rows, k] = qddot
+        if disturbance is not None:
+            self.dist_buf[disturbance[0], k] = disturbance[1]
+
+    def _fused_failures(self, k: int, c: int, rows: Array, ok: Array, noise: Array) -> Array:
+        """Rows whose model state was degenerate in the compiled step: stopped with the
+        single-state model's verdict at the measured state. Returns the rows that go on."""
+        for r in np.flatnonzero(~ok).tolist():
+            i = int(rows[r])
+            q = self.qpos[i, self.qadr] + 0.0
+            qdot = self.qvel[i, self.dadr] + 0.0
+            if self.noisy[i]:
+                q = q + self.q_bias[i] + self.q_std[i] * noise[i, c, :3]
+                qdot = qdot + self.qdot_bias[i] + self.qdot_std[i] * noise[i, c, 3:]
+            model = self.ct.models[self.ct_pos[i]]
+            _, _, failures = evaluate_many([model], q[None], qdot[None])
+            why = failures[0] if failures else "the model is singular there"
+            self.fused_failed.append(
+                (i, f"the controller's model failed at the measured state: {why}")
+            )
+        return rows[ok]
+
+    def _numpy_step(
+        self, k: int, c: int, rows: Array, noise: Array, closure: Array, dist: Array,
+        dist_slot: Array, live: Array,
+    ) -> int:  # fmt: skip
+        """Step k of the live rows with numpy and per-run calls of user controllers: sense,
+        control, faults, physics, record. Marks rows whose controller failed as not live;
+        returns the number of run-steps done."""
+        qpos = self.qpos[rows]
+        q = qpos[:, self.qadr]
+        qdot = self.qvel[rows][:, self.dadr]
+        p = qpos[:, self.padr : self.padr + 3]
+        self._poses(k, rows)
+        q_meas, qdot_meas = q, qdot
+        if self.any_noise:
+            noisy = self.noisy[rows]
+            if noisy.any():
+                r = rows[noisy]
+                q_meas, qdot_meas = q.copy(), qdot.copy()
+                q_meas[noisy] = q[noisy] + self.q_bias[r] + self.q_std[r, None] * noise[r, c, :3]
+                qdot_meas[noisy] = (
+                    qdot[noisy] + self.qdot_bias[r] + self.qdot_std[r, None] * noise[r, c, 3:]
+                )
+        tau, command, gains, failed = self._control(k, rows, q_meas, qdot_meas)
+        t_k = self.period * k
+        if failed:
+            for at, why in failed.items():
+                i = int(rows[at])
+                self._stop(i, why, t_k)
+                live[i] = False
+            keep = np.array([at not in failed for at in range(len(rows))])
+            rows, q, qdot, p = rows[keep], q[keep], qdot[keep], p[keep]
+            tau, command, gains = tau[keep], command[keep], gains[keep]
+            if not len(rows):
+                return 0
+        if t_k + 1e-12 >= self.next_fault:
+            self._faults(rows, t_k)
+        applied = tau * self.alive[rows]
+        limit = self.limit[rows]
+        self.ctrl[rows] = np.clip(applied, -limit, limit)
+        qddot, disturbance = self._step(rows, c, dist, dist_slot)
+        # Record step k: every signal at t_k.
+        self.q_buf[rows, k], self.qdot_buf[rows, k], self.qddot_buf[rows, k] = q, qdot, qddot
+        self.tau_buf[rows, k], self.cmd_buf[rows, k], self.p_buf[rows, k] = applied, command, p
+        self.closure_buf[rows, k] = closure[rows]
+        if len(self.gain_buf):
+            slots = self.gain_slot[rows]
+            has = slots >= 0
+            if has.any():
+                self.gain_buf[slots[has], k] = gains[has]
+        if disturbance is not None:
+            self.dist_buf[disturbance[0], k] = disturbance[1]
+        return len(rows)
 
     def _check(self, rows: Array, q: Array, q_d: Array) -> tuple[Array, Array, Array]:
         """Loop closure (m), largest joint error (rad) and stop code of rows after a step (see
