@@ -377,6 +377,7 @@ class _Group:
         # Stacks of the distinct references and hold corrections, (U, n_max, 3); a view of
         # the one reference when all runs share it.
         ref_ids: dict[int, int] = {}
+        refs.clear()  # the half-period references were only needed for the holds
         self.ref_id = np.array([ref_ids.setdefault(id(r), len(ref_ids)) for r in self.ref])
         unique = {id(r): r for r in self.ref}.values()
 
@@ -437,7 +438,15 @@ class _Group:
         self.gain_buf = np.full((len(variable_gains), n_max, 3, 3), np.nan)
         disturbed = [i for i, j in enumerate(jobs) if j.config.disturbances]
         self.dist_rows = np.array(disturbed, dtype=np.intp)
-        self.dist_buf = np.full((len(disturbed), n_max, 9), np.nan)
+        # One timeline per distinct set of disturbances, shared by the runs that have it.
+        sets: dict[Hashable, int] = {}
+        self.dist_uid = np.full(N, -1, dtype=np.intp)
+        for i in disturbed:
+            key = _hashable(jobs[i].config.disturbances)
+            self.dist_uid[i] = sets.setdefault(key, len(sets))
+        self.dist_sets = [jobs[int(np.flatnonzero(self.dist_uid == u)[0])].config.disturbances
+                          for u in range(len(sets))]  # fmt: skip
+        self.dist_rec = np.full((len(sets), n_max, 9), np.nan)
         self.pose_every = np.array(
             [max(1, round(1.0 / (j.config.display_rate * self.period))) for j in jobs]
         )
@@ -489,12 +498,12 @@ class _Group:
         b.forward()
 
     def _disturbance_chunk(self, times: Array) -> Array:
-        """Disturbances (len(dist_rows), len(times), 9) of the disturbed runs at the physics
-        substep times (s), summed as disturbance.total_disturbance sums them."""
-        out = np.zeros((len(self.dist_rows), len(times), 9))
+        """Disturbances (distinct sets, len(times), 9) at the physics substep times (s),
+        summed as disturbance.total_disturbance sums them."""
+        out = np.zeros((len(self.dist_sets), len(times), 9))
         values: dict[Hashable, Array] = {}
-        for slot, i in enumerate(self.dist_rows):
-            for d in self.jobs[i].config.disturbances:
+        for slot, disturbances in enumerate(self.dist_sets):
+            for d in disturbances:
                 key = _hashable(d.profile)
                 if key not in values:
                     profile = d.profile
@@ -513,9 +522,8 @@ class _Group:
         live = np.ones(N, dtype=bool)
         closure = self._check(np.arange(N), self.q0, self.ref_q0)[0]
         noise = np.zeros((N, _CHUNK, 6))
-        dist = np.zeros((len(self.dist_rows), _CHUNK * n_sub, 9))
-        dist_slot = np.full(N, -1, dtype=np.intp)
-        dist_slot[self.dist_rows] = np.arange(len(self.dist_rows))
+        dist = np.zeros((len(self.dist_sets), _CHUNK * n_sub, 9))
+        dist_slot = self.dist_uid
         sim_time = 0.0
         done = 0
         n_max = int(self.n.max())
@@ -541,6 +549,8 @@ class _Group:
                         times[j] = sim_time
                         sim_time += self.dt
                     dist[:, :m] = self._disturbance_chunk(times)
+                    # Recorded: each set at the control instants (its first substeps).
+                    self.dist_rec[:, k : k + m // n_sub] = dist[:, :m:n_sub]
             if self.fused:
                 self._fused_step(k, c, rows, noise, closure, dist, dist_slot)
                 done += len(rows)
@@ -608,10 +618,7 @@ class _Group:
             rows = self._fused_failures(k, c, rows, ok, noise)
             if not len(rows):
                 return
-        qddot, disturbance = self._step(rows, c, dist, dist_slot)
-        self.qddot_buf[rows, k] = qddot
-        if disturbance is not None:
-            self.dist_buf[disturbance[0], k] = disturbance[1]
+        self.qddot_buf[rows, k] = self._step(rows, c, dist, dist_slot)
 
     def _fused_failures(self, k: int, c: int, rows: Array, ok: Array, noise: Array) -> Array:
         """Rows whose model state was degenerate in the compiled step: stopped with the
@@ -670,7 +677,7 @@ class _Group:
         applied = tau * self.alive[rows]
         limit = self.limit[rows]
         self.ctrl[rows] = np.clip(applied, -limit, limit)
-        qddot, disturbance = self._step(rows, c, dist, dist_slot)
+        qddot = self._step(rows, c, dist, dist_slot)
         # Record step k: every signal at t_k.
         self.q_buf[rows, k], self.qdot_buf[rows, k], self.qddot_buf[rows, k] = q, qdot, qddot
         self.tau_buf[rows, k], self.cmd_buf[rows, k], self.p_buf[rows, k] = applied, command, p
@@ -680,8 +687,6 @@ class _Group:
             has = slots >= 0
             if has.any():
                 self.gain_buf[slots[has], k] = gains[has]
-        if disturbance is not None:
-            self.dist_buf[disturbance[0], k] = disturbance[1]
         return len(rows)
 
     def _check(self, rows: Array, q: Array, q_d: Array) -> tuple[Array, Array, Array]:
@@ -796,17 +801,18 @@ class _Group:
         model.body_mass[self.platform] = mass
         model.body_inertia[self.platform] = plant._platform_inertia * mass / plant._platform_mass
 
-    def _step(
-        self, rows: Array, c: int, dist: Array, dist_slot: Array
-    ) -> tuple[Array, tuple[Array, Array] | None]:
-        """One control period of the live rows: the substeps with their disturbances.
-
-        Returns qddot at t_k (rad/s^2) and (slots, disturbance at t_k) of the disturbed rows."""
+    def _step(self, rows: Array, c: int, dist: Array, dist_slot: Array) -> Array:
+        """One control period of the live rows: the substeps with their disturbances
+        (dist_slot: each run's disturbance set, -1 none). Returns qddot at t_k (rad/s^2)."""
         ids = None if len(rows) == self.N else rows.astype(np.int32)
-        slots = dist_slot[rows]
-        d_rows, d_slots = rows[slots >= 0], slots[slots >= 0]
+        if len(self.dist_rows):
+            slots = dist_slot[rows]
+            d_rows, d_slots = rows[slots >= 0], slots[slots >= 0]
+        else:
+            d_rows = d_slots = self.dist_rows
         n_sub = self.n_sub
-        recorded = self._disturb(d_rows, dist[d_slots, c * n_sub]) if len(d_rows) else None
+        if len(d_rows):
+            self._disturb(d_rows, dist[d_slots, c * n_sub])
         qddot = None
         if self.rk4:  # RK4 leaves a later stage's acceleration in qacc: take it at t_k first
             self.batch.forward(ids)
@@ -826,7 +832,7 @@ class _Group:
             self._advance(ids, n_sub)
             if qddot is None:
                 qddot = self.qacc[rows][:, self.dadr]
-        return qddot, None if recorded is None else (d_slots, recorded)
+        return qddot
 
     def _disturb(self, d_rows: Array, d: Array) -> Array:
         """Apply disturbances d (rows, 9) to the disturbed rows, as Plant.set_disturbance."""
@@ -883,9 +889,8 @@ class _Group:
             base = self.ct.base[self.ct_pos[i]].copy()
             base.setflags(write=False)
             gains = np.broadcast_to(base, (n, 3, 3))
-        d_slot = np.flatnonzero(self.dist_rows == i)
-        if len(d_slot):
-            disturbance = self.dist_buf[int(d_slot[0]), :n]
+        if self.dist_uid[i] >= 0:
+            disturbance = self.dist_rec[self.dist_uid[i], :n]
         else:
             disturbance = np.broadcast_to(_ZERO9, (n, 9))
         every = int(self.pose_every[i])
