@@ -328,13 +328,22 @@ class _Group:
             plant.reset(p0, pdot0, branch=c.branch)
             start.append((plant.data.qpos.copy(), plant.data.qvel.copy(), float(plant.data.time)))
         self.start = start
+        # One model per distinct plant (set_models when they differ). A run whose payload
+        # changes gets its own platform mass: a per-simulation field of the batch when all
+        # runs share one model, else its own model copy (the two are bit-identical).
+        shared = all(p.model is model0 for p in plants)
+        changes = any(j.config.payload_changes for j in jobs)
         self.models = [
-            copy.copy(p.model) if j.config.payload_changes else p.model
+            p.model if shared or not j.config.payload_changes else copy.copy(p.model)
             for j, p in zip(jobs, plants, strict=True)
         ]
         self.batch = mujoco.batch.Batch(model0, N, min(nthread, N), persistent=True)
-        if any(m is not model0 for m in self.models):
+        self.body_mass = self.body_inertia = None
+        if not shared:
             self.batch.set_models(self.models)
+        elif changes:
+            self.body_mass = self.batch.expand("body_mass")
+            self.body_inertia = self.batch.expand("body_inertia")
         b = self.batch
         self.qpos, self.qvel = b.bind("qpos"), b.bind("qvel")
         self.ctrl, self.time = b.bind("ctrl"), b.bind("time")
@@ -788,18 +797,23 @@ class _Group:
             losses = self.losses[i]
             while losses and losses[0].time <= t_k + 1e-12:
                 self.alive[i, losses.pop(0).joint - 1] = 0.0
-        if changed:
+        if changed and self.body_mass is None:
             self.batch.set_models(self.models)
         self.next_fault = self._next_fault()
 
     def _set_payload(self, i: int, extra_kg: float) -> None:
         """As Plant.set_payload_change, on run i's own model."""
-        plant, model = self.plants[i], self.models[i]
+        plant = self.plants[i]
         mass = plant._platform_mass + extra_kg
         if not mass > 0:
             raise ValueError(f"platform mass would become {mass} kg")
-        model.body_mass[self.platform] = mass
-        model.body_inertia[self.platform] = plant._platform_inertia * mass / plant._platform_mass
+        inertia = plant._platform_inertia * mass / plant._platform_mass
+        if self.body_mass is not None and self.body_inertia is not None:
+            self.body_mass[i, self.platform] = mass
+            self.body_inertia[i, self.platform] = inertia
+        else:
+            self.models[i].body_mass[self.platform] = mass
+            self.models[i].body_inertia[self.platform] = inertia
 
     def _step(self, rows: Array, c: int, dist: Array, dist_slot: Array) -> Array:
         """One control period of the live rows: the substeps with their disturbances

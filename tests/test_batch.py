@@ -17,7 +17,14 @@ from delta_sim.metrics import metrics_of
 from delta_sim.params import PAPER_PARAMS
 from delta_sim.plant import PlantSpec
 from delta_sim.scenario import load_scenario, parse_scenario
-from delta_sim.simulation import RunConfig, RunJob, RunResult, SensorNoise, simulate_batch
+from delta_sim.simulation import (
+    PayloadChange,
+    RunConfig,
+    RunJob,
+    RunResult,
+    SensorNoise,
+    simulate_batch,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.yaml"))
@@ -104,7 +111,9 @@ def mixed_jobs() -> list[RunJob]:
 
     lossy = RunJob(PlantSpec(), pd, hold, RunConfig(0.6, actuator_losses=(ActuatorLoss(0.2, 2),)),
                    "lossy")  # fmt: skip
-    return [*faults, disturbed[0], diverging, noisy, slow, user, lossy, disturbed[3]]
+    heavy = RunConfig(0.5, payload_changes=(PayloadChange(0.2, 0.1),))
+    heavier = RunJob(PlantSpec(), pd, hold, heavy, "heavier")
+    return [*faults, disturbed[0], diverging, noisy, slow, heavier, user, lossy, disturbed[3]]
 
 
 def test_mixed_batches_in_any_order_and_thread_count_equal_each_run_alone() -> None:
