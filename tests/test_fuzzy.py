@@ -295,15 +295,28 @@ def test_systems_and_engines_are_immutable_values(engine: FuzzyEngine) -> None:
 
 def test_runtime_imports_none_of_the_test_only_packages() -> None:
     # pyproject.toml lists scikit-fuzzy, scipy, networkx and packaging in the test extra only;
-    # the engine evaluates without them.
+    # the runtime works without them. numba imports scipy when it happens to be installed, so
+    # the check hides the four packages (an import of any of them fails) and runs the runtime:
+    # every module imports, the engine evaluates and a short closed-loop run completes.
     code = (
-        "import sys; import delta_sim.cli, delta_sim.scenario, delta_sim.runner, "
-        "delta_sim.recording, delta_sim.report, delta_sim.control, delta_sim.simulation; "
-        "from delta_sim.fuzzy import FuzzyEngine; FuzzyEngine().evaluate([0.1], [0.2]); "
-        "bad = sorted({m.split('.')[0] for m in sys.modules} "
-        "& {'skfuzzy', 'scipy', 'networkx', 'packaging'}); "
-        "assert not bad, f'runtime imported test-only packages: {bad}'"
+        "import sys, importlib.abc\n"
+        "HIDDEN = {'skfuzzy', 'scipy', 'networkx', 'packaging'}\n"
+        "class Hide(importlib.abc.MetaPathFinder):\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name.split('.')[0] in HIDDEN:\n"
+        "            raise ModuleNotFoundError(f'hidden test-only package {name}')\n"
+        "sys.meta_path.insert(0, Hide())\n"
+        "import delta_sim.cli, delta_sim.scenario, delta_sim.runner, delta_sim.recording\n"
+        "import delta_sim.report, delta_sim.control, delta_sim.simulation\n"
+        "from delta_sim.fuzzy import FuzzyEngine\n"
+        "FuzzyEngine().evaluate([0.1], [0.2])\n"
+        "from delta_sim.scenario import load_scenario\n"
+        "from delta_sim.simulation import simulate_batch\n"
+        "s = load_scenario(sys.argv[1])\n"
+        "r = simulate_batch([j for j in s.jobs() if j.name == 'fuzzy_pid'])\n"
+        "assert r and r[0].complete, r\n"
     )
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
-    subprocess.run([sys.executable, "-c", code], check=True, env=env)
+    scenario = os.path.join(root, "scenarios", "nominal.yaml")
+    subprocess.run([sys.executable, "-c", code, scenario], check=True, env=env, timeout=300)
