@@ -100,6 +100,14 @@ def _f(*values: float) -> str:
     return " ".join(f"{v:.12g}" if abs(v) > 1e-15 else "0" for v in values)
 
 
+def _disk_inertia(i: float) -> str:
+    """diaginertia (i, i, 2 i) of a thin disk: on the edge of MuJoCo's A + B >= C check, so
+    where 12 digits round C up past A + B, the exact (round-trip) values are written instead."""
+    text = _f(i, i, 2 * i)
+    a, b, c = (float(x) for x in text.split())
+    return text if a + b >= c else " ".join(repr(float(x)) for x in (i, i, 2 * i))
+
+
 def _quat_z(angle: float) -> str:
     return _f(math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2))
 
@@ -197,7 +205,7 @@ def robot_xml(spec: PlantSpec) -> str:
         f'    <body name="platform" childclass="delta_3rrpar" pos="{_f(*HOME_POSITION)}">',
         '      <freejoint name="platform"/>',
         f'      <inertial pos="0 0 0" mass="{_f(platform_mass)}" '
-        f'diaginertia="{_f(plat_inertia, plat_inertia, 2 * plat_inertia)}"/>',
+        f'diaginertia="{_disk_inertia(plat_inertia)}"/>',
         f'      <geom name="platform" class="platform" size="{_f(g.h, 0.006)}"/>',
         '      <site name="platform_center" class="joint_site"/>',
     ]

@@ -1,0 +1,75 @@
+"""Tuning objectives: a registry of functions from a trial's run rows to the number it minimises.
+
+A row is one run's metrics (the keys of metrics.json, plus time_saturated_s and the run's
+reference_iae_rad when the scenario gives one) with its status. An objective receives every row
+of one trial (all tuned controllers under every condition of the condition set) and the study's
+`tune.objective` section. Add one with:
+
+    @register("my_objective")
+    def my_objective(rows: Sequence[Row], spec: ObjectiveSection) -> float: ...
+
+and name it in a study file (`tune.objective.name: my_objective`).
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from delta_sim.study import ObjectiveSection
+
+__all__ = ["OBJECTIVES", "WEIGHTABLE", "Objective", "Row", "check_objective", "register"]
+
+Row = Mapping[str, Any]
+Objective = Callable[[Sequence[Row], ObjectiveSection], float]
+
+OBJECTIVES: dict[str, Objective] = {}
+
+WEIGHTABLE = {
+    "peak_torque_nm": "largest applied torque over the three joints (N.m)",
+    "time_saturated_s": "time any joint's command exceeded the torque limit (s)",
+    "max_abs_error_rad": "largest joint error over the three joints (rad)",
+    "cartesian_rms_m": "RMS Cartesian error of the platform (m)",
+}
+
+
+def register(name: str) -> Callable[[Objective], Objective]:
+    """Add an objective to the registry under name."""
+
+    def add(function: Objective) -> Objective:
+        OBJECTIVES[name] = function
+        return function
+
+    return add
+
+
+def check_objective(spec: ObjectiveSection) -> None:
+    """KeyError naming an unknown objective or weight and the closest known one."""
+    if spec.name not in OBJECTIVES:
+        close = difflib.get_close_matches(spec.name, list(OBJECTIVES), n=1)
+        hint = f" (closest: {close[0]!r})" if close else ""
+        raise KeyError(f"unknown objective {spec.name!r}{hint}; known: {', '.join(OBJECTIVES)}")
+    for key in spec.weights:
+        if key not in WEIGHTABLE:
+            close = difflib.get_close_matches(key, list(WEIGHTABLE), n=1)
+            hint = f" (closest: {close[0]!r})" if close else ""
+            raise KeyError(f"unknown weight {key!r}{hint}; known: {', '.join(WEIGHTABLE)}")
+
+
+def _scalar(row: Row, key: str) -> float:
+    value = row[key]
+    return float(max(value)) if isinstance(value, (list, tuple)) else float(value)
+
+
+@register("iae_sum")
+def iae_sum(rows: Sequence[Row], spec: ObjectiveSection) -> float:
+    """Sum over runs of the IAE summed over the three joints (Eq. 36, rad s), plus each weighted
+    metric, plus diverged_penalty per run that did not complete."""
+    total = 0.0
+    for row in rows:
+        total += float(row["iae_total_rad"])
+        total += sum(w * _scalar(row, key) for key, w in spec.weights.items())
+        if row["status"] != "complete":
+            total += spec.diverged_penalty
+    return total

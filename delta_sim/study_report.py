@@ -1,0 +1,313 @@
+"""What a study produced: summary statistics, paired bootstrap comparisons, Parquet and JSON.
+
+Statistics are over the runs that completed (a diverged run's IAE stops when it stopped, so
+it is counted, not averaged). The Monte Carlo comparison is paired: controllers a and b on the
+same samples (same plant, same noise seed), the mean of IAE_b - IAE_a over the samples where
+both completed, with a percentile bootstrap confidence interval resampling samples.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Iterable, Mapping, Sequence
+from itertools import combinations
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from delta_sim.study import Study
+
+__all__ = [
+    "describe",
+    "format_summary",
+    "paired_bootstrap",
+    "summarize",
+    "write_parquet",
+]
+
+Row = Mapping[str, Any]
+
+
+def describe(values: Sequence[float]) -> dict[str, float | int]:
+    """n, mean, std (ddof 1), p5, p50, p95 of values (NaN where undefined)."""
+    x = np.asarray(values, dtype=float)
+    if x.size == 0:
+        return {"n": 0, "mean": math.nan, "std": math.nan, "p5": math.nan, "p50": math.nan,
+                "p95": math.nan}  # fmt: skip
+    p5, p50, p95 = np.percentile(x, [5, 50, 95])
+    return {
+        "n": int(x.size),
+        "mean": float(x.mean()),
+        "std": float(x.std(ddof=1)) if x.size > 1 else 0.0,
+        "p5": float(p5),
+        "p50": float(p50),
+        "p95": float(p95),
+    }
+
+
+def paired_bootstrap(
+    a: Sequence[float], b: Sequence[float], resamples: int = 10_000, seed: int = 0,
+    level: float = 0.95,
+) -> dict[str, float | int]:  # fmt: skip
+    """Mean of b - a over paired samples, its percentile bootstrap CI at `level`, and the
+    fraction of samples where b < a (b better for an error measure)."""
+    d = np.asarray(b, dtype=float) - np.asarray(a, dtype=float)
+    if d.size == 0:
+        return {"n": 0, "mean_diff": math.nan, "ci_low": math.nan, "ci_high": math.nan,
+                "b_better": math.nan}  # fmt: skip
+    rng = np.random.default_rng(seed)
+    means = np.empty(resamples)
+    for start in range(0, resamples, 1000):
+        stop = min(resamples, start + 1000)
+        idx = rng.integers(0, d.size, size=(stop - start, d.size))
+        means[start:stop] = d[idx].mean(axis=1)
+    tail = 100 * (1 - level) / 2
+    low, high = np.percentile(means, [tail, 100 - tail])
+    return {
+        "n": int(d.size),
+        "mean_diff": float(d.mean()),
+        "ci_low": float(low),
+        "ci_high": float(high),
+        "b_better": float(np.mean(d < 0)),
+    }
+
+
+def _controllers(rows: Iterable[Row]) -> list[str]:
+    names: dict[str, None] = {}
+    for r in sorted(rows, key=lambda r: r["position"]):
+        names.setdefault(r["controller"], None)
+    return list(names)
+
+
+def _per_controller(rows: Sequence[Row]) -> dict[str, dict[str, Any]]:
+    out = {}
+    for name in _controllers(rows):
+        mine = [r for r in rows if r["controller"] == name]
+        out[name] = {
+            "runs": len(mine),
+            "complete": sum(r["status"] == "complete" for r in mine),
+            "diverged": sum(r["status"] == "diverged" for r in mine),
+            "failed": sum(r["status"] == "failed" for r in mine),
+            "iae_total_rad": describe(
+                [r["iae_total_rad"] for r in mine if r["status"] == "complete"]
+            ),
+        }
+    return out
+
+
+def _paired(rows: Sequence[Row], seed: int) -> list[dict[str, Any]]:
+    by: dict[str, dict[str, float]] = {}
+    for r in rows:
+        if r["status"] == "complete":
+            by.setdefault(r["controller"], {})[r["variant"]] = r["iae_total_rad"]
+    out = []
+    for a, b in combinations(_controllers(rows), 2):
+        shared = sorted(set(by.get(a, {})) & set(by.get(b, {})))
+        stats = paired_bootstrap([by[a][k] for k in shared], [by[b][k] for k in shared], seed=seed)
+        out.append({"a": a, "b": b, **stats})
+    return out
+
+
+def _grid(study: Study, rows: Sequence[Row]) -> list[dict[str, Any]]:
+    paths = list(study.spec.grid or {})
+    points: dict[str, dict[str, Any]] = {}
+    for r in sorted(rows, key=lambda r: (r["variant"], r["position"])):
+        point = points.setdefault(r["variant"], {"values": {p: r.get(p) for p in paths}, "runs": {}})
+        point["runs"][r["controller"]] = {
+            "status": r["status"],
+            "iae_total_rad": r.get("iae_total_rad"),
+            "duration_s": r.get("duration_s"),
+            "peak_torque_nm": max(r.get("peak_torque_nm") or [math.nan]),
+            "time_saturated_s": r.get("time_saturated_s"),
+        }
+    return list(points.values())
+
+
+def _tuning(study: Study, rows: Sequence[Row], results: Sequence[Any]) -> dict[str, Any]:
+    baseline = [r for r in rows if r.get("group") == "baseline"]
+    base_iae = {
+        name: sum(r["iae_total_rad"] for r in baseline if r["controller"] == name)
+        for name in _controllers(baseline)
+    }
+    groups = {}
+    tuned_iae = dict(base_iae)
+    for res in results:
+        per_run = {
+            f"{r['controller']}@{r['condition']}": r.get("iae_total_rad") for r in res.best_rows
+        }
+        base_runs = {
+            f"{r['controller']}@{r['condition']}": r.get("iae_total_rad")
+            for r in baseline
+            if r["controller"] in res.group.controllers
+        }
+        for name in res.group.controllers:
+            tuned_iae[name] = sum(
+                r["iae_total_rad"] for r in res.best_rows if r["controller"] == name
+            )
+        hand = {p: _hand_value(study, p, res.group.controllers[0]) for p in res.best_params}
+        groups[res.group.name] = {
+            "controllers": list(res.group.controllers),
+            "trials": res.trials,
+            "best_trial": res.best_trial,
+            "best_value": res.best_value,
+            "best_params": res.best_params,
+            "hand_params": hand,
+            "best_iae_total_rad": per_run,
+            "hand_iae_total_rad": base_runs,
+        }
+    return {
+        "groups": groups,
+        "ordering_hand": sorted(base_iae, key=lambda n: -base_iae[n]),
+        "ordering_tuned": sorted(tuned_iae, key=lambda n: -tuned_iae[n]),
+        "iae_sum_hand": base_iae,
+        "iae_sum_tuned": tuned_iae,
+    }
+
+
+def _hand_value(study: Study, path: str, controller: str) -> Any:
+    """The base scenario's value at a tuned path (`[*]` read at the tuned controller)."""
+    from delta_sim.study import get_path
+
+    try:
+        return get_path(study.base_data, path.replace("controllers[*]", f"controllers[{controller}]"))
+    except KeyError:
+        return None
+
+
+def summarize(
+    study: Study, rows: Sequence[Row], tune_results: Sequence[Any] | None = None
+) -> dict[str, Any]:
+    """The content of <study>.summary.json."""
+    trial_rows = [r for r in rows if r.get("group") not in (None, "baseline")]
+    summary: dict[str, Any] = {
+        "study": study.name,
+        "description": study.spec.description.strip(),
+        "kind": study.spec.kind,
+        "source": study.source,
+        "runs": len(rows),
+        "status": {s: sum(r["status"] == s for r in rows) for s in ("complete", "diverged", "failed")},
+        "per_controller": _per_controller(trial_rows if study.spec.tune else rows),
+    }  # fmt: skip
+    if study.spec.random is not None:
+        summary["paired"] = _paired(rows, study.spec.random.seed)
+    if study.spec.grid is not None:
+        summary["grid"] = _grid(study, rows)
+    if study.spec.tune is not None:
+        summary["tuning"] = _tuning(study, rows, tune_results or [])
+    return summary
+
+
+def _f(x: Any, digits: int = 4) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "-"
+    return f"{x:.{digits}f}" if isinstance(x, float) else str(x)
+
+
+def _table(header: list[str], body: list[list[str]]) -> str:
+    widths = [max(len(h), *(len(r[i]) for r in body)) if body else len(h) for i, h in enumerate(header)]
+    line = lambda cells: "  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(cells, widths, strict=True)))  # noqa: E731
+    return "\n".join([line(header), line(["-" * w for w in widths]), *(line(r) for r in body)])  # fmt: skip
+
+
+def format_summary(summary: Mapping[str, Any]) -> str:
+    """The printed summary of a study."""
+    out = [f"study {summary['study']} ({summary['kind']}): {summary['runs']} runs, "
+           + ", ".join(f"{n} {s}" for s, n in summary["status"].items())]  # fmt: skip
+    body = [
+        [name, str(c["runs"]), str(c["diverged"]), str(c["failed"]),
+         *(_f(c["iae_total_rad"][k]) for k in ("mean", "std", "p5", "p50", "p95"))]
+        for name, c in summary["per_controller"].items()
+    ]  # fmt: skip
+    out += ["", "IAE sum over the three joints (Eq. 36, rad s), complete runs:",
+            _table(["controller", "runs", "diverged", "failed", "mean", "std", "p5", "p50", "p95"], body)]  # fmt: skip
+    if "paired" in summary:
+        body = [
+            [f"{p['b']} - {p['a']}", str(p["n"]), _f(p["mean_diff"]),
+             f"[{_f(p['ci_low'])}, {_f(p['ci_high'])}]", _f(p["b_better"], 3)]
+            for p in summary["paired"]
+        ]  # fmt: skip
+        out += ["", "paired on the same samples: IAE sum difference, 95 % bootstrap CI "
+                "(negative: the first is better)",
+                _table(["difference", "n", "mean", "95 % CI", "frac. first better"], body)]  # fmt: skip
+    if "grid" in summary:
+        names = list(summary["per_controller"])
+        paths = list(summary["grid"][0]["values"]) if summary["grid"] else []
+        body = []
+        for point in summary["grid"]:
+            cells = [", ".join(_short(point["values"][p]) for p in paths)]
+            for name in names:
+                run = point["runs"].get(name)
+                if run is None:
+                    cells.append("-")
+                elif run["status"] == "complete":
+                    cells.append(_f(run["iae_total_rad"]))
+                else:
+                    cells.append(f"{run['status']} at {_f(run['duration_s'], 2)} s")
+            body.append(cells)
+        out += ["", "IAE sum per grid point (rad s; a diverged run shows when it stopped):",
+                _table([" / ".join(paths), *names], body)]  # fmt: skip
+    if "tuning" in summary:
+        t = summary["tuning"]
+        for name, g in t["groups"].items():
+            out += ["", f"tuned {name} ({g['trials']} trials, best trial {g['best_trial']}, "
+                    f"objective {_f(g['best_value'])}):"]  # fmt: skip
+            body = [[p, _f(g["hand_params"].get(p)), _f(v)] for p, v in g["best_params"].items()]
+            out.append(_table(["parameter", "hand", "tuned"], body))
+            body = [[k, _f(g["hand_iae_total_rad"].get(k)), _f(v)]
+                    for k, v in g["best_iae_total_rad"].items()]  # fmt: skip
+            out.append(_table(["run@condition", "IAE hand", "IAE tuned"], body))
+        body = [[n, _f(t["iae_sum_hand"][n]), _f(t["iae_sum_tuned"][n])] for n in t["iae_sum_hand"]]
+        out += ["", "IAE sum over the condition set per controller:",
+                _table(["controller", "hand", "tuned"], body),
+                "ordering (worst first), hand gains:  " + " > ".join(t["ordering_hand"]),
+                "ordering (worst first), tuned gains: " + " > ".join(t["ordering_tuned"])]  # fmt: skip
+    return "\n".join(out)
+
+
+def _short(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    if isinstance(value, list):
+        return "[" + ", ".join(_short(v) for v in value) + "]"
+    return str(value)
+
+
+def _atomic(path: Path) -> tuple[int, str]:
+    return tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+
+
+def write_parquet(rows: Sequence[Row], path: Path) -> Path:
+    """One row per run, written beside path and renamed into place. Lists (per joint) are
+    list<double> columns; private keys (starting with _) are left out."""
+    names: dict[str, None] = {}
+    for r in rows:
+        for k in r:
+            if not k.startswith("_"):
+                names.setdefault(k, None)
+    columns = {k: [r.get(k) for r in rows] for k in names}
+    table = pa.table(columns) if rows else pa.table({"run_id": pa.array([], pa.string())})
+    fd, tmp = _atomic(path)
+    os.close(fd)
+    try:
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def json_default(value: Any) -> Any:
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    raise TypeError(f"not JSON-able: {type(value).__name__}")
+
+
+def to_json(summary: Mapping[str, Any]) -> str:
+    return json.dumps(summary, indent=2, default=json_default)

@@ -1,0 +1,145 @@
+"""Runs a study: its variants (or tuning trials) on an executor, then the Parquet and summary.
+
+Files in the output folder, for study NAME:
+- NAME.rows.jsonl: the journal of finished rows, written as tasks finish (resume reads it);
+- NAME.optuna.journal: the Optuna study of a tune study (JournalStorage);
+- NAME.parquet: one row per run, written atomically once every run is done;
+- NAME.summary.json: the printed summary's numbers.
+Rerunning the same command with the same folder resumes; after a finished study it only
+rewrites the Parquet and summary from the journal.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from delta_sim.executors import Executor
+from delta_sim.runner import OutputError, _writable_dir, run_scenario, write_json_atomic
+from delta_sim.study import Study
+from delta_sim.study_report import summarize, write_parquet
+from delta_sim.study_tasks import (
+    Interrupted,
+    Row,
+    RowJournal,
+    RunTask,
+    evaluate,
+    progress_bar,
+    run_task,
+    runs_per_task_for,
+)
+
+__all__ = ["StudyOutcome", "record_runs", "run_study", "select_runs"]
+
+
+@dataclass
+class StudyOutcome:
+    """What one `study` produced."""
+
+    study: Study
+    rows: list[Row]
+    summary: dict[str, Any]
+    parquet_path: Path
+    summary_path: Path
+    simulated: int
+
+
+def _sort_key(row: Row) -> tuple[str, int]:
+    return (row["variant"], row["position"])
+
+
+def run_study(
+    study: Study,
+    out_dir: Path,
+    executor: Executor,
+    show_progress: bool | None = None,
+    runs_per_task: int | None = None,
+    task_fn: Callable[[RunTask], list[Row]] = run_task,
+) -> StudyOutcome:
+    """Run (or resume) the study and write its files; Interrupted on Ctrl-C (rows kept)."""
+    _writable_dir(out_dir)
+    tuning = study.spec.tune is not None
+    try:
+        journal = RowJournal(out_dir / f"{study.name}.rows.jsonl", study, keep_rows=tuning)
+    except OSError as exc:
+        raise OutputError(f"cannot write the journal in {out_dir}: {exc}") from None
+    size = runs_per_task_for(study, executor, runs_per_task)
+    tune_results = None
+    with contextlib.closing(journal):
+        if tuning:
+            from delta_sim.tuning import total_runs, tune
+
+            total = total_runs(study)
+        else:
+            total = study.count() * len(study.base.controllers)
+        bar = progress_bar(total, min(len(journal.done), total), study.name, show_progress)
+        try:
+            with bar:
+                advance = lambda rows: bar.update(len(rows))  # noqa: E731
+                if tuning:
+                    storage = out_dir / f"{study.name}.optuna.journal"
+                    tune_results = tune(study, storage, executor, journal, size, advance, task_fn)
+                    simulated = bar.n
+                else:
+                    simulated = evaluate(
+                        study, study.variants(), executor, journal, size, advance, task_fn
+                    )
+        except KeyboardInterrupt:
+            raise Interrupted(
+                f"interrupted: {len(journal.done)} of {total} runs are finished and kept in "
+                f"{journal.path}; rerun the same command (same --out) to resume"
+            ) from None
+        finally:
+            executor.close()
+        rows = sorted(journal.read(), key=_sort_key)
+    summary = summarize(study, rows, tune_results)
+    parquet_path = out_dir / f"{study.name}.parquet"
+    summary_path = out_dir / f"{study.name}.summary.json"
+    try:
+        write_parquet(rows, parquet_path)
+        write_json_atomic(summary_path, summary)
+    except OSError as exc:
+        raise OutputError(f"cannot write results to {out_dir}: {exc}") from None
+    return StudyOutcome(study, rows, summary, parquet_path, summary_path, simulated)
+
+
+def select_runs(rows: Sequence[Row], which: Sequence[str]) -> list[tuple[str, Row]]:
+    """Per controller, the complete runs with the lowest (best), highest (worst) and median
+    (the lower middle one) IAE sum, tuning baselines left out."""
+    chosen = []
+    for name in dict.fromkeys(r["controller"] for r in rows):
+        mine = sorted(
+            (r for r in rows if r["controller"] == name and r["status"] == "complete"
+             and r.get("group") != "baseline"),
+            key=lambda r: (r["iae_total_rad"], r["run_id"]),
+        )  # fmt: skip
+        if not mine:
+            continue
+        pick = {"best": mine[0], "worst": mine[-1], "median": mine[(len(mine) - 1) // 2]}
+        chosen += [(label, pick[label]) for label in which]
+    return chosen
+
+
+def record_runs(
+    study: Study, rows: Sequence[Row], which: Sequence[str], out_dir: Path
+) -> list[Path]:
+    """Re-run the chosen runs from their variants (values and seed from the row) and write a
+    Rerun recording of each (delta_sim.runner.run_scenario) into out_dir/<study>-recordings."""
+    import json
+
+    folder = out_dir / f"{study.name}-recordings"
+    paths = []
+    for label, row in select_runs(rows, which):
+        key = f"{label}-{row['run_id'].replace('/', '-')}"
+        variant = study.variant(
+            key, 0, json.loads(row["values_json"]), row["seed"], controllers=[row["controller"]]
+        )
+        from delta_sim.scenario import parse_scenario
+
+        scenario = parse_scenario(variant.data, f"{study.source}: {key}")
+        outcome = run_scenario(scenario, folder, study.source, show_progress=False)
+        paths.append(outcome.rrd_path)
+    return paths

@@ -1,0 +1,253 @@
+"""Study tasks: variants packed into tasks of bounded size, the worker function, a journal of rows.
+
+variants -> tasks (at most runs_per_task runs each) -> executor (run_tasks: retry once) ->
+run_task on a worker: parse each variant, Scenario.jobs(), one simulate_batch call for the
+whole task, metrics_of each result, signals dropped -> rows -> the journal (one JSON line per
+run, flushed as each task finishes). Rerunning a study skips every run the journal holds, so
+an interrupted study resumes where it stopped; runs recorded as failed are tried again.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from delta_sim.executors import Executor, TaskFailure, run_tasks
+from delta_sim.metrics import metrics_of
+from delta_sim.scenario import parse_scenario
+from delta_sim.simulation import RunResult, simulate_batch
+from delta_sim.study import Study, StudyError, Variant
+
+__all__ = [
+    "Interrupted",
+    "Row",
+    "RowJournal",
+    "RunTask",
+    "evaluate",
+    "failed_rows",
+    "pack_tasks",
+    "progress_bar",
+    "run_task",
+]
+
+Row = dict[str, Any]
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during a study: done runs are in the journal; message says how to resume."""
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """Variants simulated together in one simulate_batch call on one worker. nthread: threads
+    of that call (1 on a pool of one process per core)."""
+
+    study: str
+    variants: tuple[Variant, ...]
+    nthread: int | None = 1
+
+    @property
+    def runs(self) -> int:
+        return sum(len(v.controllers) for v in self.variants)
+
+
+def time_saturated(result: RunResult, torque_limit: float, control_period: float) -> float:
+    """Time (s) during which some joint's command exceeded the torque limit (was clipped)."""
+    command = np.abs(result.tau_command[: result.n])
+    return float(np.count_nonzero(np.any(command > torque_limit, axis=1)) * control_period)
+
+
+def _row(task: RunTask, variant: Variant, controller: dict[str, Any]) -> Row:
+    row: Row = {
+        "study": task.study,
+        "run_id": f"{variant.key}/{controller['name']}",
+        "variant": variant.key,
+        "position": variant.controllers.index(controller["name"]),
+        **variant.columns,
+        **variant.values,
+        "controller": controller["name"],
+        "kind": controller["kind"],
+        "seed": variant.data["seed"],
+        "values_json": json.dumps(variant.values, sort_keys=True),
+        "reference_iae_rad": controller.get("reference_iae_rad"),
+    }
+    return row
+
+
+def run_task(task: RunTask) -> list[Row]:
+    """Simulate every run of the task (one batch) and return one row per run: metrics only."""
+    jobs, meta = [], []
+    for variant in task.variants:
+        scenario = parse_scenario(variant.data, f"{task.study}: variant {variant.key}")
+        for controller, job in zip(variant.data["controllers"], scenario.jobs(), strict=True):
+            jobs.append(job)
+            meta.append((variant, controller, scenario))
+    results = simulate_batch(jobs, nthread=task.nthread)
+    rows = []
+    for (variant, controller, scenario), result in zip(meta, results, strict=True):
+        metrics = metrics_of(result).to_dict()
+        del metrics["controller"]
+        row = _row(task, variant, controller)
+        row.update(metrics)
+        row["time_saturated_s"] = time_saturated(
+            result, scenario.plant.torque_limit, 1.0 / scenario.control_rate
+        )
+        row["error"] = ""
+        rows.append(row)
+    return rows
+
+
+def failed_rows(task: RunTask, failure: TaskFailure) -> list[Row]:
+    """One row per run of a task that failed on every attempt: status failed and the error."""
+    rows = []
+    for variant in task.variants:
+        for controller in variant.data["controllers"]:
+            row = _row(task, variant, controller)
+            row.update(status="failed", complete=False, error=failure.error)
+            rows.append(row)
+    return rows
+
+
+def pack_tasks(
+    study: str, variants: Iterable[Variant], runs_per_task: int, nthread: int | None = 1
+) -> Iterator[RunTask]:
+    """Group consecutive variants into tasks of at most runs_per_task runs (at least one
+    variant per task), lazily."""
+    chunk: list[Variant] = []
+    runs = 0
+    for variant in variants:
+        n = len(variant.controllers)
+        if chunk and runs + n > runs_per_task:
+            yield RunTask(study, tuple(chunk), nthread)
+            chunk, runs = [], 0
+        chunk.append(variant)
+        runs += n
+    if chunk:
+        yield RunTask(study, tuple(chunk), nthread)
+
+
+class RowJournal:
+    """Finished rows of a study, one JSON line each, appended and flushed as tasks finish.
+
+    The first line holds the study's fingerprint: a journal of a different study (another
+    file, or this one edited) is refused instead of being mixed in. The last row of a run id
+    wins (a failed run tried again and completed replaces its failed row)."""
+
+    def __init__(self, path: Path, study: Study, keep_rows: bool = False) -> None:
+        self.path = path
+        self.keep_rows = keep_rows
+        self.done: set[str] = set()
+        self.rows: dict[str, Row] = {}
+        header = {"study": study.name, "fingerprint": study.fingerprint()}
+        if path.exists() and path.stat().st_size:
+            with path.open(encoding="utf-8") as f:
+                first = json.loads(f.readline())
+                if first != header:
+                    raise StudyError(
+                        f"{path} holds results of another version of study "
+                        f"{first.get('study')!r} (the study file or its scenario changed): "
+                        "use another --out folder, or delete the file to start over"
+                    )
+                for line in f:
+                    if not line.endswith("\n"):
+                        break  # a line cut by a kill: that run is simply redone
+                    self._remember(json.loads(line))
+            self._file = path.open("a", encoding="utf-8")
+        else:
+            self._file = path.open("w", encoding="utf-8")
+            self._file.write(json.dumps(header) + "\n")
+            self._file.flush()
+
+    def _remember(self, row: Row) -> None:
+        if row["status"] == "failed":
+            self.done.discard(row["run_id"])
+        else:
+            self.done.add(row["run_id"])
+        if self.keep_rows:
+            self.rows[row["run_id"]] = row
+
+    def append(self, rows: Sequence[Row]) -> None:
+        for row in rows:
+            self._file.write(json.dumps(row) + "\n")
+            self._remember(row)
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def read(self) -> Iterator[Row]:
+        """Every row, the last one per run id, in journal order of first appearance."""
+        latest: dict[str, Row] = {}
+        with self.path.open(encoding="utf-8") as f:
+            f.readline()
+            for line in f:
+                if line.endswith("\n"):
+                    row = json.loads(line)
+                    latest[row["run_id"]] = row
+        yield from latest.values()
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def progress_bar(total: int, initial: int, desc: str, show: bool | None) -> tqdm:
+    """Runs done, rate and ETA on stderr (shown on a terminal unless show says otherwise)."""
+    return tqdm(
+        total=total,
+        initial=initial,
+        desc=desc,
+        unit="run",
+        disable=None if show is None else not show,
+        file=sys.stderr,
+        dynamic_ncols=True,
+        smoothing=0.1,
+    )
+
+
+def evaluate(
+    study: Study,
+    variants: Iterable[Variant],
+    executor: Executor,
+    journal: RowJournal,
+    runs_per_task: int,
+    on_rows: Callable[[list[Row]], None] | None = None,
+    task_fn: Callable[[RunTask], list[Row]] = run_task,
+) -> int:
+    """Run every variant run not yet in the journal; returns the number of runs simulated.
+
+    on_rows is called with each finished task's rows (progress). task_fn is run_task unless a
+    test injects a failing one.
+    """
+    nthread = 1 if executor.workers > 1 else None
+
+    def todo() -> Iterator[Variant]:
+        for variant in variants:
+            if not all(r in journal.done for r in variant.run_ids):
+                yield variant
+
+    simulated = 0
+    tasks = pack_tasks(study.name, todo(), runs_per_task, nthread)
+    for task, outcome in run_tasks(executor, task_fn, tasks):
+        rows = failed_rows(task, outcome) if isinstance(outcome, TaskFailure) else outcome
+        rows = [r for r in rows if r["run_id"] not in journal.done]
+        journal.append(rows)
+        simulated += len(rows)
+        if on_rows is not None:
+            on_rows(rows)
+    return simulated
+
+
+def runs_per_task_for(study: Study, executor: Executor, requested: int | None) -> int:
+    """The task size: the CLI's value, else the study's, capped so every worker gets work."""
+    size = requested or study.spec.runs_per_task
+    if study.spec.tune is None:
+        runs = study.count() * len(study.base.controllers)
+        size = min(size, max(1, math.ceil(runs / executor.workers)))
+    return size

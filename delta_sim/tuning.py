@@ -1,0 +1,241 @@
+"""Gain tuning with Optuna: trials asked in batches, each batch run as study variants.
+
+For every tuning group (one per controller in mode `each`, one for all in mode `joint`):
+ask `batch` trials (ask/tell), build one variant per trial and condition (the condition's values,
+then the trial's parameters, set on the base scenario), run them all on the executor like any
+study's variants, score each trial with its objective (delta_sim.objectives) over all its
+runs, and tell Optuna. The Optuna study lives in a journal file (JournalStorage with
+JournalFileBackend: no server), so rerunning the same command resumes: finished trials are
+never repeated, trials that were asked but not told when the process stopped are evaluated
+with their recorded parameters, and the count continues.
+
+Determinism: before each batch the sampler is made afresh with seed `tune.seed + number of
+trials so far`, so the trials proposed depend only on the study's history, not on whether the
+process was restarted in between. The hand-calibrated gains (the base scenario) run once under
+the same condition set as the baseline that tuned gains are compared with.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import optuna
+from optuna.distributions import FloatDistribution
+from optuna.trial import TrialState
+
+from delta_sim.executors import Executor
+from delta_sim.objectives import OBJECTIVES
+from delta_sim.study import Study, Variant, parse_path, sample_values, variant_seed
+from delta_sim.study_tasks import Row, RowJournal, RunTask, evaluate, run_task
+
+__all__ = ["Group", "TuneResult", "condition_set", "groups", "make_sampler", "tune"]
+
+
+@dataclass(frozen=True)
+class Group:
+    """One Optuna study: the controllers its trials run and the parameters it tunes."""
+
+    name: str
+    controllers: tuple[str, ...]
+    parameters: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class ConditionPoint:
+    """One member of the condition set: key, values set on the scenario, noise seed."""
+
+    key: str
+    condition: str
+    values: dict[str, Any]
+    seed: int | None
+
+
+@dataclass
+class TuneResult:
+    """Per group: best trial number, its value and parameters, rows of its runs."""
+
+    group: Group
+    trials: int
+    best_trial: int | None
+    best_value: float | None
+    best_params: dict[str, float]
+    best_rows: list[Row]
+
+
+def _path_controllers(path: str, names: list[str]) -> list[str] | None:
+    """The controllers a path addresses, or None for a scenario-level path."""
+    steps = parse_path(path)
+    if steps[0] != "controllers" or len(steps) < 2:
+        return None
+    step = steps[1]
+    if step == "*":
+        return list(names)
+    if isinstance(step, int):
+        return [names[step]]
+    return [str(step)[1:]]
+
+
+def groups(study: Study) -> list[Group]:
+    """The tuning groups of a tune study (see TuneSection.mode)."""
+    tune = study.spec.tune
+    assert tune is not None
+    names = [c.name for c in study.base.controllers]
+    tuned = tune.controllers or names
+    if tune.mode == "joint":
+        return [Group("joint", tuple(tuned), tuple(tune.parameters))]
+    out = []
+    for name in tuned:
+        params = tuple(
+            p for p in tune.parameters if (_path_controllers(p, names) or [name]).count(name)
+        )
+        if params:
+            out.append(Group(name, (name,), params))
+    return out
+
+
+def condition_set(study: Study) -> list[ConditionPoint]:
+    """Fixed conditions x Monte Carlo samples (if conditions_random is given)."""
+    tune = study.spec.tune
+    assert tune is not None
+    points = []
+    for c in tune.conditions:
+        mc = tune.conditions_random
+        if mc is None:
+            points.append(ConditionPoint(c.name, c.name, dict(c.set), None))
+            continue
+        for j in range(mc.samples):
+            values = {**c.set, **sample_values(mc, j)}
+            points.append(
+                ConditionPoint(f"{c.name}-m{j:03d}", c.name, values, variant_seed(mc.seed, j))
+            )
+    return points
+
+
+def make_sampler(kind: str, seed: int, n_startup_trials: int) -> optuna.samplers.BaseSampler:
+    """TPE (default; multivariate, constant liar for batches), CMA-ES or random."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        if kind == "tpe":
+            return optuna.samplers.TPESampler(
+                seed=seed, n_startup_trials=n_startup_trials, multivariate=True, constant_liar=True
+            )
+        if kind == "cmaes":
+            return optuna.samplers.CmaEsSampler(seed=seed, n_startup_trials=n_startup_trials)
+    return optuna.samplers.RandomSampler(seed=seed)
+
+
+def baseline_variants(study: Study) -> list[Variant]:
+    """The base scenario's (hand-calibrated) gains, every controller, each condition."""
+    return [
+        study.variant(
+            f"baseline-{p.key}", i, p.values, p.seed, {"group": "baseline", "condition": p.key}
+        )
+        for i, p in enumerate(condition_set(study))
+    ]
+
+
+def trial_variants(
+    study: Study, group: Group, number: int, params: dict[str, float]
+) -> list[Variant]:
+    """The variants of one trial: the condition set with the trial's parameters set."""
+    columns = {"group": group.name, "trial": number}
+    return [
+        study.variant(
+            f"{group.name}-t{number:05d}-{p.key}",
+            number,
+            {**p.values, **params},
+            p.seed,
+            {**columns, "condition": p.key},
+            controllers=group.controllers,
+        )
+        for p in condition_set(study)
+    ]
+
+
+def _rows(journal: RowJournal, variants: list[Variant]) -> list[Row]:
+    return [journal.rows[r] for v in variants for r in v.run_ids]
+
+
+def tune(
+    study: Study,
+    storage_path: Path,
+    executor: Executor,
+    journal: RowJournal,
+    runs_per_task: int,
+    on_rows: Callable[[list[Row]], None] | None = None,
+    task_fn: Callable[[RunTask], list[Row]] = run_task,
+) -> list[TuneResult]:
+    """Run (or resume) every tuning group to tune.trials finished trials."""
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    spec = study.spec.tune
+    assert spec is not None and journal.keep_rows
+    objective = OBJECTIVES[spec.objective.name]
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = JournalStorage(JournalFileBackend(str(storage_path)))
+    evaluate(study, baseline_variants(study), executor, journal, runs_per_task, on_rows, task_fn)
+    results = []
+    for group in groups(study):
+        name = f"{study.name}.{group.name}"
+        distributions = {
+            p: FloatDistribution(spec.parameters[p].low, spec.parameters[p].high, log=spec.parameters[p].log)
+            for p in group.parameters
+        }  # fmt: skip
+        ostudy = optuna.create_study(
+            study_name=name,
+            storage=storage,
+            direction="minimize",
+            load_if_exists=True,
+            sampler=make_sampler(spec.sampler, spec.seed, spec.n_startup_trials),
+        )
+        while True:
+            trials = ostudy.get_trials(deepcopy=False)
+            finished = sum(t.state.is_finished() for t in trials)
+            running = [(t.number, t.params) for t in trials if t.state == TrialState.RUNNING]
+            if not running and finished >= spec.trials:
+                break
+            if not running:
+                sampler = make_sampler(spec.sampler, spec.seed + len(trials), spec.n_startup_trials)
+                ostudy = optuna.load_study(study_name=name, storage=storage, sampler=sampler)
+                asked = [
+                    ostudy.ask(distributions) for _ in range(min(spec.batch, spec.trials - finished))
+                ]
+                running = [(t.number, dict(t.params)) for t in asked]
+            batch = {n: trial_variants(study, group, n, params) for n, params in running}
+            every = [v for vs in batch.values() for v in vs]
+            evaluate(study, every, executor, journal, runs_per_task, on_rows, task_fn)
+            for number, variants in batch.items():
+                rows = _rows(journal, variants)
+                if any(r["status"] == "failed" for r in rows):
+                    ostudy.tell(number, state=TrialState.FAIL)
+                else:
+                    ostudy.tell(number, objective(rows, spec.objective))
+        complete = [t for t in ostudy.get_trials(deepcopy=False) if t.state == TrialState.COMPLETE]
+        best = min(complete, key=lambda t: (t.value, t.number)) if complete else None
+        results.append(
+            TuneResult(
+                group=group,
+                trials=len(ostudy.get_trials(deepcopy=False)),
+                best_trial=None if best is None else best.number,
+                best_value=None if best is None else float(best.value),
+                best_params={} if best is None else dict(best.params),
+                best_rows=[]
+                if best is None
+                else _rows(journal, trial_variants(study, group, best.number, best.params)),
+            )
+        )
+    return results
+
+
+def total_runs(study: Study) -> int:
+    """Runs of a whole tune study: baseline plus every trial of every group."""
+    spec = study.spec.tune
+    assert spec is not None
+    n = len(condition_set(study))
+    base = n * len(study.base.controllers)
+    return base + sum(spec.trials * n * len(g.controllers) for g in groups(study))
