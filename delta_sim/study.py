@@ -480,12 +480,14 @@ class Study:
         controllers: Sequence[str] | None = None,
         base: Mapping[str, Any] | None = None,
     ) -> Variant:
-        """The base (or given) data with values set and the seed, validated as a scenario."""
-        data = apply_values(self.base_data if base is None else base, values)
-        if seed is not None:
-            data["seed"] = seed
+        """The base (or given) data, restricted to controllers (so `controllers[*]` means
+        those), with values set and the seed, validated as a scenario."""
+        data = copy.deepcopy(dict(self.base_data if base is None else base))
         if controllers is not None:
             data["controllers"] = [c for c in data["controllers"] if c["name"] in controllers]
+        data = apply_values(data, values)
+        if seed is not None:
+            data["seed"] = seed
         data["name"] = f"{self.name}-{key}".replace("/", "-")
         where = f"{self.source}: variant {key} ({_show(values)})"
         scenario = parse_scenario(data, where)
@@ -523,12 +525,18 @@ def _show(values: Mapping[str, Any]) -> str:
 # --- loading -------------------------------------------------------------------------------
 
 
-def _check_values(study: Study, where: str, values: Mapping[str, Any]) -> None:
+def _check_values(
+    study: Study, where: str, values: Mapping[str, Any], controllers: Sequence[str] | None = None
+) -> None:
     """Apply values to the base and validate, so a bad path or value fails at load time."""
     try:
-        study.variant("check", 0, values)
+        study.variant("check", 0, values, controllers=controllers)
     except KeyError as exc:
         raise StudyError(f"{study.source}: {where}: {exc.args[0]}") from None
+    except StudyError:
+        raise
+    except ScenarioError as exc:
+        raise StudyError(str(exc).replace(": variant check", f": {where}", 1)) from None
 
 
 def _check(study: Study) -> None:
@@ -558,9 +566,14 @@ def _check(study: Study) -> None:
                     f"{study.source}: tune.controllers: no controller {name!r} in the base "
                     f"scenario{hint}; it has {', '.join(names)}"
                 )
-        for path, p in tune.parameters.items():
-            for value in (p.low, p.high):
-                _check_values(study, f"tune.parameters.{path}", {path: value})
+        from delta_sim.tuning import groups
+
+        for group in groups(study):
+            for path in group.parameters:
+                p = tune.parameters[path]
+                for value in (p.low, p.high):
+                    where = f"tune.parameters.{path} (tuning {group.name})"
+                    _check_values(study, where, {path: value}, group.controllers)
         for c in tune.conditions:
             _check_values(study, f"tune.conditions[{c.name}]", c.set)
         if tune.conditions_random is not None:

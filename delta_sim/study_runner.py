@@ -19,6 +19,7 @@ from typing import Any
 
 from delta_sim.executors import Executor
 from delta_sim.runner import OutputError, _writable_dir, run_scenario, write_json_atomic
+from delta_sim.scenario import parse_scenario
 from delta_sim.study import Study
 from delta_sim.study_report import summarize, write_parquet
 from delta_sim.study_tasks import (
@@ -123,6 +124,15 @@ def select_runs(rows: Sequence[Row], which: Sequence[str]) -> list[tuple[str, Ro
     return chosen
 
 
+def _variant_controllers(study: Study, group: str | None) -> tuple[str, ...] | None:
+    """The controllers a row's variant was restricted to (a tuning group's), else None."""
+    if group in (None, "baseline"):
+        return None
+    from delta_sim.tuning import groups
+
+    return next(g.controllers for g in groups(study) if g.name == group)
+
+
 def record_runs(
     study: Study, rows: Sequence[Row], which: Sequence[str], out_dir: Path
 ) -> list[Path]:
@@ -134,12 +144,11 @@ def record_runs(
     paths = []
     for label, row in select_runs(rows, which):
         key = f"{label}-{row['run_id'].replace('/', '-')}"
-        variant = study.variant(
-            key, 0, json.loads(row["values_json"]), row["seed"], controllers=[row["controller"]]
-        )
-        from delta_sim.scenario import parse_scenario
-
-        scenario = parse_scenario(variant.data, f"{study.source}: {key}")
+        values = json.loads(row["values_json"])
+        controllers = _variant_controllers(study, row.get("group"))
+        data = study.variant(key, 0, values, row["seed"], controllers=controllers).data
+        data["controllers"] = [c for c in data["controllers"] if c["name"] == row["controller"]]
+        scenario = parse_scenario(data, f"{study.source}: {key}")
         outcome = run_scenario(scenario, folder, study.source, show_progress=False)
         paths.append(outcome.rrd_path)
     return paths

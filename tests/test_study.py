@@ -1,0 +1,163 @@
+"""Study files: field paths in the scenario's vocabulary, errors that name the closest valid
+path, grid and Monte Carlo expansion, and seeded sampling checked against the distributions."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from delta_sim.scenario import load_scenario
+from delta_sim.study import (
+    Choice,
+    LogUniform,
+    Normal,
+    RandomSection,
+    StudyError,
+    Uniform,
+    load_study,
+    parse_path,
+    parse_study,
+    sample_values,
+    variant_seed,
+)
+
+ROOT = Path(__file__).parent.parent
+BASE = str(ROOT / "scenarios" / "disturbance.yaml")
+
+
+def study(**kind) -> dict:
+    return {"name": "s", "scenario": BASE, "set": {"duration": 0.2}, **kind}
+
+
+def test_paths_parse_keys_indices_names_and_wildcards() -> None:
+    assert parse_path("controllers[pd].gains.kp") == ("controllers", "=pd", "gains", "kp")
+    assert parse_path("controllers.0.gains.kp") == ("controllers", 0, "gains", "kp")
+    assert parse_path("disturbances[0].magnitude[*]") == ("disturbances", 0, "magnitude", "*")
+    with pytest.raises(KeyError, match="malformed"):
+        parse_path("plant..payload")
+
+
+def test_a_varied_value_reaches_only_the_named_field() -> None:
+    s = parse_study(study(grid={"controllers[pid].gains.kp": [50.0]}))
+    (variant,) = s.variants()
+    base = load_scenario(BASE)
+    by_name = {c["name"]: c for c in variant.data["controllers"]}
+    assert by_name["pid"]["gains"]["kp"] == 50.0
+    for spec in base.controllers:
+        if spec.name != "pid":
+            assert by_name[spec.name]["gains"]["kp"] == spec.gains.kp
+    assert variant.data["duration"] == 0.2
+
+
+def test_index_and_name_address_the_same_controller() -> None:
+    by_index = parse_study(study(grid={"controllers.1.gains.kd": [7.0]}))
+    by_name = parse_study(study(grid={"controllers[pid].gains.kd": [7.0]}))
+    assert next(by_index.variants()).data == next(by_name.variants()).data
+
+
+def test_one_element_of_a_per_joint_gain_broadcasts_the_others() -> None:
+    s = parse_study(study(grid={"controllers[pd].gains.kp[1]": [100.0]}))
+    pd = next(c for c in next(s.variants()).data["controllers"] if c["name"] == "pd")
+    assert pd["gains"]["kp"] == [85.0, 100.0, 85.0]
+
+
+def test_wildcard_sets_every_element() -> None:
+    s = parse_study(study(grid={"disturbances[0].magnitude[*]": [0.5]}))
+    assert next(s.variants()).data["disturbances"][0]["magnitude"] == [0.5, 0.5, 0.5]
+
+
+@pytest.mark.parametrize(
+    ("path", "closest"),
+    [
+        ("plant.paylod", "plant.payload"),
+        ("controllers[pd].gains.kq", "controllers[pd].gains.kp"),
+        ("disturbances[0].magnitud", "disturbances[0].magnitude"),
+        ("control_rat", "control_rate"),
+        ("controllers[pdd].gains.kp", "controllers[pd].gains.kp"),
+    ],
+)
+def test_an_unknown_path_names_the_closest_valid_one(path: str, closest: str) -> None:
+    with pytest.raises(StudyError) as info:
+        parse_study(study(grid={path: [1.0]}))
+    message = str(info.value)
+    assert repr(path) in message and repr(closest) in message
+
+
+def test_a_bad_value_is_a_scenario_error_naming_field_and_value() -> None:
+    with pytest.raises(StudyError) as info:
+        parse_study(study(grid={"plant.payload": [0.1, -1.0]}))
+    assert "plant.payload" in str(info.value) and "-1.0" in str(info.value)
+
+
+def test_exactly_one_of_grid_random_tune() -> None:
+    with pytest.raises(StudyError, match="exactly one of grid, random, tune"):
+        parse_study(study())
+    with pytest.raises(StudyError, match="unknown key"):
+        parse_study(study(grid={"plant.payload": [0.1]}, sweep={}))
+
+
+def test_grid_is_the_product_of_the_lists_in_order() -> None:
+    s = parse_study(study(grid={"plant.payload": [0.0, 0.1], "control_rate": [500.0, 1000.0, 250.0]}))
+    variants = list(s.variants())
+    assert s.count() == 6 == len(variants)
+    got = [(v.data["plant"]["payload"], v.data["control_rate"]) for v in variants]
+    assert got == [(p, r) for p in (0.0, 0.1) for r in (500.0, 1000.0, 250.0)]
+    assert {v.data["seed"] for v in variants} == {0}
+
+
+def test_monte_carlo_is_reproducible_and_sample_i_ignores_the_count() -> None:
+    params = {"plant.payload": {"dist": "uniform", "low": 0.0, "high": 0.2}}
+    a = parse_study(study(random={"samples": 5, "seed": 3, "parameters": params}))
+    b = parse_study(study(random={"samples": 8, "seed": 3, "parameters": params}))
+    c = parse_study(study(random={"samples": 5, "seed": 4, "parameters": params}))
+    va, vb, vc = (list(s.variants()) for s in (a, b, c))
+    assert [v.data for v in va] == [v.data for v in vb[:5]]
+    assert [v.values for v in va] != [v.values for v in vc]
+    seeds = [v.data["seed"] for v in vb]
+    assert len(set(seeds)) == len(seeds)
+    assert seeds[2] == variant_seed(3, 2)
+
+
+def _draws(dist, n: int = 4000) -> np.ndarray:
+    section = RandomSection(samples=n, seed=11, parameters={"x": dist})
+    return np.array([sample_values(section, i)["x"] for i in range(n)], dtype=float)
+
+
+def test_uniform_and_log_uniform_draws_have_their_moments() -> None:
+    x = _draws(Uniform(dist="uniform", low=2.0, high=6.0))
+    assert x.min() >= 2.0 and x.max() <= 6.0
+    assert abs(x.mean() - 4.0) < 4 * (4 / math.sqrt(12)) / math.sqrt(x.size)
+    y = np.log(_draws(LogUniform(dist="log_uniform", low=1.0, high=100.0)))
+    half = math.log(100.0) / 2
+    assert abs(y.mean() - half) < 4 * (2 * half / math.sqrt(12)) / math.sqrt(y.size)
+
+
+def test_truncated_normal_stays_in_bounds_and_matches_its_mean() -> None:
+    x = _draws(Normal(dist="normal", mean=1.0, std=0.5, low=0.5, high=1.5))
+    assert x.min() >= 0.5 and x.max() <= 1.5
+    assert abs(x.mean() - 1.0) < 4 * 0.5 / math.sqrt(x.size)  # symmetric truncation
+    # Var of N(0, 1) truncated to [-1, 1]: 1 - 2 phi(1) / (2 Phi(1) - 1)
+    phi = math.exp(-0.5) / math.sqrt(2 * math.pi)
+    big_phi = 0.5 * (1 + math.erf(1 / math.sqrt(2)))
+    var = 0.25 * (1 - 2 * phi / (2 * big_phi - 1))
+    assert abs(x.var() - var) < 0.1 * var
+
+
+def test_weighted_choice_frequencies() -> None:
+    section = RandomSection(
+        samples=1,
+        seed=5,
+        parameters={"x": Choice(dist="choice", values=["a", "b"], weights=[1.0, 3.0])},
+    )
+    picks = [sample_values(section, i)["x"] for i in range(4000)]
+    share = picks.count("b") / len(picks)
+    assert abs(share - 0.75) < 4 * math.sqrt(0.75 * 0.25 / len(picks))
+
+
+def test_shipped_studies_load() -> None:
+    for path in sorted((ROOT / "studies").glob("*.yaml")):
+        s = load_study(path)
+        assert s.name == path.stem
