@@ -252,6 +252,16 @@ def format_summary(summary: Mapping[str, Any]) -> str:
             body.append(cells)
         out += ["", "IAE sum per grid point (rad s; a diverged run shows when it stopped):",
                 _table([" / ".join(paths), *names], body)]  # fmt: skip
+        body = []
+        for point in summary["grid"]:
+            cells = [", ".join(_short(point["values"][p]) for p in paths)]
+            for name in names:
+                run = point["runs"].get(name) or {}
+                cells.append(f"{_f(run.get('peak_torque_nm'), 2)} / "
+                             f"{_f(run.get('time_saturated_s'), 3)}")  # fmt: skip
+            body.append(cells)
+        out += ["", "peak applied torque (N.m) / time a command exceeded the torque limit (s):",
+                _table([" / ".join(paths), *names], body)]  # fmt: skip
     if "tuning" in summary:
         t = summary["tuning"]
         for name, g in t["groups"].items():

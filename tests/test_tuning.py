@@ -1,0 +1,168 @@
+"""Tuning: groups and conditions, the objective registry, and a study killed mid-way (a real
+subprocess, SIGKILL) that resumes to the same trials as an uninterrupted run."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import optuna
+import pytest
+import yaml
+
+from delta_sim.executors import SerialExecutor
+from delta_sim.objectives import OBJECTIVES, register
+from delta_sim.study import ObjectiveSection, StudyError, load_study, parse_study
+from delta_sim.study_runner import run_study
+from delta_sim.tuning import condition_set, groups
+
+ROOT = Path(__file__).parent.parent
+BASE = str(ROOT / "scenarios" / "disturbance.yaml")
+
+
+def tune_data(**tune) -> dict:
+    section = {
+        "controllers": ["pd"],
+        "trials": 4,
+        "batch": 2,
+        "n_startup_trials": 2,
+        "seed": 5,
+        "parameters": {
+            "controllers[*].gains.kp": {"low": 20.0, "high": 400.0, "log": True},
+            "controllers[*].gains.kd": {"low": 4.0, "high": 60.0, "log": True},
+        },
+        **tune,
+    }
+    return {
+        "name": "tn",
+        "scenario": BASE,
+        "set": {"duration": 0.2, "disturbances[0].profile.start": 0.05},
+        "controllers": ["pd", "pid"],
+        "tune": section,
+    }
+
+
+def test_groups_of_the_shipped_tuning_study() -> None:
+    s = load_study(ROOT / "studies" / "tune_paper.yaml")
+    got = {g.name: set(g.parameters) for g in groups(s)}
+    assert got == {
+        "pd": {"controllers[*].gains.kp", "controllers[*].gains.kd"},
+        "pid": {"controllers[*].gains.kp", "controllers[*].gains.kd", "controllers[pid].gains.ki"},
+    }
+    assert [p.key for p in condition_set(s)] == ["undisturbed", "disturbed"]
+
+
+def test_iae_sum_adds_runs_weights_and_penalties() -> None:
+    rows = [
+        {"iae_total_rad": 0.5, "peak_torque_nm": [1.0, 3.0, 2.0], "time_saturated_s": 0.1,
+         "status": "complete"},
+        {"iae_total_rad": 0.25, "peak_torque_nm": [4.0, 1.0, 0.0], "time_saturated_s": 0.0,
+         "status": "diverged"},
+    ]  # fmt: skip
+    spec = ObjectiveSection(weights={"peak_torque_nm": 0.1, "time_saturated_s": 2.0},
+                            diverged_penalty=7.0)  # fmt: skip
+    expected = (0.5 + 0.1 * 3.0 + 2.0 * 0.1) + (0.25 + 0.1 * 4.0 + 0.0 + 7.0)
+    assert OBJECTIVES["iae_sum"](rows, spec) == pytest.approx(expected, rel=1e-15)
+
+
+def test_unknown_objective_or_weight_names_the_closest() -> None:
+    with pytest.raises(StudyError, match="'iae_sum'"):
+        parse_study(tune_data(objective={"name": "iae_summ"}))
+    with pytest.raises(StudyError, match="'peak_torque_nm'"):
+        parse_study(tune_data(objective={"weights": {"peak_torque": 1.0}}))
+
+
+def test_a_registered_objective_is_what_optuna_minimises(tmp_path) -> None:
+    @register("test_peak_torque")
+    def peak(rows, spec) -> float:
+        return sum(max(r["peak_torque_nm"]) for r in rows)
+
+    try:
+        s = parse_study(tune_data(objective={"name": "test_peak_torque"}))
+        outcome = run_study(s, tmp_path, SerialExecutor(), False)
+    finally:
+        del OBJECTIVES["test_peak_torque"]
+    trials = [r for r in outcome.rows if r.get("group") == "pd"]
+    assert len(trials) == 4
+    group = outcome.summary["tuning"]["groups"]["pd"]
+    assert group["best_value"] == min(max(r["peak_torque_nm"]) for r in trials)
+    for r in trials:
+        assert 20.0 <= r["controllers[*].gains.kp"] <= 400.0
+
+
+def test_cmaes_and_a_condition_set(tmp_path) -> None:
+    s = parse_study(
+        tune_data(
+            sampler="cmaes",
+            conditions=[
+                {"name": "calm", "set": {"controllers[*].disturbed": False}},
+                {"name": "pushed"},
+            ],
+        )
+    )
+    outcome = run_study(s, tmp_path, SerialExecutor(), False)
+    trial_rows = [r for r in outcome.rows if r.get("group") == "pd"]
+    assert len(trial_rows) == 4 * 2
+    by_trial: dict[int, list[dict]] = {}
+    for r in trial_rows:
+        by_trial.setdefault(r["trial"], []).append(r)
+    best = outcome.summary["tuning"]["groups"]["pd"]
+    values = {t: sum(r["iae_total_rad"] for r in rs) for t, rs in by_trial.items()}
+    assert best["best_value"] == pytest.approx(min(values.values()), rel=1e-12)
+    calm = [r for r in trial_rows if r["condition"] == "calm"]
+    assert all(not r["disturbed"] for r in calm)
+
+
+def _trials(out: Path) -> list[tuple[int, str, dict, float | None]]:
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    storage = JournalStorage(JournalFileBackend(str(out / "tk.optuna.journal")))
+    study = optuna.load_study(study_name="tk.pd", storage=storage)
+    return [(t.number, t.state.name, t.params, t.value) for t in study.get_trials()]
+
+
+def _cli(study: Path, out: Path) -> list[str]:
+    return [sys.executable, "-m", "delta_sim", "study", str(study), "--out", str(out),
+            "--workers", "1", "--no-progress"]  # fmt: skip
+
+
+def test_a_killed_tuning_study_resumes_to_the_uninterrupted_trials(tmp_path) -> None:
+    data = tune_data(trials=12, batch=2, n_startup_trials=4)
+    data["name"] = "tk"
+    data["set"]["duration"] = 0.5
+    study = tmp_path / "tk.yaml"
+    study.write_text(yaml.safe_dump(data))
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    whole = subprocess.run(_cli(study, tmp_path / "whole"), env=env, capture_output=True, text=True)
+    assert whole.returncode == 0, whole.stderr
+
+    cut = tmp_path / "cut"
+    proc = subprocess.Popen(_cli(study, cut), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    rows = cut / "tk.rows.jsonl"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        if rows.exists() and len(rows.read_text().splitlines()) >= 1 + 2 + 5:
+            break  # header, 2 baseline runs, 5 trial runs: mid-way through the third batch or later
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate()
+    assert proc.returncode == -signal.SIGKILL, "the study finished before it could be killed"
+    before = _trials(cut)
+    done_before = [t for t in before if t[1] == "COMPLETE"]
+    assert 2 <= len(done_before) < 12
+
+    resumed = subprocess.run(_cli(study, cut), env=env, capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    after, reference = _trials(cut), _trials(tmp_path / "whole")
+    assert len(after) == 12 and all(t[1] == "COMPLETE" for t in after)
+    assert after[: len(done_before)] == done_before  # finished trials kept, never re-run
+    assert after == reference  # same parameters and values as the uninterrupted run
+    ids = [json.loads(line)["run_id"] for line in rows.read_text().splitlines()[1:]]
+    assert len(ids) == len(set(ids)) == 14  # every run simulated once: 2 baseline + 12 trials
+    assert resumed.stdout.split("wrote")[0] == whole.stdout.split("wrote")[0]
