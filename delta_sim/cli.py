@@ -50,7 +50,9 @@ def _parser() -> argparse.ArgumentParser:
         "study", help="run a study file: a grid sweep, a Monte Carlo or gain tuning"
     )
     study.add_argument("study", type=Path, help="study YAML file (studies/)")
-    study.add_argument("--out", type=Path, default=Path("runs"), help="output folder (default runs/)")
+    study.add_argument(
+        "--out", type=Path, default=Path("runs"), help="output folder (default runs/)"
+    )
     study.add_argument(
         "--scheduler", help="Dask scheduler address (tcp://HOST:8786); default: local processes"
     )

@@ -23,7 +23,7 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
-from typing import Any, Protocol, TypeVar
+from typing import Any, Protocol, TypeVar, cast
 
 __all__ = [
     "DaskExecutor",
@@ -122,8 +122,8 @@ class LocalExecutor:
     def imap(self, fn: Callable[[T], Any], tasks: Iterable[T]) -> Iterator[tuple[T, Any]]:
         if self._pool is None:
             self._pool = self._new_pool()
-        pending: dict[Future[Any], T] = {}
-        source = iter(tasks)
+        pending: dict[Future[Any], Any] = {}
+        source: Iterator[Any] = iter(tasks)
         limit = 2 * self.workers
         exhausted = False
         try:
@@ -133,7 +133,7 @@ class LocalExecutor:
                     if task is _END:
                         exhausted = True
                         break
-                    pending[self._pool.submit(fn, task)] = task  # type: ignore[arg-type]
+                    pending[self._pool.submit(fn, cast(T, task))] = task
                 if not pending:
                     return
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -178,8 +178,8 @@ class DaskExecutor:
     def imap(self, fn: Callable[[T], Any], tasks: Iterable[T]) -> Iterator[tuple[T, Any]]:
         from distributed import as_completed
 
-        source = iter(tasks)
-        pending: dict[str, T] = {}
+        source: Iterator[Any] = iter(tasks)
+        pending: dict[Any, Any] = {}
         flow = as_completed(with_results=False)
         limit = 2 * self.workers
         exhausted = False
@@ -192,7 +192,7 @@ class DaskExecutor:
                     exhausted = True
                     return
                 future = self.client.submit(fn, task, pure=False)
-                pending[future.key] = task  # type: ignore[assignment]
+                pending[future.key] = task
                 flow.add(future)
 
         refill()

@@ -382,20 +382,20 @@ def set_path(data: dict[str, Any], path: str, value: Any) -> None:
 
     def visit(node: Any, i: int) -> None:
         step = steps[i]
-        if isinstance(node, dict) and node.get(step) is None and i + 1 < len(steps):
-            if isinstance(step, str) and step in node:
-                raise KeyError(
-                    f"field path {path!r}: {_format_steps(steps[: i + 1])} is not set in the "
-                    "base scenario (set it first, e.g. in the study's `set:`)"
-                )
+        unset = isinstance(node, dict) and isinstance(step, str) and node.get(step, 0) is None
+        if unset and i + 1 < len(steps):
+            raise KeyError(
+                f"field path {path!r}: {_format_steps(steps[: i + 1])} is not set in the "
+                "base scenario (set it first, e.g. in the study's `set:`)"
+            )
         for child in _children(node, step, path, data):
             if i + 1 == len(steps):
                 node[child] = copy.deepcopy(value)
                 continue
             nxt = node[child]
-            if isinstance(nxt, (int, float)) and not isinstance(nxt, bool):
-                if isinstance(steps[i + 1], int) or steps[i + 1] == "*":
-                    node[child] = nxt = [nxt, nxt, nxt]  # per-joint scalar broadcast to three
+            scalar = isinstance(nxt, (int, float)) and not isinstance(nxt, bool)
+            if scalar and (isinstance(steps[i + 1], int) or steps[i + 1] == "*"):
+                node[child] = nxt = [nxt, nxt, nxt]  # per-joint scalar broadcast to three
             visit(nxt, i + 1)
 
     visit(data, 0)

@@ -38,8 +38,14 @@ def describe(values: Sequence[float]) -> dict[str, float | int]:
     """n, mean, std (ddof 1), p5, p50, p95 of values (NaN where undefined)."""
     x = np.asarray(values, dtype=float)
     if x.size == 0:
-        return {"n": 0, "mean": math.nan, "std": math.nan, "p5": math.nan, "p50": math.nan,
-                "p95": math.nan}  # fmt: skip
+        return {
+            "n": 0,
+            "mean": math.nan,
+            "std": math.nan,
+            "p5": math.nan,
+            "p50": math.nan,
+            "p95": math.nan,
+        }
     p5, p50, p95 = np.percentile(x, [5, 50, 95])
     return {
         "n": int(x.size),
@@ -52,15 +58,23 @@ def describe(values: Sequence[float]) -> dict[str, float | int]:
 
 
 def paired_bootstrap(
-    a: Sequence[float], b: Sequence[float], resamples: int = 10_000, seed: int = 0,
+    a: Sequence[float],
+    b: Sequence[float],
+    resamples: int = 10_000,
+    seed: int = 0,
     level: float = 0.95,
-) -> dict[str, float | int]:  # fmt: skip
+) -> dict[str, float | int]:
     """Mean of b - a over paired samples, its percentile bootstrap CI at `level`, and the
     fraction of samples where b < a (b better for an error measure)."""
     d = np.asarray(b, dtype=float) - np.asarray(a, dtype=float)
     if d.size == 0:
-        return {"n": 0, "mean_diff": math.nan, "ci_low": math.nan, "ci_high": math.nan,
-                "b_better": math.nan}  # fmt: skip
+        return {
+            "n": 0,
+            "mean_diff": math.nan,
+            "ci_low": math.nan,
+            "ci_high": math.nan,
+            "b_better": math.nan,
+        }
     rng = np.random.default_rng(seed)
     means = np.empty(resamples)
     for start in range(0, resamples, 1000):
@@ -118,7 +132,9 @@ def _grid(study: Study, rows: Sequence[Row]) -> list[dict[str, Any]]:
     paths = list(study.spec.grid or {})
     points: dict[str, dict[str, Any]] = {}
     for r in sorted(rows, key=lambda r: (r["variant"], r["position"])):
-        point = points.setdefault(r["variant"], {"values": {p: r.get(p) for p in paths}, "runs": {}})
+        point = points.setdefault(
+            r["variant"], {"values": {p: r.get(p) for p in paths}, "runs": {}}
+        )
         point["runs"][r["controller"]] = {
             "status": r["status"],
             "iae_total_rad": r.get("iae_total_rad"),
@@ -175,7 +191,9 @@ def _hand_value(study: Study, path: str, controller: str) -> Any:
     from delta_sim.study import get_path
 
     try:
-        return get_path(study.base_data, path.replace("controllers[*]", f"controllers[{controller}]"))
+        return get_path(
+            study.base_data, path.replace("controllers[*]", f"controllers[{controller}]")
+        )
     except KeyError:
         return None
 
@@ -191,9 +209,11 @@ def summarize(
         "kind": study.spec.kind,
         "source": study.source,
         "runs": len(rows),
-        "status": {s: sum(r["status"] == s for r in rows) for s in ("complete", "diverged", "failed")},
+        "status": {
+            s: sum(r["status"] == s for r in rows) for s in ("complete", "diverged", "failed")
+        },
         "per_controller": _per_controller(trial_rows if study.spec.tune else rows),
-    }  # fmt: skip
+    }
     if study.spec.random is not None:
         summary["paired"] = _paired(rows, study.spec.random.seed)
     if study.spec.grid is not None:
@@ -210,31 +230,57 @@ def _f(x: Any, digits: int = 4) -> str:
 
 
 def _table(header: list[str], body: list[list[str]]) -> str:
-    widths = [max(len(h), *(len(r[i]) for r in body)) if body else len(h) for i, h in enumerate(header)]
-    line = lambda cells: "  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(cells, widths, strict=True)))  # noqa: E731
-    return "\n".join([line(header), line(["-" * w for w in widths]), *(line(r) for r in body)])  # fmt: skip
+    widths = [
+        max(len(h), *(len(r[i]) for r in body)) if body else len(h) for i, h in enumerate(header)
+    ]
+
+    def line(cells: list[str]) -> str:
+        pairs = enumerate(zip(cells, widths, strict=True))
+        return "  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in pairs)
+
+    return "\n".join([line(header), line(["-" * w for w in widths]), *(line(r) for r in body)])
 
 
 def format_summary(summary: Mapping[str, Any]) -> str:
     """The printed summary of a study."""
-    out = [f"study {summary['study']} ({summary['kind']}): {summary['runs']} runs, "
-           + ", ".join(f"{n} {s}" for s, n in summary["status"].items())]  # fmt: skip
+    out = [
+        f"study {summary['study']} ({summary['kind']}): {summary['runs']} runs, "
+        + ", ".join(f"{n} {s}" for s, n in summary["status"].items())
+    ]
     body = [
-        [name, str(c["runs"]), str(c["diverged"]), str(c["failed"]),
-         *(_f(c["iae_total_rad"][k]) for k in ("mean", "std", "p5", "p50", "p95"))]
+        [
+            name,
+            str(c["runs"]),
+            str(c["diverged"]),
+            str(c["failed"]),
+            *(_f(c["iae_total_rad"][k]) for k in ("mean", "std", "p5", "p50", "p95")),
+        ]
         for name, c in summary["per_controller"].items()
-    ]  # fmt: skip
-    out += ["", "IAE sum over the three joints (Eq. 36, rad s), complete runs:",
-            _table(["controller", "runs", "diverged", "failed", "mean", "std", "p5", "p50", "p95"], body)]  # fmt: skip
+    ]
+    out += [
+        "",
+        "IAE sum over the three joints (Eq. 36, rad s), complete runs:",
+        _table(
+            ["controller", "runs", "diverged", "failed", "mean", "std", "p5", "p50", "p95"], body
+        ),
+    ]
     if "paired" in summary:
         body = [
-            [f"{p['b']} - {p['a']}", str(p["n"]), _f(p["mean_diff"]),
-             f"[{_f(p['ci_low'])}, {_f(p['ci_high'])}]", _f(p["b_better"], 3)]
+            [
+                f"{p['b']} - {p['a']}",
+                str(p["n"]),
+                _f(p["mean_diff"]),
+                f"[{_f(p['ci_low'])}, {_f(p['ci_high'])}]",
+                _f(p["b_better"], 3),
+            ]
             for p in summary["paired"]
-        ]  # fmt: skip
-        out += ["", "paired on the same samples: IAE sum difference, 95 % bootstrap CI "
-                "(negative: the first is better)",
-                _table(["difference", "n", "mean", "95 % CI", "frac. first better"], body)]  # fmt: skip
+        ]
+        out += [
+            "",
+            "paired on the same samples: IAE sum difference, 95 % bootstrap CI "
+            "(negative: the first is better)",
+            _table(["difference", "n", "mean", "95 % CI", "frac. first better"], body),
+        ]
     if "grid" in summary:
         names = list(summary["per_controller"])
         paths = list(summary["grid"][0]["values"]) if summary["grid"] else []
@@ -250,33 +296,48 @@ def format_summary(summary: Mapping[str, Any]) -> str:
                 else:
                     cells.append(f"{run['status']} at {_f(run['duration_s'], 2)} s")
             body.append(cells)
-        out += ["", "IAE sum per grid point (rad s; a diverged run shows when it stopped):",
-                _table([" / ".join(paths), *names], body)]  # fmt: skip
+        out += [
+            "",
+            "IAE sum per grid point (rad s; a diverged run shows when it stopped):",
+            _table([" / ".join(paths), *names], body),
+        ]
         body = []
         for point in summary["grid"]:
             cells = [", ".join(_short(point["values"][p]) for p in paths)]
             for name in names:
                 run = point["runs"].get(name) or {}
-                cells.append(f"{_f(run.get('peak_torque_nm'), 2)} / "
-                             f"{_f(run.get('time_saturated_s'), 3)}")  # fmt: skip
+                cells.append(
+                    f"{_f(run.get('peak_torque_nm'), 2)} / {_f(run.get('time_saturated_s'), 3)}"
+                )
             body.append(cells)
-        out += ["", "peak applied torque (N.m) / time a command exceeded the torque limit (s):",
-                _table([" / ".join(paths), *names], body)]  # fmt: skip
+        out += [
+            "",
+            "peak applied torque (N.m) / time a command exceeded the torque limit (s):",
+            _table([" / ".join(paths), *names], body),
+        ]
     if "tuning" in summary:
         t = summary["tuning"]
         for name, g in t["groups"].items():
-            out += ["", f"tuned {name} ({g['trials']} trials, best trial {g['best_trial']}, "
-                    f"objective {_f(g['best_value'])}):"]  # fmt: skip
+            out += [
+                "",
+                f"tuned {name} ({g['trials']} trials, best trial {g['best_trial']}, "
+                f"objective {_f(g['best_value'])}):",
+            ]
             body = [[p, _f(g["hand_params"].get(p)), _f(v)] for p, v in g["best_params"].items()]
             out.append(_table(["parameter", "hand", "tuned"], body))
-            body = [[k, _f(g["hand_iae_total_rad"].get(k)), _f(v)]
-                    for k, v in g["best_iae_total_rad"].items()]  # fmt: skip
+            body = [
+                [k, _f(g["hand_iae_total_rad"].get(k)), _f(v)]
+                for k, v in g["best_iae_total_rad"].items()
+            ]
             out.append(_table(["run@condition", "IAE hand", "IAE tuned"], body))
         body = [[n, _f(t["iae_sum_hand"][n]), _f(t["iae_sum_tuned"][n])] for n in t["iae_sum_hand"]]
-        out += ["", "IAE sum over the condition set per controller:",
-                _table(["controller", "hand", "tuned"], body),
-                "ordering (worst first), hand gains:  " + " > ".join(t["ordering_hand"]),
-                "ordering (worst first), tuned gains: " + " > ".join(t["ordering_tuned"])]  # fmt: skip
+        out += [
+            "",
+            "IAE sum over the condition set per controller:",
+            _table(["controller", "hand", "tuned"], body),
+            "ordering (worst first), hand gains:  " + " > ".join(t["ordering_hand"]),
+            "ordering (worst first), tuned gains: " + " > ".join(t["ordering_tuned"]),
+        ]
     return "\n".join(out)
 
 

@@ -113,10 +113,15 @@ def select_runs(rows: Sequence[Row], which: Sequence[str]) -> list[tuple[str, Ro
     chosen = []
     for name in dict.fromkeys(r["controller"] for r in rows):
         mine = sorted(
-            (r for r in rows if r["controller"] == name and r["status"] == "complete"
-             and r.get("group") != "baseline"),
+            (
+                r
+                for r in rows
+                if r["controller"] == name
+                and r["status"] == "complete"
+                and r.get("group") != "baseline"
+            ),
             key=lambda r: (r["iae_total_rad"], r["run_id"]),
-        )  # fmt: skip
+        )
         if not mine:
             continue
         pick = {"best": mine[0], "worst": mine[-1], "median": mine[(len(mine) - 1) // 2]}

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import optuna
-from optuna.distributions import FloatDistribution
+from optuna.distributions import BaseDistribution, FloatDistribution
 from optuna.trial import TrialState
 
 from delta_sim.executors import Executor
@@ -182,10 +182,10 @@ def tune(
     results = []
     for group in groups(study):
         name = f"{study.name}.{group.name}"
-        distributions = {
-            p: FloatDistribution(spec.parameters[p].low, spec.parameters[p].high, log=spec.parameters[p].log)
-            for p in group.parameters
-        }  # fmt: skip
+        distributions: dict[str, BaseDistribution] = {
+            p: FloatDistribution(q.low, q.high, log=q.log)
+            for p, q in ((p, spec.parameters[p]) for p in group.parameters)
+        }
         ostudy = optuna.create_study(
             study_name=name,
             storage=storage,
@@ -203,7 +203,8 @@ def tune(
                 sampler = make_sampler(spec.sampler, spec.seed + len(trials), spec.n_startup_trials)
                 ostudy = optuna.load_study(study_name=name, storage=storage, sampler=sampler)
                 asked = [
-                    ostudy.ask(distributions) for _ in range(min(spec.batch, spec.trials - finished))
+                    ostudy.ask(distributions)
+                    for _ in range(min(spec.batch, spec.trials - finished))
                 ]
                 running = [(t.number, dict(t.params)) for t in asked]
             batch = {n: trial_variants(study, group, n, params) for n, params in running}
@@ -222,7 +223,7 @@ def tune(
                 group=group,
                 trials=len(ostudy.get_trials(deepcopy=False)),
                 best_trial=None if best is None else best.number,
-                best_value=None if best is None else float(best.value),
+                best_value=None if best is None or best.value is None else float(best.value),
                 best_params={} if best is None else dict(best.params),
                 best_rows=[]
                 if best is None

@@ -100,7 +100,9 @@ def test_exactly_one_of_grid_random_tune() -> None:
 
 
 def test_grid_is_the_product_of_the_lists_in_order() -> None:
-    s = parse_study(study(grid={"plant.payload": [0.0, 0.1], "control_rate": [500.0, 1000.0, 250.0]}))
+    s = parse_study(
+        study(grid={"plant.payload": [0.0, 0.1], "control_rate": [500.0, 1000.0, 250.0]})
+    )
     variants = list(s.variants())
     assert s.count() == 6 == len(variants)
     got = [(v.data["plant"]["payload"], v.data["control_rate"]) for v in variants]

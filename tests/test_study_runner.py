@@ -78,9 +78,10 @@ def test_each_row_equals_its_variant_run_alone(tmp_path) -> None:
             expected = metrics_of(alone).to_dict()
             row = rows[f"{variant.key}/{spec.name}"]
             assert {k: row[k] for k in METRIC_KEYS} == {k: expected[k] for k in METRIC_KEYS}
-            assert row["disturbances[0].magnitude[*]"] == variant.values[
-                "disturbances[0].magnitude[*]"
-            ]
+            assert (
+                row["disturbances[0].magnitude[*]"]
+                == variant.values["disturbances[0].magnitude[*]"]
+            )
 
 
 def test_parquet_has_one_row_per_run_with_every_column(tmp_path) -> None:

@@ -143,7 +143,9 @@ def test_a_killed_tuning_study_resumes_to_the_uninterrupted_trials(tmp_path) -> 
     assert whole.returncode == 0, whole.stderr
 
     cut = tmp_path / "cut"
-    proc = subprocess.Popen(_cli(study, cut), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        _cli(study, cut), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
     rows = cut / "tk.rows.jsonl"
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:

@@ -1,0 +1,186 @@
+"""Study throughput: runs per second, cost per run-step against raw mj_step, Dask overhead.
+
+    python benchmarks/studies.py [--samples N] [--fuzzy-runs N] [--fuzzy-duration S]
+
+Everything in one process, time.perf_counter, medians where repeated. Prints:
+
+(a) raw ``mujoco.mj_step`` of the robustness study's plant (realistic, RK4, 1 ms), single
+    thread: median of 15 blocks of 1000 steps, timed in this process before each measurement;
+(b) the first N samples of studies/robustness.yaml (all four controllers, 4 s runs) through the
+    local process pool (one worker per core) and in this process alone: runs per second, the
+    whole study's projected time, and wall time per simulated run-step / raw mj_step;
+(c) a Fuzzy-PID Monte Carlo of 256 runs (payload drawn per run) on the pool: wall time per
+    run-step / raw mj_step (the issue's target: <= 1.0 on 2 cores);
+(d) the Dask path: a LocalCluster of one worker per core (processes, one thread each), per-task
+    overhead of a task that does nothing, and the same robustness subset through it.
+
+Not part of the test suite (the VM is shared and noisy: quote ratios measured in one run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from delta_sim.executors import DaskExecutor, Executor, LocalExecutor, SerialExecutor
+from delta_sim.plant import Plant
+from delta_sim.study import Study, load_study, parse_study
+from delta_sim.study_runner import run_study
+
+ROOT = Path(__file__).resolve().parents[1]
+ROBUSTNESS = ROOT / "studies" / "robustness.yaml"
+
+
+def raw_step_us(study: Study) -> float:
+    """Median wall time (us) of one mj_step of the study's base plant."""
+    plant = Plant(study.base.plant_spec())
+    model, data = plant.model, plant.data
+    for _ in range(200):
+        mujoco.mj_step(model, data)
+    blocks = []
+    for _ in range(15):
+        t0 = time.perf_counter()
+        for _ in range(1000):
+            mujoco.mj_step(model, data)
+        blocks.append((time.perf_counter() - t0) / 1000)
+    return statistics.median(blocks) * 1e6
+
+
+def subset(study: Study, samples: int, name: str) -> Study:
+    """The study with its first `samples` Monte Carlo samples (same seed: same samples)."""
+    data = study.spec.model_dump(mode="json", exclude_none=True)
+    data["name"] = name
+    data["scenario"] = study.base_data
+    data["set"] = {}
+    data.pop("controllers", None)
+    data["random"]["samples"] = samples
+    return parse_study(data, f"{study.source} (first {samples} samples)")
+
+
+def timed(study: Study, executor: Executor) -> tuple[float, int]:
+    """Wall time (s) of the whole study through executor, and its number of runs."""
+    with tempfile.TemporaryDirectory() as out:
+        t0 = time.perf_counter()
+        outcome = run_study(study, Path(out), executor, show_progress=False)
+        wall = time.perf_counter() - t0
+    runs = len(outcome.rows)
+    return wall, runs
+
+
+def noop(task: int) -> int:
+    """A task that does nothing: what remains is the executor's own cost."""
+    return task
+
+
+def dask_overhead(executor: DaskExecutor, tasks: int) -> float:
+    """Wall time per trivial task (ms) through the executor, after a warm-up."""
+    list(executor.imap(noop, range(20)))
+    t0 = time.perf_counter()
+    list(executor.imap(noop, range(tasks)))
+    return (time.perf_counter() - t0) / tasks * 1e3
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=12, help="robustness samples (x 4 runs)")
+    parser.add_argument("--fuzzy-runs", type=int, default=256)
+    parser.add_argument("--fuzzy-duration", type=float, default=0.5, help="s per Fuzzy-PID run")
+    parser.add_argument("--no-dask", action="store_true")
+    args = parser.parse_args()
+    cores = os.cpu_count() or 1
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {cores} cores, python "
+        f"{platform.python_version()}, numpy {np.__version__}, mujoco {mujoco.__version__}"
+    )
+
+    robust = load_study(ROBUSTNESS)
+    steps = round(robust.base.duration * robust.base.control_rate) + 1
+    small = subset(robust, args.samples, "bench_robustness")
+    raw = raw_step_us(robust)
+    print(f"(a) raw mj_step of the robustness plant: {raw:.1f} us")
+
+    executors = (
+        ("this process alone", SerialExecutor),
+        (f"local pool x{cores}", lambda: LocalExecutor(cores)),
+    )
+    for label, make in executors:
+        raw = raw_step_us(robust)
+        wall, runs = timed(small, make())
+        per_step = wall / (runs * steps) * 1e6
+        whole = robust.count() * len(robust.base.controllers) / (runs / wall)
+        print(
+            f"(b) robustness.yaml, {runs} runs x {steps} steps, {label}: {wall:.1f} s, "
+            f"{runs / wall:.2f} runs/s, {per_step:.1f} us per run-step = {per_step / raw:.2f}x "
+            f"raw mj_step ({raw:.1f} us); whole study (800 runs) ~{whole / 60:.1f} min"
+        )
+
+    fuzzy = parse_study(
+        {
+            "name": "bench_fuzzy_pid",
+            "scenario": robust.base_data,
+            "set": {"duration": args.fuzzy_duration},
+            "controllers": ["fuzzy_pid"],
+            "random": {
+                "samples": args.fuzzy_runs,
+                "seed": 1,
+                "parameters": {"plant.payload": {"dist": "uniform", "low": 0.0, "high": 0.2}},
+            },
+            "runs_per_task": 16,
+        },
+        "<bench>",
+    )
+    fsteps = round(args.fuzzy_duration * robust.base.control_rate) + 1
+    raw = raw_step_us(robust)
+    wall, runs = timed(fuzzy, LocalExecutor(cores))
+    per_step = wall / (runs * fsteps) * 1e6
+    verdict = "met" if per_step / raw <= 1.0 else "NOT met"
+    print(
+        f"(c) Fuzzy-PID Monte Carlo, {runs} runs x {fsteps} steps on the pool x{cores}: "
+        f"{wall:.1f} s, {per_step:.1f} us per run-step = {per_step / raw:.2f}x raw mj_step "
+        f"({raw:.1f} us); target <= 1.0x {verdict}"
+    )
+
+    if args.no_dask:
+        return
+    from distributed import Client, LocalCluster
+
+    with (
+        LocalCluster(
+            n_workers=cores,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=40,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        executor = DaskExecutor(client=client)
+        pool = LocalExecutor(cores)
+        overhead = dask_overhead(executor, 400)
+        local = dask_overhead(pool, 400)  # type: ignore[arg-type]
+        pool.close()
+        print(
+            f"(d) per trivial task: Dask LocalCluster x{cores} {overhead:.2f} ms, local pool "
+            f"{local:.2f} ms"
+        )
+        raw = raw_step_us(robust)
+        wall, runs = timed(small, executor)
+        per_step = wall / (runs * steps) * 1e6
+        print(
+            f"(d) robustness.yaml, {runs} runs on the LocalCluster: {wall:.1f} s, "
+            f"{runs / wall:.2f} runs/s, {per_step / raw:.2f}x raw mj_step"
+        )
+    sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()
