@@ -52,7 +52,9 @@ class Executor(Protocol):
 
     workers: int
 
-    def imap(self, fn: Callable[[T], Any], tasks: Iterable[T]) -> Iterator[tuple[T, Any]]: ...
+    def imap(
+        self, fn: Callable[[T], Any], tasks: Iterable[T], in_flight: int | None = None
+    ) -> Iterator[tuple[T, Any]]: ...
 
     def close(self) -> None: ...
 
@@ -65,7 +67,9 @@ def run_tasks(
     executor: Executor, fn: Callable[[T], Any], tasks: Iterable[T], retries: int = 1
 ) -> Iterator[tuple[T, Any]]:
     """fn over tasks on executor; a failing task is retried `retries` times, after the first
-    pass, and then yielded with a TaskFailure instead of a result."""
+    pass, and then yielded with a TaskFailure instead of a result. Retries run one task at a
+    time, so a task that kills its worker cannot take a task that was running beside it down
+    with it a second time."""
     failed: list[tuple[T, BaseException]] = []
     for task, outcome in executor.imap(fn, tasks):
         if isinstance(outcome, BaseException):
@@ -76,7 +80,7 @@ def run_tasks(
         if not failed:
             break
         again, failed = [t for t, _ in failed], []
-        for task, outcome in executor.imap(fn, again):
+        for task, outcome in executor.imap(fn, again, in_flight=1):
             if isinstance(outcome, BaseException):
                 failed.append((task, outcome))
             else:
@@ -90,7 +94,9 @@ class SerialExecutor:
 
     workers = 1
 
-    def imap(self, fn: Callable[[T], Any], tasks: Iterable[T]) -> Iterator[tuple[T, Any]]:
+    def imap(
+        self, fn: Callable[[T], Any], tasks: Iterable[T], in_flight: int | None = None
+    ) -> Iterator[tuple[T, Any]]:
         for task in tasks:
             try:
                 yield task, fn(task)
@@ -109,7 +115,8 @@ def _ignore_sigint() -> None:
 
 class LocalExecutor:
     """A process pool (fork) of `workers` processes, default one per core. A worker that dies
-    breaks the pool: the tasks it held fail (and are retried by run_tasks on a new pool)."""
+    breaks the pool: every task in flight on it fails (run_tasks retries them, one at a time)
+    and the next tasks go to a new pool."""
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = workers or os.cpu_count() or 1
@@ -119,12 +126,12 @@ class LocalExecutor:
         context = multiprocessing.get_context("fork")
         return ProcessPoolExecutor(self.workers, mp_context=context, initializer=_ignore_sigint)
 
-    def imap(self, fn: Callable[[T], Any], tasks: Iterable[T]) -> Iterator[tuple[T, Any]]:
-        if self._pool is None:
-            self._pool = self._new_pool()
-        pending: dict[Future[Any], Any] = {}
+    def imap(
+        self, fn: Callable[[T], Any], tasks: Iterable[T], in_flight: int | None = None
+    ) -> Iterator[tuple[T, Any]]:
+        pending: dict[Future[Any], tuple[Any, ProcessPoolExecutor]] = {}
         source: Iterator[Any] = iter(tasks)
-        limit = 2 * self.workers
+        limit = in_flight or 2 * self.workers
         exhausted = False
         try:
             while True:
@@ -133,16 +140,18 @@ class LocalExecutor:
                     if task is _END:
                         exhausted = True
                         break
-                    pending[self._pool.submit(fn, cast(T, task))] = task
+                    if self._pool is None:
+                        self._pool = self._new_pool()
+                    pending[self._pool.submit(fn, cast(T, task))] = (task, self._pool)
                 if not pending:
                     return
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in done:
-                    task = pending.pop(future)
+                    task, pool = pending.pop(future)
                     exc = future.exception()
-                    if isinstance(exc, BrokenProcessPool):
-                        self._pool.shutdown(wait=False, cancel_futures=True)
-                        self._pool = self._new_pool()
+                    if isinstance(exc, BrokenProcessPool) and pool is self._pool:
+                        self._pool = None
+                        pool.shutdown(wait=False)
                     yield task, exc if exc is not None else future.result()
         except BaseException:
             self.close(kill=True)
@@ -175,13 +184,15 @@ class DaskExecutor:
         info = self.client.scheduler_info()
         self.workers = max(1, sum(w.get("nthreads", 1) for w in info["workers"].values()))
 
-    def imap(self, fn: Callable[[T], Any], tasks: Iterable[T]) -> Iterator[tuple[T, Any]]:
+    def imap(
+        self, fn: Callable[[T], Any], tasks: Iterable[T], in_flight: int | None = None
+    ) -> Iterator[tuple[T, Any]]:
         from distributed import as_completed
 
         source: Iterator[Any] = iter(tasks)
         pending: dict[Any, Any] = {}
         flow = as_completed(with_results=False)
-        limit = 2 * self.workers
+        limit = in_flight or 2 * self.workers
         exhausted = False
 
         def refill() -> None:

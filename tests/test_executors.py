@@ -3,6 +3,8 @@ the local process pool and on a real Dask LocalCluster (2 worker processes start
 
 from __future__ import annotations
 
+import os
+import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -106,3 +108,20 @@ def test_a_task_failing_on_a_dask_worker_is_recorded_failed(tmp_path, dask_clien
     assert {r["run_id"] for r in failed} == {"s00002/pd", "s00002/fuzzy_pid"}
     assert all(r["error"] == "RuntimeError: injected on a worker" for r in failed)
     assert outcome.summary["status"]["complete"] == 6
+
+
+def dies_on_3(x: int) -> int:
+    if x == 3:
+        os._exit(1)  # the worker process dies, as in a segfault or an OOM kill
+    time.sleep(0.05)
+    return 10 * x
+
+
+def test_a_worker_that_dies_loses_no_other_task() -> None:
+    executor = LocalExecutor(2)
+    try:
+        out = dict(run_tasks(executor, dies_on_3, [1, 2, 3, 4, 5, 6]))
+    finally:
+        executor.close()
+    assert {k: v for k, v in out.items() if k != 3} == {1: 10, 2: 20, 4: 40, 5: 50, 6: 60}
+    assert isinstance(out[3], TaskFailure) and "BrokenProcessPool" in out[3].error
