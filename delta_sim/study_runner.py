@@ -77,17 +77,20 @@ def run_study(
         else:
             total = study.count() * len(study.base.controllers)
         bar = progress_bar(total, min(len(journal.done), total), study.name, show_progress)
+        simulated = 0
+
+        def advance(rows: list[Row]) -> None:
+            nonlocal simulated
+            simulated += len(rows)
+            bar.update(len(rows))
+
         try:
             with bar:
-                advance = lambda rows: bar.update(len(rows))  # noqa: E731
                 if tuning:
                     storage = out_dir / f"{study.name}.optuna.journal"
                     tune_results = tune(study, storage, executor, journal, size, advance, task_fn)
-                    simulated = bar.n
                 else:
-                    simulated = evaluate(
-                        study, study.variants(), executor, journal, size, advance, task_fn
-                    )
+                    evaluate(study, study.variants(), executor, journal, size, advance, task_fn)
         except KeyboardInterrupt:
             raise Interrupted(
                 f"interrupted: {len(journal.done)} of {total} runs are finished and kept in "

@@ -116,6 +116,8 @@ def test_cmaes_and_a_condition_set(tmp_path) -> None:
     assert best["best_value"] == pytest.approx(min(values.values()), rel=1e-12)
     calm = [r for r in trial_rows if r["condition"] == "calm"]
     assert all(not r["disturbed"] for r in calm)
+    again = run_study(s, tmp_path, SerialExecutor(), False)
+    assert again.simulated == 0 and again.summary == outcome.summary
 
 
 def _trials(out: Path) -> list[tuple[int, str, dict, float | None]]:
