@@ -568,12 +568,11 @@ def _check(study: Study) -> None:
                 )
         from delta_sim.tuning import groups
 
-        for group in groups(study):
-            for path in group.parameters:
-                p = tune.parameters[path]
-                for value in (p.low, p.high):
-                    where = f"tune.parameters.{path} (tuning {group.name})"
-                    _check_values(study, where, {path: value}, group.controllers)
+        for group in groups(study):  # all at their lower, then upper bounds (they may be coupled)
+            for end in ("low", "high"):
+                values = {p: getattr(tune.parameters[p], end) for p in group.parameters}
+                where = f"tune.parameters at their {end} bounds (tuning {group.name})"
+                _check_values(study, where, values, group.controllers)
         for c in tune.conditions:
             _check_values(study, f"tune.conditions[{c.name}]", c.set)
         if tune.conditions_random is not None:

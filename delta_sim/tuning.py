@@ -29,6 +29,7 @@ from optuna.trial import TrialState
 
 from delta_sim.executors import Executor
 from delta_sim.objectives import OBJECTIVES
+from delta_sim.scenario import ScenarioError
 from delta_sim.study import Study, Variant, parse_path, sample_values, variant_seed
 from delta_sim.study_tasks import Row, RowJournal, RunTask, evaluate, run_task
 
@@ -156,6 +157,26 @@ def trial_variants(
     ]
 
 
+INTERRUPTED = "interrupted_while_asked"
+
+
+def _mark(storage: Any, study_name: str, number: int, key: str, value: Any) -> None:
+    study_id = storage.get_study_id_from_name(study_name)
+    trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, number)
+    storage.set_trial_user_attr(trial_id, key, value)
+
+
+def _discard(storage: Any, study_name: str, numbers: list[int]) -> None:
+    """Fail the trials of a batch whose asking was cut by a kill (some have only part of their
+    parameters) and mark them, so they neither count nor shift the sampler's seed: the batch is
+    asked again from the same history and seed, which proposes the same trials."""
+    study_id = storage.get_study_id_from_name(study_name)
+    for number in numbers:
+        trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, number)
+        storage.set_trial_user_attr(trial_id, INTERRUPTED, True)
+        storage.set_trial_state_values(trial_id, TrialState.FAIL)
+
+
 def _rows(journal: RowJournal, variants: list[Variant]) -> list[Row]:
     return [journal.rows[r] for v in variants for r in v.run_ids]
 
@@ -194,9 +215,14 @@ def tune(
             sampler=make_sampler(spec.sampler, spec.seed, spec.n_startup_trials),
         )
         while True:
-            trials = ostudy.get_trials(deepcopy=False)
+            trials = [
+                t for t in ostudy.get_trials(deepcopy=False) if INTERRUPTED not in t.user_attrs
+            ]
             finished = sum(t.state.is_finished() for t in trials)
             running = [(t.number, t.params) for t in trials if t.state == TrialState.RUNNING]
+            if any(len(params) < len(distributions) for _, params in running):
+                _discard(storage, name, [n for n, _ in running])  # killed while asking
+                continue
             if not running and finished >= spec.trials:
                 break
             if not running:
@@ -207,7 +233,13 @@ def tune(
                     for _ in range(min(spec.batch, spec.trials - finished))
                 ]
                 running = [(t.number, dict(t.params)) for t in asked]
-            batch = {n: trial_variants(study, group, n, params) for n, params in running}
+            batch = {}
+            for number, params in running:
+                try:
+                    batch[number] = trial_variants(study, group, number, params)
+                except ScenarioError as exc:  # e.g. a fuzzy upper bound below its lower one
+                    _mark(storage, name, number, "invalid", str(exc)[-500:])
+                    ostudy.tell(number, state=TrialState.FAIL)
             every = [v for vs in batch.values() for v in vs]
             evaluate(study, every, executor, journal, runs_per_task, on_rows, task_fn)
             for number, variants in batch.items():
@@ -216,12 +248,13 @@ def tune(
                     ostudy.tell(number, state=TrialState.FAIL)
                 else:
                     ostudy.tell(number, objective(rows, spec.objective))
-        complete = [t for t in ostudy.get_trials(deepcopy=False) if t.state == TrialState.COMPLETE]
+        kept = [t for t in ostudy.get_trials(deepcopy=False) if INTERRUPTED not in t.user_attrs]
+        complete = [t for t in kept if t.state == TrialState.COMPLETE]
         best = min(complete, key=lambda t: (t.value, t.number)) if complete else None
         results.append(
             TuneResult(
                 group=group,
-                trials=len(ostudy.get_trials(deepcopy=False)),
+                trials=len(kept),
                 best_trial=None if best is None else best.number,
                 best_value=None if best is None or best.value is None else float(best.value),
                 best_params={} if best is None else dict(best.params),

@@ -120,13 +120,11 @@ def test_cmaes_and_a_condition_set(tmp_path) -> None:
     assert again.simulated == 0 and again.summary == outcome.summary
 
 
-def _trials(out: Path) -> list[tuple[int, str, dict, float | None]]:
-    from optuna.storages import JournalStorage
-    from optuna.storages.journal import JournalFileBackend
-
-    storage = JournalStorage(JournalFileBackend(str(out / "tk.optuna.journal")))
-    study = optuna.load_study(study_name="tk.pd", storage=storage)
-    return [(t.number, t.state.name, t.params, t.value) for t in study.get_trials()]
+def _trials(out: Path) -> list[tuple[str, dict, float | None]]:
+    """State, parameters and value of each trial, leaving out those a kill cut while they
+    were being asked (they are asked again, see tuning._discard)."""
+    trials = _trials_of(out / "tk.optuna.journal", "tk.pd")
+    return [(t.state.name, t.params, t.value) for t in trials if not t.user_attrs]
 
 
 def _cli(study: Path, out: Path) -> list[str]:
@@ -158,15 +156,64 @@ def test_a_killed_tuning_study_resumes_to_the_uninterrupted_trials(tmp_path) -> 
     proc.communicate()
     assert proc.returncode == -signal.SIGKILL, "the study finished before it could be killed"
     before = _trials(cut)
-    done_before = [t for t in before if t[1] == "COMPLETE"]
+    done_before = [t for t in before if t[0] == "COMPLETE"]
     assert 2 <= len(done_before) < 12
 
     resumed = subprocess.run(_cli(study, cut), env=env, capture_output=True, text=True)
     assert resumed.returncode == 0, resumed.stderr
     after, reference = _trials(cut), _trials(tmp_path / "whole")
-    assert len(after) == 12 and all(t[1] == "COMPLETE" for t in after)
+    assert len(after) == 12 and all(t[0] == "COMPLETE" for t in after)
     assert after[: len(done_before)] == done_before  # finished trials kept, never re-run
     assert after == reference  # same parameters and values as the uninterrupted run
     ids = [json.loads(line)["run_id"] for line in rows.read_text().splitlines()[1:]]
     assert len(ids) == len(set(ids)) == 14  # every run simulated once: 2 baseline + 12 trials
     assert resumed.stdout.split("wrote")[0] == whole.stdout.split("wrote")[0]
+
+
+def test_a_trial_whose_values_no_scenario_accepts_fails_and_the_study_goes_on(tmp_path) -> None:
+    data = tune_data(
+        controllers=["fuzzy_pd"],
+        parameters={
+            "controllers[*].gains.kp": {"low": 50.0, "high": 300.0},
+            "controllers[*].fuzzy.high.kp": {"low": 100.0, "high": 400.0},
+        },
+    )
+    data["controllers"] = ["fuzzy_pd"]
+    outcome = run_study(parse_study(data), tmp_path, SerialExecutor(), False)
+    trials = _trials_of(tmp_path / "tn.optuna.journal", "tn.fuzzy_pd")
+    assert len(trials) == 4
+    for t in trials:
+        low, high = t.params["controllers[*].gains.kp"], t.params["controllers[*].fuzzy.high.kp"]
+        assert (t.state.name == "FAIL") == (high < low)
+        if high < low:
+            assert "must be at least gains.kp" in t.user_attrs["invalid"]
+    assert len([r for r in outcome.rows if r.get("group") == "fuzzy_pd"]) == sum(
+        t.state.name == "COMPLETE" for t in trials
+    )
+
+
+def _trials_of(path: Path, name: str) -> list:
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    storage = JournalStorage(JournalFileBackend(str(path)))
+    return optuna.load_study(study_name=name, storage=storage).get_trials()
+
+
+def test_a_batch_cut_while_being_asked_is_asked_again_identically(tmp_path) -> None:
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    s = parse_study(tune_data())
+    run_study(s, tmp_path / "whole", SerialExecutor(), False)
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    storage = JournalStorage(JournalFileBackend(str(cut / "tn.optuna.journal")))
+    partial = optuna.create_study(study_name="tn.pd", storage=storage).ask()
+    partial.suggest_float("controllers[*].gains.kd", 4.0, 60.0, log=True)  # killed here
+    run_study(s, cut, SerialExecutor(), False)
+    whole = _trials_of(tmp_path / "whole" / "tn.optuna.journal", "tn.pd")
+    resumed = _trials_of(cut / "tn.optuna.journal", "tn.pd")
+    assert resumed[0].state.name == "FAIL" and resumed[0].user_attrs
+    kept = [(t.params, t.value) for t in resumed[1:]]
+    assert kept == [(t.params, t.value) for t in whole]
