@@ -365,7 +365,10 @@ def write_parquet(rows: Sequence[Row], path: Path) -> Path:
     table = pa.table(columns) if rows else pa.table({"run_id": pa.array([], pa.string())})
     fd, tmp = _atomic(path)
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
     try:
+        os.chmod(tmp, 0o666 & ~umask)
         pq.write_table(table, tmp)
         os.replace(tmp, path)
     except BaseException:
