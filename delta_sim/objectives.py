@@ -19,7 +19,15 @@ from typing import Any
 
 from delta_sim.study import ObjectiveSection
 
-__all__ = ["OBJECTIVES", "WEIGHTABLE", "Objective", "Row", "check_objective", "register"]
+__all__ = [
+    "OBJECTIVES",
+    "WEIGHTABLE",
+    "Objective",
+    "Row",
+    "check_objective",
+    "iae_sum",
+    "register",
+]
 
 Row = Mapping[str, Any]
 Objective = Callable[[Sequence[Row], ObjectiveSection], float]

@@ -8,7 +8,6 @@ both completed, with a percentile bootstrap confidence interval resampling sampl
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import tempfile
@@ -375,13 +374,3 @@ def write_parquet(rows: Sequence[Row], path: Path) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
-
-
-def json_default(value: Any) -> Any:
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    raise TypeError(f"not JSON-able: {type(value).__name__}")
-
-
-def to_json(summary: Mapping[str, Any]) -> str:
-    return json.dumps(summary, indent=2, default=json_default)

@@ -37,6 +37,8 @@ __all__ = [
     "pack_tasks",
     "progress_bar",
     "run_task",
+    "runs_per_task_for",
+    "time_saturated",
 ]
 
 Row = dict[str, Any]

@@ -33,7 +33,18 @@ from delta_sim.scenario import ScenarioError
 from delta_sim.study import Study, Variant, parse_path, sample_values, variant_seed
 from delta_sim.study_tasks import Row, RowJournal, RunTask, evaluate, run_task
 
-__all__ = ["Group", "TuneResult", "condition_set", "groups", "make_sampler", "tune"]
+__all__ = [
+    "ConditionPoint",
+    "Group",
+    "TuneResult",
+    "baseline_variants",
+    "condition_set",
+    "groups",
+    "make_sampler",
+    "total_runs",
+    "trial_variants",
+    "tune",
+]
 
 
 @dataclass(frozen=True)
