@@ -22,10 +22,12 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
 import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import mujoco
@@ -40,19 +42,29 @@ ROOT = Path(__file__).resolve().parents[1]
 ROBUSTNESS = ROOT / "studies" / "robustness.yaml"
 
 
-def raw_step_us(study: Study) -> float:
-    """Median wall time (us) of one mj_step of the study's base plant."""
+def raw_step_us(study: Study) -> tuple[float, float]:
+    """Median wall and CPU time (us) of one mj_step of the study's base plant."""
     plant = Plant(study.base.plant_spec())
     model, data = plant.model, plant.data
     for _ in range(200):
         mujoco.mj_step(model, data)
-    blocks = []
+    walls, cpus = [], []
     for _ in range(15):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(1000):
             mujoco.mj_step(model, data)
-        blocks.append((time.perf_counter() - t0) / 1000)
-    return statistics.median(blocks) * 1e6
+        walls.append((time.perf_counter() - t0) / 1000)
+        cpus.append((time.process_time() - c0) / 1000)
+    return statistics.median(walls) * 1e6, statistics.median(cpus) * 1e6
+
+
+def cpu_seconds() -> float:
+    """CPU time of this process and of its children that have been waited for (s)."""
+    me, kids = (
+        resource.getrusage(resource.RUSAGE_SELF),
+        resource.getrusage(resource.RUSAGE_CHILDREN),
+    )
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def subset(study: Study, samples: int, name: str) -> Study:
@@ -66,14 +78,27 @@ def subset(study: Study, samples: int, name: str) -> Study:
     return parse_study(data, f"{study.source} (first {samples} samples)")
 
 
-def timed(study: Study, executor: Executor) -> tuple[float, int]:
-    """Wall time (s) of the whole study through executor, and its number of runs."""
+def timed(study: Study, executor: Executor) -> tuple[float, float, int]:
+    """Wall and CPU time (s, this process and its pool workers) of the whole study through
+    executor, and its number of runs."""
     with tempfile.TemporaryDirectory() as out:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), cpu_seconds()
         outcome = run_study(study, Path(out), executor, show_progress=False)
-        wall = time.perf_counter() - t0
-    runs = len(outcome.rows)
-    return wall, runs
+        wall, cpu = time.perf_counter() - t0, cpu_seconds() - c0
+    return wall, cpu, len(outcome.rows)
+
+
+def report(
+    label: str, runs: int, steps: int, wall: float, cpu: float, raw: float, raw_cpu: float
+) -> str:
+    """One line: rate, wall and CPU per run-step and their ratios to the raw step."""
+    n = runs * steps
+    return (
+        f"{label}: {runs} runs x {steps} steps in {wall:.1f} s = {runs / wall:.2f} runs/s; "
+        f"per run-step {wall / n * 1e6:.1f} us wall = {wall / n * 1e6 / raw:.2f}x raw "
+        f"({raw:.1f} us), {cpu / n * 1e6:.1f} us CPU = {cpu / n * 1e6 / raw_cpu:.2f}x raw CPU "
+        f"({raw_cpu:.1f} us)"
+    )
 
 
 def noop(task: int) -> int:
@@ -105,23 +130,19 @@ def main() -> None:
     robust = load_study(ROBUSTNESS)
     steps = round(robust.base.duration * robust.base.control_rate) + 1
     small = subset(robust, args.samples, "bench_robustness")
-    raw = raw_step_us(robust)
-    print(f"(a) raw mj_step of the robustness plant: {raw:.1f} us")
+    raw, raw_cpu = raw_step_us(robust)
+    print(f"(a) raw mj_step of the robustness plant: {raw:.1f} us wall, {raw_cpu:.1f} us CPU")
 
-    executors = (
+    executors: list[tuple[str, Callable[[], Executor]]] = [
         ("this process alone", SerialExecutor),
         (f"local pool x{cores}", lambda: LocalExecutor(cores)),
-    )
+    ]
     for label, make in executors:
-        raw = raw_step_us(robust)
-        wall, runs = timed(small, make())
-        per_step = wall / (runs * steps) * 1e6
+        raw, raw_cpu = raw_step_us(robust)
+        wall, cpu, runs = timed(small, make())
+        print(report(f"(b) robustness.yaml, {label}", runs, steps, wall, cpu, raw, raw_cpu))
         whole = robust.count() * len(robust.base.controllers) / (runs / wall)
-        print(
-            f"(b) robustness.yaml, {runs} runs x {steps} steps, {label}: {wall:.1f} s, "
-            f"{runs / wall:.2f} runs/s, {per_step:.1f} us per run-step = {per_step / raw:.2f}x "
-            f"raw mj_step ({raw:.1f} us); whole study (800 runs) ~{whole / 60:.1f} min"
-        )
+        print(f"    whole study (800 runs) at this rate: ~{whole / 60:.1f} min")
 
     fuzzy = parse_study(
         {
@@ -139,15 +160,13 @@ def main() -> None:
         "<bench>",
     )
     fsteps = round(args.fuzzy_duration * robust.base.control_rate) + 1
-    raw = raw_step_us(robust)
-    wall, runs = timed(fuzzy, LocalExecutor(cores))
-    per_step = wall / (runs * fsteps) * 1e6
-    verdict = "met" if per_step / raw <= 1.0 else "NOT met"
+    raw, raw_cpu = raw_step_us(robust)
+    wall, cpu, runs = timed(fuzzy, LocalExecutor(cores))
     print(
-        f"(c) Fuzzy-PID Monte Carlo, {runs} runs x {fsteps} steps on the pool x{cores}: "
-        f"{wall:.1f} s, {per_step:.1f} us per run-step = {per_step / raw:.2f}x raw mj_step "
-        f"({raw:.1f} us); target <= 1.0x {verdict}"
+        report(f"(c) Fuzzy-PID Monte Carlo, pool x{cores}", runs, fsteps, wall, cpu, raw, raw_cpu)
     )
+    verdict = "met" if wall / (runs * fsteps) * 1e6 / raw <= 1.0 else "NOT met"
+    print(f"    target <= 1.0x raw mj_step per run-step (wall) on {cores} cores: {verdict}")
 
     if args.no_dask:
         return
