@@ -2,18 +2,22 @@
 
     python benchmarks/studies.py [--samples N] [--fuzzy-runs N] [--fuzzy-duration S]
 
-Everything in one process, time.perf_counter, medians where repeated. Prints:
+Everything timed from this process, time.perf_counter and CPU time (this process plus its
+pool workers, getrusage), medians where repeated. Prints:
 
 (a) raw ``mujoco.mj_step`` of the robustness study's plant (realistic, RK4, 1 ms), single
-    thread: median of 15 blocks of 1000 steps, timed in this process before each measurement;
-(b) the first N samples of studies/robustness.yaml (all four controllers, 4 s runs) through the
-    local process pool (one worker per core) and in this process alone: runs per second, the
-    whole study's projected time, and wall time per simulated run-step / raw mj_step;
-(c) a Fuzzy-PID Monte Carlo of 256 runs (payload drawn per run) on the pool: wall time per
-    run-step / raw mj_step (the issue's target: <= 1.0 on 2 cores);
+    thread: median of 15 blocks of 1000 steps, wall and CPU, timed again before each
+    measurement;
+(b) the first N samples of studies/robustness.yaml (all four controllers, 4 s runs) in this
+    process alone and on the local process pool (one worker per core): runs per second, the
+    whole study's projected time, wall and CPU time per simulated run-step / raw mj_step;
+(c) a Fuzzy-PID Monte Carlo of 256 runs (payload drawn per run) on the pool: the same ratios
+    (the issue's target: wall per run-step <= 1.0x raw on 2 cores);
 (d) the Dask path: a LocalCluster of one worker per core (processes, one thread each), per-task
-    overhead of a task that does nothing, and the same robustness subset through it.
+    overhead of a task that does nothing (beside the local pool's), and the robustness subset
+    through it.
 
+On a shared machine the wall ratios move with the load; the CPU ratios are the cost.
 Not part of the test suite (the VM is shared and noisy: quote ratios measured in one run).
 """
 
@@ -191,12 +195,13 @@ def main() -> None:
             f"(d) per trivial task: Dask LocalCluster x{cores} {overhead:.2f} ms, local pool "
             f"{local:.2f} ms"
         )
-        raw = raw_step_us(robust)
-        wall, runs = timed(small, executor)
+        raw, _ = raw_step_us(robust)
+        wall, _, runs = timed(small, executor)
         per_step = wall / (runs * steps) * 1e6
         print(
-            f"(d) robustness.yaml, {runs} runs on the LocalCluster: {wall:.1f} s, "
-            f"{runs / wall:.2f} runs/s, {per_step / raw:.2f}x raw mj_step"
+            f"(d) robustness.yaml on the LocalCluster: {runs} runs in {wall:.1f} s = "
+            f"{runs / wall:.2f} runs/s; per run-step {per_step:.1f} us wall = "
+            f"{per_step / raw:.2f}x raw ({raw:.1f} us)"
         )
     sys.stdout.flush()
 
