@@ -77,13 +77,20 @@ def test_output_and_usage_errors(tmp_path, capsys) -> None:
     assert "--record takes best, worst, median" in capsys.readouterr().err
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_keeps_finished_rows_and_the_rerun_resumes(tmp_path) -> None:
     study = write_study(tmp_path, "intr", magnitudes=[0.1 * i for i in range(12)], duration=0.5)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "delta_sim", "study", str(study), "--out", str(out),
            "--workers", "2", "--no-progress"]  # fmt: skip
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=_default_sigint,  # a background shell starts jobs with SIGINT ignored
+    )  # fmt: skip
     journal = out / "intr.rows.jsonl"
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -167,7 +168,9 @@ def test_a_killed_tuning_study_resumes_to_the_uninterrupted_trials(tmp_path) -> 
     assert after == reference  # same parameters and values as the uninterrupted run
     ids = [json.loads(line)["run_id"] for line in rows.read_text().splitlines()[1:]]
     assert len(ids) == len(set(ids)) == 14  # every run simulated once: 2 baseline + 12 trials
-    assert resumed.stdout.split("wrote")[0] == whole.stdout.split("wrote")[0]
+    # the same summary, but for the best trial's number (a discarded trial shifts the numbers)
+    printed = [re.sub(r"best trial \d+", "", p.stdout.split("wrote")[0]) for p in (resumed, whole)]
+    assert printed[0] == printed[1]
 
 
 def test_a_trial_whose_values_no_scenario_accepts_fails_and_the_study_goes_on(tmp_path) -> None:
