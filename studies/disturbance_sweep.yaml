@@ -1,5 +1,5 @@
 # IAE against the disturbance magnitude: the four controllers of disturbance.yaml with a joint
-# torque of 0 to 2 N.m (then 3 to 10 N.m) (the same at each actuated joint, from t = 1.15 s), ideal plant, 4 s.
+# torque of 0 to 2 N.m, the same at each actuated joint, from t = 1.15 s; ideal plant, 4 s.
 # Where does each one saturate (torque limit 10 N.m) or diverge (joint error above 1 rad)? None
 # does within 0-2 N.m, so the sweep goes on to 10 N.m to find where they do.
 name: disturbance_sweep

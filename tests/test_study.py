@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from delta_sim.scenario import load_scenario
 from delta_sim.study import (
@@ -17,10 +19,13 @@ from delta_sim.study import (
     RandomSection,
     StudyError,
     Uniform,
+    apply_values,
+    get_path,
     load_study,
     parse_path,
     parse_study,
     sample_values,
+    valid_paths,
     variant_seed,
 )
 
@@ -163,3 +168,21 @@ def test_shipped_studies_load() -> None:
     for path in sorted((ROOT / "studies").glob("*.yaml")):
         s = load_study(path)
         assert s.name == path.stem
+
+
+BASE_DATA = load_scenario(BASE).resolved()
+NUMERIC_PATHS = sorted(
+    p
+    for p in valid_paths(BASE_DATA)
+    if isinstance(get_path(BASE_DATA, p), float) and not isinstance(get_path(BASE_DATA, p), bool)
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.sampled_from(NUMERIC_PATHS), st.floats(-1e3, 1e3, allow_nan=False))
+def test_set_then_get_returns_the_value_and_touches_nothing_else(path: str, value: float) -> None:
+    data = apply_values(BASE_DATA, {path: value})
+    assert get_path(data, path) == value
+    for other in NUMERIC_PATHS:
+        if other != path and not other.startswith(path) and not path.startswith(other):
+            assert get_path(data, other) == get_path(BASE_DATA, other)
