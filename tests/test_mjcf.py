@@ -90,3 +90,18 @@ def test_bad_spec_is_named() -> None:
         mjcf.PlantSpec(damping=0.1)
     with pytest.raises(ValueError, match="payload"):
         mjcf.PlantSpec(payload=-1.0)
+
+
+def test_any_platform_mass_passes_the_inertia_triangle_check() -> None:
+    """The thin-disk platform (I, I, 2 I) sits on MuJoCo's A + B >= C edge; at this mass the
+    12-digit text rounds C above A + B, which MuJoCo refused (a Monte Carlo study found it)."""
+    from dataclasses import replace
+
+    from delta_sim.plant import PlantSpec
+
+    masses = replace(RobotParams().masses, m_p=0.5547846749285816)
+    spec = PlantSpec(params=RobotParams(geometry=Geometry(), masses=masses))
+    model = mujoco.MjModel.from_xml_string(mjcf.robot_xml(spec))
+    inertia = model.body("platform").inertia
+    assert inertia[0] + inertia[1] >= inertia[2]
+    assert inertia[2] == pytest.approx(2 * 0.5547846749285816 * 0.12**2 / 4, rel=1e-15)
