@@ -2,11 +2,160 @@
 
 Modules, in the order data flows: params (Table I/II), kinematics (Section II), dynamics
 (Section III), trajectory (Eq. 37 and friends), mjcf + plant (the MuJoCo "real" robot),
-fuzzy + control (Section IV), scenario -> run -> metrics + recording, cli.
+fuzzy + control (Section IV), scenario -> runner (simulation) -> metrics + recording ->
+figures, cli.
+
+The public API is re-exported here (``__all__``). Importing the package is cheap: each name
+is imported from its module on first use (PEP 562), so ``import delta_sim`` does not load
+MuJoCo, numba, Rerun or matplotlib until a name that needs them is touched.
+
+Examples
+--------
+>>> import delta_sim
+>>> scenario = delta_sim.load_scenario("scenarios/nominal.yaml").replace(duration=0.05)
+>>> results = delta_sim.run(scenario)
+>>> sorted(m.controller for m in results.metrics)
+['fuzzy_pd', 'fuzzy_pid', 'pd', 'pid']
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 from delta_sim.params import PAPER_PARAMS, Geometry, Masses, RobotParams
 
-__all__ = ["PAPER_PARAMS", "Geometry", "Masses", "RobotParams", "__version__"]
+if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name lives at run time
+    from delta_sim.control import (
+        ComputedTorque,
+        Controller,
+        ControlOutput,
+        FuzzySupervisor,
+        GainBounds,
+        Gains,
+        SupervisorScaling,
+    )
+    from delta_sim.disturbance import Disturbance, Profile
+    from delta_sim.figures import plot_recording, render_recording
+    from delta_sim.kinematics import JointMotion
+    from delta_sim.metrics import RunMetrics, metrics_of
+    from delta_sim.plant import Plant, PlantSpec
+    from delta_sim.recording import (
+        RecordingContents,
+        RecordingError,
+        read_recording,
+        write_recording,
+    )
+    from delta_sim.runner import OutputError, ScenarioResults, run, write_results
+    from delta_sim.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
+    from delta_sim.simulation import RunResult
+    from delta_sim.trajectory import (
+        Hold,
+        QuinticMove,
+        Sinusoid,
+        Trajectory,
+        joint_reference,
+        paper_eq37,
+    )
+
+_LAZY: dict[str, str] = {
+    # scenario files -> run -> results
+    "Scenario": "delta_sim.scenario",
+    "ScenarioError": "delta_sim.scenario",
+    "load_scenario": "delta_sim.scenario",
+    "parse_scenario": "delta_sim.scenario",
+    "run": "delta_sim.runner",
+    "write_results": "delta_sim.runner",
+    "ScenarioResults": "delta_sim.runner",
+    "OutputError": "delta_sim.runner",
+    "RunResult": "delta_sim.simulation",
+    # the plant
+    "Plant": "delta_sim.plant",
+    "PlantSpec": "delta_sim.plant",
+    # controllers
+    "Controller": "delta_sim.control",
+    "ControlOutput": "delta_sim.control",
+    "ComputedTorque": "delta_sim.control",
+    "Gains": "delta_sim.control",
+    "FuzzySupervisor": "delta_sim.control",
+    "GainBounds": "delta_sim.control",
+    "SupervisorScaling": "delta_sim.control",
+    "JointMotion": "delta_sim.kinematics",
+    # references and disturbances
+    "Trajectory": "delta_sim.trajectory",
+    "Sinusoid": "delta_sim.trajectory",
+    "QuinticMove": "delta_sim.trajectory",
+    "Hold": "delta_sim.trajectory",
+    "paper_eq37": "delta_sim.trajectory",
+    "joint_reference": "delta_sim.trajectory",
+    "Disturbance": "delta_sim.disturbance",
+    "Profile": "delta_sim.disturbance",
+    # metrics, recordings, figures
+    "metrics_of": "delta_sim.metrics",
+    "RunMetrics": "delta_sim.metrics",
+    "read_recording": "delta_sim.recording",
+    "write_recording": "delta_sim.recording",
+    "RecordingContents": "delta_sim.recording",
+    "RecordingError": "delta_sim.recording",
+    "plot_recording": "delta_sim.figures",
+    "render_recording": "delta_sim.figures",
+}
+
+__all__ = [
+    "PAPER_PARAMS",
+    "ComputedTorque",
+    "ControlOutput",
+    "Controller",
+    "Disturbance",
+    "FuzzySupervisor",
+    "GainBounds",
+    "Gains",
+    "Geometry",
+    "Hold",
+    "JointMotion",
+    "Masses",
+    "OutputError",
+    "Plant",
+    "PlantSpec",
+    "Profile",
+    "QuinticMove",
+    "RecordingContents",
+    "RecordingError",
+    "RobotParams",
+    "RunMetrics",
+    "RunResult",
+    "Scenario",
+    "ScenarioError",
+    "ScenarioResults",
+    "Sinusoid",
+    "SupervisorScaling",
+    "Trajectory",
+    "__version__",
+    "joint_reference",
+    "load_scenario",
+    "metrics_of",
+    "paper_eq37",
+    "parse_scenario",
+    "plot_recording",
+    "read_recording",
+    "render_recording",
+    "run",
+    "write_recording",
+    "write_results",
+]
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name from its module on first use, then keep it here."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'delta_sim' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -14,8 +14,8 @@ import os
 import platform
 import sys
 import tempfile
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -23,6 +23,7 @@ from typing import Any
 import mujoco
 from tqdm import tqdm
 
+from delta_sim.control import Controller
 from delta_sim.metrics import RunMetrics, metrics_of
 from delta_sim.plant import Plant
 from delta_sim.scenario import Scenario, load_scenario
@@ -97,11 +98,12 @@ def write_json_atomic(path: Path, data: dict[str, Any]) -> Path:
 
 
 def metrics_document(
-    scenario: Scenario, source: str, metrics: Sequence[RunMetrics]
+    scenario: Scenario | dict[str, Any], source: str, metrics: Sequence[RunMetrics]
 ) -> dict[str, Any]:
+    """The metrics file's contents; scenario: a Scenario or its resolved() data."""
     return {
         "scenario_file": source,
-        "scenario": scenario.resolved(),
+        "scenario": scenario.resolved() if isinstance(scenario, Scenario) else scenario,
         "versions": package_versions(),
         "complete": all(m.complete for m in metrics),
         "runs": [m.to_dict() for m in metrics],
@@ -110,42 +112,97 @@ def metrics_document(
 
 @dataclass
 class ScenarioResults:
-    """What running a scenario computed, in memory: one RunResult and its RunMetrics per
-    controller entry (scenario order), and the plant's MuJoCo model (for the recording's 3D
-    geometry). Nothing is written until write_results."""
+    """What running a scenario computed, in memory: one RunResult and its RunMetrics per run
+    (scenario order, then the user's controllers), and the plant's MuJoCo model (for the
+    recording's 3D geometry). Nothing is written until write_results.
+
+    controllers and scenario_controllers are what run() was given: they say which runs these
+    are (resolved()).
+    """
 
     scenario: Scenario
     results: list[RunResult]
     metrics: list[RunMetrics]
     model: mujoco.MjModel
+    controllers: Mapping[str, Controller] = field(default_factory=dict)
+    scenario_controllers: bool = True
 
     @property
     def complete(self) -> bool:
         return all(m.complete for m in self.metrics)
 
     def __getitem__(self, name: str) -> RunResult:
-        """The run of the controller entry called name."""
+        """The run called name."""
         for result in self.results:
             if result.controller == name:
                 return result
         names = ", ".join(r.controller for r in self.results)
         raise KeyError(f"no run named {name!r} in scenario {self.scenario.name!r} ({names})")
 
+    def resolved(self) -> dict[str, Any]:
+        """The scenario as run, every default filled in; its ``controllers`` lists these runs
+        (Scenario.resolved)."""
+        return self.scenario.resolved(self.controllers, self.scenario_controllers)
+
 
 def run(
     scenario: Scenario | str | Path,
+    controllers: Mapping[str, Controller] | None = None,
+    *,
+    scenario_controllers: bool = True,
     nthread: int | None = None,
     show_progress: bool | None = False,
 ) -> ScenarioResults:
-    """Run every controller of the scenario (a Scenario or a scenario file) without writing.
+    """Run a scenario without writing anything.
 
-    All runs are stepped together (simulation.simulate_batch, nthread physics threads, None:
-    the machine's cores); divergence never raises: the run is kept, marked incomplete.
-    show_progress None: a progress bar on a terminal only, for runs longer than a moment.
+    Every run is stepped together with the others (simulation.simulate_batch). Divergence
+    never raises: the run is kept up to where it stopped, marked incomplete.
+
+    Parameters
+    ----------
+    scenario : Scenario or path
+        A Scenario (load_scenario, parse_scenario) or the path of a scenario file.
+    controllers : mapping of run name to Controller, optional
+        The user's own controllers (delta_sim.Controller), each run after the scenario's
+        entries on the same plant and reference under the same conditions: initial state,
+        timing, every disturbance, sensor noise, faults, torque limit and divergence limits.
+        Each is reset() before its run; one object given twice gets a copy per run.
+    scenario_controllers : bool, default True
+        Run the scenario's own controller entries too; False runs only `controllers`.
+    nthread : int, optional
+        Physics threads (None: the machine's cores); the results do not depend on it.
+    show_progress : bool or None, default False
+        A progress bar on stderr; None: on a terminal only, for runs longer than a moment.
+
+    Returns
+    -------
+    ScenarioResults
+        ``.results`` (one RunResult per run, its signals), ``.metrics`` (RunMetrics), and
+        ``results[name]`` for the run called name.
+
+    Raises
+    ------
+    ScenarioError
+        For a scenario file that cannot be loaded.
+    ValueError, TypeError
+        For a bad or repeated run name, an object that is not a Controller.
+
+    Examples
+    --------
+    >>> import delta_sim
+    >>> scenario = delta_sim.load_scenario("scenarios/disturbance.yaml")
+    >>> results = delta_sim.run(scenario.replace(duration=0.05))
+    >>> [m.controller for m in results.metrics]
+    ['pd', 'pid', 'fuzzy_pd', 'fuzzy_pid']
+    >>> results["pd"].q.shape  # one row per control instant (1 kHz) from t = 0 to 0.05 s
+    (51, 3)
+    >>> results.complete
+    True
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
-    jobs = scenario.jobs()
+    user = dict(controllers or {})
+    jobs = scenario.jobs(user, scenario_controllers)
     total = sum(round(j.config.duration / j.config.control_period) + 1 for j in jobs)
     disable = None if show_progress is None else not show_progress
     with tqdm(
@@ -164,19 +221,54 @@ def run(
 
         results = simulate_batch(jobs, nthread=nthread, progress=advance)
     metrics = [metrics_of(r) for r in results]
-    return ScenarioResults(scenario, results, metrics, Plant(scenario.plant_spec()).model)
+    model = Plant(scenario.plant_spec()).model
+    return ScenarioResults(scenario, results, metrics, model, user, scenario_controllers)
 
 
 def write_results(
-    results: ScenarioResults, out_dir: Path, source: str = "<scenario>"
+    results: ScenarioResults, out_dir: str | Path, source: str = "<scenario>"
 ) -> tuple[Path, Path]:
-    """Write <name>.rrd and <name>.metrics.json of computed results into out_dir; returns
-    their paths. OutputError when the folder or a file cannot be written."""
+    """Write the recording and the metrics file of computed results.
+
+    Parameters
+    ----------
+    results : ScenarioResults
+        What run() returned.
+    out_dir : path
+        The folder (created if missing) that receives ``<scenario name>.rrd`` (every run's
+        signals, the scenario and the metrics; read it back with read_recording) and
+        ``<scenario name>.metrics.json`` (the scenario as run, package versions, per run
+        the RunMetrics). Each is written beside its final name and renamed into place.
+    source : str
+        Where the scenario came from (its file), recorded in the metrics file.
+
+    Returns
+    -------
+    (Path, Path)
+        The recording and the metrics file.
+
+    Raises
+    ------
+    OutputError
+        When the folder or a file cannot be written.
+
+    Examples
+    --------
+    >>> import tempfile, delta_sim
+    >>> scenario = delta_sim.load_scenario("scenarios/nominal.yaml")
+    >>> results = delta_sim.run(scenario.replace(duration=0.05))
+    >>> rrd, metrics = delta_sim.write_results(results, tempfile.mkdtemp())
+    >>> rrd.name, metrics.name
+    ('nominal.rrd', 'nominal.metrics.json')
+    >>> sorted(delta_sim.read_recording(rrd).runs)
+    ['fuzzy_pd', 'fuzzy_pid', 'pd', 'pid']
+    """
     from delta_sim.recording import write_recording
 
+    out_dir = Path(out_dir)
     _writable_dir(out_dir)
     scenario = results.scenario
-    document = metrics_document(scenario, source, results.metrics)
+    document = metrics_document(results.resolved(), source, results.metrics)
     rrd_path = out_dir / f"{scenario.name}.rrd"
     metrics_path = out_dir / f"{scenario.name}.metrics.json"
     try:

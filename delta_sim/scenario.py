@@ -10,6 +10,8 @@ All quantities are SI: m, rad, s, kg, N, N.m; gains in 1/s^2 (kp), 1/s^3 (ki), 1
 
 from __future__ import annotations
 
+import re
+from collections.abc import Mapping
 from dataclasses import fields, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -30,7 +32,14 @@ from pydantic.dataclasses import dataclass as checked_dataclass
 from delta_sim import kinematics
 from delta_sim import trajectory as trajectories
 from delta_sim._types import PARAMETERS, FiniteFloat, NonNegativeFloat, PositiveFloat, Vector3
-from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains, SupervisorScaling
+from delta_sim.control import (
+    ComputedTorque,
+    Controller,
+    FuzzySupervisor,
+    GainBounds,
+    Gains,
+    SupervisorScaling,
+)
 from delta_sim.disturbance import Disturbance
 from delta_sim.fuzzy import FuzzySystem
 from delta_sim.initial import InitialCondition, initial_state
@@ -57,6 +66,9 @@ __all__ = [
 
 PerJoint = NonNegativeFloat | tuple[NonNegativeFloat, NonNegativeFloat, NonNegativeFloat]
 
+
+RUN_NAME = r"^[A-Za-z0-9_\-]{1,40}$"
+"""What a run name may be (it becomes part of the recording's entity paths)."""
 
 CHECK_PERIOD = 0.01  # s, grid on which references are checked against the workspace
 
@@ -209,7 +221,7 @@ class ControllerSpec(_Strict):
     the measured ones.
     """
 
-    name: Annotated[str, Field(min_length=1, max_length=40, pattern=r"^[A-Za-z0-9_\-]+$")]
+    name: Annotated[str, Field(pattern=RUN_NAME)]
     kind: Literal["pd", "pid", "fuzzy_pd", "fuzzy_pid"]
     gains: GainsSection
     fuzzy: FuzzySection | None = None
@@ -313,6 +325,19 @@ class Scenario(_Strict):
             )
         return self
 
+    def replace(self, **changes: Any) -> Scenario:
+        """A copy with top-level fields changed, validated as a file is (ScenarioError).
+
+        Examples
+        --------
+        >>> from delta_sim import load_scenario
+        >>> short = load_scenario("scenarios/nominal.yaml").replace(duration=0.1)
+        >>> short.duration, [c.name for c in short.controllers]
+        (0.1, ['pd', 'pid', 'fuzzy_pd', 'fuzzy_pid'])
+        """
+        what = ", ".join(f"{k}={v!r}" for k, v in changes.items())
+        return parse_scenario({**self.model_dump(), **changes}, f"{self.name} ({what})")
+
     # --- building the objects the run needs ------------------------------------------------
 
     def plant_spec(self) -> PlantSpec:
@@ -357,13 +382,16 @@ class Scenario(_Strict):
             anti_windup=spec.anti_windup,
         )
 
-    def run_config(self, spec: ControllerSpec) -> RunConfig:
+    def run_config(self, spec: ControllerSpec | None = None) -> RunConfig:
+        """The conditions of the run of spec (None: a user's controller, which every
+        disturbance of the scenario acts on)."""
+        disturbed = spec is None or spec.disturbed
         return RunConfig(
             duration=self.duration,
             control_period=1.0 / self.control_rate,
             display_rate=self.display_rate,
             initial=self.initial.condition(),
-            disturbances=tuple(self.disturbances) if spec.disturbed else (),
+            disturbances=tuple(self.disturbances) if disturbed else (),
             noise=self.noise,
             seed=self.seed,
             branch=self.branch,
@@ -373,17 +401,83 @@ class Scenario(_Strict):
             actuator_losses=tuple(self.faults.actuator_losses),
         )
 
-    def jobs(self) -> list[RunJob]:
-        """One job per controller entry, in the scenario's order."""
+    def jobs(
+        self,
+        controllers: Mapping[str, Controller] | None = None,
+        scenario_controllers: bool = True,
+    ) -> list[RunJob]:
+        """One job per controller entry, in the scenario's order (none if scenario_controllers
+        is False), then one per user controller (run name -> Controller, see
+        delta_sim.control.Controller) on the same plant, reference and conditions, every
+        disturbance of the scenario included. ValueError for a bad or repeated run name,
+        TypeError for an object that is not a Controller."""
+        user = check_user_controllers(self, controllers or {}, scenario_controllers)
         plant, reference = self.plant_spec(), self.reference()
+        specs = self.controllers if scenario_controllers else []
         return [
-            RunJob(plant, self.controller(spec), reference, self.run_config(spec), spec.name)
-            for spec in self.controllers
+            *(
+                RunJob(plant, self.controller(spec), reference, self.run_config(spec), spec.name)
+                for spec in specs
+            ),
+            *(RunJob(plant, c, reference, self.run_config(), name) for name, c in user.items()),
         ]
 
-    def resolved(self) -> dict[str, Any]:
-        """The scenario with every default filled in, as plain JSON-able data."""
-        return self.model_dump(mode="json")
+    def resolved(
+        self,
+        controllers: Mapping[str, Controller] | None = None,
+        scenario_controllers: bool = True,
+    ) -> dict[str, Any]:
+        """The scenario with every default filled in, as plain JSON-able data.
+
+        With the arguments of jobs(), its ``controllers`` lists the runs that jobs() gives:
+        the scenario's entries (unless scenario_controllers is False), then one entry per user
+        controller, ``{"name", "kind" (its kind), "disturbed": true, "type" (module.class)}``.
+        Such a document describes the runs but is not a scenario file: a user's kind is not a
+        scenario kind.
+        """
+        data = self.model_dump(mode="json")
+        if not scenario_controllers:
+            data["controllers"] = []
+        for name, c in (controllers or {}).items():
+            cls = type(c)
+            data["controllers"].append(
+                {
+                    "name": name,
+                    "kind": str(c.kind),
+                    "disturbed": True,
+                    "type": f"{cls.__module__}.{cls.__qualname__}",
+                }
+            )
+        return data
+
+
+def check_user_controllers(
+    scenario: Scenario, controllers: Mapping[str, Controller], scenario_controllers: bool
+) -> dict[str, Controller]:
+    """The user's controllers, checked: names valid and not taken by a scenario entry that
+    also runs, each object a Controller (kind, reset(), called per step), and one run at
+    least in all."""
+    taken = {c.name for c in scenario.controllers} if scenario_controllers else set()
+    for name, c in controllers.items():
+        if not isinstance(name, str) or not re.match(RUN_NAME, name):
+            raise ValueError(
+                f"run name {name!r}: 1 to 40 letters, digits, '_' or '-' (it names the run "
+                "in the recording)"
+            )
+        if name in taken:
+            raise ValueError(
+                f"run name {name!r} is already a controller of scenario {scenario.name!r}; "
+                "choose another name or pass scenario_controllers=False"
+            )
+        if not isinstance(c, Controller):
+            missing = [a for a in ("kind", "reset", "__call__") if not hasattr(c, a)]
+            raise TypeError(
+                f"controller {name!r} ({type(c).__name__}) is not a delta_sim Controller: "
+                f"it lacks {', '.join(missing)}"
+            )
+    if not taken and not controllers:
+        raise ValueError(f"scenario {scenario.name!r}: no run left (no controller given)")
+    return dict(controllers)
 
 
 def _format_location(loc: tuple[int | str, ...]) -> str:

@@ -685,9 +685,9 @@ class _Group:
                 return 0
         if t_k + 1e-12 >= self.next_fault:
             self._faults(rows, t_k)
-        applied = tau * self.alive[rows]
         limit = self.limit[rows]
-        self.ctrl[rows] = np.clip(applied, -limit, limit)
+        applied = np.clip(tau * self.alive[rows], -limit, limit)  # what the actuators give
+        self.ctrl[rows] = applied
         qddot = self._step(rows, c, dist, dist_slot)
         # Record step k: every signal at t_k.
         self.q_buf[rows, k], self.qdot_buf[rows, k], self.qddot_buf[rows, k] = q, qdot, qddot

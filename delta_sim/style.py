@@ -97,9 +97,12 @@ def hex_color(rgb: Sequence[int]) -> str:
 
 
 def kind_of(name: str, spec: Mapping[str, Any] | None) -> str:
-    """The controller kind of a run: from its scenario entry, else guessed from its name."""
-    if spec and str(spec.get("kind", "")) in PAPER_NAMES:
-        return str(spec["kind"])
+    """The controller kind of a run: from its scenario entry, else guessed from its name;
+    "" for a kind that is not one of PAPER_NAMES (a user's own controller, whatever its name:
+    "pd_gravity" is not a PD)."""
+    if spec and "kind" in spec:
+        kind = str(spec["kind"])
+        return kind if kind in PAPER_NAMES else ""
     low = name.lower()
     for kind in ("fuzzy_pid", "fuzzy_pd", "pid", "pd"):
         if low == kind or low.startswith(kind + "_"):
