@@ -179,6 +179,31 @@ class Controller(Protocol):
     saturates the torque to its actuator range; divergence, recording and metrics are the
     loop's. ComputedTorque implements this protocol and is evaluated for all the runs of a
     batch in one vectorised call; any other Controller is called once per run and step.
+    delta_sim.run(scenario, controllers={name: controller}) runs one under a scenario's
+    conditions; examples/pd_gravity.py is a complete one.
+
+    Examples
+    --------
+    >>> import numpy as np, delta_sim
+    >>> from delta_sim import dynamics
+    >>> class SpringAndGravity:  # tau = K_P e - K_D qdot + G-hat(q)
+    ...     kind = "spring_gravity"
+    ...     def __init__(self, model):
+    ...         self.model = model
+    ...     def reset(self):
+    ...         pass
+    ...     def __call__(self, q, qdot, ref, dt):
+    ...         tau = 40.0 * (ref.q - q) - 3.0 * qdot + dynamics.gravity(q, self.model)
+    ...         return delta_sim.ControlOutput(tau=tau, signals={"spring": 40.0 * (ref.q - q)})
+    >>> scenario = delta_sim.load_scenario("scenarios/nominal.yaml").replace(duration=0.1)
+    >>> mine = SpringAndGravity(scenario.model_params())
+    >>> isinstance(mine, delta_sim.Controller)
+    True
+    >>> results = delta_sim.run(scenario, {"mine": mine}, scenario_controllers=False)
+    >>> [(m.controller, m.status) for m in results.metrics]
+    [('mine', 'complete')]
+    >>> results["mine"].signals["spring"].shape
+    (101, 3)
     """
 
     @property

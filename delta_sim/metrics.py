@@ -20,6 +20,13 @@ def iae(t: Array, e: Array) -> Array:
     """Integral of absolute error (Eq. 36) per column, trapezoidal over t (s): rad s for rad.
 
     The paper quotes it in rad; we keep its unit label (iae_rad) for comparison.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 2.0, 201)
+    >>> iae(t, np.column_stack([np.full_like(t, -0.1), t]))  # 0.1 rad for 2 s; int t dt
+    array([0.2, 2. ])
     """
     if len(t) < 2:
         return np.zeros(e.shape[1:])
@@ -118,7 +125,32 @@ class RecordedRun(Protocol):
 
 
 def metrics_of(run: RecordedRun) -> RunMetrics:
-    """Metrics of a run from its signals: the same function for `run` and for `inspect`."""
+    """Metrics of a run from its signals: the same function for `run` and for `inspect`.
+
+    Parameters
+    ----------
+    run : RecordedRun
+        A RunResult (``delta_sim.run(...)[name]``) or a run read back from a recording
+        (``delta_sim.read_recording(path).runs[name]``).
+
+    Returns
+    -------
+    RunMetrics
+        IAE per joint and their sum (Eq. 36, rad s), max and RMS joint error (rad),
+        Cartesian RMS and max error (m), peak applied torque (N.m), largest loop-closure
+        error (m), whether the run was disturbed, its duration and status.
+
+    Examples
+    --------
+    >>> import delta_sim
+    >>> scenario = delta_sim.load_scenario("scenarios/nominal.yaml").replace(duration=0.1)
+    >>> results = delta_sim.run(scenario)
+    >>> m = delta_sim.metrics_of(results["pd"])
+    >>> m == results.metrics[0], len(m.iae_rad), m.disturbed, m.complete
+    (True, 3, False, True)
+    >>> m.iae_total_rad == sum(m.iae_rad)
+    True
+    """
     return compute_metrics(
         run.controller, run.t, run.q, run.q_d, run.p, run.p_d, run.tau, run.loop_closure,
         run.disturbance, run.status, run.message,

@@ -523,7 +523,39 @@ def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file."""
+    """Read and validate a scenario file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A YAML scenario file (see ``scenarios/`` and ``python -m delta_sim schema``).
+
+    Returns
+    -------
+    Scenario
+        Validated, every default filled in; ``Scenario.replace`` changes fields,
+        ``delta_sim.run`` runs it.
+
+    Raises
+    ------
+    ScenarioError
+        For a missing or unreadable file, bad YAML, a schema error (the message names the
+        file, the field path, the bad value and what is allowed) or a reference that leaves the
+        workspace or comes near a singularity.
+
+    Examples
+    --------
+    >>> from delta_sim import load_scenario
+    >>> scenario = load_scenario("scenarios/disturbance.yaml")
+    >>> scenario.name, scenario.duration, [c.kind for c in scenario.controllers]
+    ('disturbance', 4.0, ['pd', 'pid', 'fuzzy_pd', 'fuzzy_pid'])
+    >>> scenario.disturbances[0].target, scenario.disturbances[0].magnitude
+    ('joint_torque', (1.0, 1.0, 1.0))
+    >>> load_scenario("scenarios/no_such_file.yaml")
+    Traceback (most recent call last):
+    ...
+    delta_sim.scenario.ScenarioError: scenarios/no_such_file.yaml: no such scenario file
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")

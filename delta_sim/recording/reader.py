@@ -372,6 +372,20 @@ def read_recording(path: Path) -> RecordingContents:
     without a footer (its writer never closed) or cut short is read message by message: the
     runs it holds entirely are returned and the others listed in ``missing``. Raises
     RecordingError, naming the file, for a missing, foreign, corrupt or unreadable file.
+
+    Examples
+    --------
+    >>> import tempfile, numpy as np, delta_sim
+    >>> scenario = delta_sim.load_scenario("scenarios/disturbance.yaml").replace(duration=0.05)
+    >>> results = delta_sim.run(scenario)
+    >>> rrd, _ = delta_sim.write_results(results, tempfile.mkdtemp())
+    >>> contents = delta_sim.read_recording(rrd)
+    >>> list(contents.runs), contents.complete, contents.scenario["name"]
+    (['pd', 'pid', 'fuzzy_pd', 'fuzzy_pid'], True, 'disturbance')
+    >>> np.array_equal(contents.runs["pd"].q, results["pd"].q)
+    True
+    >>> delta_sim.metrics_of(contents.runs["pd"]) == results.metrics[0]
+    True
     """
     path = Path(path)
     if not path.is_file():

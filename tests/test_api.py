@@ -1,0 +1,158 @@
+"""The public API of the package (delta_sim/__init__.py): every name in __all__ is the object
+of the module it comes from, the type checker sees the same names, `import delta_sim` loads
+no heavy dependency, the user-controller arguments of run() fail with clear messages, and the
+numpydoc Examples of the entry points run (doctest)."""
+
+from __future__ import annotations
+
+import ast
+import doctest
+import importlib
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import delta_sim
+
+ROOT = Path(__file__).parent.parent
+HEAVY = ("mujoco", "numba", "rerun", "matplotlib", "pydantic", "scipy")
+
+
+def test_every_public_name_is_its_modules_object() -> None:
+    lazy = delta_sim._LAZY
+    assert set(lazy) <= set(delta_sim.__all__)
+    for name in delta_sim.__all__:
+        value = getattr(delta_sim, name)
+        if name in lazy:
+            assert value is getattr(importlib.import_module(lazy[name]), name), name
+    assert set(delta_sim.__all__) <= set(dir(delta_sim))
+    with pytest.raises(AttributeError, match="no attribute 'no_such_name'"):
+        _ = delta_sim.no_such_name  # type: ignore[attr-defined]
+
+
+def test_type_checker_sees_the_lazy_names() -> None:
+    """The TYPE_CHECKING imports of __init__.py name exactly the lazy names, from the same
+    modules (so mypy and an editor resolve what run time resolves)."""
+    tree = ast.parse((ROOT / "delta_sim" / "__init__.py").read_text())
+    block = next(
+        n
+        for n in tree.body
+        if isinstance(n, ast.If) and getattr(n.test, "id", "") == "TYPE_CHECKING"
+    )
+    seen = {
+        alias.name: node.module
+        for node in block.body
+        if isinstance(node, ast.ImportFrom)
+        for alias in node.names
+    }
+    assert seen == delta_sim._LAZY
+
+
+def test_import_is_cheap() -> None:
+    """A fresh interpreter: `import delta_sim` loads none of the heavy packages; the first
+    use of a name loads what it needs."""
+    code = (
+        "import sys, delta_sim; "
+        f"print([m for m in {HEAVY!r} if m in sys.modules]); "
+        "delta_sim.load_scenario; "
+        "print('pydantic' in sys.modules)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.split("\n")
+    assert out[0] == "[]" and out[1] == "True"
+
+
+class _Hold:
+    kind = "hold_still"
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, q, qdot, ref, dt):  # type: ignore[no-untyped-def]
+        return np.zeros(3)
+
+
+@pytest.fixture(scope="module")
+def short() -> delta_sim.Scenario:
+    return delta_sim.load_scenario(ROOT / "scenarios" / "nominal.yaml").replace(duration=0.02)
+
+
+def test_run_rejects_bad_user_controllers(short) -> None:
+    with pytest.raises(ValueError, match="run name 'pd' is already a controller of scenario"):
+        delta_sim.run(short, {"pd": _Hold()})
+    with pytest.raises(ValueError, match=r"run name 'my run': 1 to 40 letters"):
+        delta_sim.run(short, {"my run": _Hold()})
+    with pytest.raises(TypeError, match=r"controller 'x' \(object\) is not a delta_sim Controller"):
+        delta_sim.run(short, {"x": object()})  # type: ignore[dict-item]
+    with pytest.raises(ValueError, match="no run left"):
+        delta_sim.run(short, scenario_controllers=False)
+
+
+def test_user_controller_replaces_scenario_runs_and_one_object_runs_twice(short) -> None:
+    """scenario_controllers=False: only the user's runs; the same object under two names
+    gets its own copy per run (equal results, both recorded in the resolved scenario)."""
+    hold = _Hold()
+    results = delta_sim.run(short, {"a": hold, "b": hold}, scenario_controllers=False)
+    assert [r.controller for r in results.results] == ["a", "b"]
+    np.testing.assert_array_equal(results["a"].q, results["b"].q)
+    resolved = results.resolved()
+    assert [(c["name"], c["kind"]) for c in resolved["controllers"]] == [
+        ("a", "hold_still"),
+        ("b", "hold_still"),
+    ]
+    # zero torque: the robot falls under gravity, the applied torque recorded is zero
+    assert not results["a"].tau.any()
+
+
+def test_user_torque_is_recorded_as_the_actuators_apply_it(short) -> None:
+    """A user controller need not saturate: the plant does, and the recording says what the
+    actuators gave (the torque limit), the command beside it."""
+
+    class Shove(_Hold):
+        kind = "shove"
+
+        def __call__(self, q, qdot, ref, dt):  # type: ignore[no-untyped-def]
+            return delta_sim.ControlOutput(tau=np.array([50.0, -50.0, 0.0]))
+
+    run = delta_sim.run(short, {"shove": Shove()}, scenario_controllers=False)["shove"]
+    limit = short.plant.torque_limit
+    np.testing.assert_array_equal(run.tau[0], [limit, -limit, 0.0])
+    np.testing.assert_array_equal(run.tau_command[0], [50.0, -50.0, 0.0])
+
+
+DOCTESTED = (
+    "delta_sim",
+    "delta_sim.runner",
+    "delta_sim.scenario",
+    "delta_sim.metrics",
+    "delta_sim.control",
+    "delta_sim.recording.reader",
+)
+
+
+@pytest.mark.parametrize("name", DOCTESTED)
+def test_docstring_examples_run(name, monkeypatch) -> None:
+    monkeypatch.chdir(ROOT)  # the examples name scenario files relative to the repository
+    module = importlib.import_module(name)
+    flags = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
+    result = doctest.testmod(module, optionflags=flags, report=True)
+    assert result.attempted > 0 and result.failed == 0, result
+
+
+def test_entry_points_have_examples() -> None:
+    from delta_sim import control, metrics, runner, scenario
+    from delta_sim.recording import reader
+
+    for f in (
+        runner.run,
+        runner.write_results,
+        scenario.load_scenario,
+        reader.read_recording,
+        metrics.metrics_of,
+        control.Controller,
+    ):
+        assert "Examples\n    --------\n    >>>" in (f.__doc__ or ""), f.__qualname__
