@@ -179,7 +179,7 @@ def make_blueprint(
     last instant) for titles.
     """
     scenario = scenario or {}
-    styles = run_styles(list(controllers), scenario)  # type: ignore[arg-type]
+    styles = run_styles(list(controllers), scenario)
     plans = list(data.plans) if data is not None else _default_plans(controllers)
     series = data.series if data is not None else {}
     status = status or {}
