@@ -256,7 +256,9 @@ def fig8(contents: RecordingContents) -> Figure:
         grid[2 * (k // ncols), k % ncols].set_visible(False)
         grid[2 * (k // ncols) + 1, k % ncols].set_visible(False)
     handles = _mark_disturbance(grid.ravel(), disturbance_onset(contents))
-    fig.suptitle("Fig. 8: trajectory tracking of the computed-torque controllers")
+    builtin = all(styles[n].kind for n in names)  # a user's controller is not computed torque
+    of = " of the computed-torque controllers" if builtin else ""
+    fig.suptitle(f"Fig. 8: trajectory tracking{of}")
     _legend_below(fig, [*_joint_handles("desired $q_d$"), *handles])
     return fig
 

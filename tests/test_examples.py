@@ -142,7 +142,9 @@ def test_user_run_goes_through_write_inspect_and_plot(results, tmp_path, capsys)
     mine = styles["pd_gravity"]
     assert mine.kind == "" and mine.label == "pd_gravity"
     assert mine.rgb not in style.KIND_RGB.values()
-    lines = [line for ax in figures.fig8(contents).axes for line in ax.lines]
+    fig8 = figures.fig8(contents)
+    assert fig8.get_suptitle() == "Fig. 8: trajectory tracking"  # not all computed torque
+    lines = [line for ax in fig8.axes for line in ax.lines]
     assert len([x for x in lines if str(x.get_gid()).startswith("pd_gravity:e:")]) == 3
     (path,) = [
         x for ax in figures.path3d(contents).axes for x in ax.lines
