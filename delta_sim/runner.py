@@ -117,7 +117,7 @@ class ScenarioResults:
     recording's 3D geometry). Nothing is written until write_results.
 
     controllers and scenario_controllers are what run() was given: they say which runs these
-    are (resolved()).
+    are (resolved()); source is the scenario file, when run() was given one.
     """
 
     scenario: Scenario
@@ -126,6 +126,7 @@ class ScenarioResults:
     model: mujoco.MjModel
     controllers: Mapping[str, Controller] = field(default_factory=dict)
     scenario_controllers: bool = True
+    source: str = "<scenario>"
 
     @property
     def complete(self) -> bool:
@@ -199,7 +200,9 @@ def run(
     >>> results.complete
     True
     """
+    source = "<scenario>"
     if not isinstance(scenario, Scenario):
+        source = str(scenario)
         scenario = load_scenario(scenario)
     user = dict(controllers or {})
     jobs = scenario.jobs(user, scenario_controllers)
@@ -222,11 +225,11 @@ def run(
         results = simulate_batch(jobs, nthread=nthread, progress=advance)
     metrics = [metrics_of(r) for r in results]
     model = Plant(scenario.plant_spec()).model
-    return ScenarioResults(scenario, results, metrics, model, user, scenario_controllers)
+    return ScenarioResults(scenario, results, metrics, model, user, scenario_controllers, source)
 
 
 def write_results(
-    results: ScenarioResults, out_dir: str | Path, source: str = "<scenario>"
+    results: ScenarioResults, out_dir: str | Path, source: str | None = None
 ) -> tuple[Path, Path]:
     """Write the recording and the metrics file of computed results.
 
@@ -239,8 +242,9 @@ def write_results(
         signals, the scenario and the metrics; read it back with read_recording) and
         ``<scenario name>.metrics.json`` (the scenario as run, package versions, per run
         the RunMetrics). Each is written beside its final name and renamed into place.
-    source : str
-        Where the scenario came from (its file), recorded in the metrics file.
+    source : str, optional
+        Where the scenario came from, recorded in the metrics file (default: the file
+        run() loaded, else "<scenario>").
 
     Returns
     -------
@@ -268,6 +272,7 @@ def write_results(
     out_dir = Path(out_dir)
     _writable_dir(out_dir)
     scenario = results.scenario
+    source = results.source if source is None else source
     document = metrics_document(results.resolved(), source, results.metrics)
     rrd_path = out_dir / f"{scenario.name}.rrd"
     metrics_path = out_dir / f"{scenario.name}.metrics.json"

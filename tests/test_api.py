@@ -8,6 +8,7 @@ from __future__ import annotations
 import ast
 import doctest
 import importlib
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -156,3 +157,22 @@ def test_entry_points_have_examples() -> None:
         control.Controller,
     ):
         assert "Examples\n    --------\n    >>>" in (f.__doc__ or ""), f.__qualname__
+
+
+def test_run_of_a_file_remembers_it_for_the_metrics_file(tmp_path) -> None:
+    text = (
+        (ROOT / "scenarios" / "nominal.yaml").read_text().replace("duration: 4.0", "duration: 0.02")
+    )
+    path = tmp_path / "short.yaml"
+    path.write_text(text)
+    results = delta_sim.run(path, {"hold": _Hold()})
+    _, metrics_file = delta_sim.write_results(results, tmp_path / "out")
+    document = json.loads(metrics_file.read_text())
+    assert document["scenario_file"] == str(path) and document["scenario"]["duration"] == 0.02
+    assert [r["controller"] for r in document["runs"]] == [
+        "pd",
+        "pid",
+        "fuzzy_pd",
+        "fuzzy_pid",
+        "hold",
+    ]
