@@ -411,7 +411,7 @@ class Scenario(_Strict):
         delta_sim.control.Controller) on the same plant, reference and conditions, every
         disturbance of the scenario included. ValueError for a bad or repeated run name,
         TypeError for an object that is not a Controller."""
-        user = check_user_controllers(self, controllers or {}, scenario_controllers)
+        user = _checked_user_controllers(self, controllers or {}, scenario_controllers)
         plant, reference = self.plant_spec(), self.reference()
         specs = self.controllers if scenario_controllers else []
         return [
@@ -451,7 +451,7 @@ class Scenario(_Strict):
         return data
 
 
-def check_user_controllers(
+def _checked_user_controllers(
     scenario: Scenario, controllers: Mapping[str, Controller], scenario_controllers: bool
 ) -> dict[str, Controller]:
     """The user's controllers, checked: names valid and not taken by a scenario entry that
