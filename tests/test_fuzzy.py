@@ -294,13 +294,14 @@ def test_systems_and_engines_are_immutable_values(engine: FuzzyEngine) -> None:
 
 
 def test_runtime_imports_none_of_the_test_only_packages() -> None:
-    # pyproject.toml lists scikit-fuzzy, scipy, networkx and packaging in the test extra only;
-    # the runtime works without them. numba imports scipy when it happens to be installed, so
-    # the check hides the four packages (an import of any of them fails) and runs the runtime:
-    # every module imports, the engine evaluates and a short closed-loop run completes.
+    # pyproject.toml lists scikit-fuzzy and networkx (the oracle's) in the test extra only; the
+    # runtime works without them. Rather than scanning sys.modules (numba imports whatever
+    # optional packages happen to be installed), the check hides both (an import of either
+    # fails) and runs the runtime: every module imports, the engine evaluates and a short
+    # closed-loop run completes.
     code = (
         "import sys, importlib.abc\n"
-        "HIDDEN = {'skfuzzy', 'scipy', 'networkx', 'packaging'}\n"
+        "HIDDEN = {'skfuzzy', 'networkx'}\n"
         "class Hide(importlib.abc.MetaPathFinder):\n"
         "    def find_spec(self, name, path=None, target=None):\n"
         "        if name.split('.')[0] in HIDDEN:\n"
