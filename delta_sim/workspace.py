@@ -18,9 +18,12 @@ Definitions (every number in workspace.json follows them):
   kinematics.singularity at least `margin` (the measure check_reference uses), actuated angles
   inside the optional joint limits, and connected to the home pose on the grid.
 - largest box / cylinder: centred on the z axis; "inside" means that every grid point of the
-  closed box (or of the closed upright cylinder) is usable. The grid is symmetric about the
-  z axis, so the box's faces are grid planes; between grid points a measure can dip below the
-  margin by as much as it varies over one grid step (a finer grid tightens that).
+  closed box (or of the closed upright cylinder) is usable and that the region reaches no
+  farther from the axis than the grid's nearest outermost points (plus _EDGE_ROUNDING). Its
+  faces (rim) pass through grid points: the half-widths are grid |x| and |y| values, the
+  radius a grid sqrt(x^2 + y^2); on the symmetric grids of grid_for the box's faces are grid
+  planes. Between grid points a measure can dip below the margin by as much as it varies over
+  one grid step (a finer grid tightens that).
 - condition number kappa = sigma_max(J) / sigma_min(J) of J = B^-1 A (Eq. 14, every entry in
   rad/m, so kappa is unit-free); global conditioning index GCI = mean of 1/kappa over the usable
   volume (Gosselin and Angeles, 1991).
@@ -88,6 +91,9 @@ SYMMETRIC_PHI = (0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0)
 Mask = NDArray[np.bool_]
 """A boolean numpy array over points or grid points."""
 _BISECTIONS = 30
+_EDGE_ROUNDING = 1e-12
+"""How far (m) a box or cylinder may reach past the grid's outermost points: an absolute
+rounding allowance, the same on every grid (a relative one scales with the grid's size)."""
 
 
 @dataclass(frozen=True)
@@ -417,11 +423,21 @@ class CylinderRegion:
         return (rho2 <= self.radius**2) & (p[..., 2] >= self.z_low) & (p[..., 2] <= self.z_high)
 
 
-def _largest_below(candidates: Array, limits: Array) -> Array:
-    """For each limit, the largest candidate strictly below it (-1 where none)."""
-    values = np.unique(candidates)
+def _largest_below(candidates: Array, room: float, limits: Array) -> Array:
+    """For each limit, the largest candidate that is at most room and strictly below the
+    limit (-1 where none)."""
+    values = np.unique(candidates[candidates <= room])
+    if not values.size:
+        return np.full(np.shape(limits), -1.0)
     index = np.searchsorted(values, limits, side="left") - 1
     return np.where(index >= 0, values[np.clip(index, 0, None)], -1.0)
+
+
+def _room(*ends: float) -> float:
+    """How far (m) a region centred on the z axis may reach: the nearest of the grid's
+    outermost coordinates (signed: lows negated), plus _EDGE_ROUNDING. Negative when the grid
+    does not straddle the axis."""
+    return min(ends) + _EDGE_ROUNDING
 
 
 def _slabs(grid: Grid, mask: Mask) -> Iterator[tuple[int, int, Mask]]:
@@ -441,19 +457,20 @@ def largest_box(grid: Grid, mask: Mask) -> BoxRegion | None:
     For a slab of layers z_low..z_high, a row y is blocked beyond the smallest |x| of its bad
     points; the box of half-width wy is then limited to the grid |x| below the smallest blocking
     value over the rows |y| <= wy. Every slab and every wy is tried. The box stays inside the
-    grid (a point outside it is not known to be in mask).
+    grid (a point outside it is not known to be in mask); the grid need not be symmetric about
+    the axis. None if no box fits.
     """
     ax, ay = np.abs(grid.x), np.abs(grid.y)
-    x_room = min(-grid.x[0], grid.x[-1]) * (1 + 1e-12)
-    y_values = np.unique(ay[ay <= min(-grid.y[0], grid.y[-1]) * (1 + 1e-12)])
+    x_room = _room(-grid.x[0], grid.x[-1])
+    y_values = np.unique(ay[ay <= _room(-grid.y[0], grid.y[-1])])
+    if not y_values.size:
+        return None
     order = np.argsort(ay, kind="stable")
     last_row = np.searchsorted(ay[order], y_values, side="right") - 1
     best: tuple[float, BoxRegion] | None = None
     for k0, k1, ok in _slabs(grid, mask):
         bad_x = np.where(~ok, ax[:, None], np.inf).min(axis=0)
-        limit = np.minimum(np.minimum.accumulate(bad_x[order])[last_row], x_room)
-        wx = _largest_below(ax, limit)
-        wx = np.where(wx <= x_room, wx, -1.0)
+        wx = _largest_below(ax, x_room, np.minimum.accumulate(bad_x[order])[last_row])
         height = grid.z[k1] - grid.z[k0]
         vol = np.where(wx >= 0, 4.0 * wx * y_values * height, -1.0)
         j = int(np.argmax(vol))
@@ -465,13 +482,15 @@ def largest_box(grid: Grid, mask: Mask) -> BoxRegion | None:
 
 def largest_cylinder(grid: Grid, mask: Mask) -> CylinderRegion | None:
     """The largest-volume upright cylinder on the z axis whose grid points are all in mask
-    (and which stays inside the grid)."""
-    rho = np.hypot(grid.x[:, None], grid.y[None, :])
-    room = min(-grid.x[0], grid.x[-1], -grid.y[0], grid.y[-1]) * (1 + 1e-12)
+    (and which stays inside the grid; the grid need not be symmetric about the axis). Its
+    radius is the largest grid sqrt(x^2 + y^2) within the grid's room and below every bad
+    point's; None if none fits."""
+    rho = np.hypot(grid.x[:, None], grid.y[None, :]).ravel()
+    room = _room(-grid.x[0], grid.x[-1], -grid.y[0], grid.y[-1])
     best: tuple[float, CylinderRegion] | None = None
     for k0, k1, ok in _slabs(grid, mask):
-        limit = min(float(np.where(~ok, rho, np.inf).min()), room)
-        radius = float(_largest_below(rho.ravel(), np.array([limit]))[0])
+        limit = np.array([np.where(~ok.ravel(), rho, np.inf).min()])
+        radius = float(_largest_below(rho, room, limit)[0])
         if radius < 0:
             continue
         cyl = CylinderRegion(radius, float(grid.z[k0]), float(grid.z[k1]))

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun as rr
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -174,16 +174,24 @@ def _brute_cylinder(grid: Grid, mask: np.ndarray) -> float:
     return best
 
 
+def _offset_grid(offset: float) -> Grid:
+    """6 x 7 x 4 points over a box whose x low and y high move by `offset` (m) off the axis."""
+    return Grid.over((-0.3 + offset, -0.35, -0.4), (0.3, 0.35 + offset, -0.1), (6, 7, 4))
+
+
 @settings(max_examples=25, deadline=None)
 @given(
     mask=arrays(bool, (6, 7, 4), elements=st.booleans()),
     offset=st.floats(-0.3, 0.3),
     fill=st.floats(0.5, 0.95),
 )
+# Found by hypothesis: the centre row 5e-7 m off the axis puts the outermost point of that row
+# 5e-13 m past the grid's x edge (the cylinder's rim), and a 6e-13 m shift puts the far x
+# layer past the near one's (the box's face); both used to count or not by a relative 1e-12.
+@example(mask=np.ones((6, 7, 4), bool), offset=1e-5, fill=0.5)
+@example(mask=np.ones((6, 7, 4), bool), offset=6e-12, fill=0.5)
 def test_box_and_cylinder_are_the_largest_by_brute_force(mask, offset, fill) -> None:
-    grid = Grid.over(
-        (-0.3 + 0.1 * offset, -0.35, -0.4), (0.3, 0.35 + 0.1 * offset, -0.1), (6, 7, 4)
-    )
+    grid = _offset_grid(0.1 * offset)
     rng = np.random.default_rng(int(fill * 1000))
     mask = mask | (rng.random(mask.shape) < fill)
     box, cyl = largest_box(grid, mask), largest_cylinder(grid, mask)
@@ -195,6 +203,33 @@ def test_box_and_cylinder_are_the_largest_by_brute_force(mask, offset, fill) -> 
     for region in (box, cyl):
         if region is not None:
             assert np.all(mask[region.contains(pts)])
+
+
+def test_full_grid_box_and_cylinder_reach_its_edge_when_it_is_off_the_axis() -> None:
+    # The whole grid is in the mask, so the box's faces are the grid's nearest edge points and
+    # the cylinder's rim is a grid point within 1e-12 m of its nearest edge (the outermost
+    # point of the row nearest the axis is one: |x| + y^2 / 2|x| with y <= 5e-7 m), whatever
+    # the offset's size.
+    for offset in (0.0, 6e-13, 1e-6, -1e-6):
+        grid = _offset_grid(offset)
+        full = np.ones(grid.shape, bool)
+        box, cyl = largest_box(grid, full), largest_cylinder(grid, full)
+        assert box is not None and cyl is not None
+        height = grid.z[-1] - grid.z[0]
+        assert box.half_x == pytest.approx(0.25, abs=2e-6)
+        assert box.half_y == pytest.approx(0.3, abs=2e-6)
+        assert (box.z_low, box.z_high) == (grid.z[0], grid.z[-1])
+        edge = min(-grid.x[0], grid.x[-1])
+        assert abs(cyl.radius - edge) <= 1e-12
+        assert np.any(np.hypot(grid.x[:, None], grid.y[None, :]) == cyl.radius)
+        assert cyl.volume == pytest.approx(math.pi * 0.25**2 * height, rel=1e-5)
+
+
+def test_no_box_or_cylinder_on_a_grid_that_misses_the_axis() -> None:
+    grid = Grid.over((-0.3, 0.1, -0.4), (0.3, 0.5, -0.1), (6, 6, 3))
+    full = np.ones(grid.shape, bool)
+    assert largest_box(grid, full) is None
+    assert largest_cylinder(grid, full) is None
 
 
 def test_box_and_cylinder_of_the_robot_contain_only_usable_points(small) -> None:
