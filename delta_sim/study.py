@@ -573,9 +573,9 @@ def _check(study: Study) -> None:
 
         for group in groups(study):  # all at their lower, then upper bounds (they may be coupled)
             for end in ("low", "high"):
-                values = {p: getattr(tune.parameters[p], end) for p in group.parameters}
+                at_bounds = {p: getattr(tune.parameters[p], end) for p in group.parameters}
                 where = f"tune.parameters at their {end} bounds (tuning {group.name})"
-                _check_values(study, where, values, group.controllers)
+                _check_values(study, where, at_bounds, group.controllers)
         for c in tune.conditions:
             _check_values(study, f"tune.conditions[{c.name}]", c.set)
         if tune.conditions_random is not None:
