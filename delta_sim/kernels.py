@@ -339,8 +339,10 @@ def _computed_torque(
     rows: Array, q: Array, qdot: Array, q_d: Array, qdot_d: Array, qddot_d: Array,
     hold: Array, dt: float, consts: Array, base: Array, low: Array, span: Array,
     e_scale: Array, edot_scale: Array, fuzzy: Array, integral: Array, anti_windup: Array,
-    limit: Array, int_e: Array, saturated: Array, tables: tuple, output_limit: float,
-    tau: Array, command: Array, gains: Array, u_out: Array, ok: Array,
+    limit: Array, int_e: Array, saturated: Array, grid: Array, mf: Array, slope: Array,
+    rule_e: Array, rule_d: Array, rule_k: Array, sel: Array, grid_mf: Array, levels: Array,
+    positions: Array, lo: Array, hi: Array, offsets: Array, weights: Array,
+    output_limit: float, tau: Array, command: Array, gains: Array, u_out: Array, ok: Array,
 ) -> None:  # fmt: skip
     R = rows.shape[0]
     e = q_d - q
@@ -358,7 +360,10 @@ def _computed_torque(
                     n_f += 1
     u_f = np.empty(n_f)
     if n_f:
-        _fuzzy(e_n[:n_f], d_n[:n_f], *tables, u_f)
+        _fuzzy(
+            e_n[:n_f], d_n[:n_f], grid, mf, slope, rule_e, rule_d, rule_k, sel, grid_mf,
+            levels, positions, lo, hi, offsets, weights, u_f,
+        )  # fmt: skip
     at = 0
     for r in range(R):
         i = rows[r]
@@ -409,7 +414,7 @@ def computed_torque(
     tau, command = np.empty((R, 3)), np.empty((R, 3))
     gains, u, ok = np.empty((R, 3, 3)), np.empty((R, 3)), np.zeros(R, dtype=np.bool_)
     _computed_torque(
-        rows, q, qdot, q_d, qdot_d, qddot_d, hold, dt, *state, tables, output_limit,
+        rows, q, qdot, q_d, qdot_d, qddot_d, hold, dt, *state, *tables, output_limit,
         tau, command, gains, u, ok,
     )  # fmt: skip
     return tau, command, gains, u, ok
@@ -483,8 +488,13 @@ def _pre_step(
     rows: Array, pos: Array, k: int, c: int, qpos: Array, qvel: Array, qadr: Array,
     dadr: Array, padr: int, noisy: Array, q_bias: Array, qdot_bias: Array, q_std: Array,
     qdot_std: Array, noise: Array, ref_id: Array, ref_q: Array, ref_qdot: Array,
-    ref_qddot: Array, hold_id: Array, hold_stack: Array, dt: float, state: tuple,
-    tables: tuple, output_limit: float, alive: Array, plant_limit: Array, ctrl: Array,
+    ref_qddot: Array, hold_id: Array, hold_stack: Array, dt: float, consts: Array,
+    base: Array, low: Array, span: Array, e_scale: Array, edot_scale: Array, fuzzy: Array,
+    integral: Array, anti_windup: Array, limit: Array, int_e: Array, saturated: Array,
+    grid: Array, mf: Array, slope: Array, rule_e: Array, rule_d: Array, rule_k: Array,
+    sel: Array, grid_mf: Array, levels: Array, positions: Array, lo: Array, hi: Array,
+    offsets: Array, weights: Array, output_limit: float, alive: Array, plant_limit: Array,
+    ctrl: Array,
     closure: Array, q_buf: Array, qdot_buf: Array, tau_buf: Array, cmd_buf: Array,
     p_buf: Array, closure_buf: Array, gain_slot: Array, gain_buf: Array, ok: Array,
 ) -> None:  # fmt: skip
@@ -513,11 +523,10 @@ def _pre_step(
                 hold[r, j] = hold_stack[h, k, j]
     tau, command = np.empty((R, 3)), np.empty((R, 3))
     gains, u_out = np.empty((R, 3, 3)), np.empty((R, 3))
-    (consts, base, low, span, e_scale, edot_scale, fuzzy, integral, anti_windup, limit,
-     int_e, saturated) = state  # fmt: skip
     _computed_torque(
         pos, q_m, qdot_m, q_d, qdot_d, qddot_d, hold, dt, consts, base, low, span, e_scale,
-        edot_scale, fuzzy, integral, anti_windup, limit, int_e, saturated, tables,
+        edot_scale, fuzzy, integral, anti_windup, limit, int_e, saturated, grid, mf, slope,
+        rule_e, rule_d, rule_k, sel, grid_mf, levels, positions, lo, hi, offsets, weights,
         output_limit, tau, command, gains, u_out, ok,
     )  # fmt: skip
     for r in range(R):

@@ -125,9 +125,10 @@ class RunResult:
     reference; tau: applied torque, tau_command: unsaturated (N.m); gains: (n, 3 joints,
     kp ki kd); disturbance: (n, 9) joint torque (N.m), platform force (N), platform torque
     (N.m); p, p_d: platform actual and desired (m); loop_closure (m). Poses: body positions
-    (m) and quaternions (w, x, y, z) at pose_t. signals: a user controller's own named
-    signals (ControlOutput.signals), (n, ...) each. Arrays that are the same for every step or
-    every run (t and the reference of runs that share them, constant gains, an absent
+    (m) and quaternions (w, x, y, z) at pose_t (float32: for display). signals: a user
+    controller's own named signals (ControlOutput.signals), (n, ...) each. Arrays that are
+    the same for every step or every run (t and the reference of runs that share them,
+    constant gains, an absent
     disturbance) may be shared read-only views; copy before writing into them.
     """
 
@@ -460,7 +461,8 @@ class _Group:
             [max(1, round(1.0 / (j.config.display_rate * self.period))) for j in jobs]
         )
         n_pose = (self.n - 1) // self.pose_every + 1
-        self.pose_buf = np.full((N, int(n_pose.max()), len(self.names), 7), np.nan)
+        # float32, as the recording stores them: poses are for display.
+        self.pose_buf = np.full((N, int(n_pose.max()), len(self.names), 7), np.nan, np.float32)
         self.signals: dict[int, dict[str, Array]] = {i: {} for i in self.user}
 
         # Faults, noise and disturbances per run.
@@ -619,7 +621,7 @@ class _Group:
             rows, self.ct_pos[rows], k, c, self.qpos, self.qvel, self.qadr, self.dadr,
             self.padr, self.noisy, self.q_bias, self.qdot_bias, self.q_std, self.qdot_std,
             noise, self.ref_id, *self.ref_stack, self.hold_id, self.hold_stack, self.period,
-            state, tables, output_limit, self.alive, self.plant_limit, self.ctrl, closure,
+            *state, *tables, output_limit, self.alive, self.plant_limit, self.ctrl, closure,
             self.q_buf, self.qdot_buf, self.tau_buf, self.cmd_buf, self.p_buf,
             self.closure_buf, self.gain_slot, self.gain_buf, ok,
         )  # fmt: skip
