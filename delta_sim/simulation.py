@@ -241,8 +241,9 @@ def simulate_batch(
     Jobs whose plants have the same MuJoCo layout, integrator, timestep and control period are
     stepped together as one mujoco.batch.Batch (a model per distinct PlantSpec); the groups run
     one after another. progress, if given, is called with the total number of control steps
-    done so far. nthread: threads for the physics (None: the machine's cores); results are the
-    same for any thread count.
+    done so far. nthread: threads for the physics (None: the machine's cores, but one thread
+    for every _RUNS_PER_THREAD runs of a group, since a thread pool's hand-off costs more than
+    it saves on a few runs); results are the same for any thread count.
     """
     plants: dict[PlantSpec, Plant] = {}
     for job in jobs:
@@ -267,9 +268,13 @@ def _simulate(
         key = (layout, int(m.opt.integrator), dt, n_sub, job.config.control_period)
         groups.setdefault(key, []).append(i)
     results: list[RunResult | None] = [None] * len(jobs)
-    threads = (os.cpu_count() or 1) if nthread is None else max(1, int(nthread))
+    cores = os.cpu_count() or 1
     done = 0
     for members in groups.values():
+        if nthread is None:
+            threads = max(1, min(cores, len(members) // _RUNS_PER_THREAD))
+        else:
+            threads = max(1, int(nthread))
         group = _Group([jobs[i] for i in members], [plants[i] for i in members], threads)
 
         def report(k: int, base: int = done) -> None:
@@ -288,6 +293,10 @@ def _simulate(
 
 _CHUNK = 256
 """Control steps of noise and disturbance timeline drawn/evaluated at a time (bounded memory)."""
+
+_RUNS_PER_THREAD = 32
+"""Runs per physics thread by default: measured on this plant, a 2-thread batch of 4 runs
+stepped at half the speed of a 1-thread one, of 64 runs 1.25x faster, of 256 1.25x."""
 
 
 def _hashable(x: Any) -> Hashable:
