@@ -31,7 +31,7 @@ from typing import Literal, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from delta_sim import dynamics, kernels, kinematics
+from delta_sim import dynamics, kernels
 from delta_sim._types import Array
 from delta_sim.fastmodel import FastModel, evaluate_many
 from delta_sim.fuzzy import FuzzyEngine, FuzzySystem
@@ -467,7 +467,3 @@ class ComputedTorqueBatch:
             command[r], tau[r] = c, np.clip(c, -limit, limit)
             self.saturated[rows[r]] = np.sign(c) * (np.abs(c) > limit)
         return BatchStep(tau, command, gains, q_d - q, qdot_d - qdot, failures)
-
-
-ModelFailure = (kinematics.UnreachableError, np.linalg.LinAlgError)
-"""What the controller's model raises at a state it cannot assemble."""

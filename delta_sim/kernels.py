@@ -557,18 +557,3 @@ def pre_step(*args: Any) -> None:
     step's signals into the buffers. ok (last argument) is False for rows whose model state is
     degenerate: nothing of them is written, the caller finishes them. See simulation._Group."""
     _pre_step(*args)
-
-
-@_jit
-def _post_step(
-    rows: Array, k: int, qacc: Array, dadr: Array, qddot_buf: Array,
-) -> None:  # fmt: skip
-    for r in range(rows.shape[0]):
-        i = rows[r]
-        for j in range(3):
-            qddot_buf[i, k, j] = qacc[i, dadr[j]]
-
-
-def record_qddot(rows: Array, k: int, qacc: Array, dadr: Array, qddot_buf: Array) -> None:
-    """qddot_buf[rows, k] = qacc[rows][:, dadr] in one compiled call."""
-    _post_step(rows, k, qacc, dadr, qddot_buf)
