@@ -224,3 +224,47 @@ def test_wrong_model_degrades_tracking(plant, params) -> None:
     heavy = pd(params.with_payload(0.3))
     wrong = simulate(plant, heavy, trajectory.paper_eq37(), RunConfig(duration=2.0))
     assert np.max(np.abs(wrong.q_d - wrong.q)) > 10 * np.max(np.abs(exact.q_d - exact.q))
+
+
+class GravityHold:
+    """A Controller returning a bare torque: the model's gravity plus a stiff PD, one run."""
+
+    kind = "gravity_hold"
+
+    def __init__(self, params, fail_after: float | None = None) -> None:
+        self.params, self.fail_after, self.t = params, fail_after, 0.0
+
+    def reset(self) -> None:
+        self.t = 0.0
+
+    def __call__(self, q, qdot, ref: JointMotion, dt: float):
+        self.t += dt
+        if self.fail_after is not None and self.t > self.fail_after:
+            raise RuntimeError("sensor cable cut")
+        e, edot = ref.q - q, ref.qdot - qdot
+        m = dynamics.dynamics_terms(q, qdot, self.params)
+        return m.M @ (100.0 * e + 20.0 * edot) + m.G
+
+
+def test_a_user_controller_through_the_protocol_holds_and_its_failure_stops_only_its_run(
+    params,
+) -> None:
+    from delta_sim.control import Controller
+    from delta_sim.simulation import RunJob, simulate_batch
+
+    good, bad = GravityHold(params), GravityHold(params, fail_after=0.2005)
+    assert isinstance(good, Controller) and isinstance(pd(params), Controller)
+    config = RunConfig(duration=0.5, initial=InitialCondition(kind="rest", offset=(0, 0, 0.01)))
+    ideal = PlantSpec(fidelity="ideal")
+    jobs = [RunJob(ideal, c, HOLD, config, name) for c, name in ((good, "a"), (bad, "b"))]
+    a, b = simulate_batch(jobs)
+    # M (e'' + 20 e' + 100 e) = C qdot, small here: the 1 cm offset decays as Eq. 34 says.
+    e = a.q_d - a.q
+    expected = np.stack(
+        [second_order_response(100.0, 20.0, e[0, j], 0.0, a.t) for j in range(3)], 1
+    )
+    assert a.complete and np.max(np.abs(e - expected)) < 0.05 * np.max(np.abs(e[0]))
+    assert np.all(np.isnan(a.gains))
+    # Its 201st call (t_k = 0.2 s) raises: steps 0..199 are kept.
+    assert b.status == "diverged" and "sensor cable cut" in b.message and b.n == 200
+    assert "t = 0.200 s" in b.message and b.t[-1] == pytest.approx(0.199)
