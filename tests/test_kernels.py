@@ -86,3 +86,21 @@ def test_the_closed_loop_with_kernels_equals_the_pure_numpy_loop(name, monkeypat
                 assert value == pytest.approx(mb[key], rel=1e-11, abs=1e-12), key
             elif isinstance(value, list):
                 np.testing.assert_allclose(value, mb[key], rtol=1e-11, atol=1e-12)
+
+
+def test_the_numba_cache_moves_to_the_user_cache_when_the_package_is_read_only(
+    monkeypatch, tmp_path
+) -> None:
+    import tempfile
+
+    def read_only(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(tempfile, "NamedTemporaryFile", read_only)
+    kernels._cache_dir()
+    assert kernels.os.environ["NUMBA_CACHE_DIR"] == str(tmp_path / "delta_sim" / "numba")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", "/somewhere/else")
+    kernels._cache_dir()  # a user's own setting wins
+    assert kernels.os.environ["NUMBA_CACHE_DIR"] == "/somewhere/else"
