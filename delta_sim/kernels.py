@@ -247,6 +247,13 @@ def _fuzzy(
     y_b = np.empty_like(p)
     mu = np.empty(n)
     eps = np.finfo(np.float64).eps
+    support = np.empty((n_terms, 2), dtype=np.intp)  # grid indices where each term is > 0
+    for k in range(n_terms):
+        support[k, 0], support[k, 1] = n, -1
+        for i in range(n):
+            if mf[k, i] > 0.0:
+                support[k, 0] = min(support[k, 0], i)
+                support[k, 1] = max(support[k, 1], i)
     for r in range(e.shape[0]):
         xe, xd = e[r], edot[r]
         if math.isnan(xe) or math.isnan(xd):
@@ -281,8 +288,15 @@ def _fuzzy(
                 p[j + 1] = p[j]
                 j -= 1
             p[j + 1] = v
-        # Aggregated membership on the grid and at the crossings.
-        for i in range(n):
+        # Aggregated membership on the grid and at the crossings. Outside the supports of
+        # the terms with a non-zero cut it is exactly 0, so only [i_lo, i_hi] is computed.
+        i_lo, i_hi = n, -1
+        for k in range(n_terms - 1):
+            if cut[k] != 0.0:
+                i_lo = min(i_lo, support[k, 0])
+                i_hi = max(i_hi, support[k, 1])
+        mu[:] = 0.0
+        for i in range(i_lo, i_hi + 1):
             best = min(cut[sel[0, i]], grid_mf[0, i])
             for t in range(1, width):
                 v = min(cut[sel[t, i]], grid_mf[t, i])
@@ -307,7 +321,7 @@ def _fuzzy(
                 y_a[m] = y_p[m - 1]
         area = 0.0
         moment = 0.0
-        for i in range(n):
+        for i in range(i_lo, i_hi + 1):
             area += mu[i] * weights[i, 0]
             moment += mu[i] * weights[i, 1]
         hat_area = 0.0
