@@ -247,6 +247,13 @@ def _fuzzy(
     y_b = np.empty_like(p)
     mu = np.empty(n)
     eps = np.finfo(np.float64).eps
+    support = np.empty((n_terms, 2), dtype=np.intp)  # grid indices where each term is > 0
+    for k in range(n_terms):
+        support[k, 0], support[k, 1] = n, -1
+        for i in range(n):
+            if mf[k, i] > 0.0:
+                support[k, 0] = min(support[k, 0], i)
+                support[k, 1] = max(support[k, 1], i)
     for r in range(e.shape[0]):
         xe, xd = e[r], edot[r]
         if math.isnan(xe) or math.isnan(xd):
@@ -281,8 +288,15 @@ def _fuzzy(
                 p[j + 1] = p[j]
                 j -= 1
             p[j + 1] = v
-        # Aggregated membership on the grid and at the crossings.
-        for i in range(n):
+        # Aggregated membership on the grid and at the crossings. Outside the supports of
+        # the terms with a non-zero cut it is exactly 0, so only [i_lo, i_hi] is computed.
+        i_lo, i_hi = n, -1
+        for k in range(n_terms - 1):
+            if cut[k] != 0.0:
+                i_lo = min(i_lo, support[k, 0])
+                i_hi = max(i_hi, support[k, 1])
+        mu[:] = 0.0
+        for i in range(i_lo, i_hi + 1):
             best = min(cut[sel[0, i]], grid_mf[0, i])
             for t in range(1, width):
                 v = min(cut[sel[t, i]], grid_mf[t, i])
@@ -307,7 +321,7 @@ def _fuzzy(
                 y_a[m] = y_p[m - 1]
         area = 0.0
         moment = 0.0
-        for i in range(n):
+        for i in range(i_lo, i_hi + 1):
             area += mu[i] * weights[i, 0]
             moment += mu[i] * weights[i, 1]
         hat_area = 0.0
@@ -339,8 +353,10 @@ def _computed_torque(
     rows: Array, q: Array, qdot: Array, q_d: Array, qdot_d: Array, qddot_d: Array,
     hold: Array, dt: float, consts: Array, base: Array, low: Array, span: Array,
     e_scale: Array, edot_scale: Array, fuzzy: Array, integral: Array, anti_windup: Array,
-    limit: Array, int_e: Array, saturated: Array, tables: tuple, output_limit: float,
-    tau: Array, command: Array, gains: Array, u_out: Array, ok: Array,
+    limit: Array, int_e: Array, saturated: Array, grid: Array, mf: Array, slope: Array,
+    rule_e: Array, rule_d: Array, rule_k: Array, sel: Array, grid_mf: Array, levels: Array,
+    positions: Array, lo: Array, hi: Array, offsets: Array, weights: Array,
+    output_limit: float, tau: Array, command: Array, gains: Array, u_out: Array, ok: Array,
 ) -> None:  # fmt: skip
     R = rows.shape[0]
     e = q_d - q
@@ -358,7 +374,10 @@ def _computed_torque(
                     n_f += 1
     u_f = np.empty(n_f)
     if n_f:
-        _fuzzy(e_n[:n_f], d_n[:n_f], *tables, u_f)
+        _fuzzy(
+            e_n[:n_f], d_n[:n_f], grid, mf, slope, rule_e, rule_d, rule_k, sel, grid_mf,
+            levels, positions, lo, hi, offsets, weights, u_f,
+        )  # fmt: skip
     at = 0
     for r in range(R):
         i = rows[r]
@@ -409,7 +428,7 @@ def computed_torque(
     tau, command = np.empty((R, 3)), np.empty((R, 3))
     gains, u, ok = np.empty((R, 3, 3)), np.empty((R, 3)), np.zeros(R, dtype=np.bool_)
     _computed_torque(
-        rows, q, qdot, q_d, qdot_d, qddot_d, hold, dt, *state, tables, output_limit,
+        rows, q, qdot, q_d, qdot_d, qddot_d, hold, dt, *state, *tables, output_limit,
         tau, command, gains, u, ok,
     )  # fmt: skip
     return tau, command, gains, u, ok
@@ -483,8 +502,13 @@ def _pre_step(
     rows: Array, pos: Array, k: int, c: int, qpos: Array, qvel: Array, qadr: Array,
     dadr: Array, padr: int, noisy: Array, q_bias: Array, qdot_bias: Array, q_std: Array,
     qdot_std: Array, noise: Array, ref_id: Array, ref_q: Array, ref_qdot: Array,
-    ref_qddot: Array, hold_id: Array, hold_stack: Array, dt: float, state: tuple,
-    tables: tuple, output_limit: float, alive: Array, plant_limit: Array, ctrl: Array,
+    ref_qddot: Array, hold_id: Array, hold_stack: Array, dt: float, consts: Array,
+    base: Array, low: Array, span: Array, e_scale: Array, edot_scale: Array, fuzzy: Array,
+    integral: Array, anti_windup: Array, limit: Array, int_e: Array, saturated: Array,
+    grid: Array, mf: Array, slope: Array, rule_e: Array, rule_d: Array, rule_k: Array,
+    sel: Array, grid_mf: Array, levels: Array, positions: Array, lo: Array, hi: Array,
+    offsets: Array, weights: Array, output_limit: float, alive: Array, plant_limit: Array,
+    ctrl: Array,
     closure: Array, q_buf: Array, qdot_buf: Array, tau_buf: Array, cmd_buf: Array,
     p_buf: Array, closure_buf: Array, gain_slot: Array, gain_buf: Array, ok: Array,
 ) -> None:  # fmt: skip
@@ -513,11 +537,10 @@ def _pre_step(
                 hold[r, j] = hold_stack[h, k, j]
     tau, command = np.empty((R, 3)), np.empty((R, 3))
     gains, u_out = np.empty((R, 3, 3)), np.empty((R, 3))
-    (consts, base, low, span, e_scale, edot_scale, fuzzy, integral, anti_windup, limit,
-     int_e, saturated) = state  # fmt: skip
     _computed_torque(
         pos, q_m, qdot_m, q_d, qdot_d, qddot_d, hold, dt, consts, base, low, span, e_scale,
-        edot_scale, fuzzy, integral, anti_windup, limit, int_e, saturated, tables,
+        edot_scale, fuzzy, integral, anti_windup, limit, int_e, saturated, grid, mf, slope,
+        rule_e, rule_d, rule_k, sel, grid_mf, levels, positions, lo, hi, offsets, weights,
         output_limit, tau, command, gains, u_out, ok,
     )  # fmt: skip
     for r in range(R):
@@ -548,18 +571,3 @@ def pre_step(*args: Any) -> None:
     step's signals into the buffers. ok (last argument) is False for rows whose model state is
     degenerate: nothing of them is written, the caller finishes them. See simulation._Group."""
     _pre_step(*args)
-
-
-@_jit
-def _post_step(
-    rows: Array, k: int, qacc: Array, dadr: Array, qddot_buf: Array,
-) -> None:  # fmt: skip
-    for r in range(rows.shape[0]):
-        i = rows[r]
-        for j in range(3):
-            qddot_buf[i, k, j] = qacc[i, dadr[j]]
-
-
-def record_qddot(rows: Array, k: int, qacc: Array, dadr: Array, qddot_buf: Array) -> None:
-    """qddot_buf[rows, k] = qacc[rows][:, dadr] in one compiled call."""
-    _post_step(rows, k, qacc, dadr, qddot_buf)

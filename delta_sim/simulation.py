@@ -127,9 +127,10 @@ class RunResult:
     reference; tau: applied torque, tau_command: unsaturated (N.m); gains: (n, 3 joints,
     kp ki kd); disturbance: (n, 9) joint torque (N.m), platform force (N), platform torque
     (N.m); p, p_d: platform actual and desired (m); loop_closure (m). Poses: body positions
-    (m) and quaternions (w, x, y, z) at pose_t. signals: a user controller's own named
-    signals (ControlOutput.signals), (n, ...) each. Arrays that are the same for every step or
-    every run (t and the reference of runs that share them, constant gains, an absent
+    (m) and quaternions (w, x, y, z) at pose_t (float32: for display). signals: a user
+    controller's own named signals (ControlOutput.signals), (n, ...) each. Arrays that are
+    the same for every step or every run (t and the reference of runs that share them,
+    constant gains, an absent
     disturbance) may be shared read-only views; copy before writing into them.
     """
 
@@ -242,8 +243,9 @@ def simulate_batch(
     Jobs whose plants have the same MuJoCo layout, integrator, timestep and control period are
     stepped together as one mujoco.batch.Batch (a model per distinct PlantSpec); the groups run
     one after another. progress, if given, is called with the total number of control steps
-    done so far. nthread: threads for the physics (None: the machine's cores); results are the
-    same for any thread count.
+    done so far. nthread: threads for the physics (None: the machine's cores, but one thread
+    for every _RUNS_PER_THREAD runs of a group, since a thread pool's hand-off costs more than
+    it saves on a few runs); results are the same for any thread count.
     """
     plants: dict[PlantSpec, Plant] = {}
     for job in jobs:
@@ -268,9 +270,13 @@ def _simulate(
         key = (layout, int(m.opt.integrator), dt, n_sub, job.config.control_period)
         groups.setdefault(key, []).append(i)
     results: list[RunResult | None] = [None] * len(jobs)
-    threads = (os.cpu_count() or 1) if nthread is None else max(1, int(nthread))
+    cores = os.cpu_count() or 1
     done = 0
     for members in groups.values():
+        if nthread is None:
+            threads = max(1, min(cores, len(members) // _RUNS_PER_THREAD))
+        else:
+            threads = max(1, int(nthread))
         group = _Group([jobs[i] for i in members], [plants[i] for i in members], threads)
 
         def report(k: int, base: int = done) -> None:
@@ -289,6 +295,10 @@ def _simulate(
 
 _CHUNK = 256
 """Control steps of noise and disturbance timeline drawn/evaluated at a time (bounded memory)."""
+
+_RUNS_PER_THREAD = 32
+"""Runs per physics thread by default: measured on this plant, a 2-thread batch of 4 runs
+stepped at half the speed of a 1-thread one, of 64 runs 1.25x faster, of 256 1.25x."""
 
 
 def _hashable(x: Any) -> Hashable:
@@ -462,7 +472,8 @@ class _Group:
             [max(1, round(1.0 / (j.config.display_rate * self.period))) for j in jobs]
         )
         n_pose = (self.n - 1) // self.pose_every + 1
-        self.pose_buf = np.full((N, int(n_pose.max()), len(self.names), 7), np.nan)
+        # float32, as the recording stores them: poses are for display.
+        self.pose_buf = np.full((N, int(n_pose.max()), len(self.names), 7), np.nan, np.float32)
         self.signals: dict[int, dict[str, Array]] = {i: {} for i in self.user}
 
         # Faults, noise and disturbances per run.
@@ -621,7 +632,7 @@ class _Group:
             rows, self.ct_pos[rows], k, c, self.qpos, self.qvel, self.qadr, self.dadr,
             self.padr, self.noisy, self.q_bias, self.qdot_bias, self.q_std, self.qdot_std,
             noise, self.ref_id, *self.ref_stack, self.hold_id, self.hold_stack, self.period,
-            state, tables, output_limit, self.alive, self.plant_limit, self.ctrl, closure,
+            *state, *tables, output_limit, self.alive, self.plant_limit, self.ctrl, closure,
             self.q_buf, self.qdot_buf, self.tau_buf, self.cmd_buf, self.p_buf,
             self.closure_buf, self.gain_slot, self.gain_buf, ok,
         )  # fmt: skip
