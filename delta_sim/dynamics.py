@@ -17,9 +17,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from delta_sim import kinematics
+from delta_sim._types import Array
 from delta_sim.kinematics import Branch
 from delta_sim.params import RobotParams
 from delta_sim.trajectory import Trajectory, joint_reference
@@ -34,8 +35,6 @@ __all__ = [
     "potential_energy",
     "trajectory_torques",
 ]
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -56,7 +55,7 @@ def _upper_link_inertia(params: RobotParams) -> float:
 
 def _inverse_jacobian(q: Array, p: Array, params: RobotParams) -> Array:
     a_mat, b_diag = kinematics.jacobian_factors(q, p, params.geometry)
-    return np.linalg.solve(a_mat, np.eye(3) * b_diag[..., None, :])
+    return np.asarray(np.linalg.solve(a_mat, np.eye(3) * b_diag[..., None, :]), dtype=float)
 
 
 def mass_matrix(q: ArrayLike, params: RobotParams) -> Array:

@@ -11,9 +11,10 @@ Two implementations live here:
 * :class:`FuzzyEngine` -- the per-step engine. The controller needs 9 evaluations (3 joints x 3
   gains) every 1 ms control step, so it evaluates any broadcastable array of inputs in a single
   vectorised pass (numpy only, no Python loop over elements).
-* :meth:`FuzzySystem.to_skfuzzy` / :class:`SkfuzzyOracle` -- the same system built with
-  scikit-fuzzy 0.5.0. ``ControlSystemSimulation.compute()`` costs tens of milliseconds, far too
-  slow for the control loop, so it serves as the test oracle.
+* the same system built with scikit-fuzzy 0.5.0 (``tests/skfuzzy_oracle.py``: ``to_skfuzzy``,
+  ``SkfuzzyOracle``). ``ControlSystemSimulation.compute()`` costs tens of milliseconds, far too
+  slow for the control loop, so it serves as the test oracle; the runtime never imports
+  scikit-fuzzy.
 
 The engine does not approximate skfuzzy's *continuous* idea of the system; it replicates what
 skfuzzy 0.5.0 actually computes on the discretised universe, step by step:
@@ -38,13 +39,12 @@ points, which keeps that discretisation error small.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-if TYPE_CHECKING:  # pragma: no cover - typing only, skfuzzy is imported lazily
-    import skfuzzy.control
+from delta_sim import kernels
 
 __all__ = [
     "PAPER_RULES",
@@ -52,8 +52,6 @@ __all__ = [
     "TERM_ABC",
     "FuzzyEngine",
     "FuzzySystem",
-    "SkfuzzyOracle",
-    "skfuzzy_evaluate",
 ]
 
 TERMS: tuple[str, ...] = ("NB", "NM", "NS", "ZO", "PS", "PM", "PB")
@@ -161,31 +159,6 @@ class FuzzySystem:
         x = self.universe
         return np.stack([_trimf(x, abc) for abc in TERM_ABC])
 
-    def to_skfuzzy(self) -> skfuzzy.control.ControlSystem:
-        """The same system built with scikit-fuzzy: the reference the engine is tested against.
-
-        Antecedents ``e`` and ``edot``, consequent ``u`` (centroid defuzzification), all on
-        ``np.linspace(-1, 1, n_points)`` with ``skfuzzy.trimf`` terms, and the 49 rules
-        ``IF e is TERMS[i] AND edot is TERMS[j] THEN u is rules[i][j]``. skfuzzy (and networkx)
-        are imported here, not at module import, so the control loop never needs them.
-        """
-        import skfuzzy
-        from skfuzzy import control
-
-        universe = self.universe
-        e = control.Antecedent(universe, "e")
-        edot = control.Antecedent(universe, "edot")
-        u = control.Consequent(universe, "u", defuzzify_method="centroid")
-        for var in (e, edot, u):
-            for name, abc in zip(TERMS, TERM_ABC, strict=True):
-                var[name] = skfuzzy.trimf(universe, list(abc))
-        rules = [
-            control.Rule(e[te] & edot[td], u[self.rules[i][j]], label=f"e_{te}__edot_{td}")
-            for i, te in enumerate(TERMS)
-            for j, td in enumerate(TERMS)
-        ]
-        return control.ControlSystem(rules)
-
 
 def _readonly(a: NDArray[Any]) -> NDArray[Any]:
     """A C-contiguous, read-only copy-or-view, so engine tables cannot be mutated."""
@@ -286,6 +259,8 @@ class FuzzyEngine:
     _grid_mf: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     _edges: tuple[NDArray[np.float64], ...] = field(init=False, repr=False, compare=False)
     _weights: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    kernel_tables: tuple[NDArray[Any], ...] = field(init=False, repr=False, compare=False)
+    """The same tables in the layout of the compiled kernel (delta_sim.kernels.fuzzy_evaluate)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.system, FuzzySystem):
@@ -333,10 +308,12 @@ class FuzzyEngine:
         width = max(1, int(nonzero.sum(axis=0).max()))
         select = np.zeros((_N_TERMS + 1, width, n))
         grid_mf = np.zeros((width, n))
+        term_at = np.full((width, n), _N_TERMS, dtype=np.intp)  # the zero term where none
         for i in range(n):
             for t, k in enumerate(np.flatnonzero(nonzero[:, i])):
                 select[k, t, i] = 1.0
                 grid_mf[t, i] = mf[k, i]
+                term_at[t, i] = k
         set_(self, "_grid_select", _readonly(select.reshape(_N_TERMS + 1, width * n)))
         set_(self, "_grid_mf", _readonly(grid_mf.reshape(width * n)))
 
@@ -347,6 +324,12 @@ class FuzzyEngine:
         set_(self, "_weights", _readonly(weights))
         area, moment = mf[_TERM_INDEX["PB"]] @ weights
         set_(self, "output_limit", float(moment / max(area, np.finfo(float).eps)))
+        rules = np.array([(i, j, k) for k, i, j in pairs], dtype=np.intp).reshape(-1, 3)
+        kernel = (
+            grid, mf8, slope8, rules[:, 0].copy(), rules[:, 1].copy(), rules[:, 2].copy(),
+            term_at, grid_mf, levels, positions, lo, hi, offsets, weights,
+        )  # fmt: skip
+        set_(self, "kernel_tables", tuple(map(_readonly, kernel)))
 
     def _interp(self, x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
         """All sampled memberships at x inside the universe, and the cell index of each x.
@@ -365,6 +348,21 @@ class FuzzyEngine:
 
     def evaluate(self, e: ArrayLike, edot: ArrayLike) -> NDArray[np.float64]:
         """Crisp normalised outputs for normalised inputs of any broadcastable shapes.
+
+        With compiled kernels (delta_sim.kernels) one compiled pass, equal to evaluate_numpy to
+        rounding (each evaluation then does not depend on the other inputs of the call);
+        otherwise evaluate_numpy.
+        """
+        if kernels.ENABLED:
+            e_arr, d_arr = np.broadcast_arrays(
+                np.asarray(e, dtype=np.float64), np.asarray(edot, dtype=np.float64)
+            )
+            out = kernels.fuzzy_evaluate(self.kernel_tables, e_arr.ravel(), d_arr.ravel())
+            return out.reshape(e_arr.shape)
+        return self.evaluate_numpy(e, edot)
+
+    def evaluate_numpy(self, e: ArrayLike, edot: ArrayLike) -> NDArray[np.float64]:
+        """Crisp normalised outputs for normalised inputs of any broadcastable shapes (numpy).
 
         Returns an array of the broadcast shape (0-d for scalar inputs), e.g. (3, 3) for
         3 joints x 3 gains, computed in one vectorised pass.
@@ -438,47 +436,3 @@ class FuzzyEngine:
         moment = sums[:, 1] + b.sum(axis=0) / 6.0
         out = moment / np.fmax(area, np.finfo(float).eps)
         return out.reshape(shape)
-
-
-class SkfuzzyOracle:
-    """scikit-fuzzy's own evaluation of a :class:`FuzzySystem`: the test oracle.
-
-    Builds the ``ControlSystem`` and one ``ControlSystemSimulation`` once and reuses them (the
-    build alone costs more than a compute). Each call costs tens of milliseconds, so this is
-    for tests and checks, never the control loop.
-    """
-
-    __slots__ = ("_simulation", "_system")
-
-    def __init__(self, system: FuzzySystem | None = None) -> None:
-        from skfuzzy import control
-
-        self._system = FuzzySystem() if system is None else system
-        self._simulation = control.ControlSystemSimulation(self._system.to_skfuzzy())
-
-    @property
-    def system(self) -> FuzzySystem:
-        """The system this oracle evaluates."""
-        return self._system
-
-    def __call__(self, e: float, edot: float) -> float:
-        """Crisp output for one (e, edot) pair, computed by ``ControlSystemSimulation``."""
-        sim = self._simulation
-        sim.input["e"] = float(e)
-        sim.input["edot"] = float(edot)
-        sim.compute()
-        try:
-            return float(sim.output["u"])
-        except KeyError:  # lenient skfuzzy drops an output whose aggregated membership is empty
-            raise ValueError(
-                f"skfuzzy returned no output for e={e!r}, edot={edot!r}: no rule fired"
-            ) from None
-
-
-def skfuzzy_evaluate(system: FuzzySystem, e: float, edot: float) -> float:
-    """One-off skfuzzy evaluation of ``system`` at (e, edot).
-
-    Builds a fresh :class:`SkfuzzyOracle` each call (no module-level cache); for many
-    evaluations create one ``SkfuzzyOracle(system)`` and call it repeatedly.
-    """
-    return SkfuzzyOracle(system)(e, edot)

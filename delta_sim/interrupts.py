@@ -10,6 +10,10 @@ initialisation or a rerun call is what turned interrupts into tracebacks). It re
 temporary files staged by delta_sim.atomic (earlier results are only ever replaced by a rename,
 which atomic.commit performs with these signals blocked), writes one line to stderr and ends
 the process with os._exit. Only the standard library is imported here.
+
+Code that handles an interrupt itself (a study keeps its finished rows and says how to resume)
+runs inside ``raising()``: there SIGINT and SIGTERM raise KeyboardInterrupt in the main thread,
+as Python's default SIGINT handler does, and the signal received is kept for the exit code.
 """
 
 from __future__ import annotations
@@ -17,9 +21,13 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
 from types import FrameType
 
-__all__ = ["EXIT_SIGINT", "EXIT_SIGTERM", "install"]
+__all__ = ["EXIT_SIGINT", "EXIT_SIGTERM", "Caught", "install", "raising"]
 
 EXIT_SIGINT = 128 + signal.SIGINT  # 130
 EXIT_SIGTERM = 128 + signal.SIGTERM  # 143
@@ -40,3 +48,38 @@ def install() -> None:
     """Make SIGINT and SIGTERM end the process cleanly (idempotent; main thread only)."""
     signal.signal(signal.SIGINT, _handler)
     signal.signal(signal.SIGTERM, _handler)
+
+
+@dataclass
+class Caught:
+    """The signal that interrupted a raising() block (None while none has)."""
+
+    signum: int | None = None
+
+    @property
+    def exit_code(self) -> int:
+        """128 + the signal number: 130 for SIGINT (also when none was caught), 143 for SIGTERM."""
+        return 128 + (signal.SIGINT if self.signum is None else self.signum)
+
+
+@contextmanager
+def raising() -> Iterator[Caught]:
+    """Within the block, SIGINT and SIGTERM raise KeyboardInterrupt (main thread only; from
+    another thread the handlers are left as they are); the earlier handlers are back after it."""
+    caught = Caught()
+    if threading.current_thread() is not threading.main_thread():
+        yield caught
+        return
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        caught.signum = signum
+        raise KeyboardInterrupt
+
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    for s in old:
+        signal.signal(s, handler)
+    try:
+        yield caught
+    finally:
+        for s, previous in old.items():
+            signal.signal(s, previous)

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from delta_sim._types import Array
 from delta_sim.params import Geometry
 
 __all__ = [
@@ -45,7 +46,6 @@ __all__ = [
 ]
 
 Branch = Literal["out", "in"]
-Array = NDArray[np.float64]
 
 
 class UnreachableError(ValueError):
@@ -282,7 +282,7 @@ def singularity(q: ArrayLike, p: ArrayLike, geometry: Geometry) -> SingularityMe
     """How far (q, p) is from inverse (B singular) and direct (A singular) singularities."""
     a_mat, b_diag = jacobian_factors(q, p, geometry)
     inverse = np.min(np.abs(b_diag), axis=-1) / (geometry.a * geometry.b)
-    direct = np.linalg.svd(a_mat, compute_uv=False)[..., -1] / geometry.b
+    direct = np.asarray(np.linalg.svd(a_mat, compute_uv=False)[..., -1] / geometry.b, dtype=float)
     return SingularityMeasure(inverse=inverse, direct=direct)
 
 

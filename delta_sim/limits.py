@@ -42,8 +42,9 @@ MEMORY_BUDGET = 1.5e9  # bytes
 # simulation.RunResult: t (1) + q, qdot, qddot, q_d, qdot_d, qddot_d, tau, tau_command, p, p_d
 # (10 x 3) + gains (9) + disturbance (9) + loop closure (1) = 50 float64 per control step.
 BYTES_PER_STEP = 50 * 8
-# Per display pose: a position (3) and a quaternion (4) per body, float64, and pose_t.
-BYTES_PER_POSE_BODY = 7 * 8
+# Per display pose: a position (3) and a quaternion (4) per body, float32 (what the recording
+# keeps), and pose_t (float64).
+BYTES_PER_POSE_BODY = 7 * 4
 POSE_BODIES = 11  # bodies of models/delta_3rrpar other than the world
 
 

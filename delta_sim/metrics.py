@@ -10,17 +10,23 @@ from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
 import numpy as np
-from numpy.typing import NDArray
+
+from delta_sim._types import Array
 
 __all__ = ["RecordedRun", "RunMetrics", "compute_metrics", "iae", "metrics_of"]
-
-Array = NDArray[np.float64]
 
 
 def iae(t: Array, e: Array) -> Array:
     """Integral of absolute error (Eq. 36) per column, trapezoidal over t (s): rad s for rad.
 
     The paper quotes it in rad; we keep its unit label (iae_rad) for comparison.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 2.0, 201)
+    >>> iae(t, np.column_stack([np.full_like(t, -0.1), t]))  # 0.1 rad for 2 s; int t dt
+    array([0.2, 2. ])
     """
     if len(t) < 2:
         return np.zeros(e.shape[1:])
@@ -88,23 +94,63 @@ def compute_metrics(
 
 
 class RecordedRun(Protocol):
-    """The signals metrics need: a RunResult in memory or a run read back from a recording."""
+    """The signals metrics need: a RunResult in memory or a run read back from a recording.
 
-    controller: str
-    t: Array
-    q: Array
-    q_d: Array
-    p: Array
-    p_d: Array
-    tau: Array
-    loop_closure: Array
-    disturbance: Array
-    status: str
-    message: str
+    Read-only members, so any class holding them matches, status typed as narrowly as it likes
+    (RunResult and RunSignals use Literal["complete", "diverged"]).
+    """
+
+    @property
+    def controller(self) -> str: ...
+    @property
+    def t(self) -> Array: ...
+    @property
+    def q(self) -> Array: ...
+    @property
+    def q_d(self) -> Array: ...
+    @property
+    def p(self) -> Array: ...
+    @property
+    def p_d(self) -> Array: ...
+    @property
+    def tau(self) -> Array: ...
+    @property
+    def loop_closure(self) -> Array: ...
+    @property
+    def disturbance(self) -> Array: ...
+    @property
+    def status(self) -> str: ...
+    @property
+    def message(self) -> str: ...
 
 
 def metrics_of(run: RecordedRun) -> RunMetrics:
-    """Metrics of a run from its signals: the same function for `run` and for `inspect`."""
+    """Metrics of a run from its signals: the same function for `run` and for `inspect`.
+
+    Parameters
+    ----------
+    run : RecordedRun
+        A RunResult (``delta_sim.run(...)[name]``) or a run read back from a recording
+        (``delta_sim.read_recording(path).runs[name]``).
+
+    Returns
+    -------
+    RunMetrics
+        IAE per joint and their sum (Eq. 36, rad s), max and RMS joint error (rad),
+        Cartesian RMS and max error (m), peak applied torque (N.m), largest loop-closure
+        error (m), whether the run was disturbed, its duration and status.
+
+    Examples
+    --------
+    >>> import delta_sim
+    >>> scenario = delta_sim.load_scenario("scenarios/nominal.yaml").replace(duration=0.1)
+    >>> results = delta_sim.run(scenario)
+    >>> m = delta_sim.metrics_of(results["pd"])
+    >>> m == results.metrics[0], len(m.iae_rad), m.disturbed, m.complete
+    (True, 3, False, True)
+    >>> m.iae_total_rad == sum(m.iae_rad)
+    True
+    """
     return compute_metrics(
         run.controller, run.t, run.q, run.q_d, run.p, run.p_d, run.tau, run.loop_closure,
         run.disturbance, run.status, run.message,

@@ -10,8 +10,10 @@ All quantities are SI: m, rad, s, kg, N, N.m; gains in 1/s^2 (kp), 1/s^3 (ki), 1
 
 from __future__ import annotations
 
+import re
 import reprlib
-from dataclasses import replace
+from collections.abc import Mapping
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -21,19 +23,32 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    ModelWrapValidatorHandler,
     ValidationError,
     ValidatorFunctionWrapHandler,
     WrapValidator,
     field_validator,
     model_validator,
 )
+from pydantic.dataclasses import dataclass as checked_dataclass
 
-from delta_sim import kinematics, trajectory
-from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains, SupervisorScaling
-from delta_sim.disturbance import Disturbance, Profile
+from delta_sim import kinematics
+from delta_sim import trajectory as trajectories
+from delta_sim._types import PARAMETERS, FiniteFloat, NonNegativeFloat, PositiveFloat
+from delta_sim._types import Vector3 as _Vector3
+from delta_sim.control import (
+    ComputedTorque,
+    Controller,
+    FuzzySupervisor,
+    GainBounds,
+    Gains,
+    SupervisorScaling,
+)
+from delta_sim.disturbance import Disturbance
 from delta_sim.fuzzy import FuzzySystem
 from delta_sim.initial import InitialCondition, initial_state
 from delta_sim.limits import TIMESTEP_MAX, TIMESTEP_MIN, check_size, control_steps
+from delta_sim.mjcf import PlantOptions
 from delta_sim.params import Masses, RobotParams
 from delta_sim.plant import Plant, PlantSpec
 from delta_sim.simulation import (
@@ -57,10 +72,6 @@ __all__ = [
     "reference_problem",
 ]
 
-PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-
 
 def _one_message(message: str) -> Any:
     """A validator that replaces the inner type's errors (several, for a union) by one."""
@@ -74,13 +85,15 @@ def _one_message(message: str) -> Any:
     return WrapValidator(wrap)
 
 
-Vector3 = Annotated[
-    tuple[Finite, Finite, Finite], _one_message("must be three finite numbers [x, y, z]")
-]
+Vector3 = Annotated[_Vector3, _one_message("must be three finite numbers [x, y, z]")]
 PerJoint = Annotated[
-    NonNegFloat | tuple[NonNegFloat, NonNegFloat, NonNegFloat],
+    NonNegativeFloat | tuple[NonNegativeFloat, NonNegativeFloat, NonNegativeFloat],
     _one_message("must be >= 0 (one finite number, or three: one per joint)"),
 ]
+
+RUN_NAME = r"^[A-Za-z0-9_\-]{1,40}$"
+"""What a run name may be (it becomes part of the recording's entity paths)."""
+
 MAX_ITEMS = 64  # runs, disturbances, faults of one kind
 MAX_DEPTH = 12  # nesting of a scenario document (the schema needs 6)
 CHECK_CHUNK = 100_000  # reference points checked per vectorised call (bounds its memory)
@@ -108,10 +121,10 @@ class GeometryOverrides(_Strict):
 class MassOverrides(_Strict):
     """Table II overrides (kg, m/s^2)."""
 
-    m_p: NonNegFloat | None = None
-    m_a: NonNegFloat | None = None
-    m_b: NonNegFloat | None = None
-    g: Finite | None = None
+    m_p: NonNegativeFloat | None = None
+    m_a: NonNegativeFloat | None = None
+    m_b: NonNegativeFloat | None = None
+    g: FiniteFloat | None = None
 
 
 class RobotOverrides(_Strict):
@@ -124,26 +137,13 @@ class RobotOverrides(_Strict):
         return RobotParams(geometry=geometry, masses=masses)
 
 
-class PlantSection(_Strict):
-    """The MuJoCo plant (the "real" robot)."""
+@checked_dataclass(frozen=True, config=PARAMETERS)
+class PlantSection(PlantOptions):
+    """The MuJoCo plant (the "real" robot): PlantOptions (fidelity, friction, payload, torque
+    limit, integrator: their defaults and checks live there) and Table I/II overrides. The
+    physics timestep is the scenario's."""
 
-    fidelity: Literal["ideal", "realistic"] = "ideal"
-    damping: NonNegFloat = 0.0
-    friction_loss: NonNegFloat = 0.0
-    armature: NonNegFloat = 0.0
-    payload: NonNegFloat = 0.0
-    torque_limit: PositiveFloat = 10.0
-    integrator: Literal["RK4", "implicitfast", "implicit", "Euler"] = "RK4"
     robot: RobotOverrides = RobotOverrides()
-
-    @model_validator(mode="after")
-    def _ideal_is_frictionless(self) -> PlantSection:
-        if self.fidelity == "ideal" and (self.damping or self.friction_loss or self.armature):
-            raise ValueError(
-                "damping, friction_loss and armature need fidelity 'realistic' (the ideal plant "
-                "is the paper's frictionless hypotheses)"
-            )
-        return self
 
 
 class ModelSection(_Strict):
@@ -152,7 +152,7 @@ class ModelSection(_Strict):
     payload (kg) is added to the platform mass; mass_scale multiplies m_p, m_a and m_b.
     """
 
-    payload: NonNegFloat = 0.0
+    payload: NonNegativeFloat = 0.0
     mass_scale: PositiveFloat = 1.0
     robot: RobotOverrides = RobotOverrides()
 
@@ -180,7 +180,7 @@ class QuinticTrajectory(_Strict):
     start: Vector3
     goal: Vector3
     duration: PositiveFloat
-    t_start: NonNegFloat = 0.0
+    t_start: NonNegativeFloat = 0.0
 
 
 class HoldTrajectory(_Strict):
@@ -197,10 +197,25 @@ TrajectorySection = Annotated[
 
 
 class InitialSection(_Strict):
-    """At rest, or moving with the reference velocity, at p(0) + offset (m)."""
+    """At rest, or moving with the reference velocity, at p(0) + offset (m); or, with
+    joint_offset (rad), with every actuated joint at q_d(0) + joint_offset, at rest or at the
+    reference's joint rates (kind on_trajectory)."""
 
     kind: Literal["rest", "on_trajectory"] = "on_trajectory"
     offset: Vector3 = (0.0, 0.0, 0.0)
+    joint_offset: Vector3 | None = None
+
+    @model_validator(mode="after")
+    def _one_offset(self) -> InitialSection:
+        if self.joint_offset is not None and any(self.offset):
+            raise ValueError(
+                "offset (m, Cartesian) and joint_offset (rad, per joint) exclude each other: "
+                "give one of them"
+            )
+        return self
+
+    def condition(self) -> InitialCondition:
+        return InitialCondition(kind=self.kind, offset=self.offset, joint_offset=self.joint_offset)
 
 
 class GainsSection(_Strict):
@@ -210,13 +225,10 @@ class GainsSection(_Strict):
     kd: PerJoint
     ki: PerJoint = 0.0
 
-
-class ScalingSection(_Strict):
-    """Fuzzy input scalings per gain (kp, ki, kd): error (rad) and rate (rad/s) at the edge
-    of the normalised universe."""
-
-    e: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (0.02, 0.02, 0.02)
-    edot: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (0.2, 0.2, 0.2)
+    def gains(self) -> Gains:
+        """The runtime Gains (Gains broadcasts one number to the three joints)."""
+        kp, kd, ki = (np.asarray(v, dtype=float) for v in (self.kp, self.kd, self.ki))
+        return Gains(kp=kp, kd=kd, ki=ki)
 
 
 class FuzzySection(_Strict):
@@ -224,7 +236,7 @@ class FuzzySection(_Strict):
     input scalings and the universe discretisation."""
 
     high: GainsSection
-    scaling: ScalingSection = ScalingSection()
+    scaling: SupervisorScaling = SupervisorScaling()
     n_points: Annotated[int, Field(ge=13, le=2001)] = 241
 
 
@@ -235,13 +247,13 @@ class ControllerSpec(_Strict):
     the measured ones.
     """
 
-    name: Annotated[str, Field(min_length=1, max_length=40, pattern=r"^[A-Za-z0-9_\-]+$")]
+    name: Annotated[str, Field(pattern=RUN_NAME)]
     kind: Literal["pd", "pid", "fuzzy_pd", "fuzzy_pid"]
     gains: GainsSection
     fuzzy: FuzzySection | None = None
     disturbed: bool = True
     anti_windup: bool = True
-    reference_iae_rad: tuple[Finite, Finite, Finite] | None = None
+    reference_iae_rad: Vector3 | None = None
 
     @model_validator(mode="after")
     def _fuzzy_matches_kind(self) -> ControllerSpec:
@@ -261,71 +273,25 @@ class ControllerSpec(_Strict):
         return self
 
 
-class ProfileSection(_Strict):
-    kind: Literal["step", "pulse", "sinusoid"] = "step"
-    start: NonNegFloat = 0.0
-    end: NonNegFloat | None = None
-    duration: NonNegFloat = 0.0
-    frequency: NonNegFloat = 0.0
-    phase: Finite = 0.0
-
-    @model_validator(mode="after")
-    def _consistent(self) -> ProfileSection:
-        Profile(**self.model_dump())
-        return self
-
-
-class DisturbanceSection(_Strict):
-    """magnitude: N.m for joint_torque and platform_torque, N for platform_force."""
-
-    target: Literal["joint_torque", "platform_force", "platform_torque"]
-    magnitude: Vector3
-    profile: ProfileSection = ProfileSection()
-
-
-class NoiseSection(_Strict):
-    q_std: NonNegFloat = 0.0
-    qdot_std: NonNegFloat = 0.0
-    q_bias: Vector3 = (0.0, 0.0, 0.0)
-    qdot_bias: Vector3 = (0.0, 0.0, 0.0)
-
-
-class PayloadChangeSection(_Strict):
-    """From time (s), the plant's platform carries extra_kg more (unknown to the controller)."""
-
-    time: NonNegFloat
-    extra_kg: Annotated[float, Field(ge=-0.3, le=10.0, allow_inf_nan=False)]
-
-
-class ActuatorLossSection(_Strict):
-    """From time (s), joint (1-3) gets zero torque."""
-
-    time: NonNegFloat
-    joint: Annotated[int, Field(ge=1, le=3)]
-
-
 class FaultsSection(_Strict):
     """Faults injected into the plant during every run (saturation is plant.torque_limit,
     sensor faults are noise: std and bias, torque disturbances are disturbances:)."""
 
-    payload_changes: Annotated[list[PayloadChangeSection], Field(max_length=MAX_ITEMS)] = []
-    actuator_losses: Annotated[list[ActuatorLossSection], Field(max_length=MAX_ITEMS)] = []
-
-
-class LimitsSection(_Strict):
-    loop_closure: PositiveFloat = 1e-3
-    joint_error: PositiveFloat = 1.0
+    payload_changes: Annotated[list[PayloadChange], Field(max_length=MAX_ITEMS)] = []
+    actuator_losses: Annotated[list[ActuatorLoss], Field(max_length=MAX_ITEMS)] = []
 
 
 class Scenario(_Strict):
     """One experiment. paper_disturbance_reading states how the paper's "D = 1 N.m on the
-    mobile platform" is read: as a torque at each actuated joint, as a torque on the
+    mobile platform" is read: as a torque at each actuated joint, as a torque or a force on the
     platform, or not used."""
 
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_\-]+$")]
     description: Annotated[str, Field(max_length=4000)] = ""
     duration: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)]
-    timestep: Annotated[float, Field(ge=TIMESTEP_MIN, le=TIMESTEP_MAX, allow_inf_nan=False)] = 0.001
+    timestep: Annotated[float, Field(ge=TIMESTEP_MIN, le=TIMESTEP_MAX, allow_inf_nan=False)] = (
+        PlantSpec.timestep
+    )
     control_rate: Annotated[float, Field(ge=0.1, le=100_000, allow_inf_nan=False)] = 1000.0
     display_rate: Annotated[float, Field(ge=0.01, le=1000, allow_inf_nan=False)] = 50.0
     seed: Annotated[int, Field(ge=0, lt=2**64)] = 0
@@ -337,11 +303,35 @@ class Scenario(_Strict):
     trajectory: TrajectorySection
     initial: InitialSection = InitialSection()
     controllers: Annotated[list[ControllerSpec], Field(min_length=1, max_length=MAX_ITEMS)]
-    disturbances: Annotated[list[DisturbanceSection], Field(max_length=MAX_ITEMS)] = []
-    paper_disturbance_reading: Literal["joint_torque", "platform_torque", "none"] = "none"
-    noise: NoiseSection = NoiseSection()
+    disturbances: Annotated[list[Disturbance], Field(max_length=MAX_ITEMS)] = []
+    paper_disturbance_reading: Literal[
+        "joint_torque", "platform_torque", "platform_force", "none"
+    ] = "none"
+    noise: SensorNoise = SensorNoise()
     faults: FaultsSection = FaultsSection()
-    limits: LimitsSection = LimitsSection()
+    limits: DivergenceLimits = DivergenceLimits()
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _unknown_keys_are_extra(
+        cls, data: Any, handler: ModelWrapValidatorHandler[Scenario]
+    ) -> Scenario:
+        """Sections that are parameter dataclasses report an unknown key as an unexpected
+        keyword argument; report it as every other section does (an extra, forbidden key)."""
+        try:
+            return handler(data)
+        except ValidationError as exc:
+            errors = exc.errors()
+            if not any(e["type"] == "unexpected_keyword_argument" for e in errors):
+                raise
+            for e in errors:
+                if e["type"] == "unexpected_keyword_argument":
+                    e["type"] = "extra_forbidden"
+            try:
+                renamed = ValidationError.from_exception_data(exc.title, errors)  # type: ignore[arg-type]
+            except Exception:  # an error pydantic cannot rebuild: keep the original
+                raise exc from None
+            raise renamed from None
 
     @field_validator("controllers")
     @classmethod
@@ -383,20 +373,25 @@ class Scenario(_Strict):
             raise ValueError(problem)
         return self
 
+    def replace(self, **changes: Any) -> Scenario:
+        """A copy with top-level fields changed, validated as a file is (ScenarioError).
+
+        Examples
+        --------
+        >>> from delta_sim import load_scenario
+        >>> short = load_scenario("scenarios/nominal.yaml").replace(duration=0.1)
+        >>> short.duration, [c.name for c in short.controllers]
+        (0.1, ['pd', 'pid', 'fuzzy_pd', 'fuzzy_pid'])
+        """
+        what = ", ".join(f"{k}={v!r}" for k, v in changes.items())
+        return parse_scenario({**self.model_dump(), **changes}, f"{self.name} ({what})")
+
     # --- building the objects the run needs ------------------------------------------------
 
     def plant_spec(self) -> PlantSpec:
-        p = self.plant
+        options = {f.name: getattr(self.plant, f.name) for f in fields(PlantOptions)}
         return PlantSpec(
-            params=p.robot.apply(RobotParams()),
-            fidelity=p.fidelity,
-            damping=p.damping,
-            friction_loss=p.friction_loss,
-            armature=p.armature,
-            payload=p.payload,
-            torque_limit=p.torque_limit,
-            timestep=self.timestep,
-            integrator=p.integrator,
+            params=self.plant.robot.apply(RobotParams()), timestep=self.timestep, **options
         )
 
     def model_params(self) -> RobotParams:
@@ -405,25 +400,25 @@ class Scenario(_Strict):
         masses = Masses(m_p=m.m_p * s + self.model.payload, m_a=m.m_a * s, m_b=m.m_b * s, g=m.g)
         return RobotParams(geometry=base.geometry, masses=masses)
 
-    def reference(self) -> trajectory.Trajectory:
+    def reference(self) -> trajectories.Trajectory:
         t = self.trajectory
         if isinstance(t, Eq37Trajectory):
-            return trajectory.paper_eq37()
+            return trajectories.paper_eq37()
         if isinstance(t, SinusoidTrajectory):
-            return trajectory.Sinusoid(t.centre, t.amplitude, t.omega, t.phase)
+            return trajectories.Sinusoid(t.centre, t.amplitude, t.omega, t.phase)
         if isinstance(t, QuinticTrajectory):
-            return trajectory.QuinticMove(t.start, t.goal, t.duration, t.t_start)
-        return trajectory.Hold(t.point)
+            return trajectories.QuinticMove(t.start, t.goal, t.duration, t.t_start)
+        return trajectories.Hold(t.point)
 
     def controller(self, spec: ControllerSpec) -> ComputedTorque:
-        gains = Gains(kp=spec.gains.kp, kd=spec.gains.kd, ki=spec.gains.ki)
+        gains = spec.gains.gains()
         supervisor = None
         if spec.fuzzy is not None:
             high = spec.fuzzy.high
-            bounds = GainBounds(low=gains, high=Gains(kp=high.kp, kd=high.kd, ki=high.ki))
+            bounds = GainBounds(low=gains, high=high.gains())
             supervisor = FuzzySupervisor(
                 bounds=bounds,
-                scaling=SupervisorScaling(e=spec.fuzzy.scaling.e, edot=spec.fuzzy.scaling.edot),
+                scaling=spec.fuzzy.scaling,
                 system=FuzzySystem(n_points=spec.fuzzy.n_points),
             )
         return ComputedTorque(
@@ -435,41 +430,108 @@ class Scenario(_Strict):
             anti_windup=spec.anti_windup,
         )
 
-    def run_config(self, spec: ControllerSpec) -> RunConfig:
-        disturbances = tuple(
-            Disturbance(d.target, d.magnitude, Profile(**d.profile.model_dump()))
-            for d in self.disturbances
-        )
+    def run_config(self, spec: ControllerSpec | None = None) -> RunConfig:
+        """The conditions of the run of spec (None: a user's controller, which every
+        disturbance of the scenario acts on)."""
+        disturbed = spec is None or spec.disturbed
         return RunConfig(
             duration=self.duration,
             control_period=1.0 / self.control_rate,
             display_rate=self.display_rate,
-            initial=InitialCondition(kind=self.initial.kind, offset=self.initial.offset),
-            disturbances=disturbances if spec.disturbed else (),
-            noise=SensorNoise(**self.noise.model_dump()),
+            initial=self.initial.condition(),
+            disturbances=tuple(self.disturbances) if disturbed else (),
+            noise=self.noise,
             seed=self.seed,
             branch=self.branch,
             hold_compensation=self.hold_compensation,
-            limits=DivergenceLimits(**self.limits.model_dump()),
-            payload_changes=tuple(
-                PayloadChange(c.time, c.extra_kg) for c in self.faults.payload_changes
-            ),
-            actuator_losses=tuple(
-                ActuatorLoss(c.time, c.joint) for c in self.faults.actuator_losses
-            ),
+            limits=self.limits,
+            payload_changes=tuple(self.faults.payload_changes),
+            actuator_losses=tuple(self.faults.actuator_losses),
         )
 
-    def jobs(self) -> list[RunJob]:
-        """One job per controller entry, in the scenario's order."""
+    def jobs(
+        self,
+        controllers: Mapping[str, Controller] | None = None,
+        scenario_controllers: bool = True,
+    ) -> list[RunJob]:
+        """One job per controller entry, in the scenario's order (none if scenario_controllers
+        is False), then one per user controller (run name -> Controller, see
+        delta_sim.control.Controller) on the same plant, reference and conditions, every
+        disturbance of the scenario included. ValueError for a bad or repeated run name or
+        more runs than the limits allow (delta_sim.limits), TypeError for an object that is
+        not a Controller."""
+        user = _checked_user_controllers(self, controllers or {}, scenario_controllers)
         plant, reference = self.plant_spec(), self.reference()
+        specs = self.controllers if scenario_controllers else []
+        # The scenario's limits hold for the runs actually made, the user's included.
+        check_size(
+            self.duration, self.timestep, self.control_rate, self.display_rate,
+            len(specs) + len(user),
+        )  # fmt: skip
         return [
-            RunJob(plant, self.controller(spec), reference, self.run_config(spec), spec.name)
-            for spec in self.controllers
+            *(
+                RunJob(plant, self.controller(spec), reference, self.run_config(spec), spec.name)
+                for spec in specs
+            ),
+            *(RunJob(plant, c, reference, self.run_config(), name) for name, c in user.items()),
         ]
 
-    def resolved(self) -> dict[str, Any]:
-        """The scenario with every default filled in, as plain JSON-able data."""
-        return self.model_dump(mode="json")
+    def resolved(
+        self,
+        controllers: Mapping[str, Controller] | None = None,
+        scenario_controllers: bool = True,
+    ) -> dict[str, Any]:
+        """The scenario with every default filled in, as plain JSON-able data.
+
+        With the arguments of jobs(), its ``controllers`` lists the runs that jobs() gives:
+        the scenario's entries (unless scenario_controllers is False), then one entry per user
+        controller, ``{"name", "kind" (its kind), "disturbed": true, "type" (module.class)}``.
+        Such a document describes the runs but is not a scenario file: a user's kind is not a
+        scenario kind.
+        """
+        data = self.model_dump(mode="json")
+        if not scenario_controllers:
+            data["controllers"] = []
+        for name, c in (controllers or {}).items():
+            cls = type(c)
+            data["controllers"].append(
+                {
+                    "name": name,
+                    "kind": str(c.kind),
+                    "disturbed": True,
+                    "type": f"{cls.__module__}.{cls.__qualname__}",
+                }
+            )
+        return data
+
+
+def _checked_user_controllers(
+    scenario: Scenario, controllers: Mapping[str, Controller], scenario_controllers: bool
+) -> dict[str, Controller]:
+    """The user's controllers, checked: names valid and not taken by a scenario entry that
+    also runs, each object a Controller (kind, reset(), called per step), and one run at
+    least in all."""
+    taken = {c.name for c in scenario.controllers} if scenario_controllers else set()
+    for name, c in controllers.items():
+        if not isinstance(name, str) or not re.match(RUN_NAME, name):
+            raise ValueError(
+                f"run name {name!r}: 1 to 40 letters, digits, '_' or '-' (it names the run "
+                "in the recording)"
+            )
+        if name in taken:
+            raise ValueError(
+                f"run name {name!r} is already a controller of scenario {scenario.name!r}; "
+                "choose another name or pass scenario_controllers=False"
+            )
+        if not isinstance(c, Controller):
+            missing = [a for a in ("kind", "reset", "__call__") if not hasattr(c, a)]
+            raise TypeError(
+                f"controller {name!r} ({type(c).__name__}) is not a delta_sim Controller: "
+                f"it lacks {', '.join(missing)}"
+            )
+    if not taken and not controllers:
+        raise ValueError(f"scenario {scenario.name!r}: no run left (no controller given)")
+    return dict(controllers)
 
 
 _UNION_TAGS = ("eq37", "sinusoid", "quintic", "hold")
@@ -610,7 +672,39 @@ def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file."""
+    """Read and validate a scenario file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A YAML scenario file (see ``scenarios/`` and ``python -m delta_sim schema``).
+
+    Returns
+    -------
+    Scenario
+        Validated, every default filled in; ``Scenario.replace`` changes fields,
+        ``delta_sim.run`` runs it.
+
+    Raises
+    ------
+    ScenarioError
+        For a missing or unreadable file, bad YAML, a schema error (the message names the
+        file, the field path, the bad value and what is allowed) or a reference that leaves the
+        workspace or comes near a singularity.
+
+    Examples
+    --------
+    >>> from delta_sim import load_scenario
+    >>> scenario = load_scenario("scenarios/disturbance.yaml")
+    >>> scenario.name, scenario.duration, [c.kind for c in scenario.controllers]
+    ('disturbance', 4.0, ['pd', 'pid', 'fuzzy_pd', 'fuzzy_pid'])
+    >>> scenario.disturbances[0].target, scenario.disturbances[0].magnitude
+    ('joint_torque', (1.0, 1.0, 1.0))
+    >>> load_scenario("scenarios/no_such_file.yaml")
+    Traceback (most recent call last):
+    ...
+    delta_sim.scenario.ScenarioError: scenarios/no_such_file.yaml: no such scenario file
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -695,15 +789,29 @@ def reference_problem(scenario: Scenario) -> str | None:
     """Why the run's reference cannot be followed, or None.
 
     Checks exactly the points the run evaluates (every control instant and, with hold
-    compensation, every half-period point; see _reference_points), and the initial point:
-    each reachable, away from singularities by singularity_margin, with finite motion.
+    compensation, every half-period point; see _reference_points), and the initial point
+    (p(0) + initial.offset, or the assembly at q_d(0) + initial.joint_offset): each
+    reachable, away from singularities by singularity_margin, with finite motion.
     Vectorised in chunks of CHECK_CHUNK points (about 4 us per point); MAX_CONTROL_STEPS
     (delta_sim.limits) bounds the total.
     """
     reference = scenario.reference()
-    with np.errstate(all="ignore"):
-        start = reference(0.0).p.reshape(1, 3) + np.asarray(scenario.initial.offset)
-    found = _first_problem(scenario, np.zeros(1), start, "the initial point", None)
+    geometry = scenario.plant_spec().params.geometry
+    found: tuple[int, str] | None = None
+    try:
+        with np.errstate(all="ignore"):
+            p0, _ = initial_state(
+                scenario.initial.condition(), reference, geometry, scenario.branch
+            )
+    except kinematics.UnreachableError as exc:  # a joint offset (a Cartesian one never raises)
+        with np.errstate(all="ignore"):
+            start = reference(0.0).p.reshape(1, 3)
+        if _first_problem(scenario, np.zeros(1), start, "the reference", None) is None:
+            joint_offset = list(scenario.initial.joint_offset or ())
+            return f"initial.joint_offset {joint_offset} rad has no assembly: {exc}"
+        # else the reference itself is unreachable at t = 0: reported below with its point
+    else:
+        found = _first_problem(scenario, np.zeros(1), p0.reshape(1, 3), "the initial point", None)
     if found is not None:
         return found[1]
     times, mid = _reference_points(scenario)

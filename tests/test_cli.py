@@ -15,7 +15,7 @@ import pytest
 import yaml
 
 from delta_sim.cli import EXIT_CODES, main
-from delta_sim.recording import read_recording
+from delta_sim.recording import RecordingError, read_recording
 
 ROOT = Path(__file__).parent.parent
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.yaml"))
@@ -118,6 +118,34 @@ def test_unreadable_recordings_exit_5(tmp_path, capsys) -> None:
     for path in (text, tmp_path / "missing.rrd"):
         assert main(["inspect", str(path)]) == 5
         assert str(path) in capsys.readouterr().err
+
+
+@pytest.mark.filterwarnings("ignore::rerun.error_utils.RerunWarning")  # "no footer"
+def test_inspect_of_a_cut_recording_says_which_runs_are_missing(tmp_path, capsys) -> None:
+    scenario = ROOT / "scenarios" / "disturbance.yaml"
+    assert main(["run", str(scenario), "--out", str(tmp_path), "--duration", "0.2"]) == 0
+    data = (tmp_path / "disturbance.rrd").read_bytes()
+    seen_missing = set()
+    for fraction in [k / 20 for k in range(2, 20)] + [0.99]:
+        cut = tmp_path / f"cut_{fraction}.rrd"
+        cut.write_bytes(data[: int(len(data) * fraction)])
+        capsys.readouterr()
+        try:  # what the file holds, read independently of the CLI
+            contents = read_recording(cut)
+        except RecordingError:
+            continue
+        assert not contents.complete
+        if not contents.runs:
+            continue
+        assert main(["inspect", str(cut), "--no-scenario"]) == 0
+        err = capsys.readouterr().err
+        assert "unknown" not in err, err
+        if contents.missing:
+            assert f"missing runs: {', '.join(contents.missing)}" in err, err
+        else:
+            assert "every run was recovered" in err, err
+        seen_missing.add(bool(contents.missing))
+    assert seen_missing == {True, False}
 
 
 def test_exit_codes_are_documented_in_the_readme() -> None:

@@ -17,11 +17,11 @@ import threading
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from delta_sim import dynamics, kinematics
-from delta_sim.fastmodel import FastModel, fast_dynamics_terms
+from delta_sim.fastmodel import FastModel, evaluate_many, fast_dynamics_terms
 from delta_sim.params import PAPER_PARAMS, Geometry, Masses, RobotParams
 
 OTHER_PARAMS = RobotParams(
@@ -161,7 +161,32 @@ def test_model_is_an_immutable_value_shared_safely_between_threads() -> None:
     assert not failures
 
 
+SUBNORMAL_SPACINGS = 2**12
+
+
+def _subnormal_floor_of_c(q: np.ndarray, qdot: np.ndarray) -> float:
+    """Absolute agreement floor for C (kg m^2/s) where the state's velocities are subnormal.
+
+    Below float64's normal range (|x| < 2.2e-308) every product is rounded to a multiple of the
+    subnormal spacing 2^-1074 = 4.9e-324: an absolute error that does not shrink with the
+    value, so a relative bound cannot hold there. C is linear in qdot, C(q, qdot) =
+    C(q, u) max|qdot| with u = qdot / max|qdot|, so such an error is that of evaluating C at a
+    qdot off by some subnormal spacings: floor = 2^12 spacings x max|C(q, u)|, the magnitude of
+    C per unit joint rate. Over 8000 random reachable states (near-singular ones included)
+    with |qdot| from 1e-324 to 1e-305, wherever the relative bound failed the two
+    implementations differed by at most 442 spacings x max|C(q, u)|. The floor is
+    2e-308 / max|qdot| of the relative bound: nothing for any |qdot| above about 1e-300.
+    """
+    u = qdot / np.max(np.abs(qdot))
+    per_unit_rate = float(np.max(np.abs(dynamics.dynamics_terms(q, u, PAPER_PARAMS).C)))
+    return SUBNORMAL_SPACINGS * float(np.finfo(float).smallest_subnormal) * per_unit_rate
+
+
 @settings(max_examples=200, deadline=None)
+# Seen failing (1 of 16 fresh runs) before the subnormal floor: C about 1e-312, 1.6e-11 relative.
+@example(p=(0.1, 0.1, -0.3), qdot=(2.2e-311, 0.0, 0.0))
+@example(p=(0.05, -0.05, -0.25), qdot=(5e-324, 0.0, -5e-324))  # the smallest subnormal
+@example(p=(0.05, -0.05, -0.25), qdot=(1e-300, 0.0, 0.0))  # tiny but normal: relative bound
 @given(
     p=st.tuples(st.floats(-0.15, 0.15), st.floats(-0.15, 0.15), st.floats(-0.36, -0.2)),
     qdot=st.tuples(*[st.floats(-6.0, 6.0)] * 3),
@@ -183,4 +208,31 @@ def test_property_equals_reference(p: tuple[float, float, float], qdot: tuple[fl
         for name in TERMS:
             np.testing.assert_allclose(getattr(got, name), getattr(ref, name), atol=1e-12)
         return
-    assert max(_relative_errors(got, ref)) <= (RTOL if sing >= SING_MARGIN else 1e-14 / sing)
+    rtol = RTOL if sing >= SING_MARGIN else 1e-14 / sing
+    floors = {"C": _subnormal_floor_of_c(q, np.array(qdot))}
+    for name in TERMS:
+        a, b = getattr(got, name), getattr(ref, name)
+        bound = rtol * np.max(np.abs(b)) + floors.get(name, 0.0)
+        assert np.max(np.abs(a - b)) <= bound, (name, p, qdot, sing)
+
+
+def test_evaluate_many_equals_the_reference_row_by_row_and_flags_bad_rows() -> None:
+    """Batched model of robots with different parameters (compiled kernel or the single-state
+    path), against dynamics.dynamics_terms per row; unassemblable rows get their exception."""
+    states = _states(PAPER_PARAMS, 40, 3) + _states(OTHER_PARAMS, 40, 4)
+    models = [FastModel(PAPER_PARAMS)] * 40 + [FastModel(OTHER_PARAMS)] * 40
+    q = np.array([s[0] for s in states])
+    qdot = np.array([s[1] for s in states])
+    q[5] = (0.0, 0.0, 0.0)  # links level: limbs 1 and 3 are farther apart than 2 b
+    q[50, 1] = np.nan
+    M, H, failures = evaluate_many(models, q, qdot)
+    assert set(failures) == {5, 50}
+    assert isinstance(failures[5], kinematics.UnreachableError)
+    for i, (model, s) in enumerate(zip(models, states, strict=True)):
+        if i in failures:
+            assert np.all(np.isnan(M[i])) and np.all(np.isnan(H[i]))
+            continue
+        ref = dynamics.dynamics_terms(s[0], s[1], model.params)
+        bound = RTOL if s[3] >= SING_MARGIN else 1e-14 / s[3]
+        assert np.max(np.abs(M[i] - ref.M)) <= bound * np.max(np.abs(ref.M))
+        assert np.max(np.abs(H[i] - ref.H)) <= bound * np.max(np.abs(ref.H))

@@ -18,14 +18,8 @@ import skfuzzy
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from delta_sim.fuzzy import (
-    PAPER_RULES,
-    TERMS,
-    FuzzyEngine,
-    FuzzySystem,
-    SkfuzzyOracle,
-    skfuzzy_evaluate,
-)
+from delta_sim.fuzzy import PAPER_RULES, TERMS, FuzzyEngine, FuzzySystem
+from tests.skfuzzy_oracle import SkfuzzyOracle, skfuzzy_evaluate, to_skfuzzy
 
 # skfuzzy 0.5.0 calls np.maximum(a, b, out) with `out` positional, deprecated in numpy 2.4.
 pytestmark = pytest.mark.filterwarnings(
@@ -103,7 +97,7 @@ def test_rule_table_is_monotone_along_rows_and_columns() -> None:
 
 
 def test_skfuzzy_system_has_the_paper_terms_and_rules() -> None:
-    ctrl = FuzzySystem().to_skfuzzy()
+    ctrl = to_skfuzzy(FuzzySystem())
     variables = {v.label: v for v in ctrl.fuzzy_variables}
     assert set(variables) == {"e", "edot", "u"}
     for var in variables.values():
@@ -133,7 +127,7 @@ def test_skfuzzy_system_has_the_paper_terms_and_rules() -> None:
 def test_memberships_are_bit_identical_to_skfuzzy_trimf() -> None:
     for n in (241, 201, 13):
         system = FuzzySystem(n_points=n)
-        ctrl = system.to_skfuzzy()
+        ctrl = to_skfuzzy(system)
         u = next(v for v in ctrl.fuzzy_variables if v.label == "u")
         expected = np.stack([u.terms[name].mf for name in TERMS])
         np.testing.assert_array_equal(system.memberships(), expected)
@@ -299,12 +293,31 @@ def test_systems_and_engines_are_immutable_values(engine: FuzzyEngine) -> None:
         FuzzyEngine(system="paper")  # type: ignore[arg-type]
 
 
-def test_engine_does_not_import_skfuzzy() -> None:
+def test_runtime_imports_none_of_the_test_only_packages() -> None:
+    # pyproject.toml lists scikit-fuzzy and networkx (the oracle's) in the test extra only; the
+    # runtime works without them. Rather than scanning sys.modules (numba imports whatever
+    # optional packages happen to be installed), the check hides both (an import of either
+    # fails) and runs the runtime: every module imports, the engine evaluates and a short
+    # closed-loop run completes.
     code = (
-        "import sys; import delta_sim; before = 'skfuzzy' in sys.modules; "
-        "from delta_sim.fuzzy import FuzzyEngine; FuzzyEngine().evaluate([0.1], [0.2]); "
-        "assert ('skfuzzy' in sys.modules) == before, 'engine imported skfuzzy'"
+        "import sys, importlib.abc\n"
+        "HIDDEN = {'skfuzzy', 'networkx'}\n"
+        "class Hide(importlib.abc.MetaPathFinder):\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name.split('.')[0] in HIDDEN:\n"
+        "            raise ModuleNotFoundError(f'hidden test-only package {name}')\n"
+        "sys.meta_path.insert(0, Hide())\n"
+        "import delta_sim.cli, delta_sim.scenario, delta_sim.runner, delta_sim.recording\n"
+        "import delta_sim.report, delta_sim.control, delta_sim.simulation\n"
+        "from delta_sim.fuzzy import FuzzyEngine\n"
+        "FuzzyEngine().evaluate([0.1], [0.2])\n"
+        "from delta_sim.scenario import load_scenario\n"
+        "from delta_sim.simulation import simulate_batch\n"
+        "s = load_scenario(sys.argv[1])\n"
+        "r = simulate_batch([j for j in s.jobs() if j.name == 'fuzzy_pid'])\n"
+        "assert r and r[0].complete, r\n"
     )
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
-    subprocess.run([sys.executable, "-c", code], check=True, env=env)
+    scenario = os.path.join(root, "scenarios", "nominal.yaml")
+    subprocess.run([sys.executable, "-c", code, scenario], check=True, env=env, timeout=300)

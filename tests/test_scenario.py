@@ -16,11 +16,14 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from delta_sim import kinematics, limits
+from delta_sim.control import SupervisorScaling
+from delta_sim.mjcf import PlantSpec
 from delta_sim.params import PAPER_PARAMS
 from delta_sim.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
-from delta_sim.simulation import simulate
+from delta_sim.simulation import DivergenceLimits, SensorNoise, simulate
+from delta_sim.table4 import PAPER_TABLE4
 
-SCENARIOS = sorted((Path(__file__).parent.parent / "scenarios").glob("*.yaml"))
+SCENARIOS = sorted((Path(__file__).parent.parent / "scenarios").rglob("*.yaml"))
 BASE = yaml.safe_load((Path(__file__).parent.parent / "scenarios" / "disturbance.yaml").read_text())
 
 
@@ -38,6 +41,22 @@ def test_shipped_scenarios_load_and_state_their_disturbance_reading(path) -> Non
         d.profile.kind == "step" and d.profile.start == 1.15 for d in scenario.disturbances
     )
     assert (scenario.paper_disturbance_reading != "none") == paper_like
+
+
+@pytest.mark.parametrize(
+    "path", [p for p in SCENARIOS if p.parent.name == "table4"], ids=lambda p: p.stem
+)
+def test_table4_readings_carry_the_papers_figures_and_say_what_they_assume(path) -> None:
+    scenario = load_scenario(path)
+    assert {c.name: c.reference_iae_rad for c in scenario.controllers} == {
+        name: run.iae_rad for name, run in PAPER_TABLE4.items()
+    }
+    assert path.read_text().startswith("# Table IV reading")
+    assert "Assumes:" in path.read_text()
+
+
+def test_five_table4_readings_ship() -> None:
+    assert len([p for p in SCENARIOS if p.parent.name == "table4"]) >= 5
 
 
 def test_paper_table4_has_the_eight_runs_with_the_papers_figures() -> None:
@@ -88,6 +107,25 @@ BAD = [
     ({"disturbances__0__target": "elbow"}, ["disturbances[0].target", "'elbow'"]),
     ({"disturbances__0__profile__end": 1.0}, ["profile", "end (1.0 s) must come after start"]),
     ({"paper_disturbance_reading": "platform_torque"}, ["no disturbance has that target"]),
+    ({"noise": {"q_std": -1}}, ["noise.q_std", "-1", "must be >= 0"]),
+    ({"noise": {"q_sdt": 0.1}}, ["noise.q_sdt: unknown key"]),
+    ({"plant__dampin": 0.1}, ["plant.dampin: unknown key"]),
+    ({"limits": {"loop_closure": 0}}, ["limits.loop_closure", "got 0", "must be > 0"]),
+    ({"plant__integrator": "Verlet"}, ["plant.integrator", "'Verlet'", "'RK4', 'implicitfast'"]),
+    ({"timestep": 0.02}, ["timestep", "0.02", "must be <= 0.01"]),
+    (
+        {"controllers__2__fuzzy__scaling__e": [0.1, -1.0, 0.1]},
+        ["controllers[2].fuzzy.scaling.e[1]", "-1.0", "must be > 0"],
+    ),
+    (
+        {"faults": {"payload_changes": [{"time": 1.0, "extra_kg": 20.0}]}},
+        ["faults.payload_changes[0].extra_kg", "20.0", "must be <= 10"],
+    ),
+    (
+        {"faults": {"actuator_losses": [{"time": 1.0, "joint": 4}]}},
+        ["faults.actuator_losses[0].joint", "4", "must be <= 3"],
+    ),
+    ({"disturbances__0__profile__kind": "ramp"}, ["profile.kind", "'ramp'", "'step', 'pulse'"]),
     (
         {"trajectory": {"kind": "hold", "point": [0.0, 0.0, -0.6]}},
         ["leaves the workspace at t = 0.000 s", "p = (0.0000, 0.0000, -0.6000) m"],
@@ -104,6 +142,25 @@ BAD = [
         ["the reference", "at t = ", "p = ("],
     ),
 ]
+
+
+def test_unset_sections_are_the_runtime_defaults() -> None:
+    # One source of truth: a scenario that sets nothing gets exactly the runtime classes'
+    # defaults, and what it sets is checked by the runtime classes themselves.
+    data = {k: v for k, v in BASE.items() if k not in ("plant", "timestep", "noise", "limits")}
+    scenario = parse_scenario(data, "minimal.yaml")
+    assert scenario.plant_spec() == PlantSpec()
+    config = scenario.run_config(scenario.controllers[0])
+    assert config.noise == SensorNoise()
+    assert config.limits == DivergenceLimits()
+    fuzzy = scenario.controllers[2].fuzzy
+    assert fuzzy is not None and fuzzy.scaling == SupervisorScaling(e=(0.1,) * 3, edot=(1.0,) * 3)
+    with pytest.raises(ValueError, match="q_std"):
+        SensorNoise(q_std=-1.0)
+    with pytest.raises(ValueError, match="loop_closure"):
+        DivergenceLimits(loop_closure=0.0)
+    with pytest.raises(ValueError, match="need fidelity 'realistic'"):
+        PlantSpec(armature=1e-4)
 
 
 @pytest.mark.parametrize("changes, expected", BAD, ids=[str(c) for c, _ in BAD])
@@ -323,8 +380,8 @@ def test_a_plant_mujoco_cannot_build_is_a_scenario_error() -> None:
         ),
         (
             {"duration": 3600.0},
-            # 50 float64 per step and run; 11 bodies x 7 float64 + t per pose at 50 Hz.
-            [f"need about {4 * (3600001 * 400 + 180001 * (11 * 56 + 8)) / 1e9:.2f} GB", "1.5 GB"],
+            # 50 float64 per step and run; 11 bodies x 7 float32 + t (float64) per pose at 50 Hz.
+            [f"need about {4 * (3600001 * 400 + 180001 * (11 * 28 + 8)) / 1e9:.2f} GB", "1.5 GB"],
         ),
     ],
 )

@@ -1,0 +1,106 @@
+"""The compiled kernels against the pure-Python/numpy code they replace (same arithmetic)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from delta_sim import kernels, kinematics
+from delta_sim.fastmodel import FastModel
+from delta_sim.fuzzy import FuzzyEngine, FuzzySystem
+from delta_sim.metrics import metrics_of
+from delta_sim.params import PAPER_PARAMS, Geometry, Masses, RobotParams
+from delta_sim.simulation import simulate_batch
+
+pytestmark = pytest.mark.skipif(not kernels.ENABLED, reason="compiled kernels disabled")
+OTHER = RobotParams(
+    geometry=Geometry(r=0.21, a=0.23, b=0.31, h=0.07, phi=(0.1, 2.2, 4.1)),
+    masses=Masses(m_p=0.9, m_a=0.45, m_b=0.07, g=9.81),
+)
+
+
+def test_model_kernel_is_bit_identical_to_the_single_state_fast_model() -> None:
+    rng = np.random.default_rng(11)
+    models, qs = [], []
+    while len(qs) < 300:
+        params = PAPER_PARAMS if len(qs) % 2 else OTHER
+        p = rng.uniform([-0.15, -0.15, -0.36], [0.15, 0.15, -0.2])
+        try:
+            qs.append(kinematics.actuated_angles(p, params.geometry, "out"))
+        except kinematics.UnreachableError:
+            continue
+        models.append(FastModel(params))
+    q, qdot = np.array(qs), rng.normal(0.0, 2.0, (300, 3))
+    constants = np.array([m._k for m in models])
+    M, H = np.empty((300, 3, 3)), np.empty((300, 3))
+    ok = kernels.model_terms(constants, q, qdot, M, H)
+    assert ok.all()
+    for i, model in enumerate(models):
+        ref = model(q[i], qdot[i])
+        np.testing.assert_array_equal(M[i], ref.M)
+        np.testing.assert_array_equal(H[i], ref.H)
+
+
+@pytest.mark.parametrize("n_points", [13, 201, 241])
+def test_fuzzy_kernel_equals_the_numpy_engine_on_edges_out_of_range_and_nan(n_points) -> None:
+    engine = FuzzyEngine(FuzzySystem(n_points=n_points))
+    rng = np.random.default_rng(n_points)
+    grid = np.linspace(-1.0, 1.0, n_points)
+    peaks = np.linspace(-1.0, 1.0, 7)
+    special = [np.inf, -np.inf, np.nan, 0.0, 1.0, -1.0, 1.7, -3.0]
+    e = np.concatenate([rng.uniform(-1.3, 1.3, 4000), grid, np.repeat(peaks, 7), special])
+    edot = np.concatenate([rng.uniform(-1.3, 1.3, 4000), grid[::-1], np.tile(peaks, 7),
+                           special[::-1]])  # fmt: skip
+    ours = kernels.fuzzy_evaluate(engine.kernel_tables, e, edot)
+    numpy_engine = engine.evaluate_numpy(e, edot)
+    np.testing.assert_array_equal(np.isnan(ours), np.isnan(numpy_engine))
+    np.testing.assert_allclose(ours, numpy_engine, rtol=0, atol=1e-14, equal_nan=True)
+    # One evaluation does not depend on the others of the call.
+    alone = [kernels.fuzzy_evaluate(engine.kernel_tables, e[i : i + 1], edot[i : i + 1])[0]
+             for i in range(0, len(e), 97)]  # fmt: skip
+    np.testing.assert_array_equal(alone, ours[::97])
+
+
+@pytest.mark.parametrize("name", ["disturbance", "faults", "model_mismatch"])
+def test_the_closed_loop_with_kernels_equals_the_pure_numpy_loop(name, monkeypatch) -> None:
+    """Every controller kind, noise, faults and a wrong model: the same runs with the compiled
+    kernels and with DELTA_SIM_KERNELS=numpy's path agree to rounding (1e-11 relative)."""
+    from tests.test_batch import ROOT, shortened
+
+    jobs = shortened(ROOT / "scenarios" / f"{name}.yaml", 1.5).jobs()
+    compiled = simulate_batch(jobs, nthread=2)
+    monkeypatch.setattr(kernels, "ENABLED", False)
+    plain = simulate_batch(jobs, nthread=2)
+    for a, b in zip(compiled, plain, strict=True):
+        assert (a.n, a.status) == (b.n, b.status)
+        for field in ("q", "qdot", "tau", "tau_command", "gains", "p"):
+            # Rounding differences (the kernel's sums vs numpy's matrix products, ~1e-16) carried
+            # through 1500 closed-loop steps.
+            np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=1e-11, atol=1e-12)
+        # qacc goes through the stiff loop-closure constraints (solref 2 ms): rounding-level
+        # differences of the state (1e-16 m) move it by ~1e-9 rad/s^2 of ~50.
+        np.testing.assert_allclose(a.qddot, b.qddot, rtol=1e-7, atol=1e-9)
+        ma, mb = metrics_of(a).to_dict(), metrics_of(b).to_dict()
+        for key, value in ma.items():
+            if isinstance(value, float):
+                assert value == pytest.approx(mb[key], rel=1e-11, abs=1e-12), key
+            elif isinstance(value, list):
+                np.testing.assert_allclose(value, mb[key], rtol=1e-11, atol=1e-12)
+
+
+def test_the_numba_cache_moves_to_the_user_cache_when_the_package_is_read_only(
+    monkeypatch, tmp_path
+) -> None:
+    import tempfile
+
+    def read_only(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(tempfile, "NamedTemporaryFile", read_only)
+    kernels._cache_dir()
+    assert kernels.os.environ["NUMBA_CACHE_DIR"] == str(tmp_path / "delta_sim" / "numba")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", "/somewhere/else")
+    kernels._cache_dir()  # a user's own setting wins
+    assert kernels.os.environ["NUMBA_CACHE_DIR"] == "/somewhere/else"
