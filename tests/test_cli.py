@@ -137,12 +137,16 @@ def test_inspect_of_a_cut_recording_says_which_runs_are_missing(tmp_path, capsys
         assert not contents.complete
         if not contents.runs:
             continue
-        assert main(["inspect", str(cut), "--no-scenario"]) == 0
+        # A partly recovered file is exit 5 (issue 15), one whose runs all survived exit 0.
+        code = main(["inspect", str(cut), "--no-scenario"])
         err = capsys.readouterr().err
         assert "unknown" not in err, err
         if contents.missing:
-            assert f"missing runs: {', '.join(contents.missing)}" in err, err
+            assert code == 5, err
+            lost = err.split("not recoverable: ", 1)[1]
+            assert all(f"{name} (" in lost for name in contents.missing), err
         else:
+            assert code == 0, err
             assert "every run was recovered" in err, err
         seen_missing.add(bool(contents.missing))
     assert seen_missing == {True, False}
@@ -227,10 +231,11 @@ def test_damaged_directory_and_pipe_recordings_are_refused_as_such(tmp_path, cap
     one.write_text(yaml.safe_dump(data))
     assert main(["run", str(one), "--out", str(tmp_path), "--duration", "0.5"]) == 0
     capsys.readouterr()
-    # The first 30 % of a one-run recording: properties, but no run in full.
+    # The first 15 % of a one-run recording: properties, but no run in full (in this short
+    # file the blueprint, written last, is a third of the size).
     cut = tmp_path / "cut.rrd"
     cut.write_bytes(
-        (tmp_path / "one.rrd").read_bytes()[: int(0.3 * (tmp_path / "one.rrd").stat().st_size)]
+        (tmp_path / "one.rrd").read_bytes()[: int(0.15 * (tmp_path / "one.rrd").stat().st_size)]
     )
     assert main(["inspect", str(cut)]) == 5
     err = capsys.readouterr().err
@@ -239,7 +244,7 @@ def test_damaged_directory_and_pipe_recordings_are_refused_as_such(tmp_path, cap
     assert f"nothing recoverable in {cut}" in capsys.readouterr().err
     # Most of a four-run recording: some runs whole, the others counted.
     part = tmp_path / "part.rrd"
-    part.write_bytes(whole[: int(0.5 * len(whole))])
+    part.write_bytes(whole[: int(0.1 * len(whole))])  # the reference, pd, part of pid
     assert main(["inspect", str(part), "--no-scenario"]) == 5
     captured = capsys.readouterr()
     assert "partly recovered: recovered runs: pd (501 samples)" in captured.err, captured.err

@@ -429,8 +429,11 @@ def stage_recording(
     def produce(target: Path) -> None:
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
         try:
-            rec.save(target, default_blueprint=blueprint)
+            rec.save(target)
             _log_recording(rec, scenario_name, scenario_json, metrics_json, results, model)
+            # The blueprint (a third of a short file) goes last, so a file cut short still
+            # begins with its properties and whole runs.
+            rec.send_blueprint(blueprint, make_active=False, make_default=True)
             rec.flush()
         finally:
             rec.disconnect()  # closes the file sink: writes the footer
