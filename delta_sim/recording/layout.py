@@ -110,42 +110,69 @@ def run_entity(part: str) -> str:
     return f"runs/{part}"
 
 
-def group_values(result: RunResult, group: str) -> Array:
-    """The (n, k) float64 array stored under the entity group (see GROUPS)."""
+def group_values(result: RunResult, group: str, rows: slice = slice(None)) -> Array:
+    """The (n, k) float64 array stored under the entity group (see GROUPS), for the given rows
+    (the writer builds it a chunk of rows at a time, so memory stays flat in the duration)."""
     r = result
     if group == "reference":
-        return np.column_stack([r.t, r.q_d, r.qdot_d, r.qddot_d, r.p_d])
+        return np.column_stack(
+            [r.t[rows], r.q_d[rows], r.qdot_d[rows], r.qddot_d[rows], r.p_d[rows]]
+        )
     if group == "joints":
-        return np.column_stack([r.q, r.q_d - r.q, r.qdot, r.qddot, r.tau])
+        q = r.q[rows]
+        return np.column_stack([q, r.q_d[rows] - q, r.qdot[rows], r.qddot[rows], r.tau[rows]])
     if group == "tau_command":
-        return np.asarray(r.tau_command, dtype=np.float64)
+        return np.asarray(r.tau_command[rows], dtype=np.float64)
     if group == "gains":
-        return np.column_stack([r.gains[:, :, k] for k in range(3)])
+        gains = r.gains[rows]
+        return np.column_stack([gains[:, :, k] for k in range(3)])
     if group.startswith("disturbance/"):
         k = CONSTANT_CANDIDATES.index(group) - 1
-        return np.asarray(r.disturbance[:, 3 * k : 3 * k + 3], dtype=np.float64)
+        return np.asarray(r.disturbance[rows, 3 * k : 3 * k + 3], dtype=np.float64)
     if group == "cartesian":
-        error = np.linalg.norm(r.p_d - r.p, axis=1)
-        return np.column_stack([r.p, 1e3 * error, r.loop_closure, 1e6 * r.loop_closure])
+        p, closure = r.p[rows], r.loop_closure[rows]
+        error = np.linalg.norm(r.p_d[rows] - p, axis=1)
+        return np.column_stack([p, 1e3 * error, closure, 1e6 * closure])
     raise KeyError(group)
 
 
-def _constant_row(values: Array) -> list[float] | None:
-    """The row every sample repeats, bit for bit (so -0.0 and NaN are never merged), or None."""
-    if len(values) == 0:
+CHUNK_ROWS = 65_536
+"""Rows per chunk in which the writer builds and sends a series (and the layout compares)."""
+
+
+def chunks(n: int) -> list[slice]:
+    """Consecutive row slices of at most CHUNK_ROWS covering 0..n."""
+    return [slice(k, min(k + CHUNK_ROWS, n)) for k in range(0, n, CHUNK_ROWS)]
+
+
+def preview_step(n: int) -> int:
+    """Every how many rows a series preview keeps (about 400 to 800 rows: what the blueprint's
+    legend placement samples, so the preview gives it exactly the same points)."""
+    return max(1, n // 400)
+
+
+def _constant_row(result: RunResult, group: str) -> list[float] | None:
+    """The row every sample of the group repeats, bit for bit (so -0.0 and NaN are never
+    merged), or None; checked a chunk at a time."""
+    n = len(result.t)
+    if n == 0:
         return None
-    bits = np.ascontiguousarray(values, dtype=np.float64).view(np.uint64)
-    if not np.all(bits == bits[0]):
-        return None
-    return [float(v) for v in np.atleast_1d(values[0])]
+    first = np.ascontiguousarray(group_values(result, group, slice(0, 1)), dtype=np.float64)
+    for rows in chunks(n):
+        values = np.ascontiguousarray(group_values(result, group, rows), dtype=np.float64)
+        if not np.all(values.view(np.uint64) == first.view(np.uint64)):
+            return None
+    return [float(v) for v in first[0]]
 
 
 @dataclass
 class RunPlan:
     """What is written for one run, and where (version 2).
 
-    series: entity group -> (n, k) float64 values logged under ``runs/<part>/<group>`` (the
-    group ``reference`` too when the run has its own reference); constant: group -> the row
+    series: the entity groups logged under ``runs/<part>/<group>`` (the group ``reference``
+    too when the run has its own reference), each with a preview of its (n, k) float64 values:
+    every preview_step(n)-th row, for the blueprint (the writer builds the full values a chunk
+    at a time with group_values); constant: group -> the row
     every sample repeats (not logged); shared_reference: the run's t and reference are the
     first n rows of ``reference/signals``; tau_command_is_tau: tau_command is not logged because
     it equals tau.
@@ -180,21 +207,29 @@ def _bits(values: Array) -> NDArray[np.uint64]:
     return np.ascontiguousarray(values, dtype=np.float64).view(np.uint64)
 
 
-def _shared_reference(results: Sequence[RunResult]) -> Array | None:
-    """The reference of the longest run when every run's reference is a bit-exact prefix of it
-    (the same trajectory sampled at the same instants); None otherwise."""
+def _same_bits(a: Array, b: Array) -> bool:
+    return bool(np.array_equal(_bits(a), _bits(b)))
+
+
+def _shared_reference(results: Sequence[RunResult]) -> RunResult | None:
+    """The longest run when every run's reference is a bit-exact prefix of its reference (the
+    same trajectory sampled at the same instants); None otherwise. Compared a chunk at a time."""
     nonempty = [r for r in results if len(r.t)]
     if not nonempty:
         return None
-    ref = group_values(max(nonempty, key=lambda r: len(r.t)), "reference")
+    source = max(nonempty, key=lambda r: len(r.t))
     for r in nonempty:
-        if not np.array_equal(_bits(group_values(r, "reference")), _bits(ref[: len(r.t)])):
-            return None
-    return ref
+        for rows in chunks(len(r.t)):
+            if not _same_bits(
+                group_values(r, "reference", rows), group_values(source, "reference", rows)
+            ):
+                return None
+    return source
 
 
-def plan_runs(results: Sequence[RunResult]) -> tuple[Array | None, list[RunPlan]]:
-    """(the shared reference signals (n, 13) or None, one RunPlan per run in order)."""
+def plan_runs(results: Sequence[RunResult]) -> tuple[RunResult | None, list[RunPlan]]:
+    """(the run whose reference is shared, or None; one RunPlan per run in order). The shared
+    reference is the first n rows of that run's group ``reference``."""
     parts = _entity_parts([r.controller for r in results])
     shared = _shared_reference(results)
     plans = []
@@ -202,20 +237,20 @@ def plan_runs(results: Sequence[RunResult]) -> tuple[Array | None, list[RunPlan]
         n = len(r.t)
         plan = RunPlan(r.controller, parts[r.controller], n, shared is not None and n > 0)
         if n:
+            preview = slice(None, None, preview_step(n))
             if not plan.shared_reference:
-                plan.series["reference"] = group_values(r, "reference")
-            plan.series["joints"] = group_values(r, "joints")
-            if np.array_equal(_bits(r.tau), _bits(r.tau_command)):
+                plan.series["reference"] = group_values(r, "reference", preview)
+            plan.series["joints"] = group_values(r, "joints", preview)
+            if all(_same_bits(r.tau[rows], r.tau_command[rows]) for rows in chunks(n)):
                 plan.tau_command_is_tau = True
             else:
-                plan.series["tau_command"] = group_values(r, "tau_command")
+                plan.series["tau_command"] = group_values(r, "tau_command", preview)
             for group in CONSTANT_CANDIDATES:
-                values = group_values(r, group)
-                row = _constant_row(values)
+                row = _constant_row(r, group)
                 if row is None:
-                    plan.series[group] = values
+                    plan.series[group] = group_values(r, group, preview)
                 else:
                     plan.constant[group] = row
-            plan.series["cartesian"] = group_values(r, "cartesian")
+            plan.series["cartesian"] = group_values(r, "cartesian", preview)
         plans.append(plan)
     return shared, plans

@@ -223,8 +223,9 @@ def verify_complete(path: Path) -> None:
     """Raise RecordingError unless path is a complete, closed .rrd that rerun reads back.
 
     The framing check (``_footer_problem``) and rerun-sdk's own reader: ``RrdReader(path)``
-    with its "no footer" warning treated as an error, at least one recording, and its indexed
-    store loaded (about 3 ms per MB).
+    with its "no footer" warning treated as an error, at least one recording, and every chunk
+    of it decoded once, one at a time (``stream()``: memory stays flat in the file's size,
+    where loading the indexed store would hold the whole file).
     """
     path = Path(path)
     check_recording_path(path)
@@ -237,7 +238,8 @@ def verify_complete(path: Path) -> None:
             reader = rr.chunk.RrdReader(path)
             if not reader.recordings():
                 raise RecordingError(f"{path}: the .rrd file holds no recording")
-            reader.store()
+            for chunk in reader.stream():
+                chunk.to_record_batch()
     except RecordingError:
         raise
     except Exception as exc:

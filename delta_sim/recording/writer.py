@@ -35,7 +35,10 @@ from delta_sim.recording.layout import (
     TIMELINE,
     RunPlan,
     _entity_parts,
+    chunks,
+    group_values,
     plan_runs,
+    preview_step,
 )
 from delta_sim.recording.reader import RecordingError, verify_complete
 from delta_sim.simulation import RunResult
@@ -129,12 +132,26 @@ def _send_series(
     )
 
 
-def _log_reference(rec: rr.RecordingStream, reference: Array) -> None:
+def _send_group(
+    rec: rr.RecordingStream, path: str, result: RunResult, group: str, style: rr.SeriesLines
+) -> None:
+    """The run's series group (layout.group_values) under path, one send_columns per chunk of
+    rows, so the values of a long run are never all built at once."""
+    rec.log(path, style, static=True, strict=True)
+    for rows in chunks(len(result.t)):
+        rec.send_columns(
+            path,
+            indexes=[rr.TimeColumn(TIMELINE, duration=_ns(result.t[rows]))],
+            columns=rr.Scalars.columns(scalars=group_values(result, group, rows)),
+            strict=True,
+        )
+
+
+def _log_reference(rec: rr.RecordingStream, source: RunResult) -> None:
     """The shared reference: reference/signals (t, q_d, qdot_d, qddot_d, p_d) and the path."""
-    time = [rr.TimeColumn(TIMELINE, duration=_ns(reference[:, 0]))]
     style = _default_style("reference", "reference", DESIRED_RGB)
-    _send_series(rec, SHARED_REFERENCE, reference, time, style)
-    path = reference[:, 10:13].astype(np.float32)
+    _send_group(rec, SHARED_REFERENCE, source, "reference", style)
+    path = np.asarray(source.p_d, dtype=np.float32)
     rec.log(
         f"{REFERENCE}/path",
         rr.LineStrips3D([path], colors=DESIRED_RGB, radii=0.0008),
@@ -169,13 +186,12 @@ def _log_run(
         strict=True,
     )
     if n:
-        time = [rr.TimeColumn(TIMELINE, duration=_ns(result.t))]
-        for suffix, values in plan.series.items():
-            _send_series(
+        for suffix in plan.series:
+            _send_group(
                 rec,
                 f"{base}/{suffix}",
-                values,
-                time,
+                result,
+                suffix,
                 _default_style(style.label, suffix, style.rgb),
             )
         if not plan.shared_reference:
@@ -321,7 +337,7 @@ def _log_recording(
     header = {
         "format": FORMAT,
         "version": FORMAT_VERSION,
-        "reference_n": 0 if reference is None else len(reference),
+        "reference_n": 0 if reference is None else len(reference.t),
         "runs": runs,
     }
     # Strict: a misuse of the Rerun API raises instead of being logged as a warning, so a
@@ -354,27 +370,45 @@ def _log_recording(
 
 def _view_data(
     results: Sequence[RunResult],
-    reference: Array | None,
+    reference: RunResult | None,
     plans: Sequence[RunPlan],
     torque_limit: float | None,
 ) -> ViewData:
-    """What the blueprint places legends and frames the 3D views with (the logged series)."""
+    """What the blueprint places legends and frames the 3D views with (previews of the logged
+    series: the rows the legend placement samples, layout.preview_step)."""
     series: dict[str, tuple[Array, Array]] = {}
     for r, plan in zip(results, plans, strict=True):
         for suffix, values in plan.series.items():
-            series[f"{plan.entity}/{suffix}"] = (r.t, values)
+            series[f"{plan.entity}/{suffix}"] = (r.t[:: preview_step(len(r.t))], values)
     if reference is not None:
-        series[SHARED_REFERENCE] = (reference[:, 0], reference)
+        preview = slice(None, None, preview_step(len(reference.t)))
+        series[SHARED_REFERENCE] = (
+            reference.t[preview],
+            group_values(reference, "reference", preview),
+        )
     longest = max(results, key=lambda r: len(r.t), default=None)
     if longest is not None and len(longest.t) and torque_limit is not None:
         ends = np.array([longest.t[0], longest.t[-1]])
         series["limits/torque"] = (ends, np.array([[torque_limit, -torque_limit]] * 2))
-    points = [r.body_pos.reshape(-1, 3) for r in results] + [r.p for r in results]
-    points += [r.p_d for r in results]
-    stacked = np.concatenate([np.asarray(x, dtype=float).reshape(-1, 3) for x in points])
-    stacked = stacked[np.all(np.isfinite(stacked), axis=1)]
-    bounds = (stacked.min(axis=0), stacked.max(axis=0)) if len(stacked) else None
-    return ViewData(plans=plans, series=series, bounds=bounds)
+    return ViewData(plans=plans, series=series, bounds=_bounds(results))
+
+
+def _bounds(results: Sequence[RunResult]) -> tuple[Array, Array] | None:
+    """Lowest and highest x, y, z of every finite body position, p and p_d (m), taken a chunk
+    of rows at a time (no stacked copy of a long run's points)."""
+    low, high = np.full(3, np.inf), np.full(3, -np.inf)
+    for r in results:
+        for points in (r.body_pos, r.p, r.p_d):
+            flat = np.asarray(points).reshape(-1, 3)
+            for rows in chunks(len(flat)):
+                part = np.asarray(flat[rows], dtype=float)
+                part = part[np.all(np.isfinite(part), axis=1)]
+                if len(part):
+                    low, high = (
+                        np.minimum(low, part.min(axis=0)),
+                        np.maximum(high, part.max(axis=0)),
+                    )
+    return (low, high) if np.all(np.isfinite(low)) else None
 
 
 def write_recording(
