@@ -638,3 +638,27 @@ def test_legends_go_to_a_corner_the_data_leave_empty() -> None:
     high_right = np.where(t > 3.0, 1.0, 0.0)  # data only along the bottom and the right top
     corner = _quiet_corner([entry], {entry.path: (t, high_right[:, None])})
     assert corner == rrb.Corner2D.LeftTop
+
+
+@pytest.mark.parametrize("decode_max", [0, 1 << 40], ids=["framing only", "decoded"])
+def test_verification_accepts_a_whole_file_and_rejects_every_cut_or_patched_one(
+    tmp_path, written, monkeypatch, decode_max
+) -> None:
+    """Both ways verify_complete checks a written file (a long run's file is checked by its
+    framing and manifest only, DECODE_MAX): the file as written passes; every cut, a flipped
+    footer byte and a message length that no longer leads to the manifest fail."""
+    from delta_sim.recording import reader
+
+    monkeypatch.setattr(reader, "DECODE_MAX", decode_max)
+    reader.verify_complete(written)
+    data = written.read_bytes()
+    damaged = {f"cut {f}": data[: int(len(data) * f)] for f in (0.1, 0.5, 0.9, 0.999)}
+    damaged["footer magic"] = data[:-12] + b"X" + data[-11:]
+    patched = bytearray(data)
+    patched[12 + 8] ^= 0x01  # the first message's length
+    damaged["message length"] = bytes(patched)
+    for what, content in damaged.items():
+        bad = tmp_path / f"{what}.rrd"
+        bad.write_bytes(content)
+        with pytest.raises(RecordingError):
+            reader.verify_complete(bad)

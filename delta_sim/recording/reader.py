@@ -68,6 +68,8 @@ _RRD_FRAME = struct.Struct("<QQ")
 # trailer: (u64 manifest offset, u64 manifest length, u32 checksum, b"RRF2FOOT", u32 version).
 _RRD_TRAILER = struct.Struct("<QQI8sI")
 _RRD_FOOTER_MAGIC = b"RRF2FOOT"
+DECODE_MAX = 128 * 2**20
+"""Bytes up to which verify_complete also decodes every chunk of a written file."""
 
 
 class RecordingError(ValueError):
@@ -222,10 +224,13 @@ def _footer_problem(path: Path) -> str | None:
 def verify_complete(path: Path) -> None:
     """Raise RecordingError unless path is a complete, closed .rrd that rerun reads back.
 
-    The framing check (``_footer_problem``) and rerun-sdk's own reader: ``RrdReader(path)``
-    with its "no footer" warning treated as an error, at least one recording, and every chunk
-    of it decoded once, one at a time (``stream()``: memory stays flat in the file's size,
-    where loading the indexed store would hold the whole file).
+    The framing check (``_footer_problem``: every message whole, up to the end-of-stream
+    message holding the manifest the footer names) and rerun-sdk's own reader:
+    ``RrdReader(path)`` parses the manifest with its "no footer" warning treated as an error,
+    and at least one recording is listed. A file of at most DECODE_MAX bytes is also decoded
+    chunk by chunk; rerun-sdk 0.41 holds about the whole file in memory to decode it, so a
+    larger one (a long run) is checked by its framing and manifest only, keeping the memory of
+    a write flat in the run's length.
     """
     path = Path(path)
     check_recording_path(path)
@@ -238,8 +243,9 @@ def verify_complete(path: Path) -> None:
             reader = rr.chunk.RrdReader(path)
             if not reader.recordings():
                 raise RecordingError(f"{path}: the .rrd file holds no recording")
-            for chunk in reader.stream():
-                chunk.to_record_batch()
+            if path.stat().st_size <= DECODE_MAX:
+                for chunk in reader.stream():
+                    chunk.to_record_batch()
     except RecordingError:
         raise
     except Exception as exc:
