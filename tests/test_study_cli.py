@@ -109,3 +109,27 @@ def test_ctrl_c_keeps_finished_rows_and_the_rerun_resumes(tmp_path) -> None:
     rows = pq.read_table(out / "intr.parquet").to_pylist()
     assert len(rows) == 24 and all(r["status"] == "complete" for r in rows)
     assert journal.read_text().splitlines()[1 : 1 + len(kept)] == kept
+
+
+def test_sigterm_during_a_study_keeps_finished_rows_and_exits_143(tmp_path) -> None:
+    """Under `python -m delta_sim` interrupts end the command at once (delta_sim.interrupts),
+    except inside the study's runs, where SIGTERM is handled as Ctrl-C is: rows kept, 143."""
+    study = write_study(tmp_path, "term", magnitudes=[0.1 * i for i in range(12)], duration=0.5)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "delta_sim", "study", str(study), "--out", str(out),
+           "--workers", "2", "--no-progress"]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    journal = out / "term.rows.jsonl"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        if journal.exists() and len(journal.read_text().splitlines()) >= 1 + 4:
+            break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert "rerun the same command" in err and "Traceback" not in err
+    kept = journal.read_text().splitlines()[1:]
+    assert 4 <= len(kept) < 24 and all(line.endswith("}") for line in kept)
+    assert not (out / "term.parquet").exists()
