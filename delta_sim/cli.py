@@ -102,7 +102,7 @@ def _parser() -> argparse.ArgumentParser:
     validate = sub.add_parser("validate", help="check scenario and study files without running")
     validate.add_argument("scenarios", type=Path, nargs="+")
     schema = sub.add_parser("schema", help="print the JSON Schema of scenario files (for editors)")
-    schema.add_argument("--study", action="store_true", help="the schema of study files instead")
+    schema.add_argument("--study", action="store_true", help="the schema of study and suite files instead")
     _workspace_parser(sub)
     return parser
 
@@ -324,7 +324,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from delta_sim.executors import make_executor
     from delta_sim.runner import OutputError
     from delta_sim.scenario import ScenarioError
-    from delta_sim.study import load_study
+    from delta_sim.study import is_suite, load_study, read_yaml
     from delta_sim.study_report import format_summary
     from delta_sim.study_runner import record_runs, run_study
     from delta_sim.study_tasks import Interrupted
@@ -336,6 +336,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         return _error("--workers must be at least 1", EXIT_USAGE)
     try:
+        if is_suite(read_yaml(args.study)):
+            return _cmd_suite(args)
         study = load_study(args.study)
     except ScenarioError as exc:
         return _error(str(exc), EXIT_SCENARIO)
@@ -362,14 +364,54 @@ def _cmd_study(args: argparse.Namespace) -> int:
     return EXIT_DIVERGED if failed else EXIT_OK
 
 
+def _cmd_suite(args: argparse.Namespace) -> int:
+    """`study` on a suite file: its studies in turn, then its report (delta_sim.study_suite)."""
+    from delta_sim.executors import make_executor
+    from delta_sim.runner import OutputError
+    from delta_sim.study import load_suite
+    from delta_sim.study_suite import format_suite, run_suite
+    from delta_sim.study_tasks import Interrupted
+
+    if args.record:
+        return _error("--record is for a single study, not a suite", EXIT_USAGE)
+    suite = load_suite(args.study)
+    try:
+        outcome = run_suite(
+            suite,
+            args.out,
+            lambda: make_executor(args.scheduler, args.workers),
+            None if not args.no_progress else False,
+            args.runs_per_task,
+        )
+    except (OSError, TimeoutError, ImportError) as exc:
+        return _error(f"cannot run the suite: {exc}", EXIT_USAGE)
+    except Interrupted as exc:
+        return _error(str(exc), 130)
+    except OutputError as exc:
+        return _error(str(exc), EXIT_OUTPUT)
+    print(format_suite(outcome))
+    for o in outcome.outcomes:
+        print(f"wrote {o.parquet_path} and {o.summary_path}")
+    if outcome.parquet_path is not None:
+        print(f"wrote {outcome.parquet_path} and {outcome.summary_path}")
+    failed = sum(o.summary["status"]["failed"] for o in outcome.outcomes)
+    if failed:
+        print(f"delta_sim: {failed} runs failed (see the error column)", file=sys.stderr)
+    return EXIT_DIVERGED if failed else EXIT_OK
+
+
 def _cmd_validate(args: argparse.Namespace) -> int:
     from delta_sim.scenario import ScenarioError, load_scenario
-    from delta_sim.study import is_study, load_study, read_yaml
+    from delta_sim.study import is_study, is_suite, load_study, load_suite, read_yaml
 
     code = EXIT_OK
     for path in args.scenarios:
         try:
-            if is_study(read_yaml(path)):
+            if is_suite(data := read_yaml(path)):
+                suite = load_suite(path)
+                print(f"{path}: ok (suite {suite.name}, {len(suite.studies)} studies)")
+                continue
+            if is_study(data):
                 study = load_study(path)
                 spec = study.spec
                 size = (
@@ -389,9 +431,16 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 def _cmd_schema(args: argparse.Namespace) -> int:
     from delta_sim.scenario import Scenario
-    from delta_sim.study import StudyFile
+    from pydantic import TypeAdapter
 
-    print(json.dumps((StudyFile if args.study else Scenario).model_json_schema(), indent=2))
+    from delta_sim.study import StudyFile, StudySuite
+
+    schema = (
+        TypeAdapter(StudyFile | StudySuite).json_schema()
+        if args.study
+        else Scenario.model_json_schema()
+    )
+    print(json.dumps(schema, indent=2))
     return EXIT_OK
 
 

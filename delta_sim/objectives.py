@@ -26,6 +26,7 @@ __all__ = [
     "Row",
     "check_objective",
     "iae_sum",
+    "reference_match",
     "register",
 ]
 
@@ -81,3 +82,19 @@ def iae_sum(rows: Sequence[Row], spec: ObjectiveSection) -> float:
         if row["status"] != "complete":
             total += spec.diverged_penalty
     return total
+
+
+@register("reference_match")
+def reference_match(rows: Sequence[Row], spec: ObjectiveSection) -> float:
+    """Median relative error of every fitted run's IAE per joint against its reference_iae_rad
+    (Table IV), by delta_sim.table4.reference_match over `spec.fitted_runs` (None: all runs
+    with references); plus each weighted metric and diverged_penalty per run that did not
+    complete (summed over runs, as in iae_sum)."""
+    from delta_sim.table4 import reference_match as match
+
+    value = match(rows, fitted_runs=spec.fitted_runs).objective
+    for row in rows:
+        value += sum(w * _scalar(row, key) for key, w in spec.weights.items())
+        if row["status"] != "complete":
+            value += spec.diverged_penalty
+    return value

@@ -51,6 +51,8 @@ __all__ = [
     "Study",
     "StudyError",
     "StudyFile",
+    "StudySuite",
+    "Suite",
     "TuneParameter",
     "TuneSection",
     "Uniform",
@@ -58,7 +60,9 @@ __all__ = [
     "apply_values",
     "get_path",
     "is_study",
+    "is_suite",
     "load_study",
+    "load_suite",
     "parse_path",
     "parse_study",
     "read_yaml",
@@ -205,11 +209,14 @@ class ObjectiveSection(_Strict):
     """What a trial minimises, from the metrics of its runs (delta_sim.objectives.OBJECTIVES).
 
     weights: extra terms per run metric (e.g. peak_torque_nm, time_saturated_s); a run that
-    did not complete adds diverged_penalty (its IAE covers only the time before it stopped)."""
+    did not complete adds diverged_penalty (its IAE covers only the time before it stopped).
+    fitted_runs: for `reference_match`, the controllers whose reference figures are fitted (the
+    others are reported as predictions); None: every run with reference_iae_rad."""
 
     name: str = "iae_sum"
     weights: dict[str, Annotated[float, Field(ge=0, allow_inf_nan=False)]] = {}
     diverged_penalty: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 100.0
+    fitted_runs: Annotated[list[str], Field(min_length=1)] | None = None
 
 
 class Condition(_Strict):
@@ -280,6 +287,24 @@ class StudyFile(_Strict):
     @property
     def kind(self) -> Literal["grid", "random", "tune"]:
         return "grid" if self.grid is not None else "random" if self.random is not None else "tune"
+
+
+class StudySuite(_Strict):
+    """A suite file: study files (paths relative to the suite file) run one after another into
+    the same output folder, each with its own base scenario, and one combined report.
+    report: `table4` adds, per study, its best trial run on all its runs and compared with the
+    reference figures (delta_sim.table4_fit); every study must then be a tune study."""
+
+    name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_\-]+$")]
+    description: str = ""
+    studies: Annotated[list[str], Field(min_length=1)]
+    report: Literal["table4"] | None = None
+
+    @model_validator(mode="after")
+    def _unique(self) -> StudySuite:
+        if len(set(self.studies)) != len(self.studies):
+            raise ValueError(f"studies must be listed once each, got {self.studies}")
+        return self
 
 
 # --- field paths ---------------------------------------------------------------------------
@@ -628,6 +653,50 @@ def is_study(data: Any) -> bool:
     """Whether parsed YAML is a study file rather than a scenario (it has a grid, random or
     tune section, or a `scenario` key)."""
     return isinstance(data, dict) and bool({"grid", "random", "tune", "scenario"} & set(data))
+
+
+def is_suite(data: Any) -> bool:
+    """Whether parsed YAML is a suite file (a `studies` list, none of a study's sections)."""
+    return isinstance(data, dict) and "studies" in data and not is_study(data)
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A loaded suite: the file's contents and its studies, each loaded and validated."""
+
+    spec: StudySuite
+    studies: tuple[Study, ...]
+    source: str
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+
+def load_suite(path: str | Path) -> Suite:
+    """Read and validate a suite file and every study it lists (StudyError naming the file)."""
+    path = Path(path)
+    data = read_yaml(path)
+    if not isinstance(data, dict):
+        raise StudyError(f"{path}: a suite must be a mapping of keys to values")
+    try:
+        spec = StudySuite.model_validate(data)
+    except ValidationError as exc:
+        lines = [_describe(e) for e in exc.errors()]
+        raise StudyError(f"{path}: invalid suite:\n  " + "\n  ".join(lines)) from None
+    studies = []
+    for entry in spec.studies:
+        file = Path(entry) if Path(entry).is_absolute() else path.parent / entry
+        study = load_study(file)
+        if spec.report == "table4" and study.spec.tune is None:
+            raise StudyError(f"{path}: studies: {entry} is a {study.spec.kind} study; report "
+                             "table4 needs tune studies (it reports each one's best trial)")
+        studies.append(study)
+    names = [s.name for s in studies]
+    if len(set(names)) != len(names):
+        raise StudyError(f"{path}: studies: two studies share a name ({names}); their output "
+                         "files would collide")
+    return Suite(spec, tuple(studies), str(path))
 
 
 def read_yaml(path: str | Path) -> Any:

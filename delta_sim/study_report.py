@@ -186,12 +186,14 @@ def _tuning(study: Study, rows: Sequence[Row], results: Sequence[Any]) -> dict[s
 
 
 def _hand_value(study: Study, path: str, controller: str) -> Any:
-    """The base scenario's value at a tuned path (`[*]` read at the tuned controller)."""
+    """The base scenario's value at a tuned path (`controllers[*]` read at the tuned controller,
+    any other `[*]` at its first element: they were all set to the same value)."""
     from delta_sim.study import get_path
 
     try:
         return get_path(
-            study.base_data, path.replace("controllers[*]", f"controllers[{controller}]")
+            study.base_data,
+            path.replace("controllers[*]", f"controllers[{controller}]").replace("[*]", "[0]"),
         )
     except KeyError:
         return None

@@ -65,7 +65,9 @@ def test_validate_and_schema_cover_study_files(tmp_path, capsys) -> None:
     capsys.readouterr()
     assert main(["schema", "--study"]) == 0
     schema = json.loads(capsys.readouterr().out)
-    assert {"grid", "random", "tune", "scenario"} <= set(schema["properties"])
+    assert {"grid", "random", "tune", "scenario"} <= set(schema["$defs"]["StudyFile"]["properties"])
+    assert {"studies", "report"} <= set(schema["$defs"]["StudySuite"]["properties"])
+    assert len(schema["anyOf"]) == 2
 
 
 def test_output_and_usage_errors(tmp_path, capsys) -> None:

@@ -1,0 +1,118 @@
+"""Runs a suite: its studies one after another into one folder, then the combined report.
+
+Each study writes its own files (delta_sim.study_runner) and resumes on its own. With
+`report: table4` the suite then runs each study's best trial on all the runs of its base
+scenario (delta_sim.table4_fit) and writes, for suite NAME:
+- NAME.parquet: one row per run of those best trials (column `reading`: the study's base
+  scenario name; `study`: the study's name);
+- NAME.summary.json: per study, the fit (parameters, the comparison with the reference
+  figures, peak torque, singularity margins).
+The best runs are cached in NAME.best.jsonl by study and parameters, so rerunning a finished
+suite only rewrites the files.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from delta_sim.executors import Executor
+from delta_sim.runner import write_json_atomic
+from delta_sim.study import Study, Suite
+from delta_sim.study_report import format_summary, write_parquet
+from delta_sim.study_runner import StudyOutcome, run_study
+from delta_sim.study_tasks import Row
+
+__all__ = ["SuiteOutcome", "format_suite", "run_suite"]
+
+
+@dataclass
+class SuiteOutcome:
+    """What one suite produced: each study's outcome and the combined report (if any)."""
+
+    suite: Suite
+    outcomes: list[StudyOutcome]
+    summary: dict[str, Any] = field(default_factory=dict)
+    parquet_path: Path | None = None
+    summary_path: Path | None = None
+
+
+def _best(outcome: StudyOutcome) -> tuple[dict[str, float] | None, int]:
+    """Best trial's parameters of a tune study (None if no trial completed) and its trials."""
+    groups = outcome.summary["tuning"]["groups"]
+    (group,) = groups.values()
+    params = group["best_params"] or None
+    return params, int(group["trials"])
+
+
+def _cached(path: Path) -> dict[str, dict[str, Any]]:
+    if not path.exists():
+        return {}
+    out = {}
+    for line in path.read_text(encoding="utf-8").splitlines():
+        entry = json.loads(line)
+        out[entry["key"]] = entry
+    return out
+
+
+def _table4(suite: Suite, outcomes: list[StudyOutcome], out_dir: Path) -> tuple[dict, list[Row]]:
+    from delta_sim.table4_fit import best_runs, fit_of
+
+    cache_path = out_dir / f"{suite.name}.best.jsonl"
+    cache = _cached(cache_path)
+    fits, rows = [], []
+    for study, outcome in zip(suite.studies, outcomes, strict=True):
+        params, trials = _best(outcome)
+        key = json.dumps({"study": study.fingerprint(), "params": params}, sort_keys=True)
+        entry = cache.get(key)
+        if entry is None:
+            best_rows, results, scenario = best_runs(study, params)
+            fit = fit_of(study, study.base.name, params, trials, best_rows, results, scenario)
+            entry = {"key": key, "fit": fit.to_dict(), "rows": best_rows}
+            with cache_path.open("a", encoding="utf-8") as f:
+                f.write(json.dumps(entry) + "\n")
+        fits.append(entry["fit"])
+        for row in entry["rows"]:
+            rows.append({"reading": entry["fit"]["reading"], "study": study.name, **row})
+    for row in rows:
+        if isinstance(row.get("values_json"), dict):
+            row["values_json"] = json.dumps(row["values_json"], sort_keys=True)
+    return {"suite": suite.name, "report": "table4", "fits": fits}, rows
+
+
+def run_suite(
+    suite: Suite,
+    out_dir: Path,
+    make_executor: Callable[[], Executor],
+    show_progress: bool | None = None,
+    runs_per_task: int | None = None,
+    on_study: Callable[[Study, StudyOutcome], None] | None = None,
+) -> SuiteOutcome:
+    """Run (or resume) every study of the suite (each on a fresh executor), then the report."""
+    outcomes = []
+    for study in suite.studies:
+        outcome = run_study(study, out_dir, make_executor(), show_progress, runs_per_task)
+        outcomes.append(outcome)
+        if on_study is not None:
+            on_study(study, outcome)
+    result = SuiteOutcome(suite, outcomes)
+    if suite.spec.report == "table4":
+        summary, rows = _table4(suite, outcomes, out_dir)
+        result.summary = summary
+        result.parquet_path = write_parquet(rows, out_dir / f"{suite.name}.parquet")
+        result.summary_path = out_dir / f"{suite.name}.summary.json"
+        write_json_atomic(result.summary_path, summary)
+    return result
+
+
+def format_suite(outcome: SuiteOutcome, with_studies: bool = True) -> str:
+    """Each study's printed summary (if with_studies), then the suite's report."""
+    from delta_sim.table4_fit import format_fits
+
+    parts = [format_summary(o.summary) for o in outcome.outcomes] if with_studies else []
+    if outcome.summary.get("report") == "table4":
+        parts.append(format_fits(outcome.summary["fits"]))
+    return "\n\n".join(parts)

@@ -1,0 +1,27 @@
+# Fit of the Table IV reading scenarios/table4/mass_scale.yaml (controller masses a factor times the plant's, on the trajectory, 1 N.m at each joint).
+# Three parameters: K_P and K_I (set on every controller entry, so the fuzzy controllers start
+# from the same base gains), and the controller model's mass scale. Bounds keep K_P <= 170 and K_I <= 20, the fuzzy
+# entries' upper bounds (fuzzy.high), so those stay >= the base gains.
+# Against over-fitting: each trial runs and fits only the four conventional runs (pd, pid,
+# pd_disturbed, pid_disturbed: 12 numbers); studies/fit_table4.yaml then runs the best trial's
+# parameters on all eight runs and reports the 12 fuzzy numbers as predictions.
+# Objective: median relative error of the fitted IAE figures (delta_sim.table4.reference_match).
+name: fit_table4_mass_scale
+description: "Table IV reading mass_scale: K_P, K_I and model.mass_scale fitted to the 12 PD/PID figures"
+scenario: ../../scenarios/table4/mass_scale.yaml
+runs_per_task: 8
+tune:
+  controllers: [pd, pid, pd_disturbed, pid_disturbed]
+  mode: joint
+  trials: 24
+  batch: 8
+  sampler: tpe
+  n_startup_trials: 8
+  seed: 18
+  objective:
+    name: reference_match
+    fitted_runs: [pd, pid, pd_disturbed, pid_disturbed]
+  parameters:
+    controllers[*].gains.kp: {low: 20.0, high: 170.0, log: true}
+    controllers[*].gains.ki: {low: 0.5, high: 20.0, log: true}
+    model.mass_scale: {low: 0.8, high: 1.2}
