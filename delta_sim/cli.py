@@ -102,7 +102,9 @@ def _parser() -> argparse.ArgumentParser:
     validate = sub.add_parser("validate", help="check scenario and study files without running")
     validate.add_argument("scenarios", type=Path, nargs="+")
     schema = sub.add_parser("schema", help="print the JSON Schema of scenario files (for editors)")
-    schema.add_argument("--study", action="store_true", help="the schema of study and suite files instead")
+    schema.add_argument(
+        "--study", action="store_true", help="the schema of study and suite files instead"
+    )
     _workspace_parser(sub)
     return parser
 
@@ -430,9 +432,9 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_schema(args: argparse.Namespace) -> int:
-    from delta_sim.scenario import Scenario
     from pydantic import TypeAdapter
 
+    from delta_sim.scenario import Scenario
     from delta_sim.study import StudyFile, StudySuite
 
     schema = (

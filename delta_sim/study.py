@@ -689,13 +689,16 @@ def load_suite(path: str | Path) -> Suite:
         file = Path(entry) if Path(entry).is_absolute() else path.parent / entry
         study = load_study(file)
         if spec.report == "table4" and study.spec.tune is None:
-            raise StudyError(f"{path}: studies: {entry} is a {study.spec.kind} study; report "
-                             "table4 needs tune studies (it reports each one's best trial)")
+            raise StudyError(
+                f"{path}: studies: {entry} is a {study.spec.kind} study; report "
+                "table4 needs tune studies (it reports each one's best trial)"
+            )
         studies.append(study)
     names = [s.name for s in studies]
     if len(set(names)) != len(names):
-        raise StudyError(f"{path}: studies: two studies share a name ({names}); their output "
-                         "files would collide")
+        raise StudyError(
+            f"{path}: studies: two studies share a name ({names}); their output files would collide"
+        )
     return Suite(spec, tuple(studies), str(path))
 
 

@@ -29,8 +29,10 @@ from delta_sim.table4 import ReferenceMatch, reference_match
 
 __all__ = [
     "EDGE_MARGIN",
+    "INTEGRAL_KINDS",
     "ReadingFit",
     "best_runs",
+    "every_controller",
     "fit_of",
     "format_fits",
     "motion_margin",
@@ -83,12 +85,35 @@ def motion_margin(q: Any, p: Any, geometry: Any) -> float:
     return float(np.min(np.fmin(s.inverse, s.direct)))
 
 
+INTEGRAL_KINDS = ("pid", "fuzzy_pid")
+
+
+def every_controller(data: Mapping[str, Any], parameters: Mapping[str, float]) -> dict[str, Any]:
+    """The parameters with each `controllers[*].` path spelled out per controller of data,
+    `gains.ki` only on the controllers with an integral (a PD entry ignores K_I, and a fuzzy PD
+    entry's upper bound for it is 0, which a tuned K_I would exceed)."""
+    out: dict[str, Any] = {}
+    prefix = "controllers[*]."
+    for path, value in parameters.items():
+        if not path.startswith(prefix):
+            out[path] = value
+            continue
+        rest = path[len(prefix) :]
+        for c in data["controllers"]:
+            if rest.startswith("gains.ki") and c["kind"] not in INTEGRAL_KINDS:
+                continue
+            out[f"controllers[{c['name']}].{rest}"] = value
+    return out
+
+
 def best_runs(
     study: Study, parameters: Mapping[str, float] | None
 ) -> tuple[list[Row], list[RunResult], Any]:
-    """The base scenario with the parameters set on every controller, simulated: one row per
-    run (its metrics, kind and reference_iae_rad, as a study row), the results, the scenario."""
-    variant = study.variant("best", 0, dict(parameters or {}))
+    """The base scenario with the parameters set on every controller (every_controller),
+    simulated: one row per run (its metrics, kind and reference_iae_rad, as a study row), the
+    results, the scenario."""
+    values = every_controller(study.base_data, parameters or {})
+    variant = study.variant("best", 0, values)
     scenario = parse_scenario(variant.data, f"{study.source}: best trial")
     results = simulate_batch(scenario.jobs(), nthread=1)
     rows = []

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -21,9 +22,12 @@ from delta_sim.study import (
     Uniform,
     apply_values,
     get_path,
+    is_suite,
     load_study,
+    load_suite,
     parse_path,
     parse_study,
+    read_yaml,
     sample_values,
     valid_paths,
     variant_seed,
@@ -166,8 +170,41 @@ def test_weighted_choice_frequencies() -> None:
 
 def test_shipped_studies_load() -> None:
     for path in sorted((ROOT / "studies").glob("*.yaml")):
-        s = load_study(path)
+        s = load_suite(path) if is_suite(read_yaml(path)) else load_study(path)
         assert s.name == path.stem
+    for path in sorted((ROOT / "studies" / "table4").glob("*.yaml")):
+        assert load_study(path).name == f"fit_table4_{path.stem}"
+
+
+def test_the_table4_suite_lists_every_reading_once_with_at_most_three_parameters() -> None:
+    suite = load_suite(ROOT / "studies" / "fit_table4.yaml")
+    readings = sorted(p.stem for p in (ROOT / "scenarios" / "table4").glob("*.yaml"))
+    assert sorted(s.base.name for s in suite.studies) == readings
+    for s in suite.studies:
+        assert s.spec.tune is not None and len(s.spec.tune.parameters) <= 3
+
+
+def _suite(tmp_path: Path, studies: list[str], report: str | None = "table4") -> Path:
+    path = tmp_path / "suite.yaml"
+    path.write_text(yaml.safe_dump({"name": "suite", "studies": studies, "report": report}))
+    return path
+
+
+def test_a_suite_names_what_is_wrong(tmp_path: Path) -> None:
+    grid = tmp_path / "g.yaml"
+    grid.write_text(yaml.safe_dump(study(grid={"duration": [0.1, 0.2]})))
+    with pytest.raises(StudyError, match=r"g\.yaml is a grid study"):
+        load_suite(_suite(tmp_path, ["g.yaml"]))
+    assert len(load_suite(_suite(tmp_path, ["g.yaml"], None)).studies) == 1
+    with pytest.raises(StudyError, match=r"missing\.yaml: no such file"):
+        load_suite(_suite(tmp_path, ["missing.yaml"]))
+    copy = tmp_path / "h.yaml"
+    copy.write_text(grid.read_text())
+    with pytest.raises(StudyError, match="share a name"):
+        load_suite(_suite(tmp_path, ["g.yaml", "h.yaml"], None))
+    with pytest.raises(StudyError, match="listed once"):
+        load_suite(_suite(tmp_path, ["g.yaml", "g.yaml"], None))
+    assert is_suite({"studies": ["a"]}) and not is_suite({"studies": ["a"], "scenario": "x"})
 
 
 BASE_DATA = load_scenario(BASE).resolved()

@@ -13,10 +13,10 @@ runs_per_task: 8
 tune:
   controllers: [pd, pid, pd_disturbed, pid_disturbed]
   mode: joint
-  trials: 24
+  trials: 48
   batch: 8
   sampler: tpe
-  n_startup_trials: 8
+  n_startup_trials: 12
   seed: 18
   objective:
     name: reference_match
