@@ -688,10 +688,12 @@ def load_suite(path: str | Path) -> Suite:
     for entry in spec.studies:
         file = Path(entry) if Path(entry).is_absolute() else path.parent / entry
         study = load_study(file)
-        if spec.report == "table4" and study.spec.tune is None:
+        tune = study.spec.tune
+        if spec.report == "table4" and (tune is None or tune.mode != "joint"):
+            kind = f"a {study.spec.kind} study" if tune is None else f"tuned in mode {tune.mode}"
             raise StudyError(
-                f"{path}: studies: {entry} is a {study.spec.kind} study; report "
-                "table4 needs tune studies (it reports each one's best trial)"
+                f"{path}: studies: {entry} is {kind}; report table4 needs tune studies in mode "
+                "joint (it reports each one's best trial on all its runs)"
             )
         studies.append(study)
     names = [s.name for s in studies]

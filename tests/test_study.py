@@ -196,6 +196,11 @@ def test_a_suite_names_what_is_wrong(tmp_path: Path) -> None:
     with pytest.raises(StudyError, match=r"g\.yaml is a grid study"):
         load_suite(_suite(tmp_path, ["g.yaml"]))
     assert len(load_suite(_suite(tmp_path, ["g.yaml"], None)).studies) == 1
+    each = tmp_path / "e.yaml"
+    tune = {"trials": 1, "parameters": {"controllers[*].gains.kp": {"low": 10, "high": 90}}}
+    each.write_text(yaml.safe_dump(study(tune=tune)))
+    with pytest.raises(StudyError, match="tuned in mode each"):
+        load_suite(_suite(tmp_path, ["e.yaml"]))
     with pytest.raises(StudyError, match=r"missing\.yaml: no such file"):
         load_suite(_suite(tmp_path, ["missing.yaml"]))
     copy = tmp_path / "h.yaml"
