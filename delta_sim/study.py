@@ -682,7 +682,7 @@ def load_suite(path: str | Path) -> Suite:
     try:
         spec = StudySuite.model_validate(data)
     except ValidationError as exc:
-        lines = [_describe(e) for e in exc.errors()]
+        lines = [_describe(dict(e)) for e in exc.errors()]
         raise StudyError(f"{path}: invalid suite:\n  " + "\n  ".join(lines)) from None
     studies = []
     for entry in spec.studies:

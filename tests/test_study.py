@@ -210,6 +210,10 @@ def test_a_suite_names_what_is_wrong(tmp_path: Path) -> None:
     with pytest.raises(StudyError, match="listed once"):
         load_suite(_suite(tmp_path, ["g.yaml", "g.yaml"], None))
     assert is_suite({"studies": ["a"]}) and not is_suite({"studies": ["a"], "scenario": "x"})
+    typo = tmp_path / "typo.yaml"
+    typo.write_text(yaml.safe_dump({"name": "t", "studies": ["g.yaml"], "reprot": "table4"}))
+    with pytest.raises(StudyError, match="invalid suite"):
+        load_suite(typo)
 
 
 BASE_DATA = load_scenario(BASE).resolved()
