@@ -18,7 +18,9 @@ from pydantic import ConfigDict, Field
 __all__ = [
     "PARAMETERS",
     "Array",
+    "BoolArray",
     "FiniteFloat",
+    "IndexArray",
     "NonNegativeFloat",
     "PositiveFloat",
     "Vector3",
@@ -26,6 +28,12 @@ __all__ = [
 
 Array = NDArray[np.float64]
 """A float64 numpy array; shapes and units are given where it is used."""
+
+IndexArray = NDArray[np.intp]
+"""An array of integer indices (e.g. which runs of a batch); ``np.flatnonzero`` returns one."""
+
+BoolArray = NDArray[np.bool_]
+"""A boolean mask (e.g. which runs of a batch are still stepped)."""
 
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 """A finite float (no NaN, no inf)."""

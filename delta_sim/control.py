@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike
 from pydantic.dataclasses import dataclass as checked_dataclass
 
 from delta_sim import dynamics, kernels
-from delta_sim._types import PARAMETERS, Array, PositiveFloat
+from delta_sim._types import PARAMETERS, Array, IndexArray, PositiveFloat
 from delta_sim.fastmodel import FastModel, evaluate_many
 from delta_sim.fuzzy import FuzzyEngine, FuzzySystem
 from delta_sim.kinematics import JointMotion
@@ -365,7 +365,7 @@ class ComputedTorqueBatch:
         self.int_e[:] = 0.0
         self.saturated[:] = 0.0
 
-    def gains(self, rows: Array, e: Array, edot: Array) -> Array:
+    def gains(self, rows: IndexArray, e: Array, edot: Array) -> Array:
         """Gains (len(rows), 3 joints, kp ki kd) of the given rows for their errors (rad) and
         rates (rad/s), each (len(rows), 3): constant, or scheduled by the supervisor."""
         gains = self.base[rows]
@@ -393,7 +393,7 @@ class ComputedTorqueBatch:
 
     def step(
         self,
-        rows: Array,
+        rows: IndexArray,
         q: Array,
         qdot: Array,
         q_d: Array,
@@ -454,7 +454,7 @@ class ComputedTorqueBatch:
 
     def _compiled_step(
         self,
-        rows: Array,
+        rows: IndexArray,
         q: Array,
         qdot: Array,
         q_d: Array,
@@ -465,12 +465,12 @@ class ComputedTorqueBatch:
     ) -> BatchStep:
         """step() in one compiled call (delta_sim.kernels.computed_torque), same arithmetic;
         degenerate model states finish through the single-state model, as in step()."""
-        self.compiled_state()
+        state, tables = self.compiled_state()
         rows = np.ascontiguousarray(rows, dtype=np.intp)
         step_dt = float(dt[0]) if len(dt) else 0.0
         zero_hold = np.zeros((len(rows), 3)) if hold is None else hold
         tau, command, gains, u, ok = kernels.computed_torque(
-            rows, q, qdot, q_d, qdot_d, qddot_d, zero_hold, step_dt, self._state, *self._tables
+            rows, q, qdot, q_d, qdot_d, qddot_d, zero_hold, step_dt, state, *tables
         )
         failures: dict[int, Exception] = {}
         for r in np.flatnonzero(~ok).tolist():

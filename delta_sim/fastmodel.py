@@ -81,7 +81,7 @@ def _state(x: ArrayLike, name: str) -> list[float]:
     arr = _asarray(x, dtype=_float64)
     if arr.shape != (3,):
         raise ValueError(f"the fast model takes one state: {name} of shape (3,), got {arr.shape}")
-    return arr.tolist()  # type: ignore[no-any-return]
+    return arr.tolist()
 
 
 def _evaluate(k: _Constants, params: RobotParams, q: ArrayLike, qdot: ArrayLike) -> DynamicsTerms:

@@ -204,7 +204,7 @@ def _edge_tables(
         levels.append(values + 2.0 * m)
         positions.append(grid[seg])
         lo[m], hi[m] = values[0], values[-1]
-    offsets = 2.0 * np.arange(n_edges)
+    offsets = 2.0 * np.arange(n_edges, dtype=np.float64)
     return np.concatenate(levels), np.concatenate(positions), lo, hi, offsets
 
 
@@ -310,7 +310,7 @@ class FuzzyEngine:
         grid_mf = np.zeros((width, n))
         term_at = np.full((width, n), _N_TERMS, dtype=np.intp)  # the zero term where none
         for i in range(n):
-            for t, k in enumerate(np.flatnonzero(nonzero[:, i])):
+            for t, k in enumerate(np.flatnonzero(nonzero[:, i]).tolist()):
                 select[k, t, i] = 1.0
                 grid_mf[t, i] = mf[k, i]
                 term_at[t, i] = k

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from delta_sim._types import Array
+from delta_sim._types import Array, BoolArray, IndexArray
 
 __all__ = ["ENABLED", "check_runs", "computed_torque", "fuzzy_evaluate", "model_terms"]
 
@@ -179,7 +179,7 @@ def _model_terms(k: Array, q: Array, qdot: Array, M: Array, H: Array, ok: Array)
         ok[i] = True
 
 
-def model_terms(constants: Array, q: Array, qdot: Array, M: Array, H: Array) -> Array:
+def model_terms(constants: Array, q: Array, qdot: Array, M: Array, H: Array) -> BoolArray:
     """Fill M (N, 3, 3) and H (N, 3) of N robots (fastmodel constants (N, 14)) at joint states
     q, qdot (N, 3); returns ok (N,) bool, False where the state is degenerate (not finite,
     unreachable, singular): those rows are left for the single-state path to decide."""
@@ -415,10 +415,10 @@ def _computed_torque(
 
 
 def computed_torque(
-    rows: Array, q: Array, qdot: Array, q_d: Array, qdot_d: Array, qddot_d: Array,
+    rows: IndexArray, q: Array, qdot: Array, q_d: Array, qdot_d: Array, qddot_d: Array,
     hold: Array, dt: float, state: tuple[Array, ...], tables: tuple[Array, ...],
     output_limit: float,
-) -> tuple[Array, Array, Array, Array, Array]:  # fmt: skip
+) -> tuple[Array, Array, Array, Array, BoolArray]:  # fmt: skip
     """The computed-torque law of ComputedTorqueBatch.step for the given rows in one compiled
     call: (tau, command, gains, u, ok). state holds the batch's per-row arrays (constants,
     base, low, span, e_scale, edot_scale, fuzzy, integral, anti_windup, limit, int_e,
@@ -482,9 +482,9 @@ def _check(
 
 
 def check_runs(
-    rows: Array, qpos: Array, qvel: Array, site_xpos: Array, warning: Array,
-    loop_sites: Array, q: Array, q_d: Array, closure_limit: Array, joint_limit: Array,
-) -> tuple[Array, Array, Array]:  # fmt: skip
+    rows: IndexArray, qpos: Array, qvel: Array, site_xpos: Array, warning: IndexArray,
+    loop_sites: IndexArray, q: Array, q_d: Array, closure_limit: Array, joint_limit: Array,
+) -> tuple[Array, Array, IndexArray]:  # fmt: skip
     """After a step, per row: loop closure (m), largest joint error (rad) and why it must stop
     (0 fine, 1 state not finite, 2 MuJoCo warning, 3 loop closure, 4 joint error), checked in
     that order, as simulation's divergence rule says."""

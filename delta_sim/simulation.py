@@ -31,11 +31,20 @@ from typing import Annotated, Any, Literal
 import mujoco
 import mujoco.batch
 import numpy as np
+from numpy.typing import NDArray
 from pydantic import Field
 from pydantic.dataclasses import dataclass as checked_dataclass
 
 from delta_sim import kernels
-from delta_sim._types import PARAMETERS, Array, NonNegativeFloat, PositiveFloat, Vector3
+from delta_sim._types import (
+    PARAMETERS,
+    Array,
+    BoolArray,
+    IndexArray,
+    NonNegativeFloat,
+    PositiveFloat,
+    Vector3,
+)
 from delta_sim.control import ComputedTorque, ComputedTorqueBatch, Controller, ControlOutput
 from delta_sim.disturbance import TARGETS, Disturbance
 from delta_sim.fastmodel import evaluate_many
@@ -150,8 +159,8 @@ class RunResult:
     p_d: Array
     loop_closure: Array
     pose_t: Array
-    body_pos: Array
-    body_quat: Array
+    body_pos: NDArray[np.float32]
+    body_quat: NDArray[np.float32]
     body_names: tuple[str, ...]
     n: int = 0
     status: Literal["complete", "diverged"] = "complete"
@@ -306,7 +315,7 @@ def _hashable(x: Any) -> Hashable:
         hash(x)
     except TypeError:
         return id(x)
-    return x  # type: ignore[no-any-return]
+    return x
 
 
 class _Group:
@@ -427,7 +436,7 @@ class _Group:
             [i for i, j in enumerate(jobs) if isinstance(j.controller, ComputedTorque)],
             dtype=np.intp,
         )
-        self.ct = ComputedTorqueBatch([jobs[i].controller for i in self.ct_rows])  # type: ignore[misc]
+        self.ct = ComputedTorqueBatch([jobs[i].controller for i in self.ct_rows])
         self.ct_pos = np.full(N, -1, dtype=np.intp)
         self.ct_pos[self.ct_rows] = np.arange(len(self.ct_rows))
         seen: set[int] = set()
@@ -463,8 +472,8 @@ class _Group:
         sets: dict[Hashable, int] = {}
         self.dist_uid = np.full(N, -1, dtype=np.intp)
         for i in disturbed:
-            key = _hashable(jobs[i].config.disturbances)
-            self.dist_uid[i] = sets.setdefault(key, len(sets))
+            dist_key = _hashable(jobs[i].config.disturbances)
+            self.dist_uid[i] = sets.setdefault(dist_key, len(sets))
         self.dist_sets = [jobs[int(np.flatnonzero(self.dist_uid == u)[0])].config.disturbances
                           for u in range(len(sets))]  # fmt: skip
         self.dist_rec = np.full((len(sets), n_max, 9), np.nan)
@@ -486,9 +495,8 @@ class _Group:
         self.qdot_std = np.array([j.config.noise.qdot_std for j in jobs], dtype=float)
         self.rngs = [np.random.default_rng(j.config.seed) for j in jobs]
         self.payloads = [sorted(j.config.payload_changes, key=lambda c: c.time) for j in jobs]
-        self.losses = [j.config.actuator_losses for j in jobs]
+        self.losses = [sorted(j.config.actuator_losses, key=lambda c: c.time) for j in jobs]
         self.alive = np.ones((N, 3))
-        self.losses = [sorted(losses, key=lambda c: c.time) for losses in self.losses]
         self.next_fault = self._next_fault()
         self.any_noise = bool(self.noisy.any())
         self.next_end = int(self.n.min())
@@ -561,7 +569,7 @@ class _Group:
                     break
             c = k % _CHUNK
             if c == 0:
-                for i in np.flatnonzero(self.noisy & live):
+                for i in np.flatnonzero(self.noisy & live).tolist():
                     m = min(_CHUNK, int(self.n[i]) - k)
                     noise[i, :m] = self.rngs[i].standard_normal((m, 6))
                 if len(self.dist_rows):
@@ -604,7 +612,7 @@ class _Group:
                 progress(done)
         return [self._result(i) for i in range(N)]
 
-    def _poses(self, k: int, rows: Array) -> None:
+    def _poses(self, k: int, rows: IndexArray) -> None:
         if self.same_pose:
             if k % self.pose_every[0] == 0:
                 j = k // self.pose_every[0]
@@ -618,8 +626,8 @@ class _Group:
             self.pose_buf[pose, j, :, 3:] = self.xquat[pose, 1:]
 
     def _fused_step(
-        self, k: int, c: int, rows: Array, noise: Array, closure: Array, dist: Array,
-        dist_slot: Array,
+        self, k: int, c: int, rows: IndexArray, noise: Array, closure: Array, dist: Array,
+        dist_slot: IndexArray,
     ) -> None:  # fmt: skip
         """Step k of ComputedTorque-only rows with the compiled kernels (see _numpy_step)."""
         self._poses(k, rows)
@@ -642,7 +650,9 @@ class _Group:
                 return
         self.qddot_buf[rows, k] = self._step(rows, c, dist, dist_slot)
 
-    def _fused_failures(self, k: int, c: int, rows: Array, ok: Array, noise: Array) -> Array:
+    def _fused_failures(
+        self, k: int, c: int, rows: IndexArray, ok: BoolArray, noise: Array
+    ) -> IndexArray:
         """Rows whose model state was degenerate in the compiled step: stopped with the
         single-state model's verdict at the measured state. Returns the rows that go on."""
         for r in np.flatnonzero(~ok).tolist():
@@ -661,8 +671,8 @@ class _Group:
         return rows[ok]
 
     def _numpy_step(
-        self, k: int, c: int, rows: Array, noise: Array, closure: Array, dist: Array,
-        dist_slot: Array, live: Array,
+        self, k: int, c: int, rows: IndexArray, noise: Array, closure: Array, dist: Array,
+        dist_slot: IndexArray, live: BoolArray,
     ) -> int:  # fmt: skip
         """Step k of the live rows with numpy and per-run calls of user controllers: sense,
         control, faults, physics, record. Marks rows whose controller failed as not live;
@@ -711,7 +721,7 @@ class _Group:
                 self.gain_buf[slots[has], k] = gains[has]
         return len(rows)
 
-    def _check(self, rows: Array, q: Array, q_d: Array) -> tuple[Array, Array, Array]:
+    def _check(self, rows: IndexArray, q: Array, q_d: Array) -> tuple[Array, Array, IndexArray]:
         """Loop closure (m), largest joint error (rad) and stop code of rows after a step (see
         kernels.check_runs); q the true angles and q_d the reference at the step's t_k."""
         if kernels.ENABLED:
@@ -734,7 +744,7 @@ class _Group:
         return closure, error, code
 
     def _control(
-        self, k: int, rows: Array, q: Array, qdot: Array
+        self, k: int, rows: IndexArray, q: Array, qdot: Array
     ) -> tuple[Array, Array, Array, dict[int, str]]:
         """Torque (saturated by the controller), command and gains of the live rows."""
         pos = self.ct_pos[rows]
@@ -746,18 +756,18 @@ class _Group:
         failed: dict[int, str] = {}
         is_ct = pos >= 0
         if is_ct.any():
-            at = np.flatnonzero(is_ct)
-            out = self._computed_torque(k, rows[is_ct], pos[is_ct], q[is_ct], qdot[is_ct])
-            tau[is_ct], command[is_ct], gains[is_ct] = out[:3]
-            failed = {int(at[j]): why for j, why in out[3].items()}
+            ct_at = np.flatnonzero(is_ct)
+            ct_out = self._computed_torque(k, rows[is_ct], pos[is_ct], q[is_ct], qdot[is_ct])
+            tau[is_ct], command[is_ct], gains[is_ct] = ct_out[:3]
+            failed = {int(ct_at[j]): why for j, why in ct_out[3].items()}
         for at in np.flatnonzero(~is_ct):
             i = int(rows[at])
             ref = self.ref[i]
             motion = JointMotion(q=ref.q[k], qdot=ref.qdot[k], qddot=ref.qddot[k])
             try:
-                out = self.user[i](q[at].copy(), qdot[at].copy(), motion, self.period)
-                out = out if isinstance(out, ControlOutput) else ControlOutput(tau=out)
-                tau[at] = np.broadcast_to(np.asarray(out.tau, dtype=float), (3,))
+                raw = self.user[i](q[at].copy(), qdot[at].copy(), motion, self.period)
+                out = raw if isinstance(raw, ControlOutput) else ControlOutput(tau=raw)
+                tau[at] = np.broadcast_to(np.asarray(out.tau, dtype=np.float64), (3,))
                 command[at] = tau[at] if out.tau_command is None else out.tau_command
                 if out.gains is not None:
                     gains[at] = out.gains
@@ -770,7 +780,7 @@ class _Group:
         return tau, command, gains, failed
 
     def _computed_torque(
-        self, k: int, rows: Array, pos: Array, q: Array, qdot: Array
+        self, k: int, rows: IndexArray, pos: IndexArray, q: Array, qdot: Array
     ) -> tuple[Array, Array, Array, dict[int, str]]:
         """The ComputedTorque rows in one vectorised (or compiled) call."""
         ref = self.ref_id[rows]
@@ -796,10 +806,10 @@ class _Group:
 
     def _next_fault(self) -> float:
         """Time (s) of the next pending payload change or actuator loss of any run."""
-        pending = [c[0].time for c in (*self.payloads, *self.losses) if c]
+        pending = [c[0].time for c in self.payloads if c] + [c[0].time for c in self.losses if c]
         return min(pending, default=math.inf)
 
-    def _faults(self, rows: Array, t_k: float) -> None:
+    def _faults(self, rows: IndexArray, t_k: float) -> None:
         """Payload changes and actuator losses due at t_k (s)."""
         changed = False
         for i in rows.tolist():
@@ -828,7 +838,7 @@ class _Group:
             self.models[i].body_mass[self.platform] = mass
             self.models[i].body_inertia[self.platform] = inertia
 
-    def _step(self, rows: Array, c: int, dist: Array, dist_slot: Array) -> Array:
+    def _step(self, rows: IndexArray, c: int, dist: Array, dist_slot: IndexArray) -> Array:
         """One control period of the live rows: the substeps with their disturbances
         (dist_slot: each run's disturbance set, -1 none). Returns qddot at t_k (rad/s^2)."""
         ids = None if len(rows) == self.N else rows.astype(np.int32)
@@ -859,16 +869,17 @@ class _Group:
             self._advance(ids, n_sub)
             if qddot is None:
                 qddot = self.qacc[rows][:, self.dadr]
+        assert qddot is not None  # every branch reads it after the first substep at the latest
         return qddot
 
-    def _disturb(self, d_rows: Array, d: Array) -> Array:
+    def _disturb(self, d_rows: IndexArray, d: Array) -> Array:
         """Apply disturbances d (rows, 9) to the disturbed rows, as Plant.set_disturbance."""
         self.qfrc[np.ix_(d_rows, self.dadr)] = d[:, :3]
         self.xfrc[d_rows, self.platform, :3] = d[:, 3:6]
         self.xfrc[d_rows, self.platform, 3:] = d[:, 6:]
         return d
 
-    def _advance(self, ids: Array | None, nstep: int) -> None:
+    def _advance(self, ids: NDArray[np.int32] | None, nstep: int) -> None:
         try:
             self.batch.step(ids, nstep=nstep)
         except mujoco.batch.SimulationError as exc:
@@ -877,7 +888,7 @@ class _Group:
             self.errored = True
 
     def _diverged(
-        self, rows: Array, closure: Array, error: Array, code: Array
+        self, rows: IndexArray, closure: Array, error: Array, code: IndexArray
     ) -> list[tuple[int, str]]:
         """(run, why) of the rows that must stop after this step, from _check's results."""
         out: list[tuple[int, str]] = []
