@@ -26,7 +26,14 @@ import numpy as np
 
 from delta_sim._types import Array, BoolArray, IndexArray
 
-__all__ = ["ENABLED", "check_runs", "computed_torque", "fuzzy_evaluate", "model_terms"]
+__all__ = [
+    "ENABLED",
+    "apply_disturbances",
+    "check_runs",
+    "computed_torque",
+    "fuzzy_evaluate",
+    "model_terms",
+]
 
 
 def _cache_dir() -> None:
@@ -254,6 +261,7 @@ def _fuzzy(
             if mf[k, i] > 0.0:
                 support[k, 0] = min(support[k, 0], i)
                 support[k, 1] = max(support[k, 1], i)
+    last_e, last_d = math.nan, math.nan  # the previous row's clipped inputs
     for r in range(e.shape[0]):
         xe, xd = e[r], edot[r]
         if math.isnan(xe) or math.isnan(xd):
@@ -261,6 +269,18 @@ def _fuzzy(
             continue
         xe = min(max(xe, -1.0), 1.0)
         xd = min(max(xd, -1.0), 1.0)
+        if (
+            xe == last_e
+            and xd == last_d
+            and math.copysign(1.0, xe) == math.copysign(1.0, last_e)
+            and math.copysign(1.0, xd) == math.copysign(1.0, last_d)
+        ):
+            # Same inputs (sign of zero included) as the row before, as when the three gains
+            # of a joint share their scalings: the same arithmetic would follow, so its
+            # result is reused, bit for bit.
+            out[r] = out[r - 1]
+            continue
+        last_e, last_d = xe, xd
         je = _searchsorted_right(grid, xe) - 1
         jd = _searchsorted_right(grid, xd) - 1
         for k in range(n_terms):
@@ -571,3 +591,26 @@ def pre_step(*args: Any) -> None:
     step's signals into the buffers. ok (last argument) is False for rows whose model state is
     degenerate: nothing of them is written, the caller finishes them. See simulation._Group."""
     _pre_step(*args)
+
+
+@_jit
+def _apply_disturbances(
+    rows: IndexArray, slots: IndexArray, dist: Array, col: int, dadr: IndexArray,
+    platform: int, qfrc: Array, xfrc: Array,
+) -> None:  # fmt: skip
+    for r in range(rows.shape[0]):
+        i, s = rows[r], slots[r]
+        for j in range(3):
+            qfrc[i, dadr[j]] = dist[s, col, j]
+            xfrc[i, platform, j] = dist[s, col, 3 + j]
+            xfrc[i, platform, 3 + j] = dist[s, col, 6 + j]
+
+
+def apply_disturbances(
+    rows: IndexArray, slots: IndexArray, dist: Array, col: int, dadr: IndexArray,
+    platform: int, qfrc: Array, xfrc: Array,
+) -> None:  # fmt: skip
+    """Write disturbance column col of each row's set (dist (sets, substeps, 9): joint torque
+    N.m, platform force N and torque N.m) into the batch's qfrc_applied at the actuated dofs
+    dadr and xfrc_applied of the platform body, as Plant.set_disturbance does for one run."""
+    _apply_disturbances(rows, slots, dist, col, dadr, platform, qfrc, xfrc)

@@ -508,6 +508,12 @@ class _Group:
         self.joint_limit = np.array([j.config.limits.joint_error for j in jobs])
         self.closure_limit = np.array([j.config.limits.loop_closure for j in jobs])
 
+        # Indices of the live rows for the physics step, cached per set of live rows (_step).
+        self._step_rows: IndexArray | None = None
+        self._step_slots: IndexArray | None = None
+        self._step_ids: NDArray[np.int32] | None = None
+        self._d_rows = self._d_slots = self.dist_rows
+
         # Run state.
         self.count = np.zeros(N, dtype=np.intp)
         self.status = ["complete"] * N
@@ -841,43 +847,53 @@ class _Group:
     def _step(self, rows: IndexArray, c: int, dist: Array, dist_slot: IndexArray) -> Array:
         """One control period of the live rows: the substeps with their disturbances
         (dist_slot: each run's disturbance set, -1 none). Returns qddot at t_k (rad/s^2)."""
-        ids = None if len(rows) == self.N else rows.astype(np.int32)
-        if len(self.dist_rows):
-            slots = dist_slot[rows]
-            d_rows, d_slots = rows[slots >= 0], slots[slots >= 0]
-        else:
-            d_rows = d_slots = self.dist_rows
+        if rows is not self._step_rows or dist_slot is not self._step_slots:
+            # The live rows change rarely (a run ends or stops): index them once per change.
+            self._step_rows, self._step_slots = rows, dist_slot
+            self._step_ids = None if len(rows) == self.N else rows.astype(np.int32)
+            if len(self.dist_rows):
+                slots = dist_slot[rows]
+                self._d_rows, self._d_slots = rows[slots >= 0], slots[slots >= 0]
+            else:
+                self._d_rows = self._d_slots = self.dist_rows
+        ids, d_rows, d_slots = self._step_ids, self._d_rows, self._d_slots
         n_sub = self.n_sub
         if len(d_rows):
-            self._disturb(d_rows, dist[d_slots, c * n_sub])
+            self._disturb(d_rows, d_slots, dist, c * n_sub)
         qddot = None
         if self.rk4:  # RK4 leaves a later stage's acceleration in qacc: take it at t_k first
             self.batch.forward(ids)
-            qddot = self.qacc[rows][:, self.dadr]
+            qddot = self.qacc[rows[:, None], self.dadr]
         if len(d_rows) and n_sub > 1:  # the disturbance may change within the period
             for j in range(n_sub):
                 if j:
-                    self._disturb(d_rows, dist[d_slots, c * n_sub + j])
+                    self._disturb(d_rows, d_slots, dist, c * n_sub + j)
                 self._advance(ids, 1)
                 if qddot is None:
-                    qddot = self.qacc[rows][:, self.dadr]
+                    qddot = self.qacc[rows[:, None], self.dadr]
         elif qddot is None and n_sub > 1:
             self._advance(ids, 1)
-            qddot = self.qacc[rows][:, self.dadr]
+            qddot = self.qacc[rows[:, None], self.dadr]
             self._advance(ids, n_sub - 1)
         else:
             self._advance(ids, n_sub)
             if qddot is None:
-                qddot = self.qacc[rows][:, self.dadr]
+                qddot = self.qacc[rows[:, None], self.dadr]
         assert qddot is not None  # every branch reads it after the first substep at the latest
         return qddot
 
-    def _disturb(self, d_rows: IndexArray, d: Array) -> Array:
-        """Apply disturbances d (rows, 9) to the disturbed rows, as Plant.set_disturbance."""
-        self.qfrc[np.ix_(d_rows, self.dadr)] = d[:, :3]
+    def _disturb(self, d_rows: IndexArray, d_slots: IndexArray, dist: Array, col: int) -> None:
+        """Apply substep col of each disturbed row's set (dist (sets, substeps, 9)), as
+        Plant.set_disturbance."""
+        if kernels.ENABLED:
+            kernels.apply_disturbances(
+                d_rows, d_slots, dist, col, self.dadr, self.platform, self.qfrc, self.xfrc
+            )
+            return
+        d = dist[d_slots, col]
+        self.qfrc[d_rows[:, None], self.dadr] = d[:, :3]
         self.xfrc[d_rows, self.platform, :3] = d[:, 3:6]
         self.xfrc[d_rows, self.platform, 3:] = d[:, 6:]
-        return d
 
     def _advance(self, ids: NDArray[np.int32] | None, nstep: int) -> None:
         try:

@@ -61,6 +61,27 @@ def test_fuzzy_kernel_equals_the_numpy_engine_on_edges_out_of_range_and_nan(n_po
     np.testing.assert_array_equal(alone, ours[::97])
 
 
+def test_fuzzy_kernel_repeated_inputs_give_each_evaluation_alone_bit_for_bit() -> None:
+    # The kernel reuses the previous row's result when the clipped inputs repeat (the three
+    # gains of a joint with shared scalings): rows that repeat, clip to the same edge, or differ
+    # only in the sign of zero must each equal the same input evaluated alone.
+    engine = FuzzyEngine()
+    rng = np.random.default_rng(5)
+    pairs = rng.uniform(-1.2, 1.2, (200, 2))
+    e = np.repeat(pairs[:, 0], 3)
+    edot = np.repeat(pairs[:, 1], 3)
+    edges = [(1.7, 0.3), (3.0, 0.3), (0.0, 0.25), (-0.0, 0.25), (0.4, 0.0), (0.4, -0.0),
+             (np.nan, 0.1), (np.nan, 0.1), (-1.0, -1.0), (-5.0, -1.0)]  # fmt: skip
+    e = np.concatenate([e, [x for x, _ in edges]])
+    edot = np.concatenate([edot, [y for _, y in edges]])
+    ours = kernels.fuzzy_evaluate(engine.kernel_tables, e, edot)
+    alone = [kernels.fuzzy_evaluate(engine.kernel_tables, e[i : i + 1], edot[i : i + 1])[0]
+             for i in range(len(e))]  # fmt: skip
+    np.testing.assert_array_equal(ours, alone)
+    assert np.array_equal(np.signbit(ours), np.signbit(alone))
+    np.testing.assert_allclose(ours, engine.evaluate_numpy(e, edot), rtol=0, atol=1e-14)
+
+
 @pytest.mark.parametrize("name", ["disturbance", "faults", "model_mismatch"])
 def test_the_closed_loop_with_kernels_equals_the_pure_numpy_loop(name, monkeypatch) -> None:
     """Every controller kind, noise, faults and a wrong model: the same runs with the compiled
