@@ -128,18 +128,25 @@ def payload_jobs(n: int, duration: float) -> list[RunJob]:
     ]
 
 
-def fuzzy_nine(repeats: int) -> tuple[float, float, float, float]:
-    """(kernel us, numpy us, skfuzzy us, max |engine - skfuzzy|) for the nine of one step."""
+def fuzzy_nine(repeats: int) -> tuple[float, float, float, float, float]:
+    """(kernel us, kernel us with shared scalings, numpy us, skfuzzy us, max |engine -
+    skfuzzy|) for the nine of one step. With the shipped supervisors the three gains of a joint
+    share their scalings, so the nine inputs are three, each thrice (the kernel reuses them)."""
     sys.path.insert(0, str(ROOT))  # the scikit-fuzzy oracle is test code, not the package's
     from tests.skfuzzy_oracle import SkfuzzyOracle
 
     engine, oracle = FuzzyEngine(), SkfuzzyOracle(FuzzySystem())
     x = np.random.default_rng(2026).uniform(-1.2, 1.2, size=(repeats, 2, 3, 3))
+    shared = np.repeat(x[:, :, :, :1], 3, axis=3)
     out = []
-    for evaluate in (engine.evaluate, engine.evaluate_numpy):
-        evaluate(x[0, 0], x[0, 1])
+    for evaluate, inputs in (
+        (engine.evaluate, x),
+        (engine.evaluate, shared),
+        (engine.evaluate_numpy, x),
+    ):
+        evaluate(inputs[0, 0], inputs[0, 1])
         t0 = time.perf_counter()
-        for e, edot in x:
+        for e, edot in inputs:
             evaluate(e, edot)
         out.append((time.perf_counter() - t0) / repeats * 1e6)
     sk, diff = [], 0.0
@@ -150,7 +157,7 @@ def fuzzy_nine(repeats: int) -> tuple[float, float, float, float]:
             theirs = [oracle(a, b) for a, b in zip(e.ravel(), edot.ravel(), strict=True)]
             sk.append(time.perf_counter() - t0)
             diff = max(diff, float(np.max(np.abs(engine.evaluate(e, edot).ravel() - theirs))))
-    return out[0], out[1], statistics.median(sk) * 1e6, diff
+    return out[0], out[1], out[2], statistics.median(sk) * 1e6, diff
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -179,9 +186,10 @@ def main(argv: list[str] | None = None) -> int:
          *paired(plant, batch_work(one(fuzzy_pid()), 1), repeats)),
         ("    one PD run (a batch of one)", *paired(plant, batch_work(one(pd), 1), repeats)),
     ]  # fmt: skip
-    kernel_us, numpy_us, sk_us, diff = fuzzy_nine(2000)
+    kernel_us, shared_us, numpy_us, sk_us, diff = fuzzy_nine(2000)
     rows += [
         ("nine fuzzy evaluations, compiled kernel", kernel_us, kernel_us / raw),
+        ("    the same, gains sharing scalings (3 distinct)", shared_us, shared_us / raw),
         ("nine fuzzy evaluations, numpy FuzzyEngine", numpy_us, numpy_us / raw),
         ("nine fuzzy evaluations, scikit-fuzzy", sk_us, sk_us / raw),
     ]
