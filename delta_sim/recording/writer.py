@@ -136,7 +136,9 @@ def _send_group(
     rec: rr.RecordingStream, path: str, result: RunResult, group: str, style: rr.SeriesLines
 ) -> None:
     """The run's series group (layout.group_values) under path, one send_columns per chunk of
-    rows, so the values of a long run are never all built at once."""
+    rows, so the values of a long run are never all built at once. Each chunk is flushed to
+    the sink before the next: rerun-sdk 0.41 otherwise keeps every encoded chunk in memory
+    until the end (a 600 s, 4-run scenario: about the size of the file, ~0.6 GB)."""
     rec.log(path, style, static=True, strict=True)
     for rows in chunks(len(result.t)):
         rec.send_columns(
@@ -145,6 +147,7 @@ def _send_group(
             columns=rr.Scalars.columns(scalars=group_values(result, group, rows)),
             strict=True,
         )
+        rec.flush()
 
 
 def _log_reference(rec: rr.RecordingStream, source: RunResult) -> None:
@@ -237,6 +240,7 @@ def _log_run(
                 ),
                 strict=True,
             )
+            rec.flush()  # as in _send_group: nothing kept back until the end
 
 
 def _status_markdown(style: RunStyle, result: RunResult, plan: RunPlan) -> str:
