@@ -6,8 +6,8 @@ its number of runs times its control steps. The numbers (README "Robustness"):
 - physics timestep: TIMESTEP_MIN = 1e-5 s to TIMESTEP_MAX = 0.01 s;
 - physics steps per control step: at most MAX_SUBSTEPS = 1000;
 - control steps per run: at most MAX_CONTROL_STEPS = 3 600 001 (one hour at 1 kHz); the
-  pre-run reference check evaluates 2 points per control step (about 10 us each), so it
-  costs at most ~40 s, a few percent of such a run;
+  pre-run reference check evaluates 2 points per control step (8.4 us per step measured on
+  the 2-core VM), so it costs at most ~30 s, a few percent of such a run;
 - physics steps of the whole scenario (all runs): at most MAX_PHYSICS_STEPS = 100 000 000
   (about an hour of MuJoCo time at ~37 us per step on a 2-core VM);
 - signal memory of the whole scenario: at most MEMORY_BUDGET = 1.5e9 bytes, estimated by
