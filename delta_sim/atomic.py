@@ -17,6 +17,7 @@ process-wide state here, and it is what a signal handler needs.
 from __future__ import annotations
 
 import errno
+import fcntl
 import os
 import signal
 import tempfile
@@ -172,7 +173,9 @@ class _Drain(threading.Thread):
 
     def run(self) -> None:
         with open(self.fifo, "rb", buffering=0) as src:
-            while block := src.read(1 << 20):
+            with suppress(OSError, AttributeError):  # fewer, larger reads: less GIL hand-off
+                fcntl.fcntl(src.fileno(), fcntl.F_SETPIPE_SZ, 1 << 20)
+            while block := src.read(1 << 23):
                 if self.error is not None:
                     continue
                 try:
