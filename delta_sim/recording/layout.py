@@ -136,7 +136,7 @@ def group_values(result: RunResult, group: str, rows: slice = slice(None)) -> Ar
     raise KeyError(group)
 
 
-CHUNK_ROWS = 65_536
+CHUNK_ROWS = 16_384
 """Rows per chunk in which the writer builds and sends a series (and the layout compares)."""
 
 

@@ -210,6 +210,7 @@ def _log_run(
             static=True,
             strict=True,
         )
+        rec.flush()
 
     # The robot: one world transform per body at the display rate, geoms static beneath it.
     pose_time = [rr.TimeColumn(TIMELINE, duration=_ns(result.pose_t))]
