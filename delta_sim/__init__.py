@@ -21,7 +21,15 @@ Examples
 from __future__ import annotations
 
 import importlib
+import sys as _sys
 from typing import TYPE_CHECKING, Any
+
+if _sys.argv[:1] == ["-m"]:
+    # `python -m delta_sim`: runpy imports this package before __main__, and with it numpy
+    # and whatever the package re-exports; handle interrupts from the first instant.
+    from delta_sim import interrupts as _interrupts
+
+    _interrupts.install()
 
 from delta_sim.params import PAPER_PARAMS, Geometry, Masses, RobotParams
 

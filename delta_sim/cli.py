@@ -9,7 +9,8 @@ User errors never show a traceback; each has a message and a distinct exit code:
     2 bad command line (argparse)
     3 scenario or study error: missing file, bad YAML, schema, unreachable or singular reference
     4 output folder or file cannot be written
-    5 recording cannot be read (missing, not an .rrd, corrupt)
+    5 recording cannot be read (missing, a folder or pipe, not an .rrd, corrupt, damaged)
+    130 interrupted (SIGINT), 143 terminated (SIGTERM): see delta_sim.interrupts
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ if TYPE_CHECKING:
 
 T = TypeVar("T")
 
-__all__ = ["EXIT_CODES", "main"]
+__all__ = ["EXIT_CODES", "main", "script"]
 
 EXIT_OK, EXIT_DIVERGED, EXIT_USAGE, EXIT_SCENARIO, EXIT_OUTPUT, EXIT_RECORDING = 0, 1, 2, 3, 4, 5
 EXIT_CODES = {
@@ -40,7 +41,9 @@ EXIT_CODES = {
     EXIT_USAGE: "bad command line",
     EXIT_SCENARIO: "scenario or study error (missing file, bad YAML, schema, bad reference)",
     EXIT_OUTPUT: "output folder or file cannot be written",
-    EXIT_RECORDING: "recording cannot be read",
+    EXIT_RECORDING: "recording cannot be read or is damaged",
+    130: "interrupted (SIGINT)",
+    143: "terminated (SIGTERM)",
 }
 
 
@@ -226,6 +229,15 @@ def _recomputed(path: Path):
     return contents, [metrics_of(signals).to_dict() for signals in contents.runs.values()]
 
 
+def _damaged(contents) -> str | None:
+    """The error for a recording read only in part, or None when it is whole."""
+    if not contents.runs:
+        return f"nothing recoverable in {contents.path}: {contents.damage()}"
+    if contents.missing:
+        return f"{contents.path} is damaged, partly recovered: {contents.damage()}"
+    return None
+
+
 def _cmd_inspect(args: argparse.Namespace) -> int:
     from delta_sim.recording import RecordingError
     from delta_sim.report import metrics_table
@@ -234,6 +246,9 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
         contents, runs = _recomputed(args.recording)
     except RecordingError as exc:
         return _error(str(exc), EXIT_RECORDING)
+    damage = _damaged(contents)
+    if not contents.runs:
+        return _error(str(damage), EXIT_RECORDING)
     if not args.no_scenario:
         print("scenario:")
         print(json.dumps(contents.scenario, indent=2))
@@ -242,18 +257,14 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     stored = contents.metrics.get("runs", []) if isinstance(contents.metrics, dict) else []
     if stored == runs:
         print("(equal to the metrics written when the scenario ran)")
-    else:
+    elif damage is None:
         print(
             "delta_sim: warning: the recomputed metrics differ from the stored ones",
             file=sys.stderr,
         )
-    if contents.missing:
-        print(
-            "delta_sim: warning: the recording is incomplete (cut short or its writer never "
-            f"closed); missing runs: {', '.join(contents.missing)}",
-            file=sys.stderr,
-        )
-    elif not contents.complete:
+    if damage is not None:
+        return _error(damage, EXIT_RECORDING)
+    if not contents.complete:
         print(
             "delta_sim: warning: the recording has no footer (cut short or its writer never "
             "closed); every run was recovered",
@@ -267,13 +278,22 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from delta_sim.report import comparison_table
 
     files = {}
+    damaged = []
     for path in args.recordings:
         try:
-            files[str(path)] = _recomputed(path)[1]
+            contents, runs = _recomputed(path)
         except RecordingError as exc:
             return _error(str(exc), EXIT_RECORDING)
+        damage = _damaged(contents)
+        if not contents.runs:
+            return _error(str(damage), EXIT_RECORDING)
+        if damage is not None:
+            damaged.append(damage)
+        files[str(path)] = runs
     print(comparison_table(files))
-    return EXIT_OK
+    for damage in damaged:
+        _error(damage, EXIT_RECORDING)
+    return EXIT_RECORDING if damaged else EXIT_OK
 
 
 def _plot(
@@ -286,8 +306,9 @@ def _plot(
         contents = read_recording(recording)
     except RecordingError as exc:
         return _error(str(exc), EXIT_RECORDING)
+    damage = _damaged(contents)
     if not contents.runs:
-        return _error(f"nothing recoverable in {recording}", EXIT_RECORDING)
+        return _error(str(damage), EXIT_RECORDING)
     try:
         paths = render_recording(contents, out, fmt, only, dpi)  # type: ignore[arg-type]
     except ValueError as exc:
@@ -295,10 +316,12 @@ def _plot(
     except OSError as exc:
         return _error(f"cannot write the figures to {out}: {exc}", EXIT_OUTPUT)
     print(f"wrote {len(paths)} figures to {out}: {', '.join(p.name for p in paths)}")
-    if not contents.complete:
-        missing = ", ".join(contents.missing) or "unknown"
+    if damage is not None:  # the figures show the recovered runs only
+        print(f"delta_sim: warning: {damage}", file=sys.stderr)
+    elif not contents.complete:
         print(
-            f"delta_sim: warning: the recording is incomplete; missing runs: {missing}",
+            "delta_sim: warning: the recording has no footer (cut short or its writer never "
+            "closed); every run was recovered",
             file=sys.stderr,
         )
     return EXIT_OK
@@ -314,10 +337,13 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from delta_sim.recording import open_viewer
+    from delta_sim.recording import RecordingError, open_viewer
+    from delta_sim.recording.reader import check_recording_path
 
-    if not args.recording.is_file():
-        return _error(f"{args.recording}: no such recording", EXIT_RECORDING)
+    try:
+        check_recording_path(args.recording)
+    except RecordingError as exc:
+        return _error(str(exc), EXIT_RECORDING)
     open_viewer(args.recording)
     return EXIT_OK
 
@@ -347,15 +373,29 @@ def _cmd_study(args: argparse.Namespace) -> int:
         executor = make_executor(args.scheduler, args.workers)
     except (OSError, TimeoutError, ImportError) as exc:
         return _error(f"cannot reach the Dask scheduler {args.scheduler}: {exc}", EXIT_USAGE)
-    try:
-        outcome = run_study(
-            study, args.out, executor, None if not args.no_progress else False, args.runs_per_task
-        )
-        paths = record_runs(study, outcome.rows, which, args.out) if which else []
-    except Interrupted as exc:
-        return _error(str(exc), 130)
-    except OutputError as exc:
-        return _error(str(exc), EXIT_OUTPUT)
+    from delta_sim import interrupts
+
+    # The study handles an interrupt itself: finished rows are kept and it says how to resume.
+    with interrupts.raising() as caught:
+        try:
+            outcome = run_study(
+                study,
+                args.out,
+                executor,
+                None if not args.no_progress else False,
+                args.runs_per_task,
+            )
+            paths = record_runs(study, outcome.rows, which, args.out) if which else []
+        except Interrupted as exc:
+            return _error(str(exc), caught.exit_code)
+        except KeyboardInterrupt:  # outside the runs (journal, summary, recordings)
+            return _error(
+                f"interrupted; finished runs are kept in {args.out}: rerun the same command "
+                "(same --out) to resume",
+                caught.exit_code,
+            )
+        except OutputError as exc:
+            return _error(str(exc), EXIT_OUTPUT)
     print(format_summary(outcome.summary))
     print(f"wrote {outcome.parquet_path} and {outcome.summary_path}")
     for path in paths:
@@ -534,6 +574,14 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def script() -> int:
+    """The `delta-sim` console script: main() with interrupts handled as by `python -m`."""
+    from delta_sim import interrupts
+
+    interrupts.install()
+    return main()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     handlers = {
@@ -550,7 +598,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return handlers[args.command](args)
     except KeyboardInterrupt:
-        return _error("interrupted", 130)
+        return _error("interrupted (SIGINT); earlier results are unchanged", 130)
     except BrokenPipeError:
         # The reader of our output went away (e.g. `| head`): not an error of ours.
         devnull = os.open(os.devnull, os.O_WRONLY)

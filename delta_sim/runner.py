@@ -3,8 +3,10 @@
 Compute and write are separate steps: run(scenario) -> ScenarioResults (the runs of every
 controller stepped together by simulation.simulate_batch, and their metrics; no file touched),
 then write_results(results, out_dir) -> the recording and the metrics file. run_scenario is the
-two in a row, as the CLI uses it. Output files are written beside their final name and renamed
-into place, so an earlier result is only replaced by a complete new one.
+two in a row, as the CLI uses it. Both output files are staged beside their final names, fsynced
+and verified, and only then renamed into place together (delta_sim.atomic), so an earlier result
+is only ever replaced by a complete new one; a write failure raises OutputError naming the file
+and the cause.
 """
 
 from __future__ import annotations
@@ -13,7 +15,6 @@ import json
 import os
 import platform
 import sys
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -23,6 +24,7 @@ from typing import Any
 import mujoco
 from tqdm import tqdm
 
+from delta_sim.atomic import OutputError, commit, stage_bytes, write_bytes_atomic
 from delta_sim.control import Controller
 from delta_sim.metrics import RunMetrics, metrics_of
 from delta_sim.plant import Plant
@@ -38,10 +40,6 @@ __all__ = [
     "run_scenario",
     "write_results",
 ]
-
-
-class OutputError(OSError):
-    """The output folder or files cannot be written."""
 
 
 @dataclass
@@ -78,23 +76,14 @@ def _writable_dir(out_dir: Path) -> None:
         raise OutputError(f"output folder {out_dir} is not a writable folder")
 
 
+def metrics_json(document: dict[str, Any]) -> bytes:
+    """The .metrics.json content: indented JSON, UTF-8, one trailing newline."""
+    return (json.dumps(document, indent=2) + "\n").encode("utf-8")
+
+
 def write_json_atomic(path: Path, data: dict[str, Any]) -> Path:
-    """Write JSON beside path, then rename it into place."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        os.chmod(tmp, 0o666 & ~umask)
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(data, f, indent=2)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    """Write JSON to path through delta_sim.atomic (staged, verified, renamed)."""
+    return write_bytes_atomic(path, metrics_json(data))
 
 
 def metrics_document(
@@ -241,7 +230,9 @@ def write_results(
         The folder (created if missing) that receives ``<scenario name>.rrd`` (every run's
         signals, the scenario and the metrics; read it back with read_recording) and
         ``<scenario name>.metrics.json`` (the scenario as run, package versions, per run
-        the RunMetrics). Each is written beside its final name and renamed into place.
+        the RunMetrics). Both are staged beside their final names, fsynced and verified,
+        then renamed into place together, so earlier files are only ever replaced by a
+        complete new pair (delta_sim.atomic).
     source : str, optional
         Where the scenario came from, recorded in the metrics file (default: the file
         run() loaded, else "<scenario>").
@@ -254,7 +245,8 @@ def write_results(
     Raises
     ------
     OutputError
-        When the folder or a file cannot be written.
+        When the folder or a file cannot be written (the message names the file and the
+        cause; earlier files are left byte-identical).
 
     Examples
     --------
@@ -267,7 +259,7 @@ def write_results(
     >>> sorted(delta_sim.read_recording(rrd).runs)
     ['fuzzy_pd', 'fuzzy_pid', 'pd', 'pid']
     """
-    from delta_sim.recording import write_recording
+    from delta_sim.recording.writer import stage_recording
 
     out_dir = Path(out_dir)
     _writable_dir(out_dir)
@@ -276,13 +268,29 @@ def write_results(
     document = metrics_document(results.resolved(), source, results.metrics)
     rrd_path = out_dir / f"{scenario.name}.rrd"
     metrics_path = out_dir / f"{scenario.name}.metrics.json"
+    # Both files are staged and verified before either replaces an earlier one.
     try:
-        write_recording(
-            rrd_path, scenario.name, document["scenario"], document, results.results, results.model
-        )
-        write_json_atomic(metrics_path, document)
+        staged = [
+            stage_recording(
+                rrd_path,
+                scenario.name,
+                document["scenario"],
+                document,
+                results.results,
+                results.model,
+            )
+        ]
+    except OutputError:
+        raise
     except OSError as exc:
-        raise OutputError(f"cannot write results to {out_dir}: {exc}") from None
+        raise OutputError(f"cannot write {rrd_path}: {exc.strerror or exc}") from None
+    try:
+        staged.append(stage_bytes(metrics_path, metrics_json(document)))
+        commit(staged)
+    except BaseException:
+        for f in staged:
+            f.discard()
+        raise
     return rrd_path, metrics_path
 
 

@@ -196,6 +196,15 @@ class RunResult:
         )
 
 
+def _beyond(value: float, limit: float) -> str:
+    """value with as few digits (at least 3) as show that it is above limit: 1.0004, not 1."""
+    for digits in range(3, 18):
+        text = f"{value:.{digits}g}"
+        if float(text) > limit:
+            return text
+    return repr(value)
+
+
 def physics_substeps(control_period: float, timestep: float) -> int:
     """Physics steps per control period; ValueError unless the control period (s) is a whole
     number (>= 1) of physics timesteps (s). The one place this rule lives."""
@@ -921,11 +930,13 @@ class _Group:
                 }
                 out.append((i, f"MuJoCo warning {names}"))
             elif code[at] == 3:
-                limit = self.closure_limit[i]
-                out.append((i, f"loop-closure error {closure[at]:.3g} m exceeds {limit} m"))
+                limit = float(self.closure_limit[i])
+                measured = _beyond(float(closure[at]), limit)
+                out.append((i, f"loop-closure error {measured} m exceeds {limit} m"))
             elif code[at] == 4:
-                limit = self.joint_limit[i]
-                out.append((i, f"joint error {error[at]:.3g} rad exceeds {limit} rad"))
+                limit = float(self.joint_limit[i])
+                measured = _beyond(float(error[at]), limit)
+                out.append((i, f"joint error {measured} rad exceeds {limit} rad"))
         return out
 
     def _stop(self, i: int, why: str, time: float) -> None:

@@ -20,7 +20,8 @@ import pytest
 import rerun as rr
 import rerun.blueprint as rrb
 
-from delta_sim import PAPER_PARAMS, recording, trajectory
+from delta_sim import PAPER_PARAMS, atomic, recording, trajectory
+from delta_sim.atomic import OutputError
 from delta_sim.control import ComputedTorque, Gains
 from delta_sim.plant import Plant, PlantSpec
 from delta_sim.recording import RecordingError, make_blueprint, read_recording, write_recording
@@ -333,7 +334,9 @@ def test_failure_midway_keeps_the_earlier_file_and_leaves_no_temp(
         return real(*args, **kwargs)
 
     monkeypatch.setattr(recording.writer, "_log_run", failing)
-    with pytest.raises(RuntimeError, match="disk on fire"):
+    # A writer's RuntimeError (rerun's "File-writer thread shut down prematurely") is an
+    # output error naming the file and the cause.
+    with pytest.raises(OutputError, match=r"cannot write .*s\.rrd: disk on fire"):
         write_recording(path, "s", {"other": 1}, {}, results, plant.model)
     assert len(calls) == 2
     assert path.read_bytes() == before
@@ -345,8 +348,8 @@ def test_failure_at_the_final_rename_leaves_no_file(tmp_path, results, plant, mo
     def no_replace(src, dst):
         raise OSError("rename refused")
 
-    monkeypatch.setattr(recording.writer.os, "replace", no_replace)
-    with pytest.raises(OSError, match="rename refused"):
+    monkeypatch.setattr(atomic.os, "replace", no_replace)
+    with pytest.raises(OutputError, match="rename refused"):
         write_recording(tmp_path / "new.rrd", "s", {}, {}, results, plant.model)
     assert list(tmp_path.iterdir()) == []
 
@@ -635,3 +638,27 @@ def test_legends_go_to_a_corner_the_data_leave_empty() -> None:
     high_right = np.where(t > 3.0, 1.0, 0.0)  # data only along the bottom and the right top
     corner = _quiet_corner([entry], {entry.path: (t, high_right[:, None])})
     assert corner == rrb.Corner2D.LeftTop
+
+
+@pytest.mark.parametrize("decode_max", [0, 1 << 40], ids=["framing only", "decoded"])
+def test_verification_accepts_a_whole_file_and_rejects_every_cut_or_patched_one(
+    tmp_path, written, monkeypatch, decode_max
+) -> None:
+    """Both ways verify_complete checks a written file (a long run's file is checked by its
+    framing and manifest only, DECODE_MAX): the file as written passes; every cut, a flipped
+    footer byte and a message length that no longer leads to the manifest fail."""
+    from delta_sim.recording import reader
+
+    monkeypatch.setattr(reader, "DECODE_MAX", decode_max)
+    reader.verify_complete(written)
+    data = written.read_bytes()
+    damaged = {f"cut {f}": data[: int(len(data) * f)] for f in (0.1, 0.5, 0.9, 0.999)}
+    damaged["footer magic"] = data[:-12] + b"X" + data[-11:]
+    patched = bytearray(data)
+    patched[12 + 8] ^= 0x01  # the first message's length
+    damaged["message length"] = bytes(patched)
+    for what, content in damaged.items():
+        bad = tmp_path / f"{what}.rrd"
+        bad.write_bytes(content)
+        with pytest.raises(RecordingError):
+            reader.verify_complete(bad)

@@ -146,3 +146,39 @@ def test_qddot_is_the_acceleration_at_its_instant_at_250_hz(plant, params) -> No
     expected = np.linalg.solve(terms.M, force[..., None])[..., 0]
     scale = np.max(np.abs(expected))
     assert np.max(np.abs(result.qddot - expected)) < 0.02 * scale
+
+
+def test_divergence_messages_state_a_measured_value_above_the_limit() -> None:
+    import re
+
+    from delta_sim.simulation import _beyond
+
+    for value, limit in ((1.0004, 1.0), (1.00000002, 1.0), (2.5, 1.0), (0.0010001, 1e-3)):
+        text = _beyond(value, limit)
+        assert float(text) > limit and re.fullmatch(r"[0-9.e+-]+", text), text
+    assert _beyond(1.23456, 1.0) == "1.23"
+
+
+def test_the_batched_loop_states_the_measured_joint_error_above_the_limit(plant, params) -> None:
+    """Without joint 2 the platform falls; the message gives the error the loop measured (the
+    last recorded sample's largest |q_d - q|), with enough digits to be above the limit."""
+    import re
+
+    from delta_sim.simulation import DivergenceLimits
+
+    limit = 0.05
+    config = RunConfig(
+        3.0,
+        actuator_losses=(ActuatorLoss(time=0.2, joint=2),),
+        limits=DivergenceLimits(joint_error=limit),
+    )
+    result = simulate(plant, pd(params), HOLD, config)
+    found = re.search(r"joint error (\S+) rad exceeds (\S+) rad", result.message)
+    assert found is not None, result.message
+    measured = float(found.group(1))
+    assert measured > limit and float(found.group(2)) == limit
+    last = float(np.max(np.abs(result.q_d[-1] - result.q[-1])))
+    assert last > limit
+    assert measured == pytest.approx(last, rel=5e-3)  # at least 3 significant digits
+    # Every earlier sample was within the limit, or the run would have stopped there.
+    assert np.max(np.abs(result.q_d[:-1] - result.q[:-1])) <= limit

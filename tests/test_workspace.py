@@ -364,7 +364,7 @@ def test_trajectory_report_agrees_with_the_model_and_check_reference(small) -> N
     assert report.condition[0] == pytest.approx(cond.max(), rel=1e-9)
     assert report.inside_usable
     # check_reference accepts the reference with a margin just below the reported one and
-    # rejects it just above (it samples every 10 ms, the report every 1 ms).
+    # rejects it just above (it checks every control instant and half-period point).
     parse_scenario(_eq37_scenario(report.singularity[0] - 0.005))
     with pytest.raises(ScenarioError, match="singularity"):
         parse_scenario(_eq37_scenario(report.singularity[0] + 0.005))

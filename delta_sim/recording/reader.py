@@ -18,6 +18,7 @@ is; a run is returned only when every one of its signals is there in full.
 from __future__ import annotations
 
 import json
+import stat
 import struct
 import tempfile
 import warnings
@@ -48,7 +49,14 @@ from delta_sim.recording.layout import (
     run_entity,
 )
 
-__all__ = ["RecordingContents", "RecordingError", "RunSignals", "read_recording"]
+__all__ = [
+    "RecordingContents",
+    "RecordingError",
+    "RunSignals",
+    "check_recording_path",
+    "read_recording",
+    "verify_complete",
+]
 
 # .rrd framing as written by rerun-sdk 0.41 (checked on its files, not a documented API): a
 # 12-byte stream header starting with b"RRF2", then messages of (u64 kind, u64 length,
@@ -56,6 +64,12 @@ __all__ = ["RecordingContents", "RecordingError", "RunSignals", "read_recording"
 _RRD_MAGIC = b"RRF2"
 _RRD_HEADER = 12
 _RRD_FRAME = struct.Struct("<QQ")
+# A closed file ends with the manifest (the payload of the kind-0 message) and a 32-byte
+# trailer: (u64 manifest offset, u64 manifest length, u32 checksum, b"RRF2FOOT", u32 version).
+_RRD_TRAILER = struct.Struct("<QQI8sI")
+_RRD_FOOTER_MAGIC = b"RRF2FOOT"
+DECODE_MAX = 128 * 2**20
+"""Bytes up to which verify_complete also decodes every chunk of a written file."""
 
 
 class RecordingError(ValueError):
@@ -114,6 +128,18 @@ class RecordingContents:
     runs: dict[str, RunSignals]
     complete: bool = True
     missing: tuple[str, ...] = field(default_factory=tuple)
+    # For each run in missing: (samples found in the file, samples the run had), taken from its
+    # least complete signal; a run is returned only when every signal is there in full.
+    found: dict[str, tuple[int, int]] = field(default_factory=dict)
+
+    def damage(self) -> str:
+        """One line saying which runs were recovered and how much of the others is there."""
+        kept = ", ".join(f"{name} ({s.n} samples)" for name, s in self.runs.items()) or "none"
+        lost = ", ".join(
+            f"{name} ({got} of {total} samples, {100 * got / max(total, 1):.0f} %)"
+            for name, (got, total) in self.found.items()
+        )
+        return f"recovered runs: {kept}; not recoverable: {lost or 'none'}"
 
 
 @dataclass
@@ -157,6 +183,73 @@ def _collect(chunks: Iterable[Any], out: _Collected) -> None:
             time = _list_values(batch.column(TIMELINE)).cast(pa.int64())
             ns = np.asarray(time.to_numpy(zero_copy_only=False), dtype=np.int64)
             out.scalars.setdefault(entity, []).append((ns, values))
+
+
+def _footer_problem(path: Path) -> str | None:
+    """Why the file is not a complete, closed .rrd (by its framing alone), or None.
+
+    Checks the trailer, that the manifest it points to ends the file, and that the messages
+    from the stream header on are whole and lead exactly to the end-of-stream message that
+    holds the manifest. Reads only the 16-byte message headers.
+    """
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        if fh.read(len(_RRD_MAGIC)) != _RRD_MAGIC:
+            return "not an .rrd file"
+        if size < _RRD_HEADER + _RRD_FRAME.size + _RRD_TRAILER.size:
+            return f"cut short: {size} bytes, no footer"
+        fh.seek(size - _RRD_TRAILER.size)
+        offset, length, _, magic, _ = _RRD_TRAILER.unpack(fh.read(_RRD_TRAILER.size))
+        if magic != _RRD_FOOTER_MAGIC:
+            return "no footer (cut short, or its writer never closed it)"
+        if offset + length + _RRD_TRAILER.size != size:
+            return "the footer does not match the file size"
+        pos = _RRD_HEADER
+        while True:
+            fh.seek(pos)
+            head = fh.read(_RRD_FRAME.size)
+            if len(head) < _RRD_FRAME.size:
+                return f"a message header is cut at byte {pos}"
+            kind, frame_length = _RRD_FRAME.unpack(head)
+            if kind == 0:
+                break
+            pos += _RRD_FRAME.size + frame_length
+            if pos > offset:
+                return f"a message runs past the manifest (byte {pos} > {offset})"
+        if pos + _RRD_FRAME.size != offset or frame_length != length:
+            return "the end-of-stream message does not hold the manifest the footer names"
+    return None
+
+
+def verify_complete(path: Path) -> None:
+    """Raise RecordingError unless path is a complete, closed .rrd that rerun reads back.
+
+    The framing check (``_footer_problem``: every message whole, up to the end-of-stream
+    message holding the manifest the footer names) and rerun-sdk's own reader:
+    ``RrdReader(path)`` parses the manifest with its "no footer" warning treated as an error,
+    and at least one recording is listed. A file of at most DECODE_MAX bytes is also decoded
+    chunk by chunk; rerun-sdk 0.41 holds about the whole file in memory to decode it, so a
+    larger one (a long run) is checked by its framing and manifest only, keeping the memory of
+    a write flat in the run's length.
+    """
+    path = Path(path)
+    check_recording_path(path)
+    problem = _footer_problem(path)
+    if problem is not None:
+        raise RecordingError(f"{path}: {problem}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RerunWarning)
+            reader = rr.chunk.RrdReader(path)
+            if not reader.recordings():
+                raise RecordingError(f"{path}: the .rrd file holds no recording")
+            if path.stat().st_size <= DECODE_MAX:
+                for chunk in reader.stream():
+                    chunk.to_record_batch()
+    except RecordingError:
+        raise
+    except Exception as exc:
+        raise RecordingError(f"{path}: rerun cannot read it back: {exc}") from None
 
 
 def _salvage(data: bytes, target: Path) -> bool:
@@ -241,6 +334,35 @@ def _signal(collected: _Collected, entity: str, n: int, prefix: bool = False) ->
     if prefix and len(values) >= n:
         return values[:n]
     return values if len(values) == n else None
+
+
+def _samples_found(collected: _Collected, run: dict[str, Any]) -> int:
+    """Samples of the run's least complete signal present in collected (0 if one is absent).
+
+    Version 2 (a header with ``constant``): every series group the run stores (layout.GROUPS
+    less its constants and a tau_command equal to tau; the shared reference's first n rows).
+    Version 1: the run's scalar entities present in the file.
+    """
+    n = int(run["n"])
+
+    def rows(entity: str) -> int:
+        return sum(len(piece[1]) for piece in collected.scalars.get(entity, []))
+
+    base = run_entity(str(run["entity"]))
+    if "constant" in run:
+        constant = run.get("constant") or {}
+        counts = []
+        for group in GROUPS:
+            if group in constant or (group == "tau_command" and run.get("tau_command") == "tau"):
+                continue
+            if group == "reference" and run.get("reference") == "shared":
+                counts.append(min(rows(SHARED_REFERENCE), n))
+            else:
+                counts.append(rows(f"{base}/{group}"))
+        return min(counts, default=0)
+    prefix = base + "/"
+    counts = [rows(entity) for entity in collected.scalars if entity.startswith(prefix)]
+    return min(counts, default=0)
 
 
 def _run_signals_v1(collected: _Collected, run: dict[str, Any]) -> RunSignals | None:
@@ -364,6 +486,21 @@ def _property(collected: _Collected, path: Path, name: str) -> Any:
         raise RecordingError(f"{path}: the {name!r} property is not valid JSON") from exc
 
 
+def check_recording_path(path: Path) -> None:
+    """RecordingError unless path is a regular file (never opens a pipe, which could block)."""
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        raise RecordingError(f"{path}: no such recording file") from None
+    except OSError as exc:
+        raise RecordingError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(mode):
+        raise RecordingError(f"{path}: is a directory, not a recording file")
+    if not stat.S_ISREG(mode):
+        kind = "a named pipe" if stat.S_ISFIFO(mode) else "not a regular file"
+        raise RecordingError(f"{path}: is {kind}, not a recording file (refused)")
+
+
 def read_recording(path: Path) -> RecordingContents:
     """Read a recording written by write_recording: scenario, metrics and every run's signals.
 
@@ -388,8 +525,7 @@ def read_recording(path: Path) -> RecordingContents:
     True
     """
     path = Path(path)
-    if not path.is_file():
-        raise RecordingError(f"{path}: no such recording file")
+    check_recording_path(path)
     collected, complete = _read_chunks(path)
     header = _property(collected, path, "delta_sim")
     if not isinstance(header, dict) or header.get("format") != FORMAT:
@@ -405,10 +541,12 @@ def read_recording(path: Path) -> RecordingContents:
     metrics = _property(collected, path, "metrics")
     runs: dict[str, RunSignals] = {}
     missing: list[str] = []
+    found: dict[str, tuple[int, int]] = {}
     for run in header.get("runs", []):
         signals = read_run(collected, run)
         if signals is None:
             missing.append(str(run["controller"]))
+            found[missing[-1]] = (_samples_found(collected, run), int(run["n"]))
         else:
             runs[signals.controller] = signals
     if missing and complete:
@@ -420,4 +558,5 @@ def read_recording(path: Path) -> RecordingContents:
         runs=runs,
         complete=complete and not missing,
         missing=tuple(missing),
+        found=found,
     )

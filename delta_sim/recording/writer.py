@@ -2,14 +2,14 @@
 
 The file format is described in docs/recording.md. Time series go out with one
 ``send_columns`` per signal (never one log per sample); the robot is drawn at the display rate
-from the poses a RunResult keeps. The file is written to a temporary file beside the target and
-renamed into place only once closed and fsynced.
+from the poses a RunResult keeps. The file is staged beside the target, fsynced and verified
+(its footer is there and it reads back) before it is renamed into place (delta_sim.atomic).
 """
 
 from __future__ import annotations
 
+import errno
 import json
-import os
 import uuid
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,6 +21,7 @@ import rerun as rr
 from numpy.typing import NDArray
 from rerun.error_utils import catch_and_log_exceptions
 
+from delta_sim import atomic
 from delta_sim._types import Array
 from delta_sim.recording.blueprint import ViewData, make_blueprint
 from delta_sim.recording.geometry import _geom_archetypes, _xyzw
@@ -34,12 +35,16 @@ from delta_sim.recording.layout import (
     TIMELINE,
     RunPlan,
     _entity_parts,
+    chunks,
+    group_values,
     plan_runs,
+    preview_step,
 )
+from delta_sim.recording.reader import RecordingError, verify_complete
 from delta_sim.simulation import RunResult
 from delta_sim.style import DESIRED_RGB, JOINT_RGB, LIMIT_RGB, RunStyle, run_styles
 
-__all__ = ["write_recording"]
+__all__ = ["stage_recording", "write_recording"]
 
 
 def _json_default(value: object) -> Any:
@@ -127,12 +132,29 @@ def _send_series(
     )
 
 
-def _log_reference(rec: rr.RecordingStream, reference: Array) -> None:
+def _send_group(
+    rec: rr.RecordingStream, path: str, result: RunResult, group: str, style: rr.SeriesLines
+) -> None:
+    """The run's series group (layout.group_values) under path, one send_columns per chunk of
+    rows, so the values of a long run are never all built at once. Each chunk is flushed to
+    the sink before the next: rerun-sdk 0.41 otherwise keeps every encoded chunk in memory
+    until the end (a 600 s, 4-run scenario: about the size of the file, ~0.6 GB)."""
+    rec.log(path, style, static=True, strict=True)
+    for rows in chunks(len(result.t)):
+        rec.send_columns(
+            path,
+            indexes=[rr.TimeColumn(TIMELINE, duration=_ns(result.t[rows]))],
+            columns=rr.Scalars.columns(scalars=group_values(result, group, rows)),
+            strict=True,
+        )
+        rec.flush()
+
+
+def _log_reference(rec: rr.RecordingStream, source: RunResult) -> None:
     """The shared reference: reference/signals (t, q_d, qdot_d, qddot_d, p_d) and the path."""
-    time = [rr.TimeColumn(TIMELINE, duration=_ns(reference[:, 0]))]
     style = _default_style("reference", "reference", DESIRED_RGB)
-    _send_series(rec, SHARED_REFERENCE, reference, time, style)
-    path = reference[:, 10:13].astype(np.float32)
+    _send_group(rec, SHARED_REFERENCE, source, "reference", style)
+    path = np.asarray(source.p_d, dtype=np.float32)
     rec.log(
         f"{REFERENCE}/path",
         rr.LineStrips3D([path], colors=DESIRED_RGB, radii=0.0008),
@@ -167,13 +189,12 @@ def _log_run(
         strict=True,
     )
     if n:
-        time = [rr.TimeColumn(TIMELINE, duration=_ns(result.t))]
-        for suffix, values in plan.series.items():
-            _send_series(
+        for suffix in plan.series:
+            _send_group(
                 rec,
                 f"{base}/{suffix}",
-                values,
-                time,
+                result,
+                suffix,
                 _default_style(style.label, suffix, style.rgb),
             )
         if not plan.shared_reference:
@@ -189,6 +210,7 @@ def _log_run(
             static=True,
             strict=True,
         )
+        rec.flush()
 
     # The robot: one world transform per body at the display rate, geoms static beneath it.
     pose_time = [rr.TimeColumn(TIMELINE, duration=_ns(result.pose_t))]
@@ -219,6 +241,7 @@ def _log_run(
                 ),
                 strict=True,
             )
+            rec.flush()  # as in _send_group: nothing kept back until the end
 
 
 def _status_markdown(style: RunStyle, result: RunResult, plan: RunPlan) -> str:
@@ -319,7 +342,7 @@ def _log_recording(
     header = {
         "format": FORMAT,
         "version": FORMAT_VERSION,
-        "reference_n": 0 if reference is None else len(reference),
+        "reference_n": 0 if reference is None else len(reference.t),
         "runs": runs,
     }
     # Strict: a misuse of the Rerun API raises instead of being logged as a warning, so a
@@ -352,27 +375,45 @@ def _log_recording(
 
 def _view_data(
     results: Sequence[RunResult],
-    reference: Array | None,
+    reference: RunResult | None,
     plans: Sequence[RunPlan],
     torque_limit: float | None,
 ) -> ViewData:
-    """What the blueprint places legends and frames the 3D views with (the logged series)."""
+    """What the blueprint places legends and frames the 3D views with (previews of the logged
+    series: the rows the legend placement samples, layout.preview_step)."""
     series: dict[str, tuple[Array, Array]] = {}
     for r, plan in zip(results, plans, strict=True):
         for suffix, values in plan.series.items():
-            series[f"{plan.entity}/{suffix}"] = (r.t, values)
+            series[f"{plan.entity}/{suffix}"] = (r.t[:: preview_step(len(r.t))], values)
     if reference is not None:
-        series[SHARED_REFERENCE] = (reference[:, 0], reference)
+        preview = slice(None, None, preview_step(len(reference.t)))
+        series[SHARED_REFERENCE] = (
+            reference.t[preview],
+            group_values(reference, "reference", preview),
+        )
     longest = max(results, key=lambda r: len(r.t), default=None)
     if longest is not None and len(longest.t) and torque_limit is not None:
         ends = np.array([longest.t[0], longest.t[-1]])
         series["limits/torque"] = (ends, np.array([[torque_limit, -torque_limit]] * 2))
-    points = [r.body_pos.reshape(-1, 3) for r in results] + [r.p for r in results]
-    points += [r.p_d for r in results]
-    stacked = np.concatenate([np.asarray(x, dtype=float).reshape(-1, 3) for x in points])
-    stacked = stacked[np.all(np.isfinite(stacked), axis=1)]
-    bounds = (stacked.min(axis=0), stacked.max(axis=0)) if len(stacked) else None
-    return ViewData(plans=plans, series=series, bounds=bounds)
+    return ViewData(plans=plans, series=series, bounds=_bounds(results))
+
+
+def _bounds(results: Sequence[RunResult]) -> tuple[Array, Array] | None:
+    """Lowest and highest x, y, z of every finite body position, p and p_d (m), taken a chunk
+    of rows at a time (no stacked copy of a long run's points)."""
+    low, high = np.full(3, np.inf), np.full(3, -np.inf)
+    for r in results:
+        for points in (r.body_pos, r.p, r.p_d):
+            flat = np.asarray(points).reshape(-1, 3)
+            for rows in chunks(len(flat)):
+                part = np.asarray(flat[rows], dtype=float)
+                part = part[np.all(np.isfinite(part), axis=1)]
+                if len(part):
+                    low, high = (
+                        np.minimum(low, part.min(axis=0)),
+                        np.maximum(high, part.max(axis=0)),
+                    )
+    return (low, high) if np.all(np.isfinite(low)) else None
 
 
 def write_recording(
@@ -387,10 +428,26 @@ def write_recording(
 
     results: each controller's RunResult (complete, or truncated() when diverged), with unique
     controller names; model: the MuJoCo model they ran on (for the bodies' geoms). scenario and
-    metrics must be JSON-compatible (see the module docstring). The file is written to a
-    temporary file in the same directory and moved onto path only once closed, so a failure
-    never leaves a partial file under path and an earlier file there survives it.
+    metrics must be JSON-compatible (see docs/recording.md). The file is staged beside path,
+    verified and renamed into place (delta_sim.atomic), so a failure never leaves a partial
+    file under path and an earlier file there survives it byte for byte. Raises
+    delta_sim.atomic.OutputError (naming the file and the cause) when it cannot be written.
     """
+    atomic.commit([stage_recording(path, scenario_name, scenario, metrics, results, model)])
+    return Path(path)
+
+
+def stage_recording(
+    path: Path,
+    scenario_name: str,
+    scenario: dict[str, Any],
+    metrics: dict[str, Any],
+    results: Sequence[RunResult],
+    model: mujoco.MjModel,
+) -> atomic.StagedFile:
+    """Write the recording to a verified temporary file beside path, not yet renamed into place:
+    commit it with delta_sim.atomic.commit (together with other files of the same result).
+    Bad input raises ValueError or TypeError before anything is written."""
     path = Path(path)
     names = [r.controller for r in results]
     _entity_parts(names)  # unique names, before anything is written
@@ -407,22 +464,25 @@ def write_recording(
     blueprint = make_blueprint(names, scenario=scenario, data=data, status=status)
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
-    try:
-        rec.save(tmp, default_blueprint=blueprint)
-        _log_recording(rec, scenario_name, scenario_json, metrics_json, results, model)
-        rec.flush()
-        rec.disconnect()  # closes the file sink: writes the footer
-        if not tmp.is_file():
-            raise OSError(f"rerun did not write {tmp}")
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
+
+    def produce(target: Path) -> None:
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
         try:
-            rec.disconnect()
+            rec.save(target)
+            _log_recording(rec, scenario_name, scenario_json, metrics_json, results, model)
+            # The blueprint (a third of a short file) goes last, so a file cut short still
+            # begins with its properties and whole runs.
+            rec.send_blueprint(blueprint, make_active=False, make_default=True)
+            rec.flush()
         finally:
-            tmp.unlink(missing_ok=True)
-        raise
-    return path
+            rec.disconnect()  # closes the file sink: writes the footer
+
+    return atomic.stage_stream(path, produce, _verify)
+
+
+def _verify(tmp: Path) -> None:
+    """The staged file is a complete .rrd (footer present, every message whole, reads back)."""
+    try:
+        verify_complete(tmp)
+    except RecordingError as exc:
+        raise OSError(errno.EIO, f"the written file is incomplete or unreadable ({exc})") from None
