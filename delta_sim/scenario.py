@@ -553,7 +553,7 @@ def _format_location(loc: tuple[int | str, ...]) -> str:
     return out or "(top level)"
 
 
-def _allowed(error: dict[str, Any]) -> str:
+def _allowed(error: Mapping[str, Any]) -> str:
     """What the field allows, from the pydantic error type and context."""
     kind, ctx = error["type"], error.get("ctx") or {}
     bounds = {
@@ -605,7 +605,7 @@ def _shown(value: Any) -> str:
         return f"a {type(value).__name__}"
 
 
-def _describe(error: dict[str, Any]) -> str:
+def _describe(error: Mapping[str, Any]) -> str:
     where = _format_location(tuple(error["loc"]))
     kind = error["type"]
     allowed = _allowed(error)

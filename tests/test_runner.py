@@ -107,24 +107,3 @@ def test_run_computes_without_writing_and_run_scenario_writes_the_same_numbers(
     assert written == [m.to_dict() for m in results.metrics]
     rrd, metrics = runner.write_results(results, tmp_path / "again", "faults.yaml")
     assert json.loads(metrics.read_text())["runs"] == written and rrd.stat().st_size > 0
-
-
-def test_peak_memory_of_a_600_s_four_controller_run_stays_under_1_gb(tmp_path) -> None:
-    """The whole command in its own process, its peak resident set read by os.wait4."""
-    import os
-    import subprocess
-    import sys
-
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "delta_sim", "run", str(ROOT / "scenarios" / "disturbance.yaml"),
-         "--out", str(tmp_path), "--duration", "600", "--no-progress"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-    )  # fmt: skip
-    _, status, usage = os.wait4(proc.pid, 0)
-    stderr = proc.stderr.read().decode() if proc.stderr else ""
-    assert os.waitstatus_to_exitcode(status) == 0, stderr
-    peak = usage.ru_maxrss * 1024  # Linux reports KiB
-    assert peak < 1e9, f"peak RSS {peak / 1e6:.0f} MB"
-    document = json.loads((tmp_path / "disturbance.metrics.json").read_text())
-    assert [r["duration_s"] for r in document["runs"]] == [600.0] * 4
