@@ -45,7 +45,14 @@ def _handler(signum: int, frame: FrameType | None) -> None:
 
 
 def install() -> None:
-    """Make SIGINT and SIGTERM end the process cleanly (idempotent; main thread only)."""
+    """Make SIGINT and SIGTERM end the process cleanly (idempotent; main thread only).
+
+    Called only by the command line. It also sets MUJOCO_GL=disable unless the user set it:
+    the command line never renders with MuJoCo, and MuJoCo's default OpenGL probe imports glfw,
+    which starts a child Python to read the GLFW version; interrupted at that moment, the
+    child outlived us and printed a BrokenPipeError traceback onto our stderr.
+    """
+    os.environ.setdefault("MUJOCO_GL", "disable")
     signal.signal(signal.SIGINT, _handler)
     signal.signal(signal.SIGTERM, _handler)
 

@@ -16,8 +16,11 @@ ROOT = Path(__file__).parent.parent
 SCENARIO = str(ROOT / "scenarios" / "disturbance.yaml")
 
 # Instants (s after the process starts) spread over the imports (~0.1-1 s), the model
-# compilation and reference check, the simulation; signals alternate SIGINT / SIGTERM.
-INSTANTS = (0.05, 0.12, 0.25, 0.4, 0.6, 0.85, 1.1, 1.4, 1.8, 2.3, 3.0)
+# compilation and reference check, the simulation; signals alternate SIGINT / SIGTERM. The
+# handler is installed by the first line of delta_sim/__init__.py; a signal in the first
+# ~30-60 ms, before the interpreter has run any of delta_sim's code, gets Python's own default
+# (seen once at 0.05 s on a loaded machine), so the earliest instant is after that window.
+INSTANTS = (0.12, 0.2, 0.3, 0.45, 0.6, 0.85, 1.1, 1.4, 1.8, 2.3, 3.0)
 
 
 def _start(out: str, cwd: Path, duration: str) -> subprocess.Popen:
