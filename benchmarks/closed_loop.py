@@ -36,12 +36,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from delta_sim import PAPER_PARAMS, dynamics, kernels, runner, trajectory
+from delta_sim import PAPER_PARAMS, dynamics, experiment, kernels, trajectory
+from delta_sim.closed_loop import PayloadChange, RunConfig, RunJob, simulate_batch
 from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains
 from delta_sim.fuzzy import FuzzyEngine, FuzzySystem
 from delta_sim.plant import Plant, PlantSpec
 from delta_sim.scenario import load_scenario
-from delta_sim.simulation import PayloadChange, RunConfig, RunJob, simulate_batch
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "disturbance.yaml"
@@ -109,7 +109,7 @@ def batch_work(jobs: list[RunJob], nthread: int | None) -> Callable[[], int]:
 
 def scenario_work() -> int:
     with tempfile.TemporaryDirectory(prefix="delta_bench_") as out:
-        outcome = runner.run_scenario(load_scenario(SCENARIO), Path(out), show_progress=False)
+        outcome = experiment.run_scenario(load_scenario(SCENARIO), Path(out), show_progress=False)
     return sum(r.n for r in outcome.results)
 
 

@@ -2,7 +2,7 @@
 
 Modules, in the order data flows: params (Table I/II), kinematics (Section II), dynamics
 (Section III), trajectory (Eq. 37 and friends), mjcf + plant (the MuJoCo "real" robot),
-fuzzy + control (Section IV), scenario -> runner (simulation) -> metrics + recording ->
+fuzzy + control (Section IV), scenario -> experiment (closed_loop) -> metrics + recording ->
 figures, cli.
 
 The public API is re-exported here (``__all__``). Importing the package is cheap: each name
@@ -34,6 +34,7 @@ if _sys.argv[:1] == ["-m"]:
 from delta_sim.params import PAPER_PARAMS, Geometry, Masses, RobotParams
 
 if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name lives at run time
+    from delta_sim.closed_loop import RunResult
     from delta_sim.control import (
         ComputedTorque,
         Controller,
@@ -44,6 +45,7 @@ if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name live
         SupervisorScaling,
     )
     from delta_sim.disturbance import Disturbance, Profile
+    from delta_sim.experiment import OutputError, ScenarioResults, run, write_results
     from delta_sim.figures import plot_recording, render_recording
     from delta_sim.kinematics import JointMotion
     from delta_sim.metrics import RunMetrics, metrics_of
@@ -54,9 +56,7 @@ if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name live
         read_recording,
         write_recording,
     )
-    from delta_sim.runner import OutputError, ScenarioResults, run, write_results
     from delta_sim.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
-    from delta_sim.simulation import RunResult
     from delta_sim.trajectory import (
         Hold,
         QuinticMove,
@@ -72,11 +72,11 @@ _LAZY: dict[str, str] = {
     "ScenarioError": "delta_sim.scenario",
     "load_scenario": "delta_sim.scenario",
     "parse_scenario": "delta_sim.scenario",
-    "run": "delta_sim.runner",
-    "write_results": "delta_sim.runner",
-    "ScenarioResults": "delta_sim.runner",
-    "OutputError": "delta_sim.runner",
-    "RunResult": "delta_sim.simulation",
+    "run": "delta_sim.experiment",
+    "write_results": "delta_sim.experiment",
+    "ScenarioResults": "delta_sim.experiment",
+    "OutputError": "delta_sim.experiment",
+    "RunResult": "delta_sim.closed_loop",
     # the plant
     "Plant": "delta_sim.plant",
     "PlantSpec": "delta_sim.plant",

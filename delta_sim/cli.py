@@ -185,8 +185,8 @@ def _references(scenario_dict: dict) -> dict[str, list[float]]:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from delta_sim.experiment import OutputError, run_scenario
     from delta_sim.report import metrics_table
-    from delta_sim.runner import OutputError, run_scenario
     from delta_sim.scenario import ScenarioError, load_scenario, parse_scenario
 
     try:
@@ -350,7 +350,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 def _cmd_study(args: argparse.Namespace) -> int:
     from delta_sim.executors import make_executor
-    from delta_sim.runner import OutputError
+    from delta_sim.experiment import OutputError
     from delta_sim.scenario import ScenarioError
     from delta_sim.study import is_suite, load_study, read_yaml
     from delta_sim.study_report import format_summary
@@ -409,7 +409,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def _cmd_suite(args: argparse.Namespace) -> int:
     """`study` on a suite file: its studies in turn, then its report (delta_sim.study_suite)."""
     from delta_sim.executors import make_executor
-    from delta_sim.runner import OutputError
+    from delta_sim.experiment import OutputError
     from delta_sim.study import load_suite
     from delta_sim.study_suite import format_suite, run_suite
     from delta_sim.study_tasks import Interrupted

@@ -589,7 +589,7 @@ def pre_step(*args: Any) -> None:
     q, qdot, p of the rows from the batch state, add each run's noise, the computed-torque law
     (as computed_torque), apply actuator losses and the plant's range to ctrl, and write the
     step's signals into the buffers. ok (last argument) is False for rows whose model state is
-    degenerate: nothing of them is written, the caller finishes them. See simulation._Group."""
+    degenerate: nothing of them is written, the caller finishes them. See closed_loop._Group."""
     _pre_step(*args)
 
 

@@ -39,7 +39,7 @@ MAX_CONTROL_STEPS = 3_600_001  # t = 0 .. 3600 s at 1 kHz
 MAX_PHYSICS_STEPS = 100_000_000
 MEMORY_BUDGET = 1.5e9  # bytes
 
-# simulation.RunResult: t (1) + q, qdot, qddot, q_d, qdot_d, qddot_d, tau, tau_command, p, p_d
+# closed_loop.RunResult: t (1) + q, qdot, qddot, q_d, qdot_d, qddot_d, tau, tau_command, p, p_d
 # (10 x 3) + gains (9) + disturbance (9) + loop closure (1) = 50 float64 per control step.
 BYTES_PER_STEP = 50 * 8
 # Per display pose: a position (3) and a quaternion (4) per body, float32 (what the recording
@@ -49,7 +49,7 @@ POSE_BODIES = 11  # bodies of models/delta_3rrpar other than the world
 
 
 def control_steps(duration: float, control_rate: float) -> int:
-    """Control instants of one run, t = 0 .. duration (as simulation.simulate counts them)."""
+    """Control instants of one run, t = 0 .. duration (as closed_loop.simulate counts them)."""
     return round(duration * control_rate) + 1
 
 

@@ -36,6 +36,15 @@ from delta_sim import kinematics
 from delta_sim import trajectory as trajectories
 from delta_sim._types import PARAMETERS, FiniteFloat, NonNegativeFloat, PositiveFloat
 from delta_sim._types import Vector3 as _Vector3
+from delta_sim.closed_loop import (
+    ActuatorLoss,
+    DivergenceLimits,
+    PayloadChange,
+    RunConfig,
+    RunJob,
+    SensorNoise,
+    physics_substeps,
+)
 from delta_sim.control import (
     ComputedTorque,
     Controller,
@@ -51,15 +60,6 @@ from delta_sim.limits import TIMESTEP_MAX, TIMESTEP_MIN, check_size, control_ste
 from delta_sim.mjcf import PlantOptions
 from delta_sim.params import Masses, RobotParams
 from delta_sim.plant import Plant, PlantSpec
-from delta_sim.simulation import (
-    ActuatorLoss,
-    DivergenceLimits,
-    PayloadChange,
-    RunConfig,
-    RunJob,
-    SensorNoise,
-    physics_substeps,
-)
 
 __all__ = [
     "ControllerSpec",
@@ -728,7 +728,7 @@ def load_scenario(path: str | Path) -> Scenario:
 
 def _reference_points(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """Every time (s) at which the run evaluates the reference, and which ones are half-period
-    points: the control instants k T of simulation.simulate and, with hold compensation, the
+    points: the control instants k T of closed_loop.simulate and, with hold compensation, the
     points k T + T/2 (the last one is past the end of the run)."""
     period = 1.0 / scenario.control_rate
     n = control_steps(scenario.duration, scenario.control_rate)

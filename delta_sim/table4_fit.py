@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 
 from delta_sim import dynamics, kinematics
+from delta_sim.closed_loop import RunResult, simulate_batch
 from delta_sim.metrics import metrics_of
 from delta_sim.scenario import parse_scenario
-from delta_sim.simulation import RunResult, simulate_batch
 from delta_sim.study import Study
 from delta_sim.study_tasks import Row, time_saturated
 from delta_sim.table4 import ReferenceMatch, reference_match

@@ -127,7 +127,7 @@ def test_user_torque_is_recorded_as_the_actuators_apply_it(short) -> None:
 
 DOCTESTED = (
     "delta_sim",
-    "delta_sim.runner",
+    "delta_sim.experiment",
     "delta_sim.scenario",
     "delta_sim.metrics",
     "delta_sim.control",
@@ -145,12 +145,12 @@ def test_docstring_examples_run(name, monkeypatch) -> None:
 
 
 def test_entry_points_have_examples() -> None:
-    from delta_sim import control, metrics, runner, scenario
+    from delta_sim import control, experiment, metrics, scenario
     from delta_sim.recording import reader
 
     for f in (
-        runner.run,
-        runner.write_results,
+        experiment.run,
+        experiment.write_results,
         scenario.load_scenario,
         reader.read_recording,
         metrics.metrics_of,

@@ -10,14 +10,7 @@ import numpy as np
 import pytest
 
 from delta_sim import trajectory
-from delta_sim.control import ComputedTorque, ControlOutput, Gains
-from delta_sim.disturbance import Disturbance, Profile
-from delta_sim.kinematics import JointMotion
-from delta_sim.metrics import metrics_of
-from delta_sim.params import PAPER_PARAMS
-from delta_sim.plant import PlantSpec
-from delta_sim.scenario import load_scenario, parse_scenario
-from delta_sim.simulation import (
+from delta_sim.closed_loop import (
     PayloadChange,
     RunConfig,
     RunJob,
@@ -25,6 +18,13 @@ from delta_sim.simulation import (
     SensorNoise,
     simulate_batch,
 )
+from delta_sim.control import ComputedTorque, ControlOutput, Gains
+from delta_sim.disturbance import Disturbance, Profile
+from delta_sim.kinematics import JointMotion
+from delta_sim.metrics import metrics_of
+from delta_sim.params import PAPER_PARAMS
+from delta_sim.plant import PlantSpec
+from delta_sim.scenario import load_scenario, parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.yaml"))
@@ -107,7 +107,7 @@ def mixed_jobs() -> list[RunJob]:
     pd = ComputedTorque(PAPER_PARAMS, Gains(kp=100.0, kd=20.0), False, 10.0)
     hold = trajectory.Hold(point=(0.0, 0.02, -0.3))
     user = RunJob(PlantSpec(), PDPlusGravity(), hold, RunConfig(0.5), "user")
-    from delta_sim.simulation import ActuatorLoss
+    from delta_sim.closed_loop import ActuatorLoss
 
     lossy = RunJob(PlantSpec(), pd, hold, RunConfig(0.6, actuator_losses=(ActuatorLoss(0.2, 2),)),
                    "lossy")  # fmt: skip

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from delta_sim import kernels, kinematics
+from delta_sim.closed_loop import simulate_batch
 from delta_sim.fastmodel import FastModel
 from delta_sim.fuzzy import FuzzyEngine, FuzzySystem
 from delta_sim.metrics import metrics_of
 from delta_sim.params import PAPER_PARAMS, Geometry, Masses, RobotParams
-from delta_sim.simulation import simulate_batch
 
 pytestmark = pytest.mark.skipif(not kernels.ENABLED, reason="compiled kernels disabled")
 OTHER = RobotParams(

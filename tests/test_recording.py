@@ -20,12 +20,12 @@ import pytest
 import rerun as rr
 import rerun.blueprint as rrb
 
-from delta_sim import PAPER_PARAMS, atomic, recording, trajectory
+from delta_sim import PAPER_PARAMS, atomic, closed_loop, recording, trajectory
 from delta_sim.atomic import OutputError
+from delta_sim.closed_loop import RunConfig, RunResult, simulate
 from delta_sim.control import ComputedTorque, Gains
 from delta_sim.plant import Plant, PlantSpec
 from delta_sim.recording import RecordingError, make_blueprint, read_recording, write_recording
-from delta_sim.simulation import RunConfig, RunResult, simulate
 
 SIGNALS = (
     "t", "q", "q_d", "qdot", "qdot_d", "qddot", "qddot_d", "tau", "tau_command", "gains",
@@ -252,6 +252,8 @@ def test_version_1_files_are_still_read(tmp_path, results, plant, monkeypatch) -
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     monkeypatch.setitem(sys.modules, "recording_v1", module)  # dataclasses look it up
+    # The format-1 writer imports RunResult from the closed loop's module by its old name.
+    monkeypatch.setitem(sys.modules, "delta_sim.simulation", closed_loop)
     spec.loader.exec_module(module)
     path = module.write_recording(tmp_path / "v1.rrd", "v1", SCENARIO, {}, results, plant.model)
     assert _header(path)["version"] == 1
@@ -379,7 +381,7 @@ def test_file_of_a_writer_that_never_closed_is_read(tmp_path, results) -> None:
         from delta_sim import PAPER_PARAMS, recording, trajectory
         from delta_sim.control import ComputedTorque, Gains
         from delta_sim.plant import Plant, PlantSpec
-        from delta_sim.simulation import RunConfig, simulate
+        from delta_sim.closed_loop import RunConfig, simulate
 
         plant = Plant(PlantSpec())
         runs = []

@@ -23,6 +23,7 @@ from rerun.error_utils import catch_and_log_exceptions
 
 from delta_sim import atomic
 from delta_sim._types import Array
+from delta_sim.closed_loop import RunResult
 from delta_sim.recording.blueprint import ViewData, make_blueprint
 from delta_sim.recording.geometry import _geom_archetypes, _xyzw
 from delta_sim.recording.layout import (
@@ -41,7 +42,6 @@ from delta_sim.recording.layout import (
     preview_step,
 )
 from delta_sim.recording.reader import RecordingError, verify_complete
-from delta_sim.simulation import RunResult
 from delta_sim.style import DESIRED_RGB, JOINT_RGB, LIMIT_RGB, RunStyle, run_styles
 
 __all__ = ["stage_recording", "write_recording"]

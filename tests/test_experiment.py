@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from delta_sim import runner
+from delta_sim import experiment
 from delta_sim.cli import main
+from delta_sim.experiment import run_scenario
 from delta_sim.recording import read_recording
-from delta_sim.runner import run_scenario
 from delta_sim.scenario import load_scenario, parse_scenario
 
 ROOT = Path(__file__).parent.parent
@@ -70,7 +70,7 @@ def test_a_60_s_scenario_completes_with_bounded_loop_closure_and_flat_memory(
     scenario = parse_scenario(data, "faults 60 s")
     samples: list[int] = []
 
-    original = runner.simulate_batch
+    original = experiment.simulate_batch
 
     def sampling(*args, **kwargs):
         progress = kwargs.pop("progress", None)
@@ -83,8 +83,8 @@ def test_a_60_s_scenario_completes_with_bounded_loop_closure_and_flat_memory(
 
         return original(*args, progress=hook, **kwargs)
 
-    monkeypatch.setattr(runner, "simulate_batch", sampling)
-    outcome = runner.run_scenario(scenario, tmp_path, show_progress=False)
+    monkeypatch.setattr(experiment, "simulate_batch", sampling)
+    outcome = experiment.run_scenario(scenario, tmp_path, show_progress=False)
     (metrics,) = outcome.metrics
     assert metrics.complete and metrics.duration_s == 60.0
     assert metrics.max_loop_closure_m < 1e-5
@@ -97,7 +97,7 @@ def test_run_computes_without_writing_and_run_scenario_writes_the_same_numbers(
 ) -> None:
     scenario = parse_scenario(_short(FAULTS), "faults")
     monkeypatch.chdir(tmp_path)
-    results = runner.run(scenario)
+    results = experiment.run(scenario)
     assert list(tmp_path.iterdir()) == []
     assert [r.controller for r in results.results] == ["pd", "pid"]
     assert results["pid"] is results.results[1] and results.complete
@@ -105,5 +105,5 @@ def test_run_computes_without_writing_and_run_scenario_writes_the_same_numbers(
     assert [m.to_dict() for m in outcome.metrics] == [m.to_dict() for m in results.metrics]
     written = json.loads(outcome.metrics_path.read_text())["runs"]
     assert written == [m.to_dict() for m in results.metrics]
-    rrd, metrics = runner.write_results(results, tmp_path / "again", "faults.yaml")
+    rrd, metrics = experiment.write_results(results, tmp_path / "again", "faults.yaml")
     assert json.loads(metrics.read_text())["runs"] == written and rrd.stat().st_size > 0

@@ -1,7 +1,7 @@
-"""Runs a scenario: every controller on a fresh plant state, metrics, and the two output files.
+"""One scenario as an experiment: every controller run on its plant, metrics, the two output files.
 
 Compute and write are separate steps: run(scenario) -> ScenarioResults (the runs of every
-controller stepped together by simulation.simulate_batch, and their metrics; no file touched),
+controller stepped together by closed_loop.simulate_batch, and their metrics; no file touched),
 then write_results(results, out_dir) -> the recording and the metrics file. run_scenario is the
 two in a row, as the CLI uses it. Both output files are staged beside their final names, fsynced
 and verified, and only then renamed into place together (delta_sim.atomic), so an earlier result
@@ -25,11 +25,11 @@ import mujoco
 from tqdm import tqdm
 
 from delta_sim.atomic import OutputError, commit, stage_bytes, write_bytes_atomic
+from delta_sim.closed_loop import RunResult, simulate_batch
 from delta_sim.control import Controller
 from delta_sim.metrics import RunMetrics, metrics_of
 from delta_sim.plant import Plant
 from delta_sim.scenario import Scenario, load_scenario
-from delta_sim.simulation import RunResult, simulate_batch
 
 __all__ = [
     "OutputError",
@@ -145,7 +145,7 @@ def run(
 ) -> ScenarioResults:
     """Run a scenario without writing anything.
 
-    Every run is stepped together with the others (simulation.simulate_batch). Divergence
+    Every run is stepped together with the others (closed_loop.simulate_batch). Divergence
     never raises: the run is kept up to where it stopped, marked incomplete.
 
     Parameters

@@ -8,16 +8,16 @@ import numpy as np
 import pytest
 
 from delta_sim import dynamics, trajectory
-from delta_sim.control import ComputedTorque, Gains
-from delta_sim.disturbance import Disturbance, Profile, total_disturbance
-from delta_sim.plant import Plant, PlantSpec
-from delta_sim.simulation import (
+from delta_sim.closed_loop import (
     ActuatorLoss,
     PayloadChange,
     RunConfig,
     SensorNoise,
     simulate,
 )
+from delta_sim.control import ComputedTorque, Gains
+from delta_sim.disturbance import Disturbance, Profile, total_disturbance
+from delta_sim.plant import Plant, PlantSpec
 
 HOLD = trajectory.Hold(point=(0.0, 0.02, -0.3))
 SIGNALS = ("t", "q", "qdot", "qddot", "q_d", "tau", "tau_command", "gains", "p", "loop_closure")
@@ -151,7 +151,7 @@ def test_qddot_is_the_acceleration_at_its_instant_at_250_hz(plant, params) -> No
 def test_divergence_messages_state_a_measured_value_above_the_limit() -> None:
     import re
 
-    from delta_sim.simulation import _beyond
+    from delta_sim.closed_loop import _beyond
 
     for value, limit in ((1.0004, 1.0), (1.00000002, 1.0), (2.5, 1.0), (0.0010001, 1e-3)):
         text = _beyond(value, limit)
@@ -164,7 +164,7 @@ def test_the_batched_loop_states_the_measured_joint_error_above_the_limit(plant,
     last recorded sample's largest |q_d - q|), with enough digits to be above the limit."""
     import re
 
-    from delta_sim.simulation import DivergenceLimits
+    from delta_sim.closed_loop import DivergenceLimits
 
     limit = 0.05
     config = RunConfig(
