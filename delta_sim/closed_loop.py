@@ -51,6 +51,7 @@ from delta_sim.fastmodel import evaluate_many
 from delta_sim.initial import InitialCondition, initial_state
 from delta_sim.kinematics import Branch, JointMotion
 from delta_sim.plant import Plant, PlantSpec
+from delta_sim.signals import Signals
 from delta_sim.trajectory import Trajectory, joint_reference
 
 __all__ = [
@@ -129,13 +130,9 @@ class RunConfig:
 
 
 @dataclass
-class RunResult:
-    """Every signal of one run, sampled at the control instants t (s); the first n are valid.
-
-    q, qdot, qddot: actual actuated joint motion (rad, rad/s, rad/s^2); q_d, qdot_d, qddot_d:
-    reference; tau: applied torque, tau_command: unsaturated (N.m); gains: (n, 3 joints,
-    kp ki kd); disturbance: (n, 9) joint torque (N.m), platform force (N), platform torque
-    (N.m); p, p_d: platform actual and desired (m); loop_closure (m). Poses: body positions
+class RunResult(Signals):
+    """Every signal of one run (Signals), sampled at the control instants; the first n are
+    valid. Poses: body positions
     (m) and quaternions (w, x, y, z) at pose_t (float32: for display). signals: a user
     controller's own named signals (ControlOutput.signals), (n, ...) each. Arrays that are
     the same for every step or every run (t and the reference of runs that share them,
@@ -143,21 +140,6 @@ class RunResult:
     disturbance) may be shared read-only views; copy before writing into them.
     """
 
-    controller: str
-    t: Array
-    q: Array
-    qdot: Array
-    qddot: Array
-    q_d: Array
-    qdot_d: Array
-    qddot_d: Array
-    tau: Array
-    tau_command: Array
-    gains: Array
-    disturbance: Array
-    p: Array
-    p_d: Array
-    loop_closure: Array
     pose_t: Array
     body_pos: NDArray[np.float32]
     body_quat: NDArray[np.float32]

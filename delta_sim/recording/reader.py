@@ -48,6 +48,7 @@ from delta_sim.recording.layout import (
     V1_VECTOR_FIELDS,
     run_entity,
 )
+from delta_sim.signals import Signals
 
 __all__ = [
     "RecordingContents",
@@ -77,29 +78,9 @@ class RecordingError(ValueError):
 
 
 @dataclass
-class RunSignals:
-    """One run read back from a recording: the RunResult's signals as float64 arrays.
+class RunSignals(Signals):
+    """One run read back from a recording: its Signals as float64 arrays, and its status."""
 
-    t (s), shape (n,); q, q_d, qdot, qdot_d, qddot, qddot_d (rad, rad/s, rad/s^2), tau, tau_command
-    (N.m): (n, 3); gains: (n, 3 joints, kp ki kd); disturbance: (n, 9) joint torque (N.m),
-    platform force (N), platform torque (N.m); p, p_d (m): (n, 3); loop_closure (m): (n,).
-    """
-
-    controller: str
-    t: Array
-    q: Array
-    q_d: Array
-    qdot: Array
-    qdot_d: Array
-    qddot: Array
-    qddot_d: Array
-    tau: Array
-    tau_command: Array
-    gains: Array
-    disturbance: Array
-    p: Array
-    p_d: Array
-    loop_closure: Array
     status: Literal["complete", "diverged"] = "complete"
     message: str = ""
 
