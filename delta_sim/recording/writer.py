@@ -132,28 +132,53 @@ def _send_series(
     )
 
 
+FLUSH_BYTES = 32 * 2**20
+"""Values sent between two flushes of the sink (bytes): rerun-sdk 0.41 keeps every encoded
+chunk in memory until a flush (a 600 s, 4-run scenario: about the size of the file, ~0.6 GB,
+when nothing is flushed), while a flush after every send took 0.09 s of the 0.28 s that the
+4 s disturbance.yaml recording takes to write (80 flushes)."""
+
+
+class _Flusher:
+    """Flushes a recording stream once FLUSH_BYTES of values have been sent since the last
+    flush, so memory stays bounded whatever the duration, without a flush per send."""
+
+    def __init__(self, rec: rr.RecordingStream, every: int = FLUSH_BYTES) -> None:
+        self.rec, self.every, self.pending = rec, every, 0
+
+    def sent(self, nbytes: int) -> None:
+        self.pending += nbytes
+        if self.pending >= self.every:
+            self.rec.flush()
+            self.pending = 0
+
+
 def _send_group(
-    rec: rr.RecordingStream, path: str, result: RunResult, group: str, style: rr.SeriesLines
+    rec: rr.RecordingStream,
+    path: str,
+    result: RunResult,
+    group: str,
+    style: rr.SeriesLines,
+    flusher: _Flusher,
 ) -> None:
     """The run's series group (layout.group_values) under path, one send_columns per chunk of
-    rows, so the values of a long run are never all built at once. Each chunk is flushed to
-    the sink before the next: rerun-sdk 0.41 otherwise keeps every encoded chunk in memory
-    until the end (a 600 s, 4-run scenario: about the size of the file, ~0.6 GB)."""
+    rows, so the values of a long run are never all built at once (flushed by flusher)."""
     rec.log(path, style, static=True, strict=True)
     for rows in chunks(len(result.t)):
+        values = group_values(result, group, rows)
         rec.send_columns(
             path,
             indexes=[rr.TimeColumn(TIMELINE, duration=_ns(result.t[rows]))],
-            columns=rr.Scalars.columns(scalars=group_values(result, group, rows)),
+            columns=rr.Scalars.columns(scalars=values),
             strict=True,
         )
-        rec.flush()
+        flusher.sent(values.nbytes + 8 * len(values))
 
 
-def _log_reference(rec: rr.RecordingStream, source: RunResult) -> None:
+def _log_reference(rec: rr.RecordingStream, source: RunResult, flusher: _Flusher) -> None:
     """The shared reference: reference/signals (t, q_d, qdot_d, qddot_d, p_d) and the path."""
     style = _default_style("reference", "reference", DESIRED_RGB)
-    _send_group(rec, SHARED_REFERENCE, source, "reference", style)
+    _send_group(rec, SHARED_REFERENCE, source, "reference", style, flusher)
     path = np.asarray(source.p_d, dtype=np.float32)
     rec.log(
         f"{REFERENCE}/path",
@@ -179,6 +204,7 @@ def _log_run(
     plan: RunPlan,
     style: RunStyle,
     model: mujoco.MjModel,
+    flusher: _Flusher,
 ) -> None:
     base = plan.entity
     n = len(result.t)
@@ -196,6 +222,7 @@ def _log_run(
                 result,
                 suffix,
                 _default_style(style.label, suffix, style.rgb),
+                flusher,
             )
         if not plan.shared_reference:
             rec.log(
@@ -210,7 +237,7 @@ def _log_run(
             static=True,
             strict=True,
         )
-        rec.flush()
+        flusher.sent(2 * result.p.nbytes)
 
     # The robot: one world transform per body at the display rate, geoms static beneath it.
     pose_time = [rr.TimeColumn(TIMELINE, duration=_ns(result.pose_t))]
@@ -241,7 +268,7 @@ def _log_run(
                 ),
                 strict=True,
             )
-            rec.flush()  # as in _send_group: nothing kept back until the end
+            flusher.sent(7 * 4 * len(result.pose_t))
 
 
 def _status_markdown(style: RunStyle, result: RunResult, plan: RunPlan) -> str:
@@ -364,12 +391,13 @@ def _log_recording(
         for child, archetype in _geom_archetypes(model, 0):
             rec.log(f"world/{child}", archetype, static=True, strict=True)
         longest = max(results, key=lambda r: len(r.t), default=None)
+        flusher = _Flusher(rec)
         if reference is not None:
-            _log_reference(rec, reference)
+            _log_reference(rec, reference, flusher)
         if longest is not None:
             _log_limits(rec, longest.t, _torque_limit(scenario))
         for result, plan in zip(results, plans, strict=True):
-            _log_run(rec, result, plan, styles[result.controller], model)
+            _log_run(rec, result, plan, styles[result.controller], model, flusher)
         rec.flush()
 
 
