@@ -240,6 +240,12 @@ def robot_xml(spec: PlantSpec) -> str:
     lines += ["  </actuator>", "", "  <sensor>"]
     lines += [f'    <jointpos name="q1{n}_pos" joint="q1{n}"/>' for n in (1, 2, 3)]
     lines += [f'    <jointvel name="q1{n}_vel" joint="q1{n}"/>' for n in (1, 2, 3)]
+    # The upper link turns about its fixed hinge only: its angular acceleration (world frame)
+    # is the hinge axis times q1n's acceleration, computed in mj_step's first forward, which
+    # RK4's later stages leave alone (they skip sensors). See Plant.qddot_sensor.
+    lines += [
+        f'    <frameangacc name="q1{n}_acc" objtype="body" objname="upper_{n}"/>' for n in (1, 2, 3)
+    ]
     lines += [
         '    <framepos name="platform_pos" objtype="site" objname="platform_center"/>',
         '    <framelinvel name="platform_vel" objtype="site" objname="platform_center"/>',

@@ -13,15 +13,14 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from delta_sim import kinematics
+from delta_sim._types import Array, IndexArray
 from delta_sim.kinematics import Branch
 from delta_sim.mjcf import HOME_POSITION, PlantSpec, assembly_qpos, robot_xml
 
 __all__ = ["EffectiveDynamics", "Plant", "PlantSpec"]
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -37,8 +36,41 @@ class EffectiveDynamics:
     G: Array
 
 
+def _acc_readout(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[IndexArray, Array] | None:
+    """(sensordata columns, divisors) that give the actuated joints' accelerations, or None.
+
+    Sensor q1n_acc is the angular acceleration (world frame) of the upper link, which turns
+    about its hinge on the fixed base only: it is the hinge's world axis times q1n's qacc, as
+    MuJoCo computes it (cdof times qacc; the base does not move, so there is no
+    velocity-product term). Its largest component divided by that component of the axis is
+    qacc: exactly where the component is +-1, else to within one rounding (measured: bit for
+    bit on 4e7 random values for the shipped geometry's 1 - 2^-52). With RK4, mj_step
+    computes sensors in its first forward only (the later stages skip them), so after a step
+    they hold qddot at the step's start under the torque applied through it, which qacc (the
+    last stage's) does not. None where the structure differs (no sensor, a moving parent)."""
+    cols, divisors = [], []
+    for n in (1, 2, 3):
+        joint = model.joint(f"q1{n}")
+        body = int(joint.bodyid[0])
+        hinge = int(joint.type[0]) == int(mujoco.mjtJoint.mjJNT_HINGE)
+        if model.body_weldid[model.body_parentid[body]] != 0 or not hinge:
+            return None
+        try:
+            sensor = model.sensor(f"q1{n}_acc")
+        except KeyError:
+            return None
+        axis = data.xaxis[joint.id]
+        k = int(np.argmax(np.abs(axis)))
+        cols.append(int(sensor.adr[0]) + k)
+        divisors.append(float(axis[k]))
+    return np.array(cols, dtype=np.intp), np.array(divisors)
+
+
 class Plant:
-    """A MuJoCo simulation of the 3-RRPaR robot."""
+    """A MuJoCo simulation of the 3-RRPaR robot.
+
+    acc_readout: (sensordata columns, divisors) whose quotient is the actuated joints' qddot
+    at the start of the last step (see _acc_readout), or None."""
 
     def __init__(self, spec: PlantSpec | None = None) -> None:
         self.spec = spec or PlantSpec()
@@ -60,6 +92,7 @@ class Plant:
         self._jacp = np.zeros((2, 3, m.nv))
         self._mass = np.zeros((m.nv, m.nv))
         self.reset(HOME_POSITION)
+        self.acc_readout = _acc_readout(m, self.data)
 
     @property
     def time(self) -> float:

@@ -7,6 +7,9 @@ agree; where they do not (realistic), the gap must be what the physics of unifor
 
 from __future__ import annotations
 
+import dataclasses
+
+import mujoco
 import numpy as np
 import pytest
 
@@ -197,3 +200,50 @@ def test_physics_consistency_a_platform_torque_is_carried_by_the_parallelograms(
             np.testing.assert_allclose(plant.platform_quaternion, [1, 0, 0, 0], atol=1e-5)
     assert moved["joint_torque"] > 1e-2
     assert moved["platform_torque"] < 1e-5
+
+
+def _sensor_qddot(plant: Plant) -> np.ndarray:
+    assert plant.acc_readout is not None
+    cols, divisors = plant.acc_readout
+    return plant.data.sensordata[cols] / divisors
+
+
+@pytest.mark.parametrize(
+    ("fidelity", "phi", "exact"),
+    [
+        ("ideal", None, True),
+        ("realistic", None, True),
+        ("ideal", (0.0, 2 * np.pi / 3, 4 * np.pi / 3), False),  # a symmetric Delta's hinges
+    ],
+)
+def test_physics_consistency_acceleration_sensors_give_qddot_at_the_step_start(
+    params, fidelity, phi, exact
+) -> None:
+    """After an RK4 mj_step the q1n_acc sensors hold the actuated accelerations that an
+    mj_forward at the pre-step state computes (qacc itself then holds the last Runge-Kutta
+    stage's): bit for bit for the shipped geometry, whose hinge axes have a component of
+    +-1 or 1 - 2^-52, to one rounding for hinges at 120 degrees."""
+    if phi is not None:
+        geometry = dataclasses.replace(params.geometry, phi=phi)
+        spec = PlantSpec(fidelity=fidelity, params=dataclasses.replace(params, geometry=geometry))
+    else:
+        spec = PlantSpec(fidelity=fidelity)
+    plant = Plant(spec)
+    m, d = plant.model, plant.data
+    scratch = mujoco.MjData(m)
+    rng = np.random.default_rng(5)
+    hold = dynamics.gravity(plant.q, params)
+    later_stage_differs = 0
+    for _ in range(300):
+        d.ctrl[:] = hold + rng.uniform(-1.0, 1.0, size=3)
+        mujoco.mj_copyData(scratch, m, d)
+        mujoco.mj_forward(m, scratch)
+        expected = scratch.qacc[plant._dadr]
+        mujoco.mj_step(m, d)
+        got = _sensor_qddot(plant)
+        if exact:
+            np.testing.assert_array_equal(got, expected)
+        else:
+            np.testing.assert_allclose(got, expected, rtol=2.3e-16, atol=0)
+        later_stage_differs += not np.array_equal(d.qacc[plant._dadr], expected)
+    assert later_stage_differs == 300

@@ -135,6 +135,9 @@
     <jointvel name="q11_vel" joint="q11"/>
     <jointvel name="q12_vel" joint="q12"/>
     <jointvel name="q13_vel" joint="q13"/>
+    <frameangacc name="q11_acc" objtype="body" objname="upper_1"/>
+    <frameangacc name="q12_acc" objtype="body" objname="upper_2"/>
+    <frameangacc name="q13_acc" objtype="body" objname="upper_3"/>
     <framepos name="platform_pos" objtype="site" objname="platform_center"/>
     <framelinvel name="platform_vel" objtype="site" objname="platform_center"/>
   </sensor>
