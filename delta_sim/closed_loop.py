@@ -243,9 +243,12 @@ def simulate_batch(
     Jobs whose plants have the same MuJoCo layout, integrator, timestep and control period are
     stepped together as one mujoco.batch.Batch (a model per distinct PlantSpec); the groups run
     one after another. progress, if given, is called with the total number of control steps
-    done so far. nthread: threads for the physics (None: the machine's cores, but one thread
-    for every _RUNS_PER_THREAD runs of a group, since a thread pool's hand-off costs more than
-    it saves on a few runs); results are the same for any thread count.
+    done so far. nthread: threads for the physics (None: one per core this process may run
+    on, at most one per run of a group); results are the same for any thread count. On a
+    machine whose cores are busy with other work, nthread=1 can be faster: the pool's
+    threads then wait for a core at every step (measured: a 2-thread batch of 4 runs at
+    1.9x the speed of a 1-thread one on an idle 2-core machine, 0.6x beside one busy
+    process).
     """
     plants: dict[PlantSpec, Plant] = {}
     for job in jobs:
@@ -270,13 +273,11 @@ def _simulate(
         key = (layout, int(m.opt.integrator), dt, n_sub, job.config.control_period)
         groups.setdefault(key, []).append(i)
     results: list[RunResult | None] = [None] * len(jobs)
-    cores = os.cpu_count() or 1
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     done = 0
     for members in groups.values():
-        if nthread is None:
-            threads = max(1, min(cores, len(members) // _RUNS_PER_THREAD))
-        else:
-            threads = max(1, int(nthread))
+        wanted = min(cores or 1, len(members)) if nthread is None else int(nthread)
+        threads = max(1, wanted)
         group = _Group([jobs[i] for i in members], [plants[i] for i in members], threads)
 
         def report(k: int, base: int = done) -> None:
@@ -295,10 +296,6 @@ def _simulate(
 
 _CHUNK = 256
 """Control steps of noise and disturbance timeline drawn/evaluated at a time (bounded memory)."""
-
-_RUNS_PER_THREAD = 32
-"""Runs per physics thread by default: measured on this plant, a 2-thread batch of 4 runs
-stepped at half the speed of a 1-thread one, of 64 runs 1.25x faster, of 256 1.25x."""
 
 
 def _hashable(x: Any) -> Hashable:
@@ -321,6 +318,18 @@ class _Group:
         self.period = jobs[0].config.control_period
         self.n_sub = physics_substeps(self.period, self.dt)
         self.rk4 = model0.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+        # With RK4, qddot at t_k comes from the q1n_acc sensors after the step (see
+        # Plant.acc_readout) where every plant has them; else from an mj_forward before it.
+        readouts = [p.acc_readout for p in plants]
+        r0 = readouts[0]
+        self.acc_readout = (
+            r0
+            if self.rk4
+            and r0 is not None
+            and all(r is not None and np.array_equal(r[0], r0[0]) for r in readouts)
+            and all(r is not None and np.array_equal(r[1], r0[1]) for r in readouts)
+            else None
+        )
         self.n = np.array([round(j.config.duration / self.period) + 1 for j in jobs])
         self.total_steps = int(self.n.sum())
         n_max = int(self.n.max())
@@ -361,6 +370,7 @@ class _Group:
         self.ctrl, self.time = b.bind("ctrl"), b.bind("time")
         self.qfrc, self.xfrc = b.bind("qfrc_applied"), b.bind("xfrc_applied")
         self.qacc, self.site_xpos = b.bind("qacc"), b.bind("site_xpos")
+        self.sensordata = b.bind("sensordata")
         self.xpos, self.xquat = b.bind("xpos"), b.bind("xquat")
         self.warning = b.warning
 
@@ -448,7 +458,10 @@ class _Group:
             return np.full((N, n_max, *shape), np.nan)
 
         self.q_buf, self.qdot_buf, self.qddot_buf = buffer(3), buffer(3), buffer(3)
-        self.tau_buf, self.cmd_buf, self.p_buf = buffer(3), buffer(3), buffer(3)
+        self.tau_buf, self.p_buf = buffer(3), buffer(3)
+        # Commands: a ring of _CHUNK steps, kept only where they differ from tau (_commands).
+        self.cmd_ring = np.full((N, _CHUNK, 3), np.nan)
+        self.cmd_diff: list[list[tuple[IndexArray, Array]]] = [[] for _ in range(N)]
         self.closure_buf = buffer()
         variable_gains = [
             i for i, j in enumerate(jobs)
@@ -556,8 +569,16 @@ class _Group:
         n_max = int(self.n.max())
         rows = np.arange(N)
         changed = False
+        # The compiled path checks a step at the start of the next one, in the same call as
+        # the controllers (fewer calls between two physics steps: the batch's threads wait
+        # for work only ~20 us before they sleep). pending: step `last` of rows is unchecked.
+        pending, last = False, -1
+        compacted = 0  # commands of steps before this are compacted (_commands)
         for k in range(n_max):
             if changed or k == self.next_end:
+                if pending:
+                    self._check_step(last, rows, closure, live)
+                    pending = False
                 live &= k < self.n
                 rows = np.flatnonzero(live)
                 self.next_end = int(self.n[live].min()) if len(rows) else n_max
@@ -566,6 +587,9 @@ class _Group:
                     break
             c = k % _CHUNK
             if c == 0:
+                if k:
+                    self._commands(k - _CHUNK, _CHUNK)
+                    compacted = k
                 for i in np.flatnonzero(self.noisy & live).tolist():
                     m = min(_CHUNK, int(self.n[i]) - k)
                     noise[i, :m] = self.rngs[i].standard_normal((m, 6))
@@ -579,35 +603,68 @@ class _Group:
                     # Recorded: each set at the control instants (its first substeps).
                     self.dist_rec[:, k : k + m // n_sub] = dist[:, :m:n_sub]
             if self.fused:
-                self._fused_step(k, c, rows, noise, closure, dist, dist_slot)
-                done += len(rows)
+                stepped = self._fused_step(
+                    k, c, rows, noise, closure, dist, dist_slot, pending, live
+                )
+                pending = False
                 if self.fused_failed:
                     for i, why in self.fused_failed:
                         self._stop(i, why, self.period * k)
                         live[i] = False
                     self.fused_failed = []
+                if stepped is not rows:
                     changed = True
-                    rows = rows[live[rows]]
-                q_k = self.q_buf[rows, k]
+                    rows = stepped
+                done += len(rows)
+                if not len(rows):
+                    continue
+                pending, last = True, k
+                if self.errored:
+                    changed |= self._check_step(k, rows, closure, live)
+                    pending = False
             else:
                 done += self._numpy_step(k, c, rows, noise, closure, dist, dist_slot, live)
                 changed |= not live[rows].all()
                 rows = rows[live[rows]]
-                q_k = self.q_buf[rows, k]
-            if not len(rows):
-                continue
-            self.count[rows] = k + 1
-            now, error, code = self._check(rows, q_k, self.ref_stack[0][self.ref_id[rows], k])
-            closure[rows] = now
-            if code.any() or self.errored:
-                for i, why in self._diverged(rows, now, error, code):
-                    self._stop(i, why, self.period * (k + 1))
-                    live[i] = False
-                changed = True
-                self.errored = False
+                if not len(rows):
+                    continue
+                self.count[rows] = k + 1
+                changed |= self._check_step(k, rows, closure, live)
             if (k + 1) % 100 == 0:
                 progress(done)
+        if pending:
+            self._check_step(last, rows, closure, live)
+        self._commands(compacted, min(_CHUNK, n_max - compacted))
         return [self._result(i) for i in range(N)]
+
+    def _check_step(self, k: int, rows: IndexArray, closure: Array, live: BoolArray) -> bool:
+        """Check step k of rows (just taken): closure updated; rows that must stop are stopped
+        (at t_{k+1}) and marked not live. Returns whether any stopped."""
+        q_d = self.ref_stack[0][self.ref_id[rows], k]
+        now, error, code = self._check(rows, self.q_buf[rows, k], q_d)
+        closure[rows] = now
+        if not (code.any() or self.errored):
+            return False
+        for i, why in self._diverged(rows, now, error, code):
+            self._stop(i, why, self.period * (k + 1))
+            live[i] = False
+        self.errored = False
+        return True
+
+    def _commands(self, k0: int, m: int) -> None:
+        """Keep the commands of steps k0 .. k0 + m - 1 (the ring's first m columns) where they
+        differ from the applied torque bit for bit, then clear the ring. Commands equal the
+        applied torque except under saturation or actuator loss, so storing only the others
+        saves 24 bytes per run-step (58 MB of a 600 s, 4-run scenario)."""
+        if m <= 0:
+            return
+        ring = self.cmd_ring[:, :m]
+        tau = self.tau_buf[:, k0 : k0 + m]
+        differs = (ring.view(np.int64) != tau.view(np.int64)).any(axis=2)
+        for i in np.flatnonzero(differs.any(axis=1)).tolist():
+            at = np.flatnonzero(differs[i])
+            self.cmd_diff[i].append((k0 + at, ring[i, at].copy()))
+        self.cmd_ring.fill(np.nan)
 
     def _poses(self, k: int, rows: IndexArray) -> None:
         if self.same_pose:
@@ -624,35 +681,47 @@ class _Group:
 
     def _fused_step(
         self, k: int, c: int, rows: IndexArray, noise: Array, closure: Array, dist: Array,
-        dist_slot: IndexArray,
-    ) -> None:  # fmt: skip
-        """Step k of ComputedTorque-only rows with the compiled kernels (see _numpy_step)."""
+        dist_slot: IndexArray, check: bool, live: BoolArray,
+    ) -> IndexArray:  # fmt: skip
+        """Step k of ComputedTorque-only rows with the compiled kernels (see _numpy_step),
+        after, when check, the check of step k - 1 of the same rows in the same compiled call.
+        Returns the rows stepped: rows itself unless some stopped."""
         self._poses(k, rows)
         t_k = self.period * k
         if t_k + 1e-12 >= self.next_fault:
             self._faults(rows, t_k)
-        ok = np.zeros(len(rows), dtype=np.bool_)
+        R = len(rows)
+        ok = np.empty(R, dtype=np.bool_)
+        now, error, code = np.empty(R), np.empty(R), np.zeros(R, dtype=np.intp)
         state, (tables, output_limit) = self.ct.compiled_state()
-        kernels.pre_step(
-            rows, self.ct_pos[rows], k, c, self.qpos, self.qvel, self.qadr, self.dadr,
+        kernels.fused_step(
+            check, rows, self.ct_pos[rows], k, c, self.qpos, self.qvel, self.qadr, self.dadr,
             self.padr, self.noisy, self.q_bias, self.qdot_bias, self.q_std, self.qdot_std,
             noise, self.ref_id, *self.ref_stack, self.hold_id, self.hold_stack, self.period,
             *state, *tables, output_limit, self.alive, self.plant_limit, self.ctrl, closure,
-            self.q_buf, self.qdot_buf, self.tau_buf, self.cmd_buf, self.p_buf,
-            self.closure_buf, self.gain_slot, self.gain_buf, ok,
+            self.q_buf, self.qdot_buf, self.tau_buf, self.cmd_ring, self.p_buf,
+            self.closure_buf, self.gain_slot, self.gain_buf, self.count, self.site_xpos,
+            self.warning, self.loop_sites, self.closure_limit, self.joint_limit, now, error,
+            code, ok,
         )  # fmt: skip
         if not ok.all():
-            rows = self._fused_failures(k, c, rows, ok, noise)
+            if check and code.any():
+                for i, why in self._diverged(rows, now, error, code):
+                    self._stop(i, why, t_k)
+                    live[i] = False
+            rows = self._fused_failures(k, c, rows, ok, code == 0, noise)
             if not len(rows):
-                return
+                return rows
         self.qddot_buf[rows, k] = self._step(rows, c, dist, dist_slot)
+        return rows
 
     def _fused_failures(
-        self, k: int, c: int, rows: IndexArray, ok: BoolArray, noise: Array
+        self, k: int, c: int, rows: IndexArray, ok: BoolArray, checked: BoolArray, noise: Array
     ) -> IndexArray:
-        """Rows whose model state was degenerate in the compiled step: stopped with the
-        single-state model's verdict at the measured state. Returns the rows that go on."""
-        for r in np.flatnonzero(~ok).tolist():
+        """Rows that passed the check (checked) but whose model state was degenerate in the
+        compiled step (not ok): stopped with the single-state model's verdict at the measured
+        state. Returns the rows that go on."""
+        for r in np.flatnonzero(~ok & checked).tolist():
             i = int(rows[r])
             q = self.qpos[i, self.qadr] + 0.0
             qdot = self.qvel[i, self.dadr] + 0.0
@@ -709,7 +778,7 @@ class _Group:
         qddot = self._step(rows, c, dist, dist_slot)
         # Record step k: every signal at t_k.
         self.q_buf[rows, k], self.qdot_buf[rows, k], self.qddot_buf[rows, k] = q, qdot, qddot
-        self.tau_buf[rows, k], self.cmd_buf[rows, k], self.p_buf[rows, k] = applied, command, p
+        self.tau_buf[rows, k], self.cmd_ring[rows, c], self.p_buf[rows, k] = applied, command, p
         self.closure_buf[rows, k] = closure[rows]
         if len(self.gain_buf):
             slots = self.gain_slot[rows]
@@ -852,7 +921,8 @@ class _Group:
         if len(d_rows):
             self._disturb(d_rows, d_slots, dist, c * n_sub)
         qddot = None
-        if self.rk4:  # RK4 leaves a later stage's acceleration in qacc: take it at t_k first
+        if self.rk4 and self.acc_readout is None:
+            # RK4 leaves a later stage's acceleration in qacc: take it at t_k first
             self.batch.forward(ids)
             qddot = self.qacc[rows[:, None], self.dadr]
         if len(d_rows) and n_sub > 1:  # the disturbance may change within the period
@@ -861,17 +931,25 @@ class _Group:
                     self._disturb(d_rows, d_slots, dist, c * n_sub + j)
                 self._advance(ids, 1)
                 if qddot is None:
-                    qddot = self.qacc[rows[:, None], self.dadr]
+                    qddot = self._first_qddot(rows)
         elif qddot is None and n_sub > 1:
             self._advance(ids, 1)
-            qddot = self.qacc[rows[:, None], self.dadr]
+            qddot = self._first_qddot(rows)
             self._advance(ids, n_sub - 1)
         else:
             self._advance(ids, n_sub)
             if qddot is None:
-                qddot = self.qacc[rows[:, None], self.dadr]
+                qddot = self._first_qddot(rows)
         assert qddot is not None  # every branch reads it after the first substep at the latest
         return qddot
+
+    def _first_qddot(self, rows: IndexArray) -> Array:
+        """qddot (rad/s^2) at the start of the substep just taken: from the acceleration
+        sensors with RK4 (Plant.acc_readout), from qacc with the other integrators."""
+        if self.acc_readout is not None:
+            cols, divisors = self.acc_readout
+            return self.sensordata[rows[:, None], cols] / divisors
+        return self.qacc[rows[:, None], self.dadr]
 
     def _disturb(self, d_rows: IndexArray, d_slots: IndexArray, dist: Array, col: int) -> None:
         """Apply substep col of each disturbed row's set (dist (sets, substeps, 9)), as
@@ -940,6 +1018,14 @@ class _Group:
             disturbance = self.dist_rec[self.dist_uid[i], :n]
         else:
             disturbance = np.broadcast_to(_ZERO9, (n, 9))
+        tau = self.tau_buf[i, :n]
+        if self.cmd_diff[i]:
+            command = tau.copy()
+            for at, values in self.cmd_diff[i]:
+                command[at] = values
+        else:  # equal to tau at every step: the same values, read-only
+            command = tau.view()
+            command.setflags(write=False)
         every = int(self.pose_every[i])
         m = (n - 1) // every + 1 if n else 0
         pose = self.pose_buf[i, :m]
@@ -953,8 +1039,8 @@ class _Group:
             q_d=ref.q[:n],
             qdot_d=ref.qdot[:n],
             qddot_d=ref.qddot[:n],
-            tau=self.tau_buf[i, :n],
-            tau_command=self.cmd_buf[i, :n],
+            tau=tau,
+            tau_command=command,
             gains=gains,
             disturbance=disturbance,
             p=self.p_buf[i, :n],

@@ -31,6 +31,7 @@ __all__ = [
     "apply_disturbances",
     "check_runs",
     "computed_torque",
+    "fused_step",
     "fuzzy_evaluate",
     "model_terms",
 ]
@@ -518,20 +519,42 @@ def check_runs(
 
 
 @_jit
-def _pre_step(
-    rows: Array, pos: Array, k: int, c: int, qpos: Array, qvel: Array, qadr: Array,
-    dadr: Array, padr: int, noisy: Array, q_bias: Array, qdot_bias: Array, q_std: Array,
-    qdot_std: Array, noise: Array, ref_id: Array, ref_q: Array, ref_qdot: Array,
-    ref_qddot: Array, hold_id: Array, hold_stack: Array, dt: float, consts: Array,
-    base: Array, low: Array, span: Array, e_scale: Array, edot_scale: Array, fuzzy: Array,
-    integral: Array, anti_windup: Array, limit: Array, int_e: Array, saturated: Array,
-    grid: Array, mf: Array, slope: Array, rule_e: Array, rule_d: Array, rule_k: Array,
-    sel: Array, grid_mf: Array, levels: Array, positions: Array, lo: Array, hi: Array,
-    offsets: Array, weights: Array, output_limit: float, alive: Array, plant_limit: Array,
-    ctrl: Array,
-    closure: Array, q_buf: Array, qdot_buf: Array, tau_buf: Array, cmd_buf: Array,
-    p_buf: Array, closure_buf: Array, gain_slot: Array, gain_buf: Array, ok: Array,
+def _fused_step(
+    check: bool, rows: Array, pos: Array, k: int, c: int, qpos: Array, qvel: Array,
+    qadr: Array, dadr: Array, padr: int, noisy: Array, q_bias: Array, qdot_bias: Array,
+    q_std: Array, qdot_std: Array, noise: Array, ref_id: Array, ref_q: Array,
+    ref_qdot: Array, ref_qddot: Array, hold_id: Array, hold_stack: Array, dt: float,
+    consts: Array, base: Array, low: Array, span: Array, e_scale: Array, edot_scale: Array,
+    fuzzy: Array, integral: Array, anti_windup: Array, limit: Array, int_e: Array,
+    saturated: Array, grid: Array, mf: Array, slope: Array, rule_e: Array, rule_d: Array,
+    rule_k: Array, sel: Array, grid_mf: Array, levels: Array, positions: Array, lo: Array,
+    hi: Array, offsets: Array, weights: Array, output_limit: float, alive: Array,
+    plant_limit: Array, ctrl: Array, closure: Array, q_buf: Array, qdot_buf: Array,
+    tau_buf: Array, cmd_ring: Array, p_buf: Array, closure_buf: Array, gain_slot: Array,
+    gain_buf: Array, count: Array, site_xpos: Array, warning: Array, loop_sites: Array,
+    closure_limit: Array, joint_limit: Array, now: Array, error: Array, code: Array,
+    ok: Array,
 ) -> None:  # fmt: skip
+    R = rows.shape[0]
+    go = np.ones(R, dtype=np.bool_)
+    if check:  # step k - 1 of the same rows: as check_runs, with the signals recorded at k - 1
+        q_prev, q_d = np.empty((R, 3)), np.empty((R, 3))
+        for r in range(R):
+            i = rows[r]
+            for j in range(3):
+                q_prev[r, j] = q_buf[i, k - 1, j]
+                q_d[r, j] = ref_q[ref_id[i], k - 1, j]
+        _check(
+            rows, qpos, qvel, site_xpos, warning, loop_sites, q_prev, q_d, closure_limit,
+            joint_limit, now, error, code,
+        )  # fmt: skip
+        for r in range(R):
+            closure[rows[r]] = now[r]
+            go[r] = code[r] == 0
+    live = np.flatnonzero(go)
+    ok_all = ok
+    ok = np.zeros(live.shape[0], dtype=np.bool_)
+    rows_all, rows, pos = rows, rows[live], pos[live]
     R = rows.shape[0]
     q, qdot = np.empty((R, 3)), np.empty((R, 3))
     q_m, qdot_m = np.empty((R, 3)), np.empty((R, 3))
@@ -574,23 +597,33 @@ def _pre_step(
             q_buf[i, k, j] = q[r, j]
             qdot_buf[i, k, j] = qdot[r, j]
             tau_buf[i, k, j] = applied
-            cmd_buf[i, k, j] = command[r, j]
+            cmd_ring[i, c, j] = command[r, j]
             p_buf[i, k, j] = qpos[i, padr + j]
         closure_buf[i, k] = closure[i]
+        count[i] = k + 1
         s = gain_slot[i]
         if s >= 0:
             for j in range(3):
                 for g in range(3):
                     gain_buf[s, k, j, g] = gains[r, j, g]
+    for r in range(rows_all.shape[0]):
+        ok_all[r] = False
+    for a in range(live.shape[0]):
+        ok_all[live[a]] = ok[a]
 
 
-def pre_step(*args: Any) -> None:
-    """One control step of ComputedTorque rows before the physics, in one compiled call: read
-    q, qdot, p of the rows from the batch state, add each run's noise, the computed-torque law
-    (as computed_torque), apply actuator losses and the plant's range to ctrl, and write the
-    step's signals into the buffers. ok (last argument) is False for rows whose model state is
-    degenerate: nothing of them is written, the caller finishes them. See closed_loop._Group."""
-    _pre_step(*args)
+def fused_step(*args: Any) -> None:
+    """One control step of ComputedTorque rows between two physics steps, in one compiled
+    call. When check (first argument) is True it first checks step k - 1 of the same rows as
+    check_runs does (closure, error and code, per row, into now, error, code; the loop
+    closure also into closure), and a row with a nonzero code goes no further. Then, for the
+    others, the step k before the physics: read q, qdot, p from the batch state, add each
+    run's noise, the computed-torque law (as computed_torque), apply actuator losses and the
+    plant's range to ctrl, write the step's signals into the buffers (the command into its
+    ring at c) and count = k + 1. ok (last argument) is True for the rows that did all of it;
+    False for a checked-out row (code nonzero) or one whose model state is degenerate
+    (nothing of it written: the caller finishes it). See closed_loop._Group."""
+    _fused_step(*args)
 
 
 @_jit

@@ -182,3 +182,37 @@ def test_the_batched_loop_states_the_measured_joint_error_above_the_limit(plant,
     assert measured == pytest.approx(last, rel=5e-3)  # at least 3 significant digits
     # Every earlier sample was within the limit, or the run would have stopped there.
     assert np.max(np.abs(result.q_d[:-1] - result.q[:-1])) <= limit
+
+
+def test_qddot_from_the_sensors_equals_a_forward_before_each_step(params) -> None:
+    """With RK4 the loop reads qddot from the acceleration sensors after the step instead of
+    an mj_forward before it (Plant.acc_readout): every signal, qddot included, bit for bit
+    the same, at 1 kHz and at 250 Hz control (4 substeps, disturbance changing within)."""
+    for period in (0.001, 0.004):
+        shake = Disturbance("joint_torque", (0.5, -0.3, 0.4), Profile("sinusoid", frequency=50.0))
+        config = RunConfig(0.4, control_period=period, disturbances=(shake,))
+        with_sensors = Plant(PlantSpec())
+        assert with_sensors.acc_readout is not None
+        with_forward = Plant(PlantSpec())
+        with_forward.acc_readout = None
+        a = simulate(with_sensors, pd(params), trajectory.paper_eq37(), config)
+        b = simulate(with_forward, pd(params), trajectory.paper_eq37(), config)
+        for name in SIGNALS:
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+def test_commands_are_kept_where_saturation_makes_them_differ_from_tau(params) -> None:
+    """tau_command is stored only where it differs from tau; the applied torque must be the
+    command clipped to the 10 N.m limit at every step, across several 256-step chunks, and
+    some steps of each kind must be there (so both stores are exercised)."""
+    shake = Disturbance("joint_torque", (9.0, -8.0, 9.5), Profile("sinusoid", frequency=3.0))
+    config = RunConfig(1.2, disturbances=(shake,))
+    result = simulate(Plant(PlantSpec()), pd(params, kp=400.0), HOLD, config)
+    np.testing.assert_array_equal(result.tau, np.clip(result.tau_command, -10.0, 10.0))
+    saturated = np.any(np.abs(result.tau_command) > 10.0, axis=1)
+    chunks = np.unique(np.flatnonzero(saturated) // 256)
+    assert len(chunks) >= 3 and 0 < saturated.sum() < len(saturated) // 2
+    # Never saturated: the command is tau's values, shared read-only.
+    calm = simulate(Plant(PlantSpec()), pd(params), HOLD, RunConfig(0.6))
+    np.testing.assert_array_equal(calm.tau_command, calm.tau)
+    assert not calm.tau_command.flags.writeable
