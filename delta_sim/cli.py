@@ -47,6 +47,17 @@ EXIT_CODES = {
 }
 
 
+def _positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (argparse reports the ValueError's message)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m delta_sim",
@@ -60,6 +71,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=float, help="override the scenario's duration (s)")
     run.add_argument("--view", action="store_true", help="open the recording in the Rerun viewer")
     run.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+    run.add_argument(
+        "--threads",
+        type=_positive_int,
+        help="physics threads (default: one per core, at most one per run; the numbers do not "
+        "depend on it; 1 can be faster on a machine busy with other work)",
+    )
     run.add_argument(
         "--plot", action="store_true", help="render the figures (png) into OUT/<scenario>_figures/"
     )
@@ -199,7 +216,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return _error(str(exc), EXIT_SCENARIO)
     try:
         outcome = run_scenario(
-            scenario, args.out, str(args.scenario), None if not args.no_progress else False
+            scenario,
+            args.out,
+            str(args.scenario),
+            None if not args.no_progress else False,
+            nthread=args.threads,
         )
     except OutputError as exc:
         return _error(str(exc), EXIT_OUTPUT)

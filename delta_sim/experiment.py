@@ -160,7 +160,8 @@ def run(
     scenario_controllers : bool, default True
         Run the scenario's own controller entries too; False runs only `controllers`.
     nthread : int, optional
-        Physics threads (None: the machine's cores); the results do not depend on it.
+        Physics threads (None: one per core, at most one per run); the results do not
+        depend on it.
     show_progress : bool or None, default False
         A progress bar on stderr; None: on a terminal only, for runs longer than a moment.
 
@@ -299,14 +300,16 @@ def run_scenario(
     out_dir: Path,
     source: str = "<scenario>",
     show_progress: bool | None = None,
+    nthread: int | None = None,
 ) -> ScenarioOutcome:
     """Run every controller of the scenario and write <name>.rrd and <name>.metrics.json:
     run() then write_results(). The output folder is checked before the runs start.
 
     show_progress None: a progress bar on a terminal only, and only for runs longer than a
-    moment. Divergence never raises: the run is kept, marked incomplete.
+    moment. nthread: physics threads, as for run(). Divergence never raises: the run is
+    kept, marked incomplete.
     """
     _writable_dir(out_dir)
-    results = run(scenario, show_progress=show_progress)
+    results = run(scenario, show_progress=show_progress, nthread=nthread)
     rrd_path, metrics_path = write_results(results, out_dir, source)
     return ScenarioOutcome(scenario, results.results, results.metrics, rrd_path, metrics_path)

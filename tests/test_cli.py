@@ -261,3 +261,19 @@ def test_damaged_directory_and_pipe_recordings_are_refused_as_such(tmp_path, cap
     for command in ("inspect", "view"):
         assert main([command, str(fifo)]) == 5
         assert "is a named pipe" in capsys.readouterr().err
+
+
+def test_threads_option_changes_no_number_and_rejects_zero(tmp_path, capsys) -> None:
+    scenario = ROOT / "scenarios" / "disturbance.yaml"
+    documents = []
+    for threads in ("1", "2"):
+        out = tmp_path / threads
+        args = ["run", str(scenario), "--out", str(out), "--duration", "0.4", "--threads", threads]
+        assert main(args) == 0
+        documents.append(json.loads((out / "disturbance.metrics.json").read_text())["runs"])
+    assert documents[0] == documents[1]
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exc:
+        main(["run", str(scenario), "--out", str(tmp_path), "--threads", "0"])
+    assert exc.value.code == 2
+    assert "--threads: must be at least 1, got 0" in capsys.readouterr().err

@@ -132,11 +132,12 @@ def _send_series(
     )
 
 
-FLUSH_BYTES = 32 * 2**20
+FLUSH_BYTES = 8 * 2**20
 """Values sent between two flushes of the sink (bytes): rerun-sdk 0.41 keeps every encoded
-chunk in memory until a flush (a 600 s, 4-run scenario: about the size of the file, ~0.6 GB,
-when nothing is flushed), while a flush after every send took 0.09 s of the 0.28 s that the
-4 s disturbance.yaml recording takes to write (80 flushes)."""
+chunk in memory until a flush (a 600 s, 4-run scenario: about the size of the file, ~0.7 GB,
+when nothing is flushed), so memory grows with a run until this budget and is flat after;
+a flush after every send instead took 0.09 s of the 0.28 s that the 4 s disturbance.yaml
+recording takes to write (80 flushes; at this budget it is one)."""
 
 
 class _Flusher:
