@@ -144,3 +144,22 @@ def test_progress_counts_every_control_step_of_every_run() -> None:
     simulate_batch(jobs, progress=seen.append)
     total = sum(round(j.config.duration / j.config.control_period) + 1 for j in jobs)
     assert seen[-1] == total and seen == sorted(seen)
+
+
+def test_compiled_batch_freezes_a_diverging_run_as_alone_and_as_the_numpy_loop(monkeypatch) -> None:
+    """ComputedTorque runs only (the compiled path, whose divergence check runs in the same
+    call as the next step's controllers): a run that diverges among others stops at the same
+    step with the same message as alone and as in the pure numpy loop, and the others do not
+    notice it."""
+    from delta_sim import kernels
+
+    jobs = [j for j in mixed_jobs() if isinstance(j.controller, ComputedTorque)]
+    assert any(j.name == "diverging" for j in jobs) and len(jobs) >= 5
+    together = simulate_batch(jobs, nthread=2)
+    assert together[[j.name for j in jobs].index("diverging")].status == "diverged"
+    for job, run in zip(jobs, together, strict=True):
+        assert_same_run(simulate_batch([job], nthread=1)[0], run)
+    monkeypatch.setattr(kernels, "ENABLED", False)
+    plain = simulate_batch(jobs, nthread=2)
+    for a, b in zip(together, plain, strict=True):
+        assert (a.n, a.status, a.message) == (b.n, b.status, b.message)
