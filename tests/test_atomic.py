@@ -113,12 +113,16 @@ def test_a_full_disk_at_any_point_of_the_write_exits_4_and_keeps_earlier_files(
     rrd_pages = -(-len(before[0]) // PAGE)
     capsys.readouterr()
     # Free space at which the second write runs out: none, inside the .rrd (several points),
-    # and just enough for the .rrd but not the .metrics.json.
+    # and just enough for the .rrd but not the .metrics.json. A new .rrd is not the same size
+    # as the first (a new recording id and times, compressed: 1291007 to 1291867 bytes in six
+    # runs), so the last case leaves room for one up to 2 KiB larger, and at most one page
+    # beside one 2 KiB smaller, where the .metrics.json needs two.
+    assert len(before[1]) > PAGE
     cases = [
         0,
         PAGE,
         *(int(f * rrd_pages) * PAGE for f in (0.1, 0.3, 0.6, 0.9)),
-        (rrd_pages + 1) * PAGE,
+        -(-(len(before[0]) + 2048) // PAGE) * PAGE,
     ]
     for free in cases:
         filler = _fill_to(small_disk, free)
