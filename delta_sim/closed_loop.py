@@ -320,16 +320,12 @@ class _Group:
         self.rk4 = model0.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
         # With RK4, qddot at t_k comes from the q1n_acc sensors after the step (see
         # Plant.acc_readout) where every plant has them; else from an mj_forward before it.
-        readouts = [p.acc_readout for p in plants]
-        r0 = readouts[0]
-        self.acc_readout = (
-            r0
-            if self.rk4
-            and r0 is not None
-            and all(r is not None and np.array_equal(r[0], r0[0]) for r in readouts)
-            and all(r is not None and np.array_equal(r[1], r0[1]) for r in readouts)
-            else None
-        )
+        readouts = {
+            None if p.acc_readout is None else tuple(np.hstack(p.acc_readout).tolist())
+            for p in plants
+        }
+        same = len(readouts) == 1 and None not in readouts
+        self.acc_readout = plants[0].acc_readout if self.rk4 and same else None
         self.n = np.array([round(j.config.duration / self.period) + 1 for j in jobs])
         self.total_steps = int(self.n.sum())
         n_max = int(self.n.max())
@@ -645,11 +641,18 @@ class _Group:
         closure[rows] = now
         if not (code.any() or self.errored):
             return False
-        for i, why in self._diverged(rows, now, error, code):
-            self._stop(i, why, self.period * (k + 1))
-            live[i] = False
+        self._stop_diverged(rows, now, error, code, self.period * (k + 1), live)
         self.errored = False
         return True
+
+    def _stop_diverged(
+        self, rows: IndexArray, now: Array, error: Array, code: IndexArray, time: float,
+        live: BoolArray,
+    ) -> None:  # fmt: skip
+        """Stop (at time, s) and mark not live the rows that _check's results say must stop."""
+        for i, why in self._diverged(rows, now, error, code):
+            self._stop(i, why, time)
+            live[i] = False
 
     def _commands(self, k0: int, m: int) -> None:
         """Keep the commands of steps k0 .. k0 + m - 1 (the ring's first m columns) where they
@@ -706,9 +709,7 @@ class _Group:
         )  # fmt: skip
         if not ok.all():
             if check and code.any():
-                for i, why in self._diverged(rows, now, error, code):
-                    self._stop(i, why, t_k)
-                    live[i] = False
+                self._stop_diverged(rows, now, error, code, t_k, live)
             rows = self._fused_failures(k, c, rows, ok, code == 0, noise)
             if not len(rows):
                 return rows
