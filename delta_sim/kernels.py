@@ -371,7 +371,7 @@ def fuzzy_evaluate(tables: tuple[Array, ...], e: Array, edot: Array) -> Array:
 
 @_jit
 def _computed_torque(
-    rows: Array, q: Array, qdot: Array, q_d: Array, qdot_d: Array, qddot_d: Array,
+    rows: IndexArray, q: Array, qdot: Array, q_d: Array, qdot_d: Array, qddot_d: Array,
     hold: Array, dt: float, consts: Array, base: Array, low: Array, span: Array,
     e_scale: Array, edot_scale: Array, fuzzy: Array, integral: Array, anti_windup: Array,
     limit: Array, int_e: Array, saturated: Array, grid: Array, mf: Array, slope: Array,

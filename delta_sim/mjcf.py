@@ -103,6 +103,14 @@ def _f(*values: float) -> str:
     return " ".join(f"{v:.12g}" if abs(v) > 1e-15 else "0" for v in values)
 
 
+def _f_stable(*values: float) -> str:
+    """Computed values (the home keyframe) written so that two correct maths libraries give the
+    same text: 12 significant digits, and anything below 1e-12 (rounding noise of an exact zero)
+    as 0. numpy's transcendental functions differ in the last ulp between CPUs; 17-digit text
+    made the committed files CPU-dependent."""
+    return " ".join(f"{v:.12g}" if abs(v) >= 1e-12 else "0" for v in values)
+
+
 def _disk_inertia(i: float) -> str:
     """diaginertia (i, i, 2 i) of a thin disk: on the edge of MuJoCo's A + B >= C check, so
     where 12 digits round C up past A + B, the exact (round-trip) values are written instead."""
@@ -154,7 +162,7 @@ def robot_xml(spec: PlantSpec) -> str:
     """The robot MJCF as a string (2-space indentation, Menagerie conventions)."""
     g, m = spec.params.geometry, spec.params.masses
     s = g.rod_spacing / 2
-    home = " ".join(repr(float(v)) for v in assembly_qpos(spec.params, HOME_POSITION))
+    home = _f_stable(*assembly_qpos(spec.params, HOME_POSITION))
     platform_mass = m.m_p + spec.payload
     plat_inertia = platform_mass * g.h**2 / 4
     lines = [

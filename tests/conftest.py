@@ -2,11 +2,43 @@
 
 from __future__ import annotations
 
+import platform
+from importlib import metadata
+
 import numpy as np
 import pytest
 
 from delta_sim import kinematics
 from delta_sim.params import PAPER_PARAMS, RobotParams
+
+REPORTED = (
+    "mujoco", "numpy", "scipy", "numba", "rerun-sdk", "pyarrow", "pydantic", "optuna",
+    "scikit-fuzzy", "dask", "matplotlib",
+)  # fmt: skip
+
+
+def pytest_report_header() -> list[str]:
+    """The versions the suite runs on, first thing in its output: a fresh install resolves the
+    newest versions the bounds allow, so a failure must say which ones it met."""
+    versions = []
+    for name in REPORTED:
+        try:
+            versions.append(f"{name} {metadata.version(name)}")
+        except metadata.PackageNotFoundError:
+            versions.append(f"{name} not installed")
+    return [f"delta_sim on {_cpu()}: " + ", ".join(versions)]
+
+
+def _cpu() -> str:
+    """The CPU's model name (numpy's maths library picks its code path by it)."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 @pytest.fixture(scope="session")

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from delta_sim import atomic
+from delta_sim import atomic, experiment
 from delta_sim.cli import main
 from delta_sim.recording import read_recording
 
@@ -102,8 +102,21 @@ def _fill_to(folder: Path, free: int) -> Path:
     return filler
 
 
+def _check_failed_write(
+    err: str, rrd: Path, js: Path, before: tuple[bytes, bytes], out: Path
+) -> str:
+    """The one-line error of a failed write, after checking the earlier files are untouched."""
+    line = err.strip().splitlines()[-1]
+    assert line.startswith("delta_sim: error: cannot write "), err
+    assert str(rrd) in line or str(js) in line, line
+    assert "No space left on device" in line or "full" in line or "shut down" in line, line
+    assert (rrd.read_bytes(), js.read_bytes()) == before
+    assert sorted(p.name for p in out.iterdir()) == [js.name, rrd.name]
+    return line
+
+
 def test_a_full_disk_at_any_point_of_the_write_exits_4_and_keeps_earlier_files(
-    small_disk, capsys
+    small_disk, capsys, monkeypatch
 ) -> None:
     out = small_disk / "runs"
     args = ["run", str(SCENARIO), "--out", str(out), "--duration", "0.3", "--no-progress"]
@@ -112,31 +125,28 @@ def test_a_full_disk_at_any_point_of_the_write_exits_4_and_keeps_earlier_files(
     before = rrd.read_bytes(), js.read_bytes()
     rrd_pages = -(-len(before[0]) // PAGE)
     capsys.readouterr()
-    # Free space at which the second write runs out: none, inside the .rrd (several points),
-    # and just enough for the .rrd but not the .metrics.json. A new .rrd is not the same size
-    # as the first (a new recording id and times, compressed: 1291007 to 1291867 bytes in six
-    # runs), so the last case leaves room for one up to 2 KiB larger, and at most one page
-    # beside one 2 KiB smaller, where the .metrics.json needs two.
-    assert len(before[1]) > PAGE
-    cases = [
-        0,
-        PAGE,
-        *(int(f * rrd_pages) * PAGE for f in (0.1, 0.3, 0.6, 0.9)),
-        -(-(len(before[0]) + 2048) // PAGE) * PAGE,
-    ]
+    # Free space at which the second write runs out: none, and inside the .rrd (several points).
+    cases = [0, PAGE, *(int(f * rrd_pages) * PAGE for f in (0.1, 0.3, 0.6, 0.9))]
     for free in cases:
         filler = _fill_to(small_disk, free)
         assert main(args) == 4, free
-        err = capsys.readouterr().err
-        line = err.strip().splitlines()[-1]
-        assert line.startswith("delta_sim: error: cannot write "), err
-        assert str(rrd) in line or str(js) in line, line
-        assert "No space left on device" in line or "full" in line or "shut down" in line, line
-        if free == cases[-1]:
-            assert str(js) in line, line
-        assert (rrd.read_bytes(), js.read_bytes()) == before, free
-        assert sorted(p.name for p in out.iterdir()) == [js.name, rrd.name], free
+        _check_failed_write(capsys.readouterr().err, rrd, js, before, out)
         filler.unlink()
+    # Room for the .rrd but not the .metrics.json: the disk fills once the .rrd is staged. (A new
+    # .rrd is not the same size as the first, new recording id and times compressed, so a free
+    # space chosen in advance from the first file's size cannot hit this case reliably.)
+    stage_metrics = experiment.stage_bytes
+
+    def fill_then_stage(path: Path, data: bytes) -> atomic.StagedFile:
+        _fill_to(small_disk, 0)
+        return stage_metrics(path, data)
+
+    monkeypatch.setattr(experiment, "stage_bytes", fill_then_stage)
+    assert main(args) == 4
+    line = _check_failed_write(capsys.readouterr().err, rrd, js, before, out)
+    assert str(js) in line, line
+    (small_disk / "filler").unlink()
+    monkeypatch.undo()
     assert read_recording(rrd).runs.keys() == {"pd", "pid"}
     # With room again the same command replaces both files.
     assert main(args) == 0
