@@ -36,7 +36,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from delta_sim import PAPER_PARAMS, dynamics, experiment, kernels, trajectory
+from delta_sim import PAPER_PARAMS, dynamics, experiment, trajectory
+
+from delta_sim.compiled import kernels
 from delta_sim.closed_loop import PayloadChange, RunConfig, RunJob, simulate_batch
 from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains
 from delta_sim.fuzzy import FuzzyEngine, FuzzySystem

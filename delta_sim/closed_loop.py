@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from pydantic import Field
 from pydantic.dataclasses import dataclass as checked_dataclass
 
-from delta_sim import kernels
+from delta_sim.compiled import kernels
 from delta_sim._types import (
     PARAMETERS,
     Array,

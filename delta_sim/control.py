@@ -31,7 +31,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic.dataclasses import dataclass as checked_dataclass
 
-from delta_sim import dynamics, kernels
+from delta_sim import dynamics
+
+from delta_sim.compiled import kernels
 from delta_sim._types import PARAMETERS, Array, IndexArray, PositiveFloat
 from delta_sim.fastmodel import FastModel, evaluate_many
 from delta_sim.fuzzy import FuzzyEngine, FuzzySystem
@@ -463,7 +465,7 @@ class ComputedTorqueBatch:
         dt: Array,
         hold: Array | None,
     ) -> BatchStep:
-        """step() in one compiled call (delta_sim.kernels.computed_torque), same arithmetic;
+        """step() in one compiled call (delta_sim.compiled.kernels.computed_torque), same arithmetic;
         degenerate model states finish through the single-state model, as in step()."""
         state, tables = self.compiled_state()
         rows = np.ascontiguousarray(rows, dtype=np.intp)

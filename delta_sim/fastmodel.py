@@ -39,7 +39,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from delta_sim import dynamics, kernels, kinematics
+from delta_sim import dynamics, kinematics
+
+from delta_sim.compiled import kernels
 from delta_sim._types import Array
 from delta_sim.dynamics import DynamicsTerms
 from delta_sim.params import RobotParams
@@ -264,7 +266,7 @@ def evaluate_many(
     The closed loop's model call for a whole batch. Row i equals ``models[i](q[i], qdot[i])``;
     a row whose state cannot be assembled gets NaN and its exception (what the single-state
     call raises: kinematics.UnreachableError or numpy.linalg.LinAlgError) in the returned
-    dict. With compiled kernels (delta_sim.kernels) all rows go through one compiled call and
+    dict. With compiled kernels (delta_sim.compiled.kernels) all rows go through one compiled call and
     only degenerate rows through the single-state path.
     """
     n = len(models)

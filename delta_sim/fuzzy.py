@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from delta_sim import kernels
+from delta_sim.compiled import kernels
 
 __all__ = [
     "PAPER_RULES",
@@ -260,7 +260,7 @@ class FuzzyEngine:
     _edges: tuple[NDArray[np.float64], ...] = field(init=False, repr=False, compare=False)
     _weights: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     kernel_tables: tuple[NDArray[Any], ...] = field(init=False, repr=False, compare=False)
-    """The same tables in the layout of the compiled kernel (delta_sim.kernels.fuzzy_evaluate)."""
+    """The same tables in the layout of the compiled kernel (delta_sim.compiled.kernels.fuzzy_evaluate)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.system, FuzzySystem):
@@ -349,7 +349,7 @@ class FuzzyEngine:
     def evaluate(self, e: ArrayLike, edot: ArrayLike) -> NDArray[np.float64]:
         """Crisp normalised outputs for normalised inputs of any broadcastable shapes.
 
-        With compiled kernels (delta_sim.kernels) one compiled pass, equal to evaluate_numpy to
+        With compiled kernels (delta_sim.compiled.kernels) one compiled pass, equal to evaluate_numpy to
         rounding (each evaluation then does not depend on the other inputs of the call);
         otherwise evaluate_numpy.
         """

@@ -151,7 +151,7 @@ def test_compiled_batch_freezes_a_diverging_run_as_alone_and_as_the_numpy_loop(m
     call as the next step's controllers): a run that diverges among others stops at the same
     step with the same message as alone and as in the pure numpy loop, and the others do not
     notice it."""
-    from delta_sim import kernels
+    from delta_sim.compiled import kernels
 
     jobs = [j for j in mixed_jobs() if isinstance(j.controller, ComputedTorque)]
     assert any(j.name == "diverging" for j in jobs) and len(jobs) >= 5

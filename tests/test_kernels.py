@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from delta_sim import kernels, kinematics
+from delta_sim import kinematics
+
+from delta_sim.compiled import kernels
 from delta_sim.closed_loop import simulate_batch
 from delta_sim.fastmodel import FastModel
 from delta_sim.fuzzy import FuzzyEngine, FuzzySystem
