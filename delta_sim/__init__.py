@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 if _sys.argv[:1] == ["-m"]:
     # `python -m delta_sim`: runpy imports this package before __main__, and with it numpy
     # and whatever the package re-exports; handle interrupts from the first instant.
-    from delta_sim import interrupts as _interrupts
+    from delta_sim.runtime import interrupts as _interrupts
 
     _interrupts.install()
 

@@ -1,6 +1,6 @@
-"""`python -m delta_sim`: see delta_sim.cli. Interrupts are handled first (delta_sim.interrupts)."""
+"""`python -m delta_sim`: see delta_sim.cli. Interrupts are handled first (delta_sim.runtime.interrupts)."""
 
-from delta_sim import interrupts
+from delta_sim.runtime import interrupts
 
 interrupts.install()
 

@@ -10,7 +10,7 @@ User errors never show a traceback; each has a message and a distinct exit code:
     3 scenario or study error: missing file, bad YAML, schema, unreachable or singular reference
     4 output folder or file cannot be written
     5 recording cannot be read (missing, a folder or pipe, not an .rrd, corrupt, damaged)
-    130 interrupted (SIGINT), 143 terminated (SIGTERM): see delta_sim.interrupts
+    130 interrupted (SIGINT), 143 terminated (SIGTERM): see delta_sim.runtime.interrupts
 """
 
 from __future__ import annotations
@@ -394,7 +394,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
         executor = make_executor(args.scheduler, args.workers)
     except (OSError, TimeoutError, ImportError) as exc:
         return _error(f"cannot reach the Dask scheduler {args.scheduler}: {exc}", EXIT_USAGE)
-    from delta_sim import interrupts
+    from delta_sim.runtime import interrupts
 
     # The study handles an interrupt itself: finished rows are kept and it says how to resume.
     with interrupts.raising() as caught:
@@ -597,7 +597,7 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
 
 def script() -> int:
     """The `delta-sim` console script: main() with interrupts handled as by `python -m`."""
-    from delta_sim import interrupts
+    from delta_sim.runtime import interrupts
 
     interrupts.install()
     return main()

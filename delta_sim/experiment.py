@@ -4,7 +4,7 @@ Compute and write are separate steps: run(scenario) -> ScenarioResults (the runs
 controller stepped together by closed_loop.simulate_batch, and their metrics; no file touched),
 then write_results(results, out_dir) -> the recording and the metrics file. run_scenario is the
 two in a row, as the CLI uses it. Both output files are staged beside their final names, fsynced
-and verified, and only then renamed into place together (delta_sim.atomic), so an earlier result
+and verified, and only then renamed into place together (delta_sim.runtime.atomic), so an earlier result
 is only ever replaced by a complete new one; a write failure raises OutputError naming the file
 and the cause.
 """
@@ -24,7 +24,7 @@ from typing import Any
 import mujoco
 from tqdm import tqdm
 
-from delta_sim.atomic import OutputError, commit, stage_bytes, write_bytes_atomic
+from delta_sim.runtime.atomic import OutputError, commit, stage_bytes, write_bytes_atomic
 from delta_sim.closed_loop import RunResult, simulate_batch
 from delta_sim.control import Controller
 from delta_sim.metrics import RunMetrics, metrics_of
@@ -82,7 +82,7 @@ def metrics_json(document: dict[str, Any]) -> bytes:
 
 
 def write_json_atomic(path: Path, data: dict[str, Any]) -> Path:
-    """Write JSON to path through delta_sim.atomic (staged, verified, renamed)."""
+    """Write JSON to path through delta_sim.runtime.atomic (staged, verified, renamed)."""
     return write_bytes_atomic(path, metrics_json(data))
 
 
@@ -233,7 +233,7 @@ def write_results(
         ``<scenario name>.metrics.json`` (the scenario as run, package versions, per run
         the RunMetrics). Both are staged beside their final names, fsynced and verified,
         then renamed into place together, so earlier files are only ever replaced by a
-        complete new pair (delta_sim.atomic).
+        complete new pair (delta_sim.runtime.atomic).
     source : str, optional
         Where the scenario came from, recorded in the metrics file (default: the file
         run() loaded, else "<scenario>").

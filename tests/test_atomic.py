@@ -16,7 +16,9 @@ from pathlib import Path
 
 import pytest
 
-from delta_sim import atomic, experiment
+from delta_sim import experiment
+
+from delta_sim.runtime import atomic
 from delta_sim.cli import main
 from delta_sim.recording import read_recording
 

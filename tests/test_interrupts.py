@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-from delta_sim.interrupts import EXIT_SIGINT, EXIT_SIGTERM
+from delta_sim.runtime.interrupts import EXIT_SIGINT, EXIT_SIGTERM
 from delta_sim.recording import read_recording
 
 ROOT = Path(__file__).parent.parent
@@ -59,7 +59,8 @@ def test_a_signal_at_any_instant_exits_130_or_143_and_keeps_earlier_files(tmp_pa
 WRITER = """
 import os, signal, sys, time
 from pathlib import Path
-from delta_sim import atomic, interrupts
+from delta_sim.runtime import atomic
+from delta_sim.runtime import interrupts
 interrupts.install()
 target = Path(sys.argv[1])
 sig = getattr(signal, sys.argv[2])

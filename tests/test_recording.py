@@ -20,8 +20,10 @@ import pytest
 import rerun as rr
 import rerun.blueprint as rrb
 
-from delta_sim import PAPER_PARAMS, atomic, closed_loop, recording, trajectory
-from delta_sim.atomic import OutputError
+from delta_sim import PAPER_PARAMS, closed_loop, recording, trajectory
+
+from delta_sim.runtime import atomic
+from delta_sim.runtime.atomic import OutputError
 from delta_sim.closed_loop import RunConfig, RunResult, simulate
 from delta_sim.control import ComputedTorque, Gains
 from delta_sim.plant import Plant, PlantSpec

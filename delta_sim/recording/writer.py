@@ -3,7 +3,7 @@
 The file format is described in docs/recording.md. Time series go out with one
 ``send_columns`` per signal (never one log per sample); the robot is drawn at the display rate
 from the poses a RunResult keeps. The file is staged beside the target, fsynced and verified
-(its footer is there and it reads back) before it is renamed into place (delta_sim.atomic).
+(its footer is there and it reads back) before it is renamed into place (delta_sim.runtime.atomic).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import rerun as rr
 from numpy.typing import NDArray
 from rerun.error_utils import catch_and_log_exceptions
 
-from delta_sim import atomic
+from delta_sim.runtime import atomic
 from delta_sim._types import Array
 from delta_sim.closed_loop import RunResult
 from delta_sim.recording.blueprint import ViewData, make_blueprint
@@ -458,9 +458,9 @@ def write_recording(
     results: each controller's RunResult (complete, or truncated() when diverged), with unique
     controller names; model: the MuJoCo model they ran on (for the bodies' geoms). scenario and
     metrics must be JSON-compatible (see docs/recording.md). The file is staged beside path,
-    verified and renamed into place (delta_sim.atomic), so a failure never leaves a partial
+    verified and renamed into place (delta_sim.runtime.atomic), so a failure never leaves a partial
     file under path and an earlier file there survives it byte for byte. Raises
-    delta_sim.atomic.OutputError (naming the file and the cause) when it cannot be written.
+    delta_sim.runtime.atomic.OutputError (naming the file and the cause) when it cannot be written.
     """
     atomic.commit([stage_recording(path, scenario_name, scenario, metrics, results, model)])
     return Path(path)
@@ -475,7 +475,7 @@ def stage_recording(
     model: mujoco.MjModel,
 ) -> atomic.StagedFile:
     """Write the recording to a verified temporary file beside path, not yet renamed into place:
-    commit it with delta_sim.atomic.commit (together with other files of the same result).
+    commit it with delta_sim.runtime.atomic.commit (together with other files of the same result).
     Bad input raises ValueError or TypeError before anything is written."""
     path = Path(path)
     names = [r.controller for r in results]

@@ -7,7 +7,7 @@ compilation, the simulation or the writing ends the command the same way: no tra
 
 The handler does not raise into whatever is running (an exception inside an extension's
 initialisation or a rerun call is what turned interrupts into tracebacks). It removes the
-temporary files staged by delta_sim.atomic (earlier results are only ever replaced by a rename,
+temporary files staged by delta_sim.runtime.atomic (earlier results are only ever replaced by a rename,
 which atomic.commit performs with these signals blocked), writes one line to stderr and ends
 the process with os._exit. Only the standard library is imported here.
 
@@ -34,7 +34,7 @@ EXIT_SIGTERM = 128 + signal.SIGTERM  # 143
 
 
 def _handler(signum: int, frame: FrameType | None) -> None:
-    atomic = sys.modules.get("delta_sim.atomic")
+    atomic = sys.modules.get("delta_sim.runtime.atomic")
     if atomic is not None:
         atomic.discard_live()
     name = "SIGTERM" if signum == signal.SIGTERM else "SIGINT"
