@@ -36,7 +36,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from delta_sim import PAPER_PARAMS, dynamics, experiment, trajectory
+from delta_sim import PAPER_PARAMS, experiment
+
+from delta_sim.model import dynamics
+
+from delta_sim.model import trajectory
 
 from delta_sim.compiled import kernels
 from delta_sim.closed_loop import PayloadChange, RunConfig, RunJob, simulate_batch

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from delta_sim.trajectory import paper_eq37
+from delta_sim.model.trajectory import paper_eq37
 from delta_sim.workspace import (
     Grid,
     WorkspaceSpec,

@@ -31,7 +31,7 @@ if _sys.argv[:1] == ["-m"]:
 
     _interrupts.install()
 
-from delta_sim.params import PAPER_PARAMS, Geometry, Masses, RobotParams
+from delta_sim.model.params import PAPER_PARAMS, Geometry, Masses, RobotParams
 
 if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name lives at run time
     from delta_sim.closed_loop import RunResult
@@ -47,7 +47,7 @@ if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name live
     from delta_sim.disturbance import Disturbance, Profile
     from delta_sim.experiment import OutputError, ScenarioResults, run, write_results
     from delta_sim.figures import plot_recording, render_recording
-    from delta_sim.kinematics import JointMotion
+    from delta_sim.model.kinematics import JointMotion
     from delta_sim.metrics import RunMetrics, metrics_of
     from delta_sim.plant import Plant, PlantSpec
     from delta_sim.recording import (
@@ -57,7 +57,7 @@ if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name live
         write_recording,
     )
     from delta_sim.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
-    from delta_sim.trajectory import (
+    from delta_sim.model.trajectory import (
         Hold,
         QuinticMove,
         Sinusoid,
@@ -88,14 +88,14 @@ _LAZY: dict[str, str] = {
     "FuzzySupervisor": "delta_sim.control",
     "GainBounds": "delta_sim.control",
     "SupervisorScaling": "delta_sim.control",
-    "JointMotion": "delta_sim.kinematics",
+    "JointMotion": "delta_sim.model.kinematics",
     # references and disturbances
-    "Trajectory": "delta_sim.trajectory",
-    "Sinusoid": "delta_sim.trajectory",
-    "QuinticMove": "delta_sim.trajectory",
-    "Hold": "delta_sim.trajectory",
-    "paper_eq37": "delta_sim.trajectory",
-    "joint_reference": "delta_sim.trajectory",
+    "Trajectory": "delta_sim.model.trajectory",
+    "Sinusoid": "delta_sim.model.trajectory",
+    "QuinticMove": "delta_sim.model.trajectory",
+    "Hold": "delta_sim.model.trajectory",
+    "paper_eq37": "delta_sim.model.trajectory",
+    "joint_reference": "delta_sim.model.trajectory",
     "Disturbance": "delta_sim.disturbance",
     "Profile": "delta_sim.disturbance",
     # metrics, recordings, figures

@@ -511,7 +511,7 @@ def _workspace_specs(args: argparse.Namespace) -> tuple[WorkspaceSource, list[Wo
     import math
     from dataclasses import replace
 
-    from delta_sim.params import PAPER_PARAMS
+    from delta_sim.model.params import PAPER_PARAMS
     from delta_sim.workspace import WorkspaceSpec, symmetric
     from delta_sim.workspace_output import load_source
 

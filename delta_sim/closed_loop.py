@@ -47,12 +47,12 @@ from delta_sim._types import (
 )
 from delta_sim.control import ComputedTorque, ComputedTorqueBatch, Controller, ControlOutput
 from delta_sim.disturbance import TARGETS, Disturbance
-from delta_sim.fastmodel import evaluate_many
+from delta_sim.model.fastmodel import evaluate_many
 from delta_sim.initial import InitialCondition, initial_state
-from delta_sim.kinematics import Branch, JointMotion
+from delta_sim.model.kinematics import Branch, JointMotion
 from delta_sim.plant import Plant, PlantSpec
 from delta_sim.signals import Signals
-from delta_sim.trajectory import Trajectory, joint_reference
+from delta_sim.model.trajectory import Trajectory, joint_reference
 
 __all__ = [
     "ActuatorLoss",

@@ -31,14 +31,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic.dataclasses import dataclass as checked_dataclass
 
-from delta_sim import dynamics
+from delta_sim.model import dynamics
 
 from delta_sim.compiled import kernels
 from delta_sim._types import PARAMETERS, Array, IndexArray, PositiveFloat
-from delta_sim.fastmodel import FastModel, evaluate_many
+from delta_sim.model.fastmodel import FastModel, evaluate_many
 from delta_sim.fuzzy import FuzzyEngine, FuzzySystem
-from delta_sim.kinematics import JointMotion
-from delta_sim.params import RobotParams
+from delta_sim.model.kinematics import JointMotion
+from delta_sim.model.params import RobotParams
 
 __all__ = [
     "ComputedTorque",

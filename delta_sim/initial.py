@@ -12,11 +12,11 @@ from typing import Literal
 
 import numpy as np
 
-from delta_sim import kinematics
+from delta_sim.model import kinematics
 from delta_sim._types import Array
-from delta_sim.kinematics import Branch
-from delta_sim.params import Geometry
-from delta_sim.trajectory import Trajectory
+from delta_sim.model.kinematics import Branch
+from delta_sim.model.params import Geometry
+from delta_sim.model.trajectory import Trajectory
 
 __all__ = ["InitialCondition", "initial_state"]
 

@@ -1,4 +1,4 @@
-"""MJCF of the 3-RRPaR robot, generated from the one parameter source (delta_sim.params).
+"""MJCF of the 3-RRPaR robot, generated from the one parameter source (delta_sim.model.params).
 
 Per limb: the actuated hinge at A_i (axis -y_i, so the MuJoCo joint angle IS q1i of Eq. 2), the
 upper link, and a real parallelogram of two rods spaced rod_spacing apart along y_i. Each rod
@@ -29,10 +29,10 @@ import numpy as np
 from pydantic import Field
 from pydantic.dataclasses import dataclass as checked_dataclass
 
-from delta_sim import kinematics
+from delta_sim.model import kinematics
 from delta_sim._types import PARAMETERS, Array, NonNegativeFloat, PositiveFloat
-from delta_sim.kinematics import Branch
-from delta_sim.params import RobotParams
+from delta_sim.model.kinematics import Branch
+from delta_sim.model.params import RobotParams
 
 __all__ = [
     "HOME_POSITION",

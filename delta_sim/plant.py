@@ -15,9 +15,9 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
-from delta_sim import kinematics
+from delta_sim.model import kinematics
 from delta_sim._types import Array, IndexArray
-from delta_sim.kinematics import Branch
+from delta_sim.model.kinematics import Branch
 from delta_sim.mjcf import HOME_POSITION, PlantSpec, assembly_qpos, robot_xml
 
 __all__ = ["EffectiveDynamics", "Plant", "PlantSpec"]
@@ -164,7 +164,7 @@ class Plant:
 
     @property
     def q(self) -> Array:
-        """Actuated joint angles q1i (rad), same convention as delta_sim.kinematics."""
+        """Actuated joint angles q1i (rad), same convention as delta_sim.model.kinematics."""
         return self.data.qpos[self._qadr].copy()
 
     @property

@@ -32,8 +32,8 @@ from pydantic import (
 )
 from pydantic.dataclasses import dataclass as checked_dataclass
 
-from delta_sim import kinematics
-from delta_sim import trajectory as trajectories
+from delta_sim.model import kinematics
+from delta_sim.model import trajectory as trajectories
 from delta_sim._types import PARAMETERS, FiniteFloat, NonNegativeFloat, PositiveFloat
 from delta_sim._types import Vector3 as _Vector3
 from delta_sim.closed_loop import (
@@ -58,7 +58,7 @@ from delta_sim.fuzzy import FuzzySystem
 from delta_sim.initial import InitialCondition, initial_state
 from delta_sim.limits import TIMESTEP_MAX, TIMESTEP_MIN, check_size, control_steps
 from delta_sim.mjcf import PlantOptions
-from delta_sim.params import Masses, RobotParams
+from delta_sim.model.params import Masses, RobotParams
 from delta_sim.plant import Plant, PlantSpec
 
 __all__ = [

@@ -40,11 +40,13 @@ from numpy.typing import ArrayLike
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from delta_sim import dynamics, kinematics
+from delta_sim.model import dynamics
+
+from delta_sim.model import kinematics
 from delta_sim._types import Array
-from delta_sim.kinematics import Branch
-from delta_sim.params import PAPER_PARAMS, RobotParams
-from delta_sim.trajectory import joint_reference, paper_eq37
+from delta_sim.model.kinematics import Branch
+from delta_sim.model.params import PAPER_PARAMS, RobotParams
+from delta_sim.model.trajectory import joint_reference, paper_eq37
 
 __all__ = [
     "DISTURBANCE_START",

@@ -19,7 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from delta_sim import dynamics, kinematics
+from delta_sim.model import dynamics
+
+from delta_sim.model import kinematics
 from delta_sim.closed_loop import RunResult, simulate_batch
 from delta_sim.metrics import metrics_of
 from delta_sim.scenario import parse_scenario

@@ -28,10 +28,10 @@ import yaml
 from pydantic import ValidationError
 
 from delta_sim._types import Array
-from delta_sim.kinematics import Branch, UnreachableError
-from delta_sim.params import RobotParams
+from delta_sim.model.kinematics import Branch, UnreachableError
+from delta_sim.model.params import RobotParams
 from delta_sim.scenario import RobotOverrides, ScenarioError, load_scenario
-from delta_sim.trajectory import Trajectory, paper_eq37
+from delta_sim.model.trajectory import Trajectory, paper_eq37
 from delta_sim.workspace import WorkspaceAnalysis, point_report, trajectory_report
 
 __all__ = [

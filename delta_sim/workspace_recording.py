@@ -25,7 +25,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 from matplotlib import colormaps
 
-from delta_sim import kinematics
+from delta_sim.model import kinematics
 from delta_sim._types import Array
 from delta_sim.workspace import WorkspaceAnalysis
 from delta_sim.workspace_plots import MEASURES

@@ -3,7 +3,7 @@
     tau = K_P (q_d - q) + K_D (qdot_d - qdot) + G-hat(q)
 
 with torque-level gains (K_P in N.m/rad, K_D in N.m s/rad, one per joint) and G-hat the
-gravity torque of the analytic model (delta_sim.dynamics.gravity, Eqs. 16, 17, 26) at the
+gravity torque of the analytic model (delta_sim.model.dynamics.gravity, Eqs. 16, 17, 26) at the
 measured joint angles. Unlike computed torque (Eq. 28) it uses no inertia model: it holds a
 point exactly (at rest the plant's gravity is cancelled, so a constant joint torque d is met
 by the spring alone, e = q_d - q = -d / K_P per joint) but lags a moving reference.
@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 import delta_sim
-from delta_sim import dynamics
+from delta_sim.model import dynamics
 
 ROOT = Path(__file__).resolve().parent.parent
 

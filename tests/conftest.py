@@ -8,8 +8,8 @@ from importlib import metadata
 import numpy as np
 import pytest
 
-from delta_sim import kinematics
-from delta_sim.params import PAPER_PARAMS, RobotParams
+from delta_sim.model import kinematics
+from delta_sim.model.params import PAPER_PARAMS, RobotParams
 
 REPORTED = (
     "mujoco", "numpy", "scipy", "numba", "rerun-sdk", "pyarrow", "pydantic", "optuna",

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from delta_sim import trajectory
+from delta_sim.model import trajectory
 from delta_sim.closed_loop import (
     PayloadChange,
     RunConfig,
@@ -20,9 +20,9 @@ from delta_sim.closed_loop import (
 )
 from delta_sim.control import ComputedTorque, ControlOutput, Gains
 from delta_sim.disturbance import Disturbance, Profile
-from delta_sim.kinematics import JointMotion
+from delta_sim.model.kinematics import JointMotion
 from delta_sim.metrics import metrics_of
-from delta_sim.params import PAPER_PARAMS
+from delta_sim.model.params import PAPER_PARAMS
 from delta_sim.plant import PlantSpec
 from delta_sim.scenario import load_scenario, parse_scenario
 
@@ -68,7 +68,7 @@ class PDPlusGravity:
     kind = "pd_gravity"
 
     def __init__(self) -> None:
-        from delta_sim import dynamics
+        from delta_sim.model import dynamics
 
         self._gravity = dynamics.gravity
         self.calls = 0

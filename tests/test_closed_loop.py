@@ -7,7 +7,9 @@ import mujoco.batch
 import numpy as np
 import pytest
 
-from delta_sim import dynamics, trajectory
+from delta_sim.model import dynamics
+
+from delta_sim.model import trajectory
 from delta_sim.closed_loop import (
     ActuatorLoss,
     PayloadChange,

@@ -8,12 +8,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from delta_sim import dynamics, trajectory
+from delta_sim.model import dynamics
+
+from delta_sim.model import trajectory
 from delta_sim.closed_loop import RunConfig, simulate
 from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains
 from delta_sim.disturbance import Disturbance, Profile
 from delta_sim.initial import InitialCondition
-from delta_sim.kinematics import JointMotion
+from delta_sim.model.kinematics import JointMotion
 from delta_sim.plant import Plant, PlantSpec
 from tests.skfuzzy_oracle import SkfuzzyOracle
 

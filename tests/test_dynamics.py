@@ -5,7 +5,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import simpson
 
-from delta_sim import dynamics, kinematics, trajectory
+from delta_sim.model import dynamics
+
+from delta_sim.model import kinematics
+
+from delta_sim.model import trajectory
 
 
 def test_mass_matrix_symmetric_positive_definite(workspace, params) -> None:
@@ -47,7 +51,7 @@ def test_gravity_is_the_gradient_of_the_potential(workspace, params) -> None:
     np.testing.assert_allclose(grav, fd, rtol=1e-7, atol=1e-9)
 
 
-# --- the lumped-mass robot written out from positions, independent of delta_sim.dynamics ----
+# --- the lumped-mass robot written out from positions, independent of delta_sim.model.dynamics ----
 
 
 def _d(f, x: np.ndarray, direction: np.ndarray, h: float) -> np.ndarray:

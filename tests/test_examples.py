@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 import delta_sim
-from delta_sim import dynamics, figures, style
+from delta_sim import figures, style
+from delta_sim.model import dynamics
 from delta_sim.cli import main
 
 ROOT = Path(__file__).parent.parent

@@ -1,7 +1,7 @@
-"""The single-state fast path against the reference model delta_sim.dynamics.dynamics_terms.
+"""The single-state fast path against the reference model delta_sim.model.dynamics.dynamics_terms.
 
 Every expectation comes from the reference implementation (or from kinematics), never from
-numbers produced by delta_sim.fastmodel itself.
+numbers produced by delta_sim.model.fastmodel itself.
 
 Accuracy: both implementations round differently, so they agree only to the conditioning of
 the state. Away from singularities (kinematics.singularity >= 0.01 for both kinds) the test asks
@@ -20,9 +20,11 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from delta_sim import dynamics, kinematics
-from delta_sim.fastmodel import FastModel, evaluate_many, fast_dynamics_terms
-from delta_sim.params import PAPER_PARAMS, Geometry, Masses, RobotParams
+from delta_sim.model import dynamics
+
+from delta_sim.model import kinematics
+from delta_sim.model.fastmodel import FastModel, evaluate_many, fast_dynamics_terms
+from delta_sim.model.params import PAPER_PARAMS, Geometry, Masses, RobotParams
 
 OTHER_PARAMS = RobotParams(
     geometry=Geometry(r=0.21, a=0.23, b=0.31, h=0.07, phi=(0.1, 2.2, 4.1)),

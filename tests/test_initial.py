@@ -14,7 +14,7 @@ import yaml
 from delta_sim.initial import InitialCondition, initial_state
 from delta_sim.plant import Plant, PlantSpec
 from delta_sim.scenario import ScenarioError, parse_scenario
-from delta_sim.trajectory import joint_reference, paper_eq37
+from delta_sim.model.trajectory import joint_reference, paper_eq37
 
 BASE = yaml.safe_load(
     (Path(__file__).parent.parent / "scenarios" / "table4" / "weight_joint_offset.yaml").read_text()

@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from delta_sim import kinematics
+from delta_sim.model import kinematics
 
 from delta_sim.compiled import kernels
 from delta_sim.closed_loop import simulate_batch
-from delta_sim.fastmodel import FastModel
+from delta_sim.model.fastmodel import FastModel
 from delta_sim.fuzzy import FuzzyEngine, FuzzySystem
 from delta_sim.metrics import metrics_of
-from delta_sim.params import PAPER_PARAMS, Geometry, Masses, RobotParams
+from delta_sim.model.params import PAPER_PARAMS, Geometry, Masses, RobotParams
 
 pytestmark = pytest.mark.skipif(not kernels.ENABLED, reason="compiled kernels disabled")
 OTHER = RobotParams(

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from delta_sim import kinematics
-from delta_sim.params import Geometry, RobotParams
+from delta_sim.model import kinematics
+from delta_sim.model.params import Geometry, RobotParams
 
 
 def paper_ik_limb(p: np.ndarray, geometry: Geometry, i: int, q2_sign: float) -> tuple[float, ...]:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from delta_sim import mjcf
-from delta_sim.params import Geometry, RobotParams
+from delta_sim.model.params import Geometry, RobotParams
 
 FIDELITIES = ["ideal", "realistic"]
 

@@ -13,7 +13,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from delta_sim import dynamics, kinematics, trajectory
+from delta_sim.model import dynamics
+
+from delta_sim.model import kinematics
+
+from delta_sim.model import trajectory
 from delta_sim.plant import Plant, PlantSpec
 from tests.conftest import sample_workspace
 

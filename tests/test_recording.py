@@ -20,7 +20,9 @@ import pytest
 import rerun as rr
 import rerun.blueprint as rrb
 
-from delta_sim import PAPER_PARAMS, closed_loop, recording, trajectory
+from delta_sim import PAPER_PARAMS, closed_loop, recording
+
+from delta_sim.model import trajectory
 
 from delta_sim.runtime import atomic
 from delta_sim.runtime.atomic import OutputError
@@ -380,7 +382,8 @@ def test_file_of_a_writer_that_never_closed_is_read(tmp_path, results) -> None:
         f"""
         import os
         import rerun as rr
-        from delta_sim import PAPER_PARAMS, recording, trajectory
+        from delta_sim import PAPER_PARAMS, recording
+        from delta_sim.model import trajectory
         from delta_sim.control import ComputedTorque, Gains
         from delta_sim.plant import Plant, PlantSpec
         from delta_sim.closed_loop import RunConfig, simulate

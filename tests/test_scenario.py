@@ -15,11 +15,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from delta_sim import kinematics, limits
+from delta_sim import limits
+
+from delta_sim.model import kinematics
 from delta_sim.closed_loop import DivergenceLimits, SensorNoise, simulate
 from delta_sim.control import SupervisorScaling
 from delta_sim.mjcf import PlantSpec
-from delta_sim.params import PAPER_PARAMS
+from delta_sim.model.params import PAPER_PARAMS
 from delta_sim.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
 from delta_sim.table4 import PAPER_TABLE4
 

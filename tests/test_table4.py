@@ -15,7 +15,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from delta_sim import dynamics, table4
+from delta_sim import table4
+
+from delta_sim.model import dynamics
 from delta_sim.closed_loop import RunConfig, simulate
 from delta_sim.control import ComputedTorque, Gains
 from delta_sim.disturbance import Disturbance, Profile
@@ -24,7 +26,7 @@ from delta_sim.metrics import iae
 from delta_sim.plant import Plant, PlantSpec
 from delta_sim.scenario import load_scenario
 from delta_sim.table4 import ErrorDynamics, StepInput, linear_iae
-from delta_sim.trajectory import joint_reference, paper_eq37
+from delta_sim.model.trajectory import joint_reference, paper_eq37
 
 KP = 85.0
 KD = 2.0 * math.sqrt(KP)

@@ -142,7 +142,7 @@ def test_best_trial_rerun_equals_the_trials_own_rows(suite_run) -> None:
 
 
 def test_reference_margin_equals_the_workspace_measure_along_eq37(suite_run) -> None:
-    from delta_sim.trajectory import paper_eq37
+    from delta_sim.model.trajectory import paper_eq37
 
     _, _, out = suite_run
     fit = json.loads((out / "suite.summary.json").read_text())["fits"][0]

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from delta_sim import trajectory
+from delta_sim.model import trajectory
 
 
 def _fd(f, t: np.ndarray, step: float = 1e-6) -> np.ndarray:

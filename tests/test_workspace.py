@@ -21,10 +21,12 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from delta_sim import dynamics, kinematics
+from delta_sim.model import dynamics
+
+from delta_sim.model import kinematics
 from delta_sim.mjcf import HOME_POSITION
 from delta_sim.scenario import ScenarioError, parse_scenario
-from delta_sim.trajectory import paper_eq37
+from delta_sim.model.trajectory import paper_eq37
 from delta_sim.workspace import (
     Grid,
     WorkspaceSpec,
@@ -371,7 +373,7 @@ def test_trajectory_report_agrees_with_the_model_and_check_reference(small) -> N
 
 
 def test_trajectory_report_refuses_a_reference_outside_the_workspace(small) -> None:
-    from delta_sim.trajectory import Hold
+    from delta_sim.model.trajectory import Hold
 
     _, _, loci = small["paper"]
     with pytest.raises(kinematics.UnreachableError, match="leaves the workspace"):
@@ -490,7 +492,7 @@ def test_cli_errors_have_their_exit_codes(tmp_path: Path) -> None:
 def test_home_pose_falls_back_to_the_best_axis_point_for_a_small_robot() -> None:
     from dataclasses import replace
 
-    from delta_sim.params import Geometry, RobotParams
+    from delta_sim.model.params import Geometry, RobotParams
 
     small_robot = WorkspaceSpec(params=RobotParams(geometry=Geometry(a=0.1, b=0.1)))
     home = small_robot.home

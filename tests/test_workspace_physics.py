@@ -15,7 +15,9 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from delta_sim import dynamics, kinematics
+from delta_sim.model import dynamics
+
+from delta_sim.model import kinematics
 from delta_sim.mjcf import HOME_POSITION
 from delta_sim.plant import Plant, PlantSpec
 from delta_sim.workspace import (

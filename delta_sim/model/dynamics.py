@@ -19,11 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from delta_sim import kinematics
+from delta_sim.model import kinematics
 from delta_sim._types import Array
-from delta_sim.kinematics import Branch
-from delta_sim.params import RobotParams
-from delta_sim.trajectory import Trajectory, joint_reference
+from delta_sim.model.kinematics import Branch
+from delta_sim.model.params import RobotParams
+from delta_sim.model.trajectory import Trajectory, joint_reference
 
 __all__ = [
     "DynamicsTerms",

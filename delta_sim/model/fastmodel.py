@@ -1,6 +1,6 @@
 """Single-state fast path of the analytic model: M, C, G, H of Eq. 26 for ONE joint state.
 
-:func:`delta_sim.dynamics.dynamics_terms` is the reference: batched numpy, well tested, but on a
+:func:`delta_sim.model.dynamics.dynamics_terms` is the reference: batched numpy, well tested, but on a
 single state its ~30 numpy calls on 3x3 arrays cost a few hundred microseconds, most of it
 per-call overhead. The controller needs exactly one state per control step, so this module
 evaluates the same math with plain Python floats and hand-written 3x3 algebra, and builds the
@@ -11,7 +11,7 @@ The math, per limb i with x_i = (c_i, s_i, 0), z = (0, 0, 1), u_i = -y_i = (s_i,
 
 * sphere centres S_i = B_i - h x_i = (r - h + a cos q_i) x_i + a sin q_i z; the platform P is
   the intersection of the three spheres |P - S_i| = b below the plane of the centres (the same
-  construction as :func:`delta_sim.kinematics.forward_kinematics`);
+  construction as :func:`delta_sim.model.kinematics.forward_kinematics`);
 * link vectors a_i = a (cos q_i x_i + sin q_i z), b_i = C_i - B_i = P - S_i, and the tangent
   t_i = da_i/dq_i = u_i x a_i = a (-sin q_i x_i + cos q_i z);
 * Eq. 13: A has rows b_i^T, B_ii = u_i . (a_i x b_i) = t_i . b_i; J^-1 = A^-1 diag(B) with
@@ -39,12 +39,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from delta_sim import dynamics, kinematics
+from delta_sim.model import dynamics
+
+from delta_sim.model import kinematics
 
 from delta_sim.compiled import kernels
 from delta_sim._types import Array
-from delta_sim.dynamics import DynamicsTerms
-from delta_sim.params import RobotParams
+from delta_sim.model.dynamics import DynamicsTerms
+from delta_sim.model.params import RobotParams
 
 __all__ = ["FastModel", "evaluate_many", "fast_dynamics_terms"]
 
@@ -249,7 +251,7 @@ class FastModel:
 
 
 def fast_dynamics_terms(q: ArrayLike, qdot: ArrayLike, params: RobotParams) -> DynamicsTerms:
-    """Drop-in single-state replacement of :func:`delta_sim.dynamics.dynamics_terms`.
+    """Drop-in single-state replacement of :func:`delta_sim.model.dynamics.dynamics_terms`.
 
     M, C (kg m^2), G and H = C qdot + G (N.m) at q (rad) and qdot (rad/s), each of shape (3,).
     Derives the few per-robot constants on every call (about a microsecond); hold a

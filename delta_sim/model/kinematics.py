@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from delta_sim._types import Array
-from delta_sim.params import Geometry
+from delta_sim.model.params import Geometry
 
 __all__ = [
     "Branch",

@@ -15,10 +15,10 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike
 
-from delta_sim import kinematics
+from delta_sim.model import kinematics
 from delta_sim._types import Array
-from delta_sim.kinematics import Branch, JointMotion
-from delta_sim.params import Geometry
+from delta_sim.model.kinematics import Branch, JointMotion
+from delta_sim.model.params import Geometry
 
 __all__ = [
     "CartesianMotion",
