@@ -17,7 +17,7 @@ from delta_sim.model import dynamics
 from delta_sim.model import kinematics
 
 from delta_sim.model import trajectory
-from delta_sim.plant import Plant, PlantSpec
+from delta_sim.plant.plant import Plant, PlantSpec
 
 
 def main() -> None:

@@ -38,7 +38,7 @@ import mujoco
 import numpy as np
 
 from delta_sim.executors import DaskExecutor, Executor, LocalExecutor, SerialExecutor
-from delta_sim.plant import Plant
+from delta_sim.plant.plant import Plant
 from delta_sim.study import Study, load_study, parse_study
 from delta_sim.study_runner import run_study
 

@@ -44,12 +44,12 @@ if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name live
         Gains,
         SupervisorScaling,
     )
-    from delta_sim.disturbance import Disturbance, Profile
+    from delta_sim.plant.disturbance import Disturbance, Profile
     from delta_sim.experiment import OutputError, ScenarioResults, run, write_results
     from delta_sim.figures import plot_recording, render_recording
     from delta_sim.model.kinematics import JointMotion
     from delta_sim.metrics import RunMetrics, metrics_of
-    from delta_sim.plant import Plant, PlantSpec
+    from delta_sim.plant.plant import Plant, PlantSpec
     from delta_sim.recording import (
         RecordingContents,
         RecordingError,
@@ -78,8 +78,8 @@ _LAZY: dict[str, str] = {
     "OutputError": "delta_sim.experiment",
     "RunResult": "delta_sim.closed_loop",
     # the plant
-    "Plant": "delta_sim.plant",
-    "PlantSpec": "delta_sim.plant",
+    "Plant": "delta_sim.plant.plant",
+    "PlantSpec": "delta_sim.plant.plant",
     # controllers
     "Controller": "delta_sim.control",
     "ControlOutput": "delta_sim.control",
@@ -96,8 +96,8 @@ _LAZY: dict[str, str] = {
     "Hold": "delta_sim.model.trajectory",
     "paper_eq37": "delta_sim.model.trajectory",
     "joint_reference": "delta_sim.model.trajectory",
-    "Disturbance": "delta_sim.disturbance",
-    "Profile": "delta_sim.disturbance",
+    "Disturbance": "delta_sim.plant.disturbance",
+    "Profile": "delta_sim.plant.disturbance",
     # metrics, recordings, figures
     "metrics_of": "delta_sim.metrics",
     "RunMetrics": "delta_sim.metrics",

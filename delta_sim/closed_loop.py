@@ -46,11 +46,11 @@ from delta_sim._types import (
     Vector3,
 )
 from delta_sim.control import ComputedTorque, ComputedTorqueBatch, Controller, ControlOutput
-from delta_sim.disturbance import TARGETS, Disturbance
+from delta_sim.plant.disturbance import TARGETS, Disturbance
 from delta_sim.model.fastmodel import evaluate_many
 from delta_sim.initial import InitialCondition, initial_state
 from delta_sim.model.kinematics import Branch, JointMotion
-from delta_sim.plant import Plant, PlantSpec
+from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.signals import Signals
 from delta_sim.model.trajectory import Trajectory, joint_reference
 

@@ -53,13 +53,13 @@ from delta_sim.control import (
     Gains,
     SupervisorScaling,
 )
-from delta_sim.disturbance import Disturbance
+from delta_sim.plant.disturbance import Disturbance
 from delta_sim.fuzzy import FuzzySystem
 from delta_sim.initial import InitialCondition, initial_state
 from delta_sim.limits import TIMESTEP_MAX, TIMESTEP_MIN, check_size, control_steps
-from delta_sim.mjcf import PlantOptions
+from delta_sim.plant.mjcf import PlantOptions
 from delta_sim.model.params import Masses, RobotParams
-from delta_sim.plant import Plant, PlantSpec
+from delta_sim.plant.plant import Plant, PlantSpec
 
 __all__ = [
     "ControllerSpec",

@@ -57,7 +57,7 @@ from delta_sim.model import dynamics
 from delta_sim.model import kinematics
 from delta_sim._types import Array
 from delta_sim.model.kinematics import Branch
-from delta_sim.mjcf import HOME_POSITION
+from delta_sim.plant.mjcf import HOME_POSITION
 from delta_sim.model.params import Geometry, RobotParams
 from delta_sim.model.trajectory import Trajectory
 

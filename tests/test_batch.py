@@ -19,11 +19,11 @@ from delta_sim.closed_loop import (
     simulate_batch,
 )
 from delta_sim.control import ComputedTorque, ControlOutput, Gains
-from delta_sim.disturbance import Disturbance, Profile
+from delta_sim.plant.disturbance import Disturbance, Profile
 from delta_sim.model.kinematics import JointMotion
 from delta_sim.metrics import metrics_of
 from delta_sim.model.params import PAPER_PARAMS
-from delta_sim.plant import PlantSpec
+from delta_sim.plant.plant import PlantSpec
 from delta_sim.scenario import load_scenario, parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]

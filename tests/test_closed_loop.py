@@ -18,8 +18,8 @@ from delta_sim.closed_loop import (
     simulate,
 )
 from delta_sim.control import ComputedTorque, Gains
-from delta_sim.disturbance import Disturbance, Profile, total_disturbance
-from delta_sim.plant import Plant, PlantSpec
+from delta_sim.plant.disturbance import Disturbance, Profile, total_disturbance
+from delta_sim.plant.plant import Plant, PlantSpec
 
 HOLD = trajectory.Hold(point=(0.0, 0.02, -0.3))
 SIGNALS = ("t", "q", "qdot", "qddot", "q_d", "tau", "tau_command", "gains", "p", "loop_closure")

@@ -13,10 +13,10 @@ from delta_sim.model import dynamics
 from delta_sim.model import trajectory
 from delta_sim.closed_loop import RunConfig, simulate
 from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains
-from delta_sim.disturbance import Disturbance, Profile
+from delta_sim.plant.disturbance import Disturbance, Profile
 from delta_sim.initial import InitialCondition
 from delta_sim.model.kinematics import JointMotion
-from delta_sim.plant import Plant, PlantSpec
+from delta_sim.plant.plant import Plant, PlantSpec
 from tests.skfuzzy_oracle import SkfuzzyOracle
 
 HOLD = trajectory.Hold(point=(0.01, -0.02, -0.3))

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from delta_sim.disturbance import Disturbance, Profile, total_disturbance
+from delta_sim.plant.disturbance import Disturbance, Profile, total_disturbance
 
 
 def test_profiles() -> None:

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from delta_sim import mjcf
+from delta_sim.plant import mjcf
 from delta_sim.model.params import Geometry, RobotParams
 
 FIDELITIES = ["ideal", "realistic"]
@@ -97,7 +97,7 @@ def test_any_platform_mass_passes_the_inertia_triangle_check() -> None:
     12-digit text rounds C above A + B, which MuJoCo refused (a Monte Carlo study found it)."""
     from dataclasses import replace
 
-    from delta_sim.plant import PlantSpec
+    from delta_sim.plant.plant import PlantSpec
 
     masses = replace(RobotParams().masses, m_p=0.5547846749285816)
     spec = PlantSpec(params=RobotParams(geometry=Geometry(), masses=masses))

@@ -28,7 +28,7 @@ from delta_sim.runtime import atomic
 from delta_sim.runtime.atomic import OutputError
 from delta_sim.closed_loop import RunConfig, RunResult, simulate
 from delta_sim.control import ComputedTorque, Gains
-from delta_sim.plant import Plant, PlantSpec
+from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.recording import RecordingError, make_blueprint, read_recording, write_recording
 
 SIGNALS = (
@@ -385,7 +385,7 @@ def test_file_of_a_writer_that_never_closed_is_read(tmp_path, results) -> None:
         from delta_sim import PAPER_PARAMS, recording
         from delta_sim.model import trajectory
         from delta_sim.control import ComputedTorque, Gains
-        from delta_sim.plant import Plant, PlantSpec
+        from delta_sim.plant.plant import Plant, PlantSpec
         from delta_sim.closed_loop import RunConfig, simulate
 
         plant = Plant(PlantSpec())

@@ -20,7 +20,7 @@ from delta_sim import limits
 from delta_sim.model import kinematics
 from delta_sim.closed_loop import DivergenceLimits, SensorNoise, simulate
 from delta_sim.control import SupervisorScaling
-from delta_sim.mjcf import PlantSpec
+from delta_sim.plant.mjcf import PlantSpec
 from delta_sim.model.params import PAPER_PARAMS
 from delta_sim.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
 from delta_sim.table4 import PAPER_TABLE4
@@ -397,7 +397,7 @@ def test_scenarios_beyond_the_documented_limits_are_refused_with_the_numbers(
 
 
 def test_the_memory_estimate_is_what_a_run_really_holds(params) -> None:
-    from delta_sim.plant import Plant
+    from delta_sim.plant.plant import Plant
 
     scenario = parse_scenario(mutated(duration=0.3), "small.yaml")
     plant = Plant(scenario.plant_spec())

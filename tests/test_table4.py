@@ -20,10 +20,10 @@ from delta_sim import table4
 from delta_sim.model import dynamics
 from delta_sim.closed_loop import RunConfig, simulate
 from delta_sim.control import ComputedTorque, Gains
-from delta_sim.disturbance import Disturbance, Profile
+from delta_sim.plant.disturbance import Disturbance, Profile
 from delta_sim.initial import InitialCondition
 from delta_sim.metrics import iae
-from delta_sim.plant import Plant, PlantSpec
+from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.scenario import load_scenario
 from delta_sim.table4 import ErrorDynamics, StepInput, linear_iae
 from delta_sim.model.trajectory import joint_reference, paper_eq37

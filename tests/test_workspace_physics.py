@@ -18,8 +18,8 @@ from scipy.optimize import minimize
 from delta_sim.model import dynamics
 
 from delta_sim.model import kinematics
-from delta_sim.mjcf import HOME_POSITION
-from delta_sim.plant import Plant, PlantSpec
+from delta_sim.plant.mjcf import HOME_POSITION
+from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.workspace import (
     WorkspaceSpec,
     evaluate,

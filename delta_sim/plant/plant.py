@@ -1,6 +1,6 @@
 """The MuJoCo plant: the "real" robot the controllers drive.
 
-Built from a PlantSpec (robot parameters, fidelity and extras) through delta_sim.mjcf. The plant
+Built from a PlantSpec (robot parameters, fidelity and extras) through delta_sim.plant.mjcf. The plant
 exposes what a real robot would (actuated joint angles and rates, torque commands within the
 actuators' range) plus what a testbed needs to prove itself: the platform pose, the loop-closure
 error, disturbance inputs, and the mechanism's joint-space inertia and gravity taken through its
@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike
 from delta_sim.model import kinematics
 from delta_sim._types import Array, IndexArray
 from delta_sim.model.kinematics import Branch
-from delta_sim.mjcf import HOME_POSITION, PlantSpec, assembly_qpos, robot_xml
+from delta_sim.plant.mjcf import HOME_POSITION, PlantSpec, assembly_qpos, robot_xml
 
 __all__ = ["EffectiveDynamics", "Plant", "PlantSpec"]
 
