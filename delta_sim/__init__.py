@@ -35,7 +35,7 @@ from delta_sim.model.params import PAPER_PARAMS, Geometry, Masses, RobotParams
 
 if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name lives at run time
     from delta_sim.closed_loop import RunResult
-    from delta_sim.control import (
+    from delta_sim.control.computed_torque import (
         ComputedTorque,
         Controller,
         ControlOutput,
@@ -81,13 +81,13 @@ _LAZY: dict[str, str] = {
     "Plant": "delta_sim.plant.plant",
     "PlantSpec": "delta_sim.plant.plant",
     # controllers
-    "Controller": "delta_sim.control",
-    "ControlOutput": "delta_sim.control",
-    "ComputedTorque": "delta_sim.control",
-    "Gains": "delta_sim.control",
-    "FuzzySupervisor": "delta_sim.control",
-    "GainBounds": "delta_sim.control",
-    "SupervisorScaling": "delta_sim.control",
+    "Controller": "delta_sim.control.computed_torque",
+    "ControlOutput": "delta_sim.control.computed_torque",
+    "ComputedTorque": "delta_sim.control.computed_torque",
+    "Gains": "delta_sim.control.computed_torque",
+    "FuzzySupervisor": "delta_sim.control.computed_torque",
+    "GainBounds": "delta_sim.control.computed_torque",
+    "SupervisorScaling": "delta_sim.control.computed_torque",
     "JointMotion": "delta_sim.model.kinematics",
     # references and disturbances
     "Trajectory": "delta_sim.model.trajectory",

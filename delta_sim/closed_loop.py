@@ -45,7 +45,7 @@ from delta_sim._types import (
     PositiveFloat,
     Vector3,
 )
-from delta_sim.control import ComputedTorque, ComputedTorqueBatch, Controller, ControlOutput
+from delta_sim.control.computed_torque import ComputedTorque, ComputedTorqueBatch, Controller, ControlOutput
 from delta_sim.plant.disturbance import TARGETS, Disturbance
 from delta_sim.model.fastmodel import evaluate_many
 from delta_sim.initial import InitialCondition, initial_state

@@ -45,7 +45,7 @@ from delta_sim.closed_loop import (
     SensorNoise,
     physics_substeps,
 )
-from delta_sim.control import (
+from delta_sim.control.computed_torque import (
     ComputedTorque,
     Controller,
     FuzzySupervisor,
@@ -54,7 +54,7 @@ from delta_sim.control import (
     SupervisorScaling,
 )
 from delta_sim.plant.disturbance import Disturbance
-from delta_sim.fuzzy import FuzzySystem
+from delta_sim.control.fuzzy import FuzzySystem
 from delta_sim.initial import InitialCondition, initial_state
 from delta_sim.limits import TIMESTEP_MAX, TIMESTEP_MIN, check_size, control_steps
 from delta_sim.plant.mjcf import PlantOptions
@@ -456,7 +456,7 @@ class Scenario(_Strict):
     ) -> list[RunJob]:
         """One job per controller entry, in the scenario's order (none if scenario_controllers
         is False), then one per user controller (run name -> Controller, see
-        delta_sim.control.Controller) on the same plant, reference and conditions, every
+        delta_sim.control.computed_torque.Controller) on the same plant, reference and conditions, every
         disturbance of the scenario included. ValueError for a bad or repeated run name or
         more runs than the limits allow (delta_sim.limits), TypeError for an object that is
         not a Controller."""

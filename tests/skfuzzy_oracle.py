@@ -1,6 +1,6 @@
 """scikit-fuzzy 0.5.0's own evaluation of a delta_sim FuzzySystem: the test and benchmark oracle.
 
-The runtime (delta_sim.fuzzy.FuzzyEngine) never imports scikit-fuzzy: it replicates what
+The runtime (delta_sim.control.fuzzy.FuzzyEngine) never imports scikit-fuzzy: it replicates what
 skfuzzy computes on the discretised universe, and the tests prove it against this oracle.
 ``ControlSystemSimulation.compute()`` costs tens of milliseconds, far too slow for the control
 loop. scikit-fuzzy, and the scipy, packaging and networkx it needs without declaring them, are
@@ -13,7 +13,7 @@ from __future__ import annotations
 import skfuzzy
 from skfuzzy import control
 
-from delta_sim.fuzzy import TERM_ABC, TERMS, FuzzySystem
+from delta_sim.control.fuzzy import TERM_ABC, TERMS, FuzzySystem
 
 __all__ = ["SkfuzzyOracle", "skfuzzy_evaluate", "to_skfuzzy"]
 

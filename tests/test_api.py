@@ -130,7 +130,7 @@ DOCTESTED = (
     "delta_sim.experiment",
     "delta_sim.scenario",
     "delta_sim.metrics",
-    "delta_sim.control",
+    "delta_sim.control.computed_torque",
     "delta_sim.recording.reader",
 )
 
@@ -145,7 +145,8 @@ def test_docstring_examples_run(name, monkeypatch) -> None:
 
 
 def test_entry_points_have_examples() -> None:
-    from delta_sim import control, experiment, metrics, scenario
+    from delta_sim import experiment, metrics, scenario
+    from delta_sim.control import computed_torque as control
     from delta_sim.recording import reader
 
     for f in (

@@ -18,7 +18,7 @@ from delta_sim.closed_loop import (
     SensorNoise,
     simulate_batch,
 )
-from delta_sim.control import ComputedTorque, ControlOutput, Gains
+from delta_sim.control.computed_torque import ComputedTorque, ControlOutput, Gains
 from delta_sim.plant.disturbance import Disturbance, Profile
 from delta_sim.model.kinematics import JointMotion
 from delta_sim.metrics import metrics_of

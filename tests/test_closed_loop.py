@@ -17,7 +17,7 @@ from delta_sim.closed_loop import (
     SensorNoise,
     simulate,
 )
-from delta_sim.control import ComputedTorque, Gains
+from delta_sim.control.computed_torque import ComputedTorque, Gains
 from delta_sim.plant.disturbance import Disturbance, Profile, total_disturbance
 from delta_sim.plant.plant import Plant, PlantSpec
 

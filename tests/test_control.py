@@ -12,7 +12,7 @@ from delta_sim.model import dynamics
 
 from delta_sim.model import trajectory
 from delta_sim.closed_loop import RunConfig, simulate
-from delta_sim.control import ComputedTorque, FuzzySupervisor, GainBounds, Gains
+from delta_sim.control.computed_torque import ComputedTorque, FuzzySupervisor, GainBounds, Gains
 from delta_sim.plant.disturbance import Disturbance, Profile
 from delta_sim.initial import InitialCondition
 from delta_sim.model.kinematics import JointMotion
@@ -252,7 +252,7 @@ def test_a_user_controller_through_the_protocol_holds_and_its_failure_stops_only
     params,
 ) -> None:
     from delta_sim.closed_loop import RunJob, simulate_batch
-    from delta_sim.control import Controller
+    from delta_sim.control.computed_torque import Controller
 
     good, bad = GravityHold(params), GravityHold(params, fail_after=0.2005)
     assert isinstance(good, Controller) and isinstance(pd(params), Controller)

@@ -2,7 +2,7 @@
 
 Every numerical expectation comes from scikit-fuzzy (``ControlSystemSimulation``,
 ``skfuzzy.trimf``, ``skfuzzy.defuzz``) or from the paper's printed Table III, never from
-numbers produced by ``delta_sim.fuzzy`` itself.
+numbers produced by ``delta_sim.control.fuzzy`` itself.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import skfuzzy
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from delta_sim.fuzzy import PAPER_RULES, TERMS, FuzzyEngine, FuzzySystem
+from delta_sim.control.fuzzy import PAPER_RULES, TERMS, FuzzyEngine, FuzzySystem
 from tests.skfuzzy_oracle import SkfuzzyOracle, skfuzzy_evaluate, to_skfuzzy
 
 # skfuzzy 0.5.0 calls np.maximum(a, b, out) with `out` positional, deprecated in numpy 2.4.
@@ -308,8 +308,8 @@ def test_runtime_imports_none_of_the_test_only_packages() -> None:
         "            raise ModuleNotFoundError(f'hidden test-only package {name}')\n"
         "sys.meta_path.insert(0, Hide())\n"
         "import delta_sim.cli, delta_sim.scenario, delta_sim.experiment, delta_sim.recording\n"
-        "import delta_sim.report, delta_sim.control, delta_sim.closed_loop\n"
-        "from delta_sim.fuzzy import FuzzyEngine\n"
+        "import delta_sim.report, delta_sim.control.computed_torque, delta_sim.closed_loop\n"
+        "from delta_sim.control.fuzzy import FuzzyEngine\n"
         "FuzzyEngine().evaluate([0.1], [0.2])\n"
         "from delta_sim.scenario import load_scenario\n"
         "from delta_sim.closed_loop import simulate_batch\n"

@@ -27,7 +27,7 @@ from delta_sim.model import trajectory
 from delta_sim.runtime import atomic
 from delta_sim.runtime.atomic import OutputError
 from delta_sim.closed_loop import RunConfig, RunResult, simulate
-from delta_sim.control import ComputedTorque, Gains
+from delta_sim.control.computed_torque import ComputedTorque, Gains
 from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.recording import RecordingError, make_blueprint, read_recording, write_recording
 
@@ -384,7 +384,7 @@ def test_file_of_a_writer_that_never_closed_is_read(tmp_path, results) -> None:
         import rerun as rr
         from delta_sim import PAPER_PARAMS, recording
         from delta_sim.model import trajectory
-        from delta_sim.control import ComputedTorque, Gains
+        from delta_sim.control.computed_torque import ComputedTorque, Gains
         from delta_sim.plant.plant import Plant, PlantSpec
         from delta_sim.closed_loop import RunConfig, simulate
 

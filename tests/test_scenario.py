@@ -19,7 +19,7 @@ from delta_sim import limits
 
 from delta_sim.model import kinematics
 from delta_sim.closed_loop import DivergenceLimits, SensorNoise, simulate
-from delta_sim.control import SupervisorScaling
+from delta_sim.control.computed_torque import SupervisorScaling
 from delta_sim.plant.mjcf import PlantSpec
 from delta_sim.model.params import PAPER_PARAMS
 from delta_sim.scenario import Scenario, ScenarioError, load_scenario, parse_scenario

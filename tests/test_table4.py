@@ -19,7 +19,7 @@ from delta_sim import table4
 
 from delta_sim.model import dynamics
 from delta_sim.closed_loop import RunConfig, simulate
-from delta_sim.control import ComputedTorque, Gains
+from delta_sim.control.computed_torque import ComputedTorque, Gains
 from delta_sim.plant.disturbance import Disturbance, Profile
 from delta_sim.initial import InitialCondition
 from delta_sim.metrics import iae

@@ -36,7 +36,7 @@ from delta_sim.model import dynamics
 from delta_sim.compiled import kernels
 from delta_sim._types import PARAMETERS, Array, IndexArray, PositiveFloat
 from delta_sim.model.fastmodel import FastModel, evaluate_many
-from delta_sim.fuzzy import FuzzyEngine, FuzzySystem
+from delta_sim.control.fuzzy import FuzzyEngine, FuzzySystem
 from delta_sim.model.kinematics import JointMotion
 from delta_sim.model.params import RobotParams
 
