@@ -43,7 +43,7 @@ from delta_sim.model import dynamics
 from delta_sim.model import trajectory
 
 from delta_sim.compiled import kernels
-from delta_sim.closed_loop import PayloadChange, RunConfig, RunJob, simulate_batch
+from delta_sim.sim.closed_loop import PayloadChange, RunConfig, RunJob, simulate_batch
 from delta_sim.control.computed_torque import ComputedTorque, FuzzySupervisor, GainBounds, Gains
 from delta_sim.control.fuzzy import FuzzyEngine, FuzzySystem
 from delta_sim.plant.plant import Plant, PlantSpec

@@ -34,7 +34,7 @@ if _sys.argv[:1] == ["-m"]:
 from delta_sim.model.params import PAPER_PARAMS, Geometry, Masses, RobotParams
 
 if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name lives at run time
-    from delta_sim.closed_loop import RunResult
+    from delta_sim.sim.closed_loop import RunResult
     from delta_sim.control.computed_torque import (
         ComputedTorque,
         Controller,
@@ -48,7 +48,7 @@ if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name live
     from delta_sim.experiment import OutputError, ScenarioResults, run, write_results
     from delta_sim.figures import plot_recording, render_recording
     from delta_sim.model.kinematics import JointMotion
-    from delta_sim.metrics import RunMetrics, metrics_of
+    from delta_sim.sim.metrics import RunMetrics, metrics_of
     from delta_sim.plant.plant import Plant, PlantSpec
     from delta_sim.recording import (
         RecordingContents,
@@ -76,7 +76,7 @@ _LAZY: dict[str, str] = {
     "write_results": "delta_sim.experiment",
     "ScenarioResults": "delta_sim.experiment",
     "OutputError": "delta_sim.experiment",
-    "RunResult": "delta_sim.closed_loop",
+    "RunResult": "delta_sim.sim.closed_loop",
     # the plant
     "Plant": "delta_sim.plant.plant",
     "PlantSpec": "delta_sim.plant.plant",
@@ -99,8 +99,8 @@ _LAZY: dict[str, str] = {
     "Disturbance": "delta_sim.plant.disturbance",
     "Profile": "delta_sim.plant.disturbance",
     # metrics, recordings, figures
-    "metrics_of": "delta_sim.metrics",
-    "RunMetrics": "delta_sim.metrics",
+    "metrics_of": "delta_sim.sim.metrics",
+    "RunMetrics": "delta_sim.sim.metrics",
     "read_recording": "delta_sim.recording",
     "write_recording": "delta_sim.recording",
     "RecordingContents": "delta_sim.recording",

@@ -243,7 +243,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _recomputed(path: Path):
-    from delta_sim.metrics import metrics_of
+    from delta_sim.sim.metrics import metrics_of
     from delta_sim.recording import read_recording
 
     contents = read_recording(path)

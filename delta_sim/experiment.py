@@ -25,9 +25,9 @@ import mujoco
 from tqdm import tqdm
 
 from delta_sim.runtime.atomic import OutputError, commit, stage_bytes, write_bytes_atomic
-from delta_sim.closed_loop import RunResult, simulate_batch
+from delta_sim.sim.closed_loop import RunResult, simulate_batch
 from delta_sim.control.computed_torque import Controller
-from delta_sim.metrics import RunMetrics, metrics_of
+from delta_sim.sim.metrics import RunMetrics, metrics_of
 from delta_sim.plant.plant import Plant
 from delta_sim.scenario import Scenario, load_scenario
 

@@ -36,7 +36,7 @@ from delta_sim.model import kinematics
 from delta_sim.model import trajectory as trajectories
 from delta_sim._types import PARAMETERS, FiniteFloat, NonNegativeFloat, PositiveFloat
 from delta_sim._types import Vector3 as _Vector3
-from delta_sim.closed_loop import (
+from delta_sim.sim.closed_loop import (
     ActuatorLoss,
     DivergenceLimits,
     PayloadChange,
@@ -55,8 +55,8 @@ from delta_sim.control.computed_torque import (
 )
 from delta_sim.plant.disturbance import Disturbance
 from delta_sim.control.fuzzy import FuzzySystem
-from delta_sim.initial import InitialCondition, initial_state
-from delta_sim.limits import TIMESTEP_MAX, TIMESTEP_MIN, check_size, control_steps
+from delta_sim.sim.initial import InitialCondition, initial_state
+from delta_sim.sim.limits import TIMESTEP_MAX, TIMESTEP_MIN, check_size, control_steps
 from delta_sim.plant.mjcf import PlantOptions
 from delta_sim.model.params import Masses, RobotParams
 from delta_sim.plant.plant import Plant, PlantSpec
@@ -362,7 +362,7 @@ class Scenario(_Strict):
 
     @model_validator(mode="after")
     def _runnable(self) -> Scenario:
-        """Within the limits (delta_sim.limits) and every reference point the run evaluates
+        """Within the limits (delta_sim.sim.limits) and every reference point the run evaluates
         reachable and away from singularities: the same checks for a file and for Python."""
         check_size(
             self.duration, self.timestep, self.control_rate, self.display_rate,
@@ -458,7 +458,7 @@ class Scenario(_Strict):
         is False), then one per user controller (run name -> Controller, see
         delta_sim.control.computed_torque.Controller) on the same plant, reference and conditions, every
         disturbance of the scenario included. ValueError for a bad or repeated run name or
-        more runs than the limits allow (delta_sim.limits), TypeError for an object that is
+        more runs than the limits allow (delta_sim.sim.limits), TypeError for an object that is
         not a Controller."""
         user = _checked_user_controllers(self, controllers or {}, scenario_controllers)
         plant, reference = self.plant_spec(), self.reference()
@@ -793,7 +793,7 @@ def reference_problem(scenario: Scenario) -> str | None:
     (p(0) + initial.offset, or the assembly at q_d(0) + initial.joint_offset): each
     reachable, away from singularities by singularity_margin, with finite motion.
     Vectorised in chunks of CHECK_CHUNK points (about 4 us per point); MAX_CONTROL_STEPS
-    (delta_sim.limits) bounds the total.
+    (delta_sim.sim.limits) bounds the total.
     """
     reference = scenario.reference()
     geometry = scenario.plant_spec().params.geometry

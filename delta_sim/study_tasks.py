@@ -21,9 +21,9 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from delta_sim.closed_loop import RunResult, simulate_batch
+from delta_sim.sim.closed_loop import RunResult, simulate_batch
 from delta_sim.executors import Executor, TaskFailure, run_tasks
-from delta_sim.metrics import metrics_of
+from delta_sim.sim.metrics import metrics_of
 from delta_sim.scenario import parse_scenario
 from delta_sim.study import Study, StudyError, Variant
 

@@ -22,8 +22,8 @@ import numpy as np
 from delta_sim.model import dynamics
 
 from delta_sim.model import kinematics
-from delta_sim.closed_loop import RunResult, simulate_batch
-from delta_sim.metrics import metrics_of
+from delta_sim.sim.closed_loop import RunResult, simulate_batch
+from delta_sim.sim.metrics import metrics_of
 from delta_sim.scenario import parse_scenario
 from delta_sim.study import Study
 from delta_sim.study_tasks import Row, time_saturated

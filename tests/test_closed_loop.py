@@ -10,7 +10,7 @@ import pytest
 from delta_sim.model import dynamics
 
 from delta_sim.model import trajectory
-from delta_sim.closed_loop import (
+from delta_sim.sim.closed_loop import (
     ActuatorLoss,
     PayloadChange,
     RunConfig,
@@ -153,7 +153,7 @@ def test_qddot_is_the_acceleration_at_its_instant_at_250_hz(plant, params) -> No
 def test_divergence_messages_state_a_measured_value_above_the_limit() -> None:
     import re
 
-    from delta_sim.closed_loop import _beyond
+    from delta_sim.sim.closed_loop import _beyond
 
     for value, limit in ((1.0004, 1.0), (1.00000002, 1.0), (2.5, 1.0), (0.0010001, 1e-3)):
         text = _beyond(value, limit)
@@ -166,7 +166,7 @@ def test_the_batched_loop_states_the_measured_joint_error_above_the_limit(plant,
     last recorded sample's largest |q_d - q|), with enough digits to be above the limit."""
     import re
 
-    from delta_sim.closed_loop import DivergenceLimits
+    from delta_sim.sim.closed_loop import DivergenceLimits
 
     limit = 0.05
     config = RunConfig(

@@ -11,10 +11,10 @@ from hypothesis import strategies as st
 from delta_sim.model import dynamics
 
 from delta_sim.model import trajectory
-from delta_sim.closed_loop import RunConfig, simulate
+from delta_sim.sim.closed_loop import RunConfig, simulate
 from delta_sim.control.computed_torque import ComputedTorque, FuzzySupervisor, GainBounds, Gains
 from delta_sim.plant.disturbance import Disturbance, Profile
-from delta_sim.initial import InitialCondition
+from delta_sim.sim.initial import InitialCondition
 from delta_sim.model.kinematics import JointMotion
 from delta_sim.plant.plant import Plant, PlantSpec
 from tests.skfuzzy_oracle import SkfuzzyOracle
@@ -251,7 +251,7 @@ class GravityHold:
 def test_a_user_controller_through_the_protocol_holds_and_its_failure_stops_only_its_run(
     params,
 ) -> None:
-    from delta_sim.closed_loop import RunJob, simulate_batch
+    from delta_sim.sim.closed_loop import RunJob, simulate_batch
     from delta_sim.control.computed_torque import Controller
 
     good, bad = GravityHold(params), GravityHold(params, fail_after=0.2005)

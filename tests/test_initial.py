@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from delta_sim.initial import InitialCondition, initial_state
+from delta_sim.sim.initial import InitialCondition, initial_state
 from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.scenario import ScenarioError, parse_scenario
 from delta_sim.model.trajectory import joint_reference, paper_eq37

@@ -8,10 +8,10 @@ import pytest
 from delta_sim.model import kinematics
 
 from delta_sim.compiled import kernels
-from delta_sim.closed_loop import simulate_batch
+from delta_sim.sim.closed_loop import simulate_batch
 from delta_sim.model.fastmodel import FastModel
 from delta_sim.control.fuzzy import FuzzyEngine, FuzzySystem
-from delta_sim.metrics import metrics_of
+from delta_sim.sim.metrics import metrics_of
 from delta_sim.model.params import PAPER_PARAMS, Geometry, Masses, RobotParams
 
 pytestmark = pytest.mark.skipif(not kernels.ENABLED, reason="compiled kernels disabled")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from delta_sim.metrics import compute_metrics, iae
+from delta_sim.sim.metrics import compute_metrics, iae
 
 
 def test_iae_of_known_signals() -> None:

@@ -20,13 +20,15 @@ import pytest
 import rerun as rr
 import rerun.blueprint as rrb
 
-from delta_sim import PAPER_PARAMS, closed_loop, recording
+from delta_sim import PAPER_PARAMS, recording
+
+from delta_sim.sim import closed_loop
 
 from delta_sim.model import trajectory
 
 from delta_sim.runtime import atomic
 from delta_sim.runtime.atomic import OutputError
-from delta_sim.closed_loop import RunConfig, RunResult, simulate
+from delta_sim.sim.closed_loop import RunConfig, RunResult, simulate
 from delta_sim.control.computed_torque import ComputedTorque, Gains
 from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.recording import RecordingError, make_blueprint, read_recording, write_recording
@@ -386,7 +388,7 @@ def test_file_of_a_writer_that_never_closed_is_read(tmp_path, results) -> None:
         from delta_sim.model import trajectory
         from delta_sim.control.computed_torque import ComputedTorque, Gains
         from delta_sim.plant.plant import Plant, PlantSpec
-        from delta_sim.closed_loop import RunConfig, simulate
+        from delta_sim.sim.closed_loop import RunConfig, simulate
 
         plant = Plant(PlantSpec())
         runs = []

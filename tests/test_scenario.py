@@ -15,10 +15,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from delta_sim import limits
+from delta_sim.sim import limits
 
 from delta_sim.model import kinematics
-from delta_sim.closed_loop import DivergenceLimits, SensorNoise, simulate
+from delta_sim.sim.closed_loop import DivergenceLimits, SensorNoise, simulate
 from delta_sim.control.computed_torque import SupervisorScaling
 from delta_sim.plant.mjcf import PlantSpec
 from delta_sim.model.params import PAPER_PARAMS

@@ -10,9 +10,9 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from delta_sim.closed_loop import simulate
+from delta_sim.sim.closed_loop import simulate
 from delta_sim.executors import SerialExecutor
-from delta_sim.metrics import metrics_of
+from delta_sim.sim.metrics import metrics_of
 from delta_sim.plant.plant import Plant
 from delta_sim.recording import read_recording
 from delta_sim.scenario import parse_scenario

@@ -18,11 +18,11 @@ from scipy.integrate import solve_ivp
 from delta_sim import table4
 
 from delta_sim.model import dynamics
-from delta_sim.closed_loop import RunConfig, simulate
+from delta_sim.sim.closed_loop import RunConfig, simulate
 from delta_sim.control.computed_torque import ComputedTorque, Gains
 from delta_sim.plant.disturbance import Disturbance, Profile
-from delta_sim.initial import InitialCondition
-from delta_sim.metrics import iae
+from delta_sim.sim.initial import InitialCondition
+from delta_sim.sim.metrics import iae
 from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.scenario import load_scenario
 from delta_sim.table4 import ErrorDynamics, StepInput, linear_iae

@@ -48,7 +48,7 @@ from delta_sim.recording.layout import (
     V1_VECTOR_FIELDS,
     run_entity,
 )
-from delta_sim.signals import Signals
+from delta_sim.sim.signals import Signals
 
 __all__ = [
     "RecordingContents",

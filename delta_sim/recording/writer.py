@@ -23,7 +23,7 @@ from rerun.error_utils import catch_and_log_exceptions
 
 from delta_sim.runtime import atomic
 from delta_sim._types import Array
-from delta_sim.closed_loop import RunResult
+from delta_sim.sim.closed_loop import RunResult
 from delta_sim.recording.blueprint import ViewData, make_blueprint
 from delta_sim.recording.geometry import _geom_archetypes, _xyzw
 from delta_sim.recording.layout import (

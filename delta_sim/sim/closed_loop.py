@@ -48,10 +48,10 @@ from delta_sim._types import (
 from delta_sim.control.computed_torque import ComputedTorque, ComputedTorqueBatch, Controller, ControlOutput
 from delta_sim.plant.disturbance import TARGETS, Disturbance
 from delta_sim.model.fastmodel import evaluate_many
-from delta_sim.initial import InitialCondition, initial_state
+from delta_sim.sim.initial import InitialCondition, initial_state
 from delta_sim.model.kinematics import Branch, JointMotion
 from delta_sim.plant.plant import Plant, PlantSpec
-from delta_sim.signals import Signals
+from delta_sim.sim.signals import Signals
 from delta_sim.model.trajectory import Trajectory, joint_reference
 
 __all__ = [
