@@ -46,7 +46,7 @@ if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name live
     )
     from delta_sim.plant.disturbance import Disturbance, Profile
     from delta_sim.experiment import OutputError, ScenarioResults, run, write_results
-    from delta_sim.figures import plot_recording, render_recording
+    from delta_sim.recording.figures import plot_recording, render_recording
     from delta_sim.model.kinematics import JointMotion
     from delta_sim.sim.metrics import RunMetrics, metrics_of
     from delta_sim.plant.plant import Plant, PlantSpec
@@ -105,8 +105,8 @@ _LAZY: dict[str, str] = {
     "write_recording": "delta_sim.recording",
     "RecordingContents": "delta_sim.recording",
     "RecordingError": "delta_sim.recording",
-    "plot_recording": "delta_sim.figures",
-    "render_recording": "delta_sim.figures",
+    "plot_recording": "delta_sim.recording.figures",
+    "render_recording": "delta_sim.recording.figures",
 }
 
 __all__ = [

@@ -320,7 +320,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def _plot(
     recording: Path, out: Path, fmt: str, only: Sequence[str] | None, dpi: float | None
 ) -> int:
-    from delta_sim.figures import render_recording
+    from delta_sim.recording.figures import render_recording
     from delta_sim.recording import RecordingError, read_recording
 
     try:

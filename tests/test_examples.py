@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 import delta_sim
-from delta_sim import figures, style
+from delta_sim.recording import figures
+from delta_sim.recording import style
 from delta_sim.model import dynamics
 from delta_sim.cli import main
 

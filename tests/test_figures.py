@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from delta_sim.cli import main
-from delta_sim.figures import RECORDING_FIGURES, fig7, fig8, fig9, iae_chart, path3d
+from delta_sim.recording.figures import RECORDING_FIGURES, fig7, fig8, fig9, iae_chart, path3d
 from delta_sim.recording import RecordingContents, read_recording
 
 ROOT = Path(__file__).parent.parent

@@ -31,7 +31,7 @@ from delta_sim.recording.layout import (
     RunPlan,
     _entity_parts,
 )
-from delta_sim.style import JOINT_RGB, LIMIT_RGB, RunStyle, run_styles, tint
+from delta_sim.recording.style import JOINT_RGB, LIMIT_RGB, RunStyle, run_styles, tint
 
 __all__ = ["ViewData", "make_blueprint"]
 

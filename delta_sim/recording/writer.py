@@ -42,7 +42,7 @@ from delta_sim.recording.layout import (
     preview_step,
 )
 from delta_sim.recording.reader import RecordingError, verify_complete
-from delta_sim.style import DESIRED_RGB, JOINT_RGB, LIMIT_RGB, RunStyle, run_styles
+from delta_sim.recording.style import DESIRED_RGB, JOINT_RGB, LIMIT_RGB, RunStyle, run_styles
 
 __all__ = ["stage_recording", "write_recording"]
 

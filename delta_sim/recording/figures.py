@@ -17,7 +17,7 @@ study's results, registered the same way.
 
 The disturbance instant (the first sample at which any run's recorded disturbance is nonzero)
 is marked on every time axis. Runs keep the scenario's order; colours and labels come from
-:mod:`delta_sim.style`.
+:mod:`delta_sim.recording.style`.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ from matplotlib.typing import RcKeyType
 from delta_sim._types import Array
 from delta_sim.sim.metrics import iae
 from delta_sim.recording import RecordingContents, RunSignals, read_recording
-from delta_sim.style import DESIRED_RGB, JOINT_RGB, RunStyle, hex_color, run_styles
+from delta_sim.recording.style import DESIRED_RGB, JOINT_RGB, RunStyle, hex_color, run_styles
 
 __all__ = [
     "FORMATS",
