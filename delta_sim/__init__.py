@@ -45,7 +45,7 @@ if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name live
         SupervisorScaling,
     )
     from delta_sim.plant.disturbance import Disturbance, Profile
-    from delta_sim.experiment import OutputError, ScenarioResults, run, write_results
+    from delta_sim.experiment.runner import OutputError, ScenarioResults, run, write_results
     from delta_sim.recording.figures import plot_recording, render_recording
     from delta_sim.model.kinematics import JointMotion
     from delta_sim.sim.metrics import RunMetrics, metrics_of
@@ -56,7 +56,7 @@ if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name live
         read_recording,
         write_recording,
     )
-    from delta_sim.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
+    from delta_sim.experiment.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
     from delta_sim.model.trajectory import (
         Hold,
         QuinticMove,
@@ -68,14 +68,14 @@ if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name live
 
 _LAZY: dict[str, str] = {
     # scenario files -> run -> results
-    "Scenario": "delta_sim.scenario",
-    "ScenarioError": "delta_sim.scenario",
-    "load_scenario": "delta_sim.scenario",
-    "parse_scenario": "delta_sim.scenario",
-    "run": "delta_sim.experiment",
-    "write_results": "delta_sim.experiment",
-    "ScenarioResults": "delta_sim.experiment",
-    "OutputError": "delta_sim.experiment",
+    "Scenario": "delta_sim.experiment.scenario",
+    "ScenarioError": "delta_sim.experiment.scenario",
+    "load_scenario": "delta_sim.experiment.scenario",
+    "parse_scenario": "delta_sim.experiment.scenario",
+    "run": "delta_sim.experiment.runner",
+    "write_results": "delta_sim.experiment.runner",
+    "ScenarioResults": "delta_sim.experiment.runner",
+    "OutputError": "delta_sim.experiment.runner",
     "RunResult": "delta_sim.sim.closed_loop",
     # the plant
     "Plant": "delta_sim.plant.plant",

@@ -202,9 +202,9 @@ def _references(scenario_dict: dict) -> dict[str, list[float]]:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from delta_sim.experiment import OutputError, run_scenario
-    from delta_sim.report import metrics_table
-    from delta_sim.scenario import ScenarioError, load_scenario, parse_scenario
+    from delta_sim.experiment.runner import OutputError, run_scenario
+    from delta_sim.experiment.report import metrics_table
+    from delta_sim.experiment.scenario import ScenarioError, load_scenario, parse_scenario
 
     try:
         scenario = load_scenario(args.scenario)
@@ -261,7 +261,7 @@ def _damaged(contents) -> str | None:
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
     from delta_sim.recording import RecordingError
-    from delta_sim.report import metrics_table
+    from delta_sim.experiment.report import metrics_table
 
     try:
         contents, runs = _recomputed(args.recording)
@@ -296,7 +296,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from delta_sim.recording import RecordingError
-    from delta_sim.report import comparison_table
+    from delta_sim.experiment.report import comparison_table
 
     files = {}
     damaged = []
@@ -371,8 +371,8 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 def _cmd_study(args: argparse.Namespace) -> int:
     from delta_sim.executors import make_executor
-    from delta_sim.experiment import OutputError
-    from delta_sim.scenario import ScenarioError
+    from delta_sim.experiment.runner import OutputError
+    from delta_sim.experiment.scenario import ScenarioError
     from delta_sim.study import is_suite, load_study, read_yaml
     from delta_sim.study_report import format_summary
     from delta_sim.study_runner import record_runs, run_study
@@ -430,7 +430,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def _cmd_suite(args: argparse.Namespace) -> int:
     """`study` on a suite file: its studies in turn, then its report (delta_sim.study_suite)."""
     from delta_sim.executors import make_executor
-    from delta_sim.experiment import OutputError
+    from delta_sim.experiment.runner import OutputError
     from delta_sim.study import load_suite
     from delta_sim.study_suite import format_suite, run_suite
     from delta_sim.study_tasks import Interrupted
@@ -464,7 +464,7 @@ def _cmd_suite(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from delta_sim.scenario import ScenarioError, load_scenario
+    from delta_sim.experiment.scenario import ScenarioError, load_scenario
     from delta_sim.study import is_study, is_suite, load_study, load_suite, read_yaml
 
     code = EXIT_OK
@@ -495,7 +495,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 def _cmd_schema(args: argparse.Namespace) -> int:
     from pydantic import TypeAdapter
 
-    from delta_sim.scenario import Scenario
+    from delta_sim.experiment.scenario import Scenario
     from delta_sim.study import StudyFile, StudySuite
 
     schema = (
@@ -544,7 +544,7 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from delta_sim import __version__
-    from delta_sim.scenario import ScenarioError
+    from delta_sim.experiment.scenario import ScenarioError
     from delta_sim.workspace import analyse
     from delta_sim.workspace_output import (
         reference_times,

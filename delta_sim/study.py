@@ -15,7 +15,7 @@ broadcast to three when one element is set (`gains.kp[0]`). A path that does not
 error naming it and the closest valid path.
 
 Every variant is the base scenario's data with its values set, re-validated by the scenario
-schema (delta_sim.scenario.parse_scenario), so a study cannot run anything a scenario file could
+schema (delta_sim.experiment.scenario.parse_scenario), so a study cannot run anything a scenario file could
 not describe. A variant has a key (its run ids are `<key>/<controller>`), the varied values
 (one Parquet column each) and the seed of its sensor noise.
 """
@@ -38,7 +38,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from delta_sim.scenario import Scenario, ScenarioError, _describe, parse_scenario
+from delta_sim.experiment.scenario import Scenario, ScenarioError, _describe, parse_scenario
 
 __all__ = [
     "Choice",
@@ -610,7 +610,7 @@ def _check(study: Study) -> None:
 
 
 def _base_scenario(spec: StudyFile, source: str, folder: Path) -> Scenario:
-    from delta_sim.scenario import load_scenario
+    from delta_sim.experiment.scenario import load_scenario
 
     if isinstance(spec.scenario, str):
         path = Path(spec.scenario)

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from delta_sim.executors import Executor
-from delta_sim.experiment import write_json_atomic
+from delta_sim.experiment.runner import write_json_atomic
 from delta_sim.study import Study, Suite
 from delta_sim.study_report import format_summary, write_parquet
 from delta_sim.study_runner import StudyOutcome, run_study

@@ -24,7 +24,7 @@ from delta_sim.model import dynamics
 from delta_sim.model import kinematics
 from delta_sim.sim.closed_loop import RunResult, simulate_batch
 from delta_sim.sim.metrics import metrics_of
-from delta_sim.scenario import parse_scenario
+from delta_sim.experiment.scenario import parse_scenario
 from delta_sim.study import Study
 from delta_sim.study_tasks import Row, time_saturated
 from delta_sim.table4 import ReferenceMatch, reference_match

@@ -29,7 +29,7 @@ from optuna.trial import TrialState
 
 from delta_sim.executors import Executor
 from delta_sim.objectives import OBJECTIVES
-from delta_sim.scenario import ScenarioError
+from delta_sim.experiment.scenario import ScenarioError
 from delta_sim.study import Study, Variant, parse_path, sample_values, variant_seed
 from delta_sim.study_tasks import Row, RowJournal, RunTask, evaluate, run_task
 

@@ -30,7 +30,7 @@ from pydantic import ValidationError
 from delta_sim._types import Array
 from delta_sim.model.kinematics import Branch, UnreachableError
 from delta_sim.model.params import RobotParams
-from delta_sim.scenario import RobotOverrides, ScenarioError, load_scenario
+from delta_sim.experiment.scenario import RobotOverrides, ScenarioError, load_scenario
 from delta_sim.model.trajectory import Trajectory, paper_eq37
 from delta_sim.workspace import WorkspaceAnalysis, point_report, trajectory_report
 

@@ -127,8 +127,8 @@ def test_user_torque_is_recorded_as_the_actuators_apply_it(short) -> None:
 
 DOCTESTED = (
     "delta_sim",
-    "delta_sim.experiment",
-    "delta_sim.scenario",
+    "delta_sim.experiment.runner",
+    "delta_sim.experiment.scenario",
     "delta_sim.sim.metrics",
     "delta_sim.control.computed_torque",
     "delta_sim.recording.reader",
@@ -145,7 +145,8 @@ def test_docstring_examples_run(name, monkeypatch) -> None:
 
 
 def test_entry_points_have_examples() -> None:
-    from delta_sim import experiment, scenario
+    from delta_sim.experiment import runner as experiment
+    from delta_sim.experiment import scenario
     from delta_sim.sim import metrics
     from delta_sim.control import computed_torque as control
     from delta_sim.recording import reader

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from delta_sim import experiment
+from delta_sim.experiment import runner as experiment
 
 from delta_sim.runtime import atomic
 from delta_sim.cli import main

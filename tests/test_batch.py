@@ -24,7 +24,7 @@ from delta_sim.model.kinematics import JointMotion
 from delta_sim.sim.metrics import metrics_of
 from delta_sim.model.params import PAPER_PARAMS
 from delta_sim.plant.plant import PlantSpec
-from delta_sim.scenario import load_scenario, parse_scenario
+from delta_sim.experiment.scenario import load_scenario, parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.yaml"))

@@ -13,7 +13,7 @@ import yaml
 
 from delta_sim.sim.initial import InitialCondition, initial_state
 from delta_sim.plant.plant import Plant, PlantSpec
-from delta_sim.scenario import ScenarioError, parse_scenario
+from delta_sim.experiment.scenario import ScenarioError, parse_scenario
 from delta_sim.model.trajectory import joint_reference, paper_eq37
 
 BASE = yaml.safe_load(

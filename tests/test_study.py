@@ -12,7 +12,7 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from delta_sim.scenario import load_scenario
+from delta_sim.experiment.scenario import load_scenario
 from delta_sim.study import (
     Choice,
     LogUniform,

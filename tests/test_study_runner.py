@@ -15,7 +15,7 @@ from delta_sim.executors import SerialExecutor
 from delta_sim.sim.metrics import metrics_of
 from delta_sim.plant.plant import Plant
 from delta_sim.recording import read_recording
-from delta_sim.scenario import parse_scenario
+from delta_sim.experiment.scenario import parse_scenario
 from delta_sim.study import StudyError, parse_study
 from delta_sim.study_runner import record_runs, run_study
 from delta_sim.study_tasks import Interrupted, RunTask, run_task

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from delta_sim.scenario import load_scenario
+from delta_sim.experiment.scenario import load_scenario
 from delta_sim.recording.style import KIND_RGB, PAPER_NAMES, hex_color, kind_of, run_styles
 
 ROOT = Path(__file__).parent.parent

@@ -24,7 +24,7 @@ from delta_sim.plant.disturbance import Disturbance, Profile
 from delta_sim.sim.initial import InitialCondition
 from delta_sim.sim.metrics import iae
 from delta_sim.plant.plant import Plant, PlantSpec
-from delta_sim.scenario import load_scenario
+from delta_sim.experiment.scenario import load_scenario
 from delta_sim.table4 import ErrorDynamics, StepInput, linear_iae
 from delta_sim.model.trajectory import joint_reference, paper_eq37
 

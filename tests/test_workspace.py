@@ -25,7 +25,7 @@ from delta_sim.model import dynamics
 
 from delta_sim.model import kinematics
 from delta_sim.plant.mjcf import HOME_POSITION
-from delta_sim.scenario import ScenarioError, parse_scenario
+from delta_sim.experiment.scenario import ScenarioError, parse_scenario
 from delta_sim.model.trajectory import paper_eq37
 from delta_sim.workspace import (
     Grid,

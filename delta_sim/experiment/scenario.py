@@ -703,7 +703,7 @@ def load_scenario(path: str | Path) -> Scenario:
     >>> load_scenario("scenarios/no_such_file.yaml")
     Traceback (most recent call last):
     ...
-    delta_sim.scenario.ScenarioError: scenarios/no_such_file.yaml: no such scenario file
+    delta_sim.experiment.scenario.ScenarioError: scenarios/no_such_file.yaml: no such scenario file
     """
     path = Path(path)
     try:

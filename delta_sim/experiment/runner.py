@@ -29,7 +29,7 @@ from delta_sim.sim.closed_loop import RunResult, simulate_batch
 from delta_sim.control.computed_torque import Controller
 from delta_sim.sim.metrics import RunMetrics, metrics_of
 from delta_sim.plant.plant import Plant
-from delta_sim.scenario import Scenario, load_scenario
+from delta_sim.experiment.scenario import Scenario, load_scenario
 
 __all__ = [
     "OutputError",
