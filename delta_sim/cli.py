@@ -370,13 +370,13 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from delta_sim.executors import make_executor
+    from delta_sim.study.executors import make_executor
     from delta_sim.experiment.runner import OutputError
     from delta_sim.experiment.scenario import ScenarioError
-    from delta_sim.study import is_suite, load_study, read_yaml
-    from delta_sim.study_report import format_summary
-    from delta_sim.study_runner import record_runs, run_study
-    from delta_sim.study_tasks import Interrupted
+    from delta_sim.study.spec import is_suite, load_study, read_yaml
+    from delta_sim.study.report import format_summary
+    from delta_sim.study.runner import record_runs, run_study
+    from delta_sim.study.tasks import Interrupted
 
     which = [w.strip() for w in (args.record or "").split(",") if w.strip()]
     bad = [w for w in which if w not in ("best", "worst", "median")]
@@ -428,12 +428,12 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 
 def _cmd_suite(args: argparse.Namespace) -> int:
-    """`study` on a suite file: its studies in turn, then its report (delta_sim.study_suite)."""
-    from delta_sim.executors import make_executor
+    """`study` on a suite file: its studies in turn, then its report (delta_sim.study.suite)."""
+    from delta_sim.study.executors import make_executor
     from delta_sim.experiment.runner import OutputError
-    from delta_sim.study import load_suite
-    from delta_sim.study_suite import format_suite, run_suite
-    from delta_sim.study_tasks import Interrupted
+    from delta_sim.study.spec import load_suite
+    from delta_sim.study.suite import format_suite, run_suite
+    from delta_sim.study.tasks import Interrupted
 
     if args.record:
         return _error("--record is for a single study, not a suite", EXIT_USAGE)
@@ -465,7 +465,7 @@ def _cmd_suite(args: argparse.Namespace) -> int:
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     from delta_sim.experiment.scenario import ScenarioError, load_scenario
-    from delta_sim.study import is_study, is_suite, load_study, load_suite, read_yaml
+    from delta_sim.study.spec import is_study, is_suite, load_study, load_suite, read_yaml
 
     code = EXIT_OK
     for path in args.scenarios:
@@ -496,7 +496,7 @@ def _cmd_schema(args: argparse.Namespace) -> int:
     from pydantic import TypeAdapter
 
     from delta_sim.experiment.scenario import Scenario
-    from delta_sim.study import StudyFile, StudySuite
+    from delta_sim.study.spec import StudyFile, StudySuite
 
     schema = (
         TypeAdapter(StudyFile | StudySuite).json_schema()

@@ -10,10 +10,10 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from delta_sim.executors import LocalExecutor, SerialExecutor, TaskFailure, run_tasks
-from delta_sim.study import parse_study
-from delta_sim.study_runner import run_study
-from delta_sim.study_tasks import RunTask, run_task
+from delta_sim.study.executors import LocalExecutor, SerialExecutor, TaskFailure, run_tasks
+from delta_sim.study.spec import parse_study
+from delta_sim.study.runner import run_study
+from delta_sim.study.tasks import RunTask, run_task
 
 ROOT = Path(__file__).parent.parent
 BASE = str(ROOT / "scenarios" / "disturbance.yaml")
@@ -89,7 +89,7 @@ def dask_client():
 
 
 def test_dask_cluster_equals_the_local_pool_bit_for_bit(tmp_path, dask_client) -> None:
-    from delta_sim.executors import DaskExecutor
+    from delta_sim.study.executors import DaskExecutor
 
     local = run_study(small_study(), tmp_path / "local", LocalExecutor(2), False)
     dask = run_study(small_study(), tmp_path / "dask", DaskExecutor(client=dask_client), False)
@@ -99,7 +99,7 @@ def test_dask_cluster_equals_the_local_pool_bit_for_bit(tmp_path, dask_client) -
 
 
 def test_a_task_failing_on_a_dask_worker_is_recorded_failed(tmp_path, dask_client) -> None:
-    from delta_sim.executors import DaskExecutor
+    from delta_sim.study.executors import DaskExecutor
 
     outcome = run_study(
         small_study(), tmp_path, DaskExecutor(client=dask_client), False, task_fn=fails_for_s00002

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from delta_sim.objectives import OBJECTIVES, check_objective
-from delta_sim.study import ObjectiveSection
+from delta_sim.study.objectives import OBJECTIVES, check_objective
+from delta_sim.study.spec import ObjectiveSection
 
 
 def _row(name: str, kind: str, iae, ref, status="complete", disturbed=False) -> dict:

@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from delta_sim.experiment.scenario import load_scenario
-from delta_sim.study import (
+from delta_sim.study.spec import (
     Choice,
     LogUniform,
     Normal,

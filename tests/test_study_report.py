@@ -9,7 +9,7 @@ import statistics
 import numpy as np
 import pytest
 
-from delta_sim.study_report import describe, paired_bootstrap
+from delta_sim.study.report import describe, paired_bootstrap
 
 
 def _percentile(sorted_x: list[float], q: float) -> float:

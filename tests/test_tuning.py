@@ -16,11 +16,11 @@ import optuna
 import pytest
 import yaml
 
-from delta_sim.executors import SerialExecutor
-from delta_sim.objectives import OBJECTIVES, register
-from delta_sim.study import ObjectiveSection, StudyError, load_study, parse_study
-from delta_sim.study_runner import run_study
-from delta_sim.tuning import condition_set, groups
+from delta_sim.study.executors import SerialExecutor
+from delta_sim.study.objectives import OBJECTIVES, register
+from delta_sim.study.spec import ObjectiveSection, StudyError, load_study, parse_study
+from delta_sim.study.runner import run_study
+from delta_sim.study.tuning import condition_set, groups
 
 ROOT = Path(__file__).parent.parent
 BASE = str(ROOT / "scenarios" / "disturbance.yaml")

@@ -17,12 +17,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from delta_sim.executors import Executor
+from delta_sim.study.executors import Executor
 from delta_sim.experiment.runner import OutputError, _writable_dir, run_scenario, write_json_atomic
 from delta_sim.experiment.scenario import parse_scenario
-from delta_sim.study import Study
-from delta_sim.study_report import summarize, write_parquet
-from delta_sim.study_tasks import (
+from delta_sim.study.spec import Study
+from delta_sim.study.report import summarize, write_parquet
+from delta_sim.study.tasks import (
     Interrupted,
     Row,
     RowJournal,
@@ -71,7 +71,7 @@ def run_study(
     tune_results = None
     with contextlib.closing(journal):
         if tuning:
-            from delta_sim.tuning import total_runs, tune
+            from delta_sim.study.tuning import total_runs, tune
 
             total = total_runs(study)
         else:
@@ -136,7 +136,7 @@ def _variant_controllers(study: Study, group: str | None) -> tuple[str, ...] | N
     """The controllers a row's variant was restricted to (a tuning group's), else None."""
     if group in (None, "baseline"):
         return None
-    from delta_sim.tuning import groups
+    from delta_sim.study.tuning import groups
 
     return next(g.controllers for g in groups(study) if g.name == group)
 

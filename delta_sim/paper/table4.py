@@ -21,7 +21,7 @@ located by root finding), so each claim about Table IV below is a number, not pr
 (d) under 1 N.m at each joint the steady offset -K_P^-1 M^-1 d makes joint 2 the largest along
     Eq. 37 after 1.15 s, for either assembly branch.
 
-`python -m delta_sim.table4` prints them; docs/table4.md explains them.
+`python -m delta_sim.paper.table4` prints them; docs/table4.md explains them.
 """
 
 from __future__ import annotations
@@ -829,7 +829,7 @@ def _verdict(ok: bool) -> str:
 
 
 def report_claims(quick: bool = False) -> str:
-    """The four claims with their numbers, as text (what `python -m delta_sim.table4` prints)."""
+    """The four claims with their numbers, as text (what `python -m delta_sim.paper.table4` prints)."""
     grid: dict[str, Any] = {"kp_grid": (10.0,), "zeta_grid": (8.0,)} if quick else {}
     fewer: dict[str, Any] = {"n_dirs": 30, "n_ki": 12} if quick else {}
     a, d = claim_a(), claim_d()
@@ -916,9 +916,9 @@ def _match_text(match: ReferenceMatch) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """`python -m delta_sim.table4 [--quick] [--metrics FILE ...]`."""
+    """`python -m delta_sim.paper.table4 [--quick] [--metrics FILE ...]`."""
     parser = argparse.ArgumentParser(
-        prog="python -m delta_sim.table4",
+        prog="python -m delta_sim.paper.table4",
         description="Table IV of the paper: the claims about its error dynamics, computed, and "
         "how close recorded runs come to its figures.",
     )

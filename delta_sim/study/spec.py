@@ -5,7 +5,7 @@ overrides for every run (`set`), and exactly one of:
 
 - `grid`: a list of values per field path; every combination is one variant;
 - `random`: a distribution per field path, a sample count and a seed (Monte Carlo);
-- `tune`: parameters with bounds, an objective and an Optuna sampler (see delta_sim.tuning).
+- `tune`: parameters with bounds, an objective and an Optuna sampler (see delta_sim.study.tuning).
 
 Field paths are in the scenario's own vocabulary: keys joined by dots, list entries by index
 (`disturbances[0].magnitude`), controllers by name (`controllers[pd].gains.kp`), and `[*]` for
@@ -206,7 +206,7 @@ class TuneParameter(_Strict):
 
 
 class ObjectiveSection(_Strict):
-    """What a trial minimises, from the metrics of its runs (delta_sim.objectives.OBJECTIVES).
+    """What a trial minimises, from the metrics of its runs (delta_sim.study.objectives.OBJECTIVES).
 
     weights: extra terms per run metric (e.g. peak_torque_nm, time_saturated_s); a run that
     did not complete adds diverged_penalty (its IAE covers only the time before it stopped).
@@ -293,7 +293,7 @@ class StudySuite(_Strict):
     """A suite file: study files (paths relative to the suite file) run one after another into
     the same output folder, each with its own base scenario, and one combined report.
     report: `table4` adds, per study, its best trial run on all its runs and compared with the
-    reference figures (delta_sim.table4_fit); every study must then be a tune study."""
+    reference figures (delta_sim.study.reading_fit); every study must then be a tune study."""
 
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_\-]+$")]
     description: str = ""
@@ -580,7 +580,7 @@ def _check(study: Study) -> None:
                 _check_values(study, f"random.{path}", {path: value})
     tune = spec.tune
     if tune is not None:
-        from delta_sim.objectives import check_objective
+        from delta_sim.study.objectives import check_objective
 
         try:
             check_objective(tune.objective)
@@ -594,7 +594,7 @@ def _check(study: Study) -> None:
                     f"{study.source}: tune.controllers: no controller {name!r} in the base "
                     f"scenario{hint}; it has {', '.join(names)}"
                 )
-        from delta_sim.tuning import groups
+        from delta_sim.study.tuning import groups
 
         for group in groups(study):  # all at their lower, then upper bounds (they may be coupled)
             for end in ("low", "high"):

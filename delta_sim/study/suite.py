@@ -1,8 +1,8 @@
 """Runs a suite: its studies one after another into one folder, then the combined report.
 
-Each study writes its own files (delta_sim.study_runner) and resumes on its own. With
+Each study writes its own files (delta_sim.study.runner) and resumes on its own. With
 `report: table4` the suite then runs each study's best trial on all the runs of its base
-scenario (delta_sim.table4_fit) and writes, for suite NAME:
+scenario (delta_sim.study.reading_fit) and writes, for suite NAME:
 - NAME.parquet: one row per run of those best trials (column `reading`: the study's base
   scenario name; `study`: the study's name);
 - NAME.summary.json: per study, the fit (parameters, the comparison with the reference
@@ -19,12 +19,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from delta_sim.executors import Executor
+from delta_sim.study.executors import Executor
 from delta_sim.experiment.runner import write_json_atomic
-from delta_sim.study import Study, Suite
-from delta_sim.study_report import format_summary, write_parquet
-from delta_sim.study_runner import StudyOutcome, run_study
-from delta_sim.study_tasks import Row
+from delta_sim.study.spec import Study, Suite
+from delta_sim.study.report import format_summary, write_parquet
+from delta_sim.study.runner import StudyOutcome, run_study
+from delta_sim.study.tasks import Row
 
 __all__ = ["SuiteOutcome", "format_suite", "run_suite"]
 
@@ -59,7 +59,7 @@ def _cached(path: Path) -> dict[str, dict[str, Any]]:
 
 
 def _table4(suite: Suite, outcomes: list[StudyOutcome], out_dir: Path) -> tuple[dict, list[Row]]:
-    from delta_sim.table4_fit import best_runs, fit_of
+    from delta_sim.study.reading_fit import best_runs, fit_of
 
     cache_path = out_dir / f"{suite.name}.best.jsonl"
     cache = _cached(cache_path)
@@ -110,7 +110,7 @@ def run_suite(
 
 def format_suite(outcome: SuiteOutcome, with_studies: bool = True) -> str:
     """Each study's printed summary (if with_studies), then the suite's report."""
-    from delta_sim.table4_fit import format_fits
+    from delta_sim.study.reading_fit import format_fits
 
     parts = [format_summary(o.summary) for o in outcome.outcomes] if with_studies else []
     if outcome.summary.get("report") == "table4":

@@ -1,10 +1,10 @@
 """Table IV fits: each reading's best tuning trial run on all its runs and set beside the paper.
 
 A fit study (studies/table4/*.yaml) tunes at most three parameters of one reading of Table IV
-on some of its runs (the objective `reference_match`, delta_sim.objectives). Here the best
+on some of its runs (the objective `reference_match`, delta_sim.study.objectives). Here the best
 trial's parameters are set on the reading's base scenario with every controller (the fuzzy
 runs included, which the trials did not run), those runs are simulated once, and compared with
-their reference_iae_rad by delta_sim.table4.reference_match: the numbers the fit was tuned on
+their reference_iae_rad by delta_sim.paper.table4.reference_match: the numbers the fit was tuned on
 are "fitted", the others "predicted". Beside the figures, what the fit asks of the robot:
 the largest applied torque against the largest the reference itself needs (inverse dynamics,
 Eq. 27), and the smallest singularity measure (kinematics.singularity, min of inverse and
@@ -25,9 +25,9 @@ from delta_sim.model import kinematics
 from delta_sim.sim.closed_loop import RunResult, simulate_batch
 from delta_sim.sim.metrics import metrics_of
 from delta_sim.experiment.scenario import parse_scenario
-from delta_sim.study import Study
-from delta_sim.study_tasks import Row, time_saturated
-from delta_sim.table4 import ReferenceMatch, reference_match
+from delta_sim.study.spec import Study
+from delta_sim.study.tasks import Row, time_saturated
+from delta_sim.paper.table4 import ReferenceMatch, reference_match
 
 __all__ = [
     "EDGE_MARGIN",
@@ -188,7 +188,7 @@ def _params(parameters: Mapping[str, float] | None) -> str:
 
 def format_fits(fits: Sequence[Mapping[str, Any]]) -> str:
     """The fit table (one row per reading) as printed, from ReadingFit.to_dict() mappings."""
-    from delta_sim.study_report import _table
+    from delta_sim.study.report import _table
 
     header = [
         "reading",

@@ -3,7 +3,7 @@
 For every tuning group (one per controller in mode `each`, one for all in mode `joint`):
 ask `batch` trials (ask/tell), build one variant per trial and condition (the condition's values,
 then the trial's parameters, set on the base scenario), run them all on the executor like any
-study's variants, score each trial with its objective (delta_sim.objectives) over all its
+study's variants, score each trial with its objective (delta_sim.study.objectives) over all its
 runs, and tell Optuna. The Optuna study lives in a journal file (JournalStorage with
 JournalFileBackend: no server), so rerunning the same command resumes: finished trials are
 never repeated, trials that were asked but not told when the process stopped are evaluated
@@ -27,11 +27,11 @@ import optuna
 from optuna.distributions import BaseDistribution, FloatDistribution
 from optuna.trial import TrialState
 
-from delta_sim.executors import Executor
-from delta_sim.objectives import OBJECTIVES
+from delta_sim.study.executors import Executor
+from delta_sim.study.objectives import OBJECTIVES
 from delta_sim.experiment.scenario import ScenarioError
-from delta_sim.study import Study, Variant, parse_path, sample_values, variant_seed
-from delta_sim.study_tasks import Row, RowJournal, RunTask, evaluate, run_task
+from delta_sim.study.spec import Study, Variant, parse_path, sample_values, variant_seed
+from delta_sim.study.tasks import Row, RowJournal, RunTask, evaluate, run_task
 
 __all__ = [
     "ConditionPoint",
