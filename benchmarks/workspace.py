@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from delta_sim.model.trajectory import paper_eq37
-from delta_sim.workspace import (
+from delta_sim.workspace.analysis import (
     Grid,
     WorkspaceSpec,
     analyse,

@@ -27,8 +27,8 @@ from typing import TYPE_CHECKING, TypeVar
 if TYPE_CHECKING:
     from tqdm import tqdm
 
-    from delta_sim.workspace import WorkspaceSpec
-    from delta_sim.workspace_output import WorkspaceSource
+    from delta_sim.workspace.analysis import WorkspaceSpec
+    from delta_sim.workspace.output import WorkspaceSource
 
 T = TypeVar("T")
 
@@ -512,8 +512,8 @@ def _workspace_specs(args: argparse.Namespace) -> tuple[WorkspaceSource, list[Wo
     from dataclasses import replace
 
     from delta_sim.model.params import PAPER_PARAMS
-    from delta_sim.workspace import WorkspaceSpec, symmetric
-    from delta_sim.workspace_output import load_source
+    from delta_sim.workspace.analysis import WorkspaceSpec, symmetric
+    from delta_sim.workspace.output import load_source
 
     source = load_source(args.source)
     lengths = {k: getattr(args, k) for k in ("r", "a", "b", "h") if getattr(args, k) is not None}
@@ -545,8 +545,8 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
 
     from delta_sim import __version__
     from delta_sim.experiment.scenario import ScenarioError
-    from delta_sim.workspace import analyse
-    from delta_sim.workspace_output import (
+    from delta_sim.workspace.analysis import analyse
+    from delta_sim.workspace.output import (
         reference_times,
         summary_text,
         with_reference,

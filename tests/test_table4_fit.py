@@ -13,7 +13,7 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from delta_sim import workspace
+from delta_sim.workspace import analysis as workspace
 from delta_sim.cli import main
 
 ROOT = Path(__file__).parent.parent

@@ -1,4 +1,4 @@
-"""Tests of delta_sim.workspace, its outputs and the `workspace` command.
+"""Tests of delta_sim.workspace.analysis, its outputs and the `workspace` command.
 
 Oracles: the IK's own UnreachableError, Monte Carlo integration, numpy's condition number of
 kinematics.jacobian, brute-force searches over boxes and cylinders, forward kinematics (the
@@ -27,7 +27,7 @@ from delta_sim.model import kinematics
 from delta_sim.plant.mjcf import HOME_POSITION
 from delta_sim.experiment.scenario import ScenarioError, parse_scenario
 from delta_sim.model.trajectory import paper_eq37
-from delta_sim.workspace import (
+from delta_sim.workspace.analysis import (
     Grid,
     WorkspaceSpec,
     analyse,

@@ -20,7 +20,7 @@ from delta_sim.model import dynamics
 from delta_sim.model import kinematics
 from delta_sim.plant.mjcf import HOME_POSITION
 from delta_sim.plant.plant import Plant, PlantSpec
-from delta_sim.workspace import (
+from delta_sim.workspace.analysis import (
     WorkspaceSpec,
     evaluate,
     evaluate_grid,

@@ -23,7 +23,7 @@ from matplotlib.figure import Figure
 from matplotlib.image import AxesImage
 
 from delta_sim._types import Array
-from delta_sim.workspace import Maps, WorkspaceAnalysis, evaluate
+from delta_sim.workspace.analysis import Maps, WorkspaceAnalysis, evaluate
 
 __all__ = [
     "MEASURES",

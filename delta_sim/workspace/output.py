@@ -32,7 +32,7 @@ from delta_sim.model.kinematics import Branch, UnreachableError
 from delta_sim.model.params import RobotParams
 from delta_sim.experiment.scenario import RobotOverrides, ScenarioError, load_scenario
 from delta_sim.model.trajectory import Trajectory, paper_eq37
-from delta_sim.workspace import WorkspaceAnalysis, point_report, trajectory_report
+from delta_sim.workspace.analysis import WorkspaceAnalysis, point_report, trajectory_report
 
 __all__ = [
     "DEFINITIONS",
@@ -235,14 +235,14 @@ def write_outputs(
     """Write workspace.json (with a point report for each of `points`, m), the PNG slices and
     workspace.rrd into out; returns the paths. Raises OSError when the folder or a file cannot
     be written."""
-    from delta_sim.workspace_plots import (
+    from delta_sim.workspace.plots import (
         MEASURES,
         comparison_figure,
         planes,
         slice_figure,
         write_png,
     )
-    from delta_sim.workspace_recording import write_recording
+    from delta_sim.workspace.recording import write_recording
 
     out.mkdir(parents=True, exist_ok=True)
     content = header | {

@@ -27,8 +27,8 @@ from matplotlib import colormaps
 
 from delta_sim.model import kinematics
 from delta_sim._types import Array
-from delta_sim.workspace import WorkspaceAnalysis
-from delta_sim.workspace_plots import MEASURES
+from delta_sim.workspace.analysis import WorkspaceAnalysis
+from delta_sim.workspace.plots import MEASURES
 
 __all__ = ["APPLICATION_ID", "robot_strips", "write_recording"]
 
