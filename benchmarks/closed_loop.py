@@ -37,19 +37,14 @@ import mujoco
 import numpy as np
 
 from delta_sim import PAPER_PARAMS
-
-from delta_sim.experiment import runner as experiment
-
-from delta_sim.model import dynamics
-
-from delta_sim.model import trajectory
-
 from delta_sim.compiled import kernels
-from delta_sim.sim.closed_loop import PayloadChange, RunConfig, RunJob, simulate_batch
 from delta_sim.control.computed_torque import ComputedTorque, FuzzySupervisor, GainBounds, Gains
 from delta_sim.control.fuzzy import FuzzyEngine, FuzzySystem
-from delta_sim.plant.plant import Plant, PlantSpec
+from delta_sim.experiment import runner as experiment
 from delta_sim.experiment.scenario import load_scenario
+from delta_sim.model import dynamics, trajectory
+from delta_sim.plant.plant import Plant, PlantSpec
+from delta_sim.sim.closed_loop import PayloadChange, RunConfig, RunJob, simulate_batch
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "disturbance.yaml"

@@ -11,12 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from delta_sim import PAPER_PARAMS
-
-from delta_sim.model import dynamics
-
-from delta_sim.model import kinematics
-
-from delta_sim.model import trajectory
+from delta_sim.model import dynamics, kinematics, trajectory
 from delta_sim.plant.plant import Plant, PlantSpec
 
 

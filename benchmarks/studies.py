@@ -37,10 +37,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from delta_sim.study.executors import DaskExecutor, Executor, LocalExecutor, SerialExecutor
 from delta_sim.plant.plant import Plant
-from delta_sim.study.spec import Study, load_study, parse_study
+from delta_sim.study.executors import DaskExecutor, Executor, LocalExecutor, SerialExecutor
 from delta_sim.study.runner import run_study
+from delta_sim.study.spec import Study, load_study, parse_study
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBUSTNESS = ROOT / "studies" / "robustness.yaml"

@@ -34,7 +34,6 @@ if _sys.argv[:1] == ["-m"]:
 from delta_sim.model.params import PAPER_PARAMS, Geometry, Masses, RobotParams
 
 if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name lives at run time
-    from delta_sim.sim.closed_loop import RunResult
     from delta_sim.control.computed_torque import (
         ComputedTorque,
         Controller,
@@ -44,19 +43,9 @@ if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name live
         Gains,
         SupervisorScaling,
     )
-    from delta_sim.plant.disturbance import Disturbance, Profile
     from delta_sim.experiment.runner import OutputError, ScenarioResults, run, write_results
-    from delta_sim.recording.figures import plot_recording, render_recording
-    from delta_sim.model.kinematics import JointMotion
-    from delta_sim.sim.metrics import RunMetrics, metrics_of
-    from delta_sim.plant.plant import Plant, PlantSpec
-    from delta_sim.recording import (
-        RecordingContents,
-        RecordingError,
-        read_recording,
-        write_recording,
-    )
     from delta_sim.experiment.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
+    from delta_sim.model.kinematics import JointMotion
     from delta_sim.model.trajectory import (
         Hold,
         QuinticMove,
@@ -65,6 +54,17 @@ if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name live
         joint_reference,
         paper_eq37,
     )
+    from delta_sim.plant.disturbance import Disturbance, Profile
+    from delta_sim.plant.plant import Plant, PlantSpec
+    from delta_sim.recording import (
+        RecordingContents,
+        RecordingError,
+        read_recording,
+        write_recording,
+    )
+    from delta_sim.recording.figures import plot_recording, render_recording
+    from delta_sim.sim.closed_loop import RunResult
+    from delta_sim.sim.metrics import RunMetrics, metrics_of
 
 _LAZY: dict[str, str] = {
     # scenario files -> run -> results

@@ -1,4 +1,5 @@
-"""`python -m delta_sim`: see delta_sim.cli. Interrupts are handled first (delta_sim.runtime.interrupts)."""
+"""`python -m delta_sim`: see delta_sim.cli.main. Interrupts are handled first
+(delta_sim.runtime.interrupts)."""
 
 from delta_sim.runtime import interrupts
 
@@ -6,6 +7,6 @@ interrupts.install()
 
 import sys  # noqa: E402
 
-from delta_sim.cli import main  # noqa: E402
+from delta_sim.cli.main import main  # noqa: E402
 
 sys.exit(main())

@@ -145,11 +145,11 @@ def test_docstring_examples_run(name, monkeypatch) -> None:
 
 
 def test_entry_points_have_examples() -> None:
+    from delta_sim.control import computed_torque as control
     from delta_sim.experiment import runner as experiment
     from delta_sim.experiment import scenario
-    from delta_sim.sim import metrics
-    from delta_sim.control import computed_torque as control
     from delta_sim.recording import reader
+    from delta_sim.sim import metrics
 
     for f in (
         experiment.run,

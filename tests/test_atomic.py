@@ -16,11 +16,10 @@ from pathlib import Path
 
 import pytest
 
+from delta_sim.cli.main import main
 from delta_sim.experiment import runner as experiment
-
-from delta_sim.runtime import atomic
-from delta_sim.cli import main
 from delta_sim.recording import read_recording
+from delta_sim.runtime import atomic
 
 ROOT = Path(__file__).parent.parent
 SCENARIO = ROOT / "scenarios" / "faults.yaml"

@@ -9,7 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from delta_sim.control.computed_torque import ComputedTorque, ControlOutput, Gains
+from delta_sim.experiment.scenario import load_scenario, parse_scenario
 from delta_sim.model import trajectory
+from delta_sim.model.kinematics import JointMotion
+from delta_sim.model.params import PAPER_PARAMS
+from delta_sim.plant.disturbance import Disturbance, Profile
+from delta_sim.plant.plant import PlantSpec
 from delta_sim.sim.closed_loop import (
     PayloadChange,
     RunConfig,
@@ -18,13 +24,7 @@ from delta_sim.sim.closed_loop import (
     SensorNoise,
     simulate_batch,
 )
-from delta_sim.control.computed_torque import ComputedTorque, ControlOutput, Gains
-from delta_sim.plant.disturbance import Disturbance, Profile
-from delta_sim.model.kinematics import JointMotion
 from delta_sim.sim.metrics import metrics_of
-from delta_sim.model.params import PAPER_PARAMS
-from delta_sim.plant.plant import PlantSpec
-from delta_sim.experiment.scenario import load_scenario, parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.yaml"))

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from delta_sim.cli import EXIT_CODES, main
+from delta_sim.cli.main import EXIT_CODES, main
 from delta_sim.recording import RecordingError, read_recording
 
 ROOT = Path(__file__).parent.parent

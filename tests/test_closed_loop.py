@@ -7,9 +7,10 @@ import mujoco.batch
 import numpy as np
 import pytest
 
-from delta_sim.model import dynamics
-
-from delta_sim.model import trajectory
+from delta_sim.control.computed_torque import ComputedTorque, Gains
+from delta_sim.model import dynamics, trajectory
+from delta_sim.plant.disturbance import Disturbance, Profile, total_disturbance
+from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.sim.closed_loop import (
     ActuatorLoss,
     PayloadChange,
@@ -17,9 +18,6 @@ from delta_sim.sim.closed_loop import (
     SensorNoise,
     simulate,
 )
-from delta_sim.control.computed_torque import ComputedTorque, Gains
-from delta_sim.plant.disturbance import Disturbance, Profile, total_disturbance
-from delta_sim.plant.plant import Plant, PlantSpec
 
 HOLD = trajectory.Hold(point=(0.0, 0.02, -0.3))
 SIGNALS = ("t", "q", "qdot", "qddot", "q_d", "tau", "tau_command", "gains", "p", "loop_closure")

@@ -8,15 +8,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from delta_sim.model import dynamics
-
-from delta_sim.model import trajectory
-from delta_sim.sim.closed_loop import RunConfig, simulate
 from delta_sim.control.computed_torque import ComputedTorque, FuzzySupervisor, GainBounds, Gains
-from delta_sim.plant.disturbance import Disturbance, Profile
-from delta_sim.sim.initial import InitialCondition
+from delta_sim.model import dynamics, trajectory
 from delta_sim.model.kinematics import JointMotion
+from delta_sim.plant.disturbance import Disturbance, Profile
 from delta_sim.plant.plant import Plant, PlantSpec
+from delta_sim.sim.closed_loop import RunConfig, simulate
+from delta_sim.sim.initial import InitialCondition
 from tests.skfuzzy_oracle import SkfuzzyOracle
 
 HOLD = trajectory.Hold(point=(0.01, -0.02, -0.3))
@@ -251,8 +249,8 @@ class GravityHold:
 def test_a_user_controller_through_the_protocol_holds_and_its_failure_stops_only_its_run(
     params,
 ) -> None:
-    from delta_sim.sim.closed_loop import RunJob, simulate_batch
     from delta_sim.control.computed_torque import Controller
+    from delta_sim.sim.closed_loop import RunJob, simulate_batch
 
     good, bad = GravityHold(params), GravityHold(params, fail_after=0.2005)
     assert isinstance(good, Controller) and isinstance(pd(params), Controller)

@@ -5,11 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import simpson
 
-from delta_sim.model import dynamics
-
-from delta_sim.model import kinematics
-
-from delta_sim.model import trajectory
+from delta_sim.model import dynamics, kinematics, trajectory
 
 
 def test_mass_matrix_symmetric_positive_definite(workspace, params) -> None:

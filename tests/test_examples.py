@@ -16,10 +16,9 @@ import numpy as np
 import pytest
 
 import delta_sim
-from delta_sim.recording import figures
-from delta_sim.recording import style
+from delta_sim.cli.main import main
 from delta_sim.model import dynamics
-from delta_sim.cli import main
+from delta_sim.recording import figures, style
 
 ROOT = Path(__file__).parent.parent
 EXAMPLE = ROOT / "examples" / "pd_gravity.py"

@@ -11,8 +11,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from delta_sim.study.executors import LocalExecutor, SerialExecutor, TaskFailure, run_tasks
-from delta_sim.study.spec import parse_study
 from delta_sim.study.runner import run_study
+from delta_sim.study.spec import parse_study
 from delta_sim.study.tasks import RunTask, run_task
 
 ROOT = Path(__file__).parent.parent

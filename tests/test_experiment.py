@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from delta_sim.cli.main import main
 from delta_sim.experiment import runner as experiment
-from delta_sim.cli import main
 from delta_sim.experiment.runner import run_scenario
-from delta_sim.recording import read_recording
 from delta_sim.experiment.scenario import load_scenario, parse_scenario
+from delta_sim.recording import read_recording
 
 ROOT = Path(__file__).parent.parent
 FAULTS = yaml.safe_load((ROOT / "scenarios" / "faults.yaml").read_text())

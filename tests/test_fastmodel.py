@@ -20,9 +20,7 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from delta_sim.model import dynamics
-
-from delta_sim.model import kinematics
+from delta_sim.model import dynamics, kinematics
 from delta_sim.model.fastmodel import FastModel, evaluate_many, fast_dynamics_terms
 from delta_sim.model.params import PAPER_PARAMS, Geometry, Masses, RobotParams
 

@@ -15,9 +15,9 @@ import yaml
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from delta_sim.cli import main
-from delta_sim.recording.figures import RECORDING_FIGURES, fig7, fig8, fig9, iae_chart, path3d
+from delta_sim.cli.main import main
 from delta_sim.recording import RecordingContents, read_recording
+from delta_sim.recording.figures import RECORDING_FIGURES, fig7, fig8, fig9, iae_chart, path3d
 
 ROOT = Path(__file__).parent.parent
 SCENARIO = ROOT / "scenarios" / "disturbance.yaml"

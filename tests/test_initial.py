@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 import yaml
 
-from delta_sim.sim.initial import InitialCondition, initial_state
-from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.experiment.scenario import ScenarioError, parse_scenario
 from delta_sim.model.trajectory import joint_reference, paper_eq37
+from delta_sim.plant.plant import Plant, PlantSpec
+from delta_sim.sim.initial import InitialCondition, initial_state
 
 BASE = yaml.safe_load(
     (Path(__file__).parent.parent / "scenarios" / "table4" / "weight_joint_offset.yaml").read_text()

@@ -9,8 +9,8 @@ import sys
 import time
 from pathlib import Path
 
-from delta_sim.runtime.interrupts import EXIT_SIGINT, EXIT_SIGTERM
 from delta_sim.recording import read_recording
+from delta_sim.runtime.interrupts import EXIT_SIGINT, EXIT_SIGTERM
 
 ROOT = Path(__file__).parent.parent
 SCENARIO = str(ROOT / "scenarios" / "disturbance.yaml")

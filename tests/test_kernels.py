@@ -5,14 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from delta_sim.model import kinematics
-
 from delta_sim.compiled import kernels
-from delta_sim.sim.closed_loop import simulate_batch
-from delta_sim.model.fastmodel import FastModel
 from delta_sim.control.fuzzy import FuzzyEngine, FuzzySystem
-from delta_sim.sim.metrics import metrics_of
+from delta_sim.model import kinematics
+from delta_sim.model.fastmodel import FastModel
 from delta_sim.model.params import PAPER_PARAMS, Geometry, Masses, RobotParams
+from delta_sim.sim.closed_loop import simulate_batch
+from delta_sim.sim.metrics import metrics_of
 
 pytestmark = pytest.mark.skipif(not kernels.ENABLED, reason="compiled kernels disabled")
 OTHER = RobotParams(

@@ -8,8 +8,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from delta_sim.plant import mjcf
 from delta_sim.model.params import Geometry, RobotParams
+from delta_sim.plant import mjcf
 
 FIDELITIES = ["ideal", "realistic"]
 

@@ -13,11 +13,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from delta_sim.model import dynamics
-
-from delta_sim.model import kinematics
-
-from delta_sim.model import trajectory
+from delta_sim.model import dynamics, kinematics, trajectory
 from delta_sim.plant.plant import Plant, PlantSpec
 from tests.conftest import sample_workspace
 

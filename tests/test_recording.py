@@ -21,17 +21,14 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from delta_sim import PAPER_PARAMS, recording
-
-from delta_sim.sim import closed_loop
-
-from delta_sim.model import trajectory
-
-from delta_sim.runtime import atomic
-from delta_sim.runtime.atomic import OutputError
-from delta_sim.sim.closed_loop import RunConfig, RunResult, simulate
 from delta_sim.control.computed_torque import ComputedTorque, Gains
+from delta_sim.model import trajectory
 from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.recording import RecordingError, make_blueprint, read_recording, write_recording
+from delta_sim.runtime import atomic
+from delta_sim.runtime.atomic import OutputError
+from delta_sim.sim import closed_loop
+from delta_sim.sim.closed_loop import RunConfig, RunResult, simulate
 
 SIGNALS = (
     "t", "q", "q_d", "qdot", "qdot_d", "qddot", "qddot_d", "tau", "tau_command", "gains",
@@ -224,7 +221,7 @@ def test_saturated_and_scheduled_series_are_stored(tmp_path, plant) -> None:
 def test_size_of_the_disturbance_scenario_recording(tmp_path) -> None:
     """The four-run disturbance scenario: the reference once, constants as values. 4 s at
     1 kHz took 19.4 MB in format 1; the budget is 8 MB. A size, not a timing."""
-    from delta_sim.cli import main
+    from delta_sim.cli.main import main
 
     scenario = Path(__file__).parent.parent / "scenarios" / "disturbance.yaml"
     assert main(["run", str(scenario), "--out", str(tmp_path), "--no-progress"]) == 0

@@ -15,15 +15,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from delta_sim.sim import limits
-
-from delta_sim.model import kinematics
-from delta_sim.sim.closed_loop import DivergenceLimits, SensorNoise, simulate
 from delta_sim.control.computed_torque import SupervisorScaling
-from delta_sim.plant.mjcf import PlantSpec
-from delta_sim.model.params import PAPER_PARAMS
 from delta_sim.experiment.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
+from delta_sim.model import kinematics
+from delta_sim.model.params import PAPER_PARAMS
 from delta_sim.paper.table4 import PAPER_TABLE4
+from delta_sim.plant.mjcf import PlantSpec
+from delta_sim.sim import limits
+from delta_sim.sim.closed_loop import DivergenceLimits, SensorNoise, simulate
 
 SCENARIOS = sorted((Path(__file__).parent.parent / "scenarios").rglob("*.yaml"))
 BASE = yaml.safe_load((Path(__file__).parent.parent / "scenarios" / "disturbance.yaml").read_text())

@@ -14,7 +14,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import yaml
 
-from delta_sim.cli import main
+from delta_sim.cli.main import main
 
 ROOT = Path(__file__).parent.parent
 BASE = str(ROOT / "scenarios" / "disturbance.yaml")
@@ -114,8 +114,9 @@ def test_ctrl_c_keeps_finished_rows_and_the_rerun_resumes(tmp_path) -> None:
 
 
 def test_sigterm_during_a_study_keeps_finished_rows_and_exits_143(tmp_path) -> None:
-    """Under `python -m delta_sim` interrupts end the command at once (delta_sim.runtime.interrupts),
-    except inside the study's runs, where SIGTERM is handled as Ctrl-C is: rows kept, 143."""
+    """Under `python -m delta_sim` interrupts end the command at once
+    (delta_sim.runtime.interrupts), except inside the study's runs, where SIGTERM is handled as
+    Ctrl-C is: rows kept, 143."""
     study = write_study(tmp_path, "term", magnitudes=[0.1 * i for i in range(12)], duration=0.5)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "delta_sim", "study", str(study), "--out", str(out),

@@ -10,14 +10,14 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from delta_sim.sim.closed_loop import simulate
-from delta_sim.study.executors import SerialExecutor
-from delta_sim.sim.metrics import metrics_of
+from delta_sim.experiment.scenario import parse_scenario
 from delta_sim.plant.plant import Plant
 from delta_sim.recording import read_recording
-from delta_sim.experiment.scenario import parse_scenario
-from delta_sim.study.spec import StudyError, parse_study
+from delta_sim.sim.closed_loop import simulate
+from delta_sim.sim.metrics import metrics_of
+from delta_sim.study.executors import SerialExecutor
 from delta_sim.study.runner import record_runs, run_study
+from delta_sim.study.spec import StudyError, parse_study
 from delta_sim.study.tasks import Interrupted, RunTask, run_task
 
 ROOT = Path(__file__).parent.parent

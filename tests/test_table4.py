@@ -15,18 +15,17 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from delta_sim.paper import table4
-
-from delta_sim.model import dynamics
-from delta_sim.sim.closed_loop import RunConfig, simulate
 from delta_sim.control.computed_torque import ComputedTorque, Gains
+from delta_sim.experiment.scenario import load_scenario
+from delta_sim.model import dynamics
+from delta_sim.model.trajectory import joint_reference, paper_eq37
+from delta_sim.paper import table4
+from delta_sim.paper.table4 import ErrorDynamics, StepInput, linear_iae
 from delta_sim.plant.disturbance import Disturbance, Profile
+from delta_sim.plant.plant import Plant, PlantSpec
+from delta_sim.sim.closed_loop import RunConfig, simulate
 from delta_sim.sim.initial import InitialCondition
 from delta_sim.sim.metrics import iae
-from delta_sim.plant.plant import Plant, PlantSpec
-from delta_sim.experiment.scenario import load_scenario
-from delta_sim.paper.table4 import ErrorDynamics, StepInput, linear_iae
-from delta_sim.model.trajectory import joint_reference, paper_eq37
 
 KP = 85.0
 KD = 2.0 * math.sqrt(KP)

@@ -13,8 +13,8 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
+from delta_sim.cli.main import main
 from delta_sim.workspace import analysis as workspace
-from delta_sim.cli import main
 
 ROOT = Path(__file__).parent.parent
 CONVENTIONAL = ["pd", "pid", "pd_disturbed", "pid_disturbed"]

@@ -18,8 +18,8 @@ import yaml
 
 from delta_sim.study.executors import SerialExecutor
 from delta_sim.study.objectives import OBJECTIVES, register
-from delta_sim.study.spec import ObjectiveSection, StudyError, load_study, parse_study
 from delta_sim.study.runner import run_study
+from delta_sim.study.spec import ObjectiveSection, StudyError, load_study, parse_study
 from delta_sim.study.tuning import condition_set, groups
 
 ROOT = Path(__file__).parent.parent

@@ -21,12 +21,10 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from delta_sim.model import dynamics
-
-from delta_sim.model import kinematics
-from delta_sim.plant.mjcf import HOME_POSITION
 from delta_sim.experiment.scenario import ScenarioError, parse_scenario
+from delta_sim.model import dynamics, kinematics
 from delta_sim.model.trajectory import paper_eq37
+from delta_sim.plant.mjcf import HOME_POSITION
 from delta_sim.workspace.analysis import (
     Grid,
     WorkspaceSpec,

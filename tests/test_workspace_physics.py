@@ -15,9 +15,7 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from delta_sim.model import dynamics
-
-from delta_sim.model import kinematics
+from delta_sim.model import dynamics, kinematics
 from delta_sim.plant.mjcf import HOME_POSITION
 from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.workspace.analysis import (

@@ -31,12 +31,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 from pydantic.dataclasses import dataclass as checked_dataclass
 
-from delta_sim.model import dynamics
-
-from delta_sim.compiled import kernels
 from delta_sim._types import PARAMETERS, Array, IndexArray, PositiveFloat
-from delta_sim.model.fastmodel import FastModel, evaluate_many
+from delta_sim.compiled import kernels
 from delta_sim.control.fuzzy import FuzzyEngine, FuzzySystem
+from delta_sim.model import dynamics
+from delta_sim.model.fastmodel import FastModel, evaluate_many
 from delta_sim.model.kinematics import JointMotion
 from delta_sim.model.params import RobotParams
 
@@ -187,7 +186,7 @@ class Controller(Protocol):
     Examples
     --------
     >>> import numpy as np, delta_sim
-    >>> from delta_sim import dynamics
+    >>> from delta_sim.model import dynamics
     >>> class SpringAndGravity:  # tau = K_P e - K_D qdot + G-hat(q)
     ...     kind = "spring_gravity"
     ...     def __init__(self, model):
@@ -465,8 +464,8 @@ class ComputedTorqueBatch:
         dt: Array,
         hold: Array | None,
     ) -> BatchStep:
-        """step() in one compiled call (delta_sim.compiled.kernels.computed_torque), same arithmetic;
-        degenerate model states finish through the single-state model, as in step()."""
+        """step() in one compiled call (delta_sim.compiled.kernels.computed_torque), same
+        arithmetic; degenerate model states finish through the single-state model, as in step()."""
         state, tables = self.compiled_state()
         rows = np.ascontiguousarray(rows, dtype=np.intp)
         step_dt = float(dt[0]) if len(dt) else 0.0

@@ -260,7 +260,7 @@ class FuzzyEngine:
     _edges: tuple[NDArray[np.float64], ...] = field(init=False, repr=False, compare=False)
     _weights: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     kernel_tables: tuple[NDArray[Any], ...] = field(init=False, repr=False, compare=False)
-    """The same tables in the layout of the compiled kernel (delta_sim.compiled.kernels.fuzzy_evaluate)."""
+    """The same tables in the layout of the compiled kernel (compiled.kernels.fuzzy_evaluate)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.system, FuzzySystem):
@@ -349,9 +349,9 @@ class FuzzyEngine:
     def evaluate(self, e: ArrayLike, edot: ArrayLike) -> NDArray[np.float64]:
         """Crisp normalised outputs for normalised inputs of any broadcastable shapes.
 
-        With compiled kernels (delta_sim.compiled.kernels) one compiled pass, equal to evaluate_numpy to
-        rounding (each evaluation then does not depend on the other inputs of the call);
-        otherwise evaluate_numpy.
+        With compiled kernels (delta_sim.compiled.kernels) one compiled pass, equal to
+        evaluate_numpy to rounding (each evaluation then does not depend on the other inputs of
+        the call); otherwise evaluate_numpy.
         """
         if kernels.ENABLED:
             e_arr, d_arr = np.broadcast_arrays(

@@ -1,12 +1,12 @@
 """One scenario as an experiment: every controller run on its plant, metrics, the two output files.
 
-Compute and write are separate steps: run(scenario) -> ScenarioResults (the runs of every
-controller stepped together by closed_loop.simulate_batch, and their metrics; no file touched),
-then write_results(results, out_dir) -> the recording and the metrics file. run_scenario is the
-two in a row, as the CLI uses it. Both output files are staged beside their final names, fsynced
-and verified, and only then renamed into place together (delta_sim.runtime.atomic), so an earlier result
-is only ever replaced by a complete new one; a write failure raises OutputError naming the file
-and the cause.
+Compute and write are separate steps: run(scenario) -> ScenarioResults (the runs of every controller
+stepped together by closed_loop.simulate_batch, and their metrics; no file touched), then
+write_results(results, out_dir) -> the recording and the metrics file. run_scenario is the two in a
+row, as the CLI uses it. Both output files are staged beside their final names, fsynced and
+verified, and only then renamed into place together (delta_sim.runtime.atomic), so an earlier result
+is only ever replaced by a complete new one; a write failure raises OutputError naming the file and
+the cause.
 """
 
 from __future__ import annotations
@@ -24,12 +24,12 @@ from typing import Any
 import mujoco
 from tqdm import tqdm
 
+from delta_sim.control.computed_torque import Controller
+from delta_sim.experiment.scenario import Scenario, load_scenario
+from delta_sim.plant.plant import Plant
 from delta_sim.runtime.atomic import OutputError, commit, stage_bytes, write_bytes_atomic
 from delta_sim.sim.closed_loop import RunResult, simulate_batch
-from delta_sim.control.computed_torque import Controller
 from delta_sim.sim.metrics import RunMetrics, metrics_of
-from delta_sim.plant.plant import Plant
-from delta_sim.experiment.scenario import Scenario, load_scenario
 
 __all__ = [
     "OutputError",

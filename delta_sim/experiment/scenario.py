@@ -32,10 +32,23 @@ from pydantic import (
 )
 from pydantic.dataclasses import dataclass as checked_dataclass
 
-from delta_sim.model import kinematics
-from delta_sim.model import trajectory as trajectories
 from delta_sim._types import PARAMETERS, FiniteFloat, NonNegativeFloat, PositiveFloat
 from delta_sim._types import Vector3 as _Vector3
+from delta_sim.control.computed_torque import (
+    ComputedTorque,
+    Controller,
+    FuzzySupervisor,
+    GainBounds,
+    Gains,
+    SupervisorScaling,
+)
+from delta_sim.control.fuzzy import FuzzySystem
+from delta_sim.model import kinematics
+from delta_sim.model import trajectory as trajectories
+from delta_sim.model.params import Masses, RobotParams
+from delta_sim.plant.disturbance import Disturbance
+from delta_sim.plant.mjcf import PlantOptions
+from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.sim.closed_loop import (
     ActuatorLoss,
     DivergenceLimits,
@@ -45,21 +58,8 @@ from delta_sim.sim.closed_loop import (
     SensorNoise,
     physics_substeps,
 )
-from delta_sim.control.computed_torque import (
-    ComputedTorque,
-    Controller,
-    FuzzySupervisor,
-    GainBounds,
-    Gains,
-    SupervisorScaling,
-)
-from delta_sim.plant.disturbance import Disturbance
-from delta_sim.control.fuzzy import FuzzySystem
 from delta_sim.sim.initial import InitialCondition, initial_state
 from delta_sim.sim.limits import TIMESTEP_MAX, TIMESTEP_MIN, check_size, control_steps
-from delta_sim.plant.mjcf import PlantOptions
-from delta_sim.model.params import Masses, RobotParams
-from delta_sim.plant.plant import Plant, PlantSpec
 
 __all__ = [
     "ControllerSpec",
@@ -456,10 +456,10 @@ class Scenario(_Strict):
     ) -> list[RunJob]:
         """One job per controller entry, in the scenario's order (none if scenario_controllers
         is False), then one per user controller (run name -> Controller, see
-        delta_sim.control.computed_torque.Controller) on the same plant, reference and conditions, every
-        disturbance of the scenario included. ValueError for a bad or repeated run name or
-        more runs than the limits allow (delta_sim.sim.limits), TypeError for an object that is
-        not a Controller."""
+        delta_sim.control.computed_torque.Controller) on the same plant, reference and conditions,
+        every disturbance of the scenario included. ValueError for a bad or repeated run name or
+        more runs than the limits allow (delta_sim.sim.limits), TypeError for an object that is not
+        a Controller."""
         user = _checked_user_controllers(self, controllers or {}, scenario_controllers)
         plant, reference = self.plant_spec(), self.reference()
         specs = self.controllers if scenario_controllers else []

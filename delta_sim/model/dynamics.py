@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from delta_sim.model import kinematics
 from delta_sim._types import Array
+from delta_sim.model import kinematics
 from delta_sim.model.kinematics import Branch
 from delta_sim.model.params import RobotParams
 from delta_sim.model.trajectory import Trajectory, joint_reference

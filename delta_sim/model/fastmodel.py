@@ -1,10 +1,10 @@
 """Single-state fast path of the analytic model: M, C, G, H of Eq. 26 for ONE joint state.
 
-:func:`delta_sim.model.dynamics.dynamics_terms` is the reference: batched numpy, well tested, but on a
-single state its ~30 numpy calls on 3x3 arrays cost a few hundred microseconds, most of it
-per-call overhead. The controller needs exactly one state per control step, so this module
-evaluates the same math with plain Python floats and hand-written 3x3 algebra, and builds the
-four result arrays at the end (one ``np.array`` call). It agrees with the reference to rounding
+:func:`delta_sim.model.dynamics.dynamics_terms` is the reference: batched numpy, well tested, but on
+a single state its ~30 numpy calls on 3x3 arrays cost a few hundred microseconds, most of it
+per-call overhead. The controller needs exactly one state per control step, so this module evaluates
+the same math with plain Python floats and hand-written 3x3 algebra, and builds the four result
+arrays at the end (one ``np.array`` call). It agrees with the reference to rounding
 (tests/test_fastmodel.py checks 1e-12 relative on random reachable states).
 
 The math, per limb i with x_i = (c_i, s_i, 0), z = (0, 0, 1), u_i = -y_i = (s_i, -c_i, 0):
@@ -39,12 +39,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from delta_sim.model import dynamics
-
-from delta_sim.model import kinematics
-
-from delta_sim.compiled import kernels
 from delta_sim._types import Array
+from delta_sim.compiled import kernels
+from delta_sim.model import dynamics, kinematics
 from delta_sim.model.dynamics import DynamicsTerms
 from delta_sim.model.params import RobotParams
 
@@ -265,11 +262,11 @@ def evaluate_many(
 ) -> tuple[Array, Array, dict[int, Exception]]:
     """M (N, 3, 3, kg m^2) and H (N, 3, N.m) of N robots, row i at (q[i] rad, qdot[i] rad/s).
 
-    The closed loop's model call for a whole batch. Row i equals ``models[i](q[i], qdot[i])``;
-    a row whose state cannot be assembled gets NaN and its exception (what the single-state
-    call raises: kinematics.UnreachableError or numpy.linalg.LinAlgError) in the returned
-    dict. With compiled kernels (delta_sim.compiled.kernels) all rows go through one compiled call and
-    only degenerate rows through the single-state path.
+    The closed loop's model call for a whole batch. Row i equals ``models[i](q[i], qdot[i])``; a row
+    whose state cannot be assembled gets NaN and its exception (what the single-state call raises:
+    kinematics.UnreachableError or numpy.linalg.LinAlgError) in the returned dict. With compiled
+    kernels (delta_sim.compiled.kernels) all rows go through one compiled call and only degenerate
+    rows through the single-state path.
     """
     n = len(models)
     M, H = np.empty((n, 3, 3)), np.empty((n, 3))

@@ -15,8 +15,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike
 
-from delta_sim.model import kinematics
 from delta_sim._types import Array
+from delta_sim.model import kinematics
 from delta_sim.model.kinematics import Branch, JointMotion
 from delta_sim.model.params import Geometry
 

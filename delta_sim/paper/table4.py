@@ -40,10 +40,8 @@ from numpy.typing import ArrayLike
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from delta_sim.model import dynamics
-
-from delta_sim.model import kinematics
 from delta_sim._types import Array
+from delta_sim.model import dynamics, kinematics
 from delta_sim.model.kinematics import Branch
 from delta_sim.model.params import PAPER_PARAMS, RobotParams
 from delta_sim.model.trajectory import joint_reference, paper_eq37
@@ -829,7 +827,7 @@ def _verdict(ok: bool) -> str:
 
 
 def report_claims(quick: bool = False) -> str:
-    """The four claims with their numbers, as text (what `python -m delta_sim.paper.table4` prints)."""
+    """The four claims with their numbers, as text (what `python -m delta_sim.paper` prints)."""
     grid: dict[str, Any] = {"kp_grid": (10.0,), "zeta_grid": (8.0,)} if quick else {}
     fewer: dict[str, Any] = {"n_dirs": 30, "n_ki": 12} if quick else {}
     a, d = claim_a(), claim_d()

@@ -29,8 +29,8 @@ import numpy as np
 from pydantic import Field
 from pydantic.dataclasses import dataclass as checked_dataclass
 
-from delta_sim.model import kinematics
 from delta_sim._types import PARAMETERS, Array, NonNegativeFloat, PositiveFloat
+from delta_sim.model import kinematics
 from delta_sim.model.kinematics import Branch
 from delta_sim.model.params import RobotParams
 

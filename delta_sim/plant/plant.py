@@ -1,10 +1,10 @@
 """The MuJoCo plant: the "real" robot the controllers drive.
 
-Built from a PlantSpec (robot parameters, fidelity and extras) through delta_sim.plant.mjcf. The plant
-exposes what a real robot would (actuated joint angles and rates, torque commands within the
+Built from a PlantSpec (robot parameters, fidelity and extras) through delta_sim.plant.mjcf. The
+plant exposes what a real robot would (actuated joint angles and rates, torque commands within the
 actuators' range) plus what a testbed needs to prove itself: the platform pose, the loop-closure
-error, disturbance inputs, and the mechanism's joint-space inertia and gravity taken through its
-own free motions.
+error, disturbance inputs, and the mechanism's joint-space inertia and gravity taken through its own
+free motions.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
-from delta_sim.model import kinematics
 from delta_sim._types import Array, IndexArray
+from delta_sim.model import kinematics
 from delta_sim.model.kinematics import Branch
 from delta_sim.plant.mjcf import HOME_POSITION, PlantSpec, assembly_qpos, robot_xml
 

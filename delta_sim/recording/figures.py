@@ -38,9 +38,9 @@ from matplotlib.patches import Patch
 from matplotlib.typing import RcKeyType
 
 from delta_sim._types import Array
-from delta_sim.sim.metrics import iae
 from delta_sim.recording import RecordingContents, RunSignals, read_recording
 from delta_sim.recording.style import DESIRED_RGB, JOINT_RGB, RunStyle, hex_color, run_styles
+from delta_sim.sim.metrics import iae
 
 __all__ = [
     "FORMATS",

@@ -21,9 +21,7 @@ import rerun as rr
 from numpy.typing import NDArray
 from rerun.error_utils import catch_and_log_exceptions
 
-from delta_sim.runtime import atomic
 from delta_sim._types import Array
-from delta_sim.sim.closed_loop import RunResult
 from delta_sim.recording.blueprint import ViewData, make_blueprint
 from delta_sim.recording.geometry import _geom_archetypes, _xyzw
 from delta_sim.recording.layout import (
@@ -43,6 +41,8 @@ from delta_sim.recording.layout import (
 )
 from delta_sim.recording.reader import RecordingError, verify_complete
 from delta_sim.recording.style import DESIRED_RGB, JOINT_RGB, LIMIT_RGB, RunStyle, run_styles
+from delta_sim.runtime import atomic
+from delta_sim.sim.closed_loop import RunResult
 
 __all__ = ["stage_recording", "write_recording"]
 

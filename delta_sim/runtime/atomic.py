@@ -10,8 +10,8 @@ temporary file, leaves the earlier files byte-identical and raises OutputError n
 and the cause.
 
 The temporary files that exist at any moment are listed in ``_LIVE`` so an interrupt handler
-(delta_sim.runtime.interrupts) can remove them before the process ends: that list is the one piece of
-process-wide state here, and it is what a signal handler needs.
+(delta_sim.runtime.interrupts) can remove them before the process ends: that list is the one piece
+of process-wide state here, and it is what a signal handler needs.
 """
 
 from __future__ import annotations

@@ -6,10 +6,10 @@ compilation, the simulation or the writing ends the command the same way: no tra
 ``ImportError: initialization failed`` from inside an extension module, and no signal lost.
 
 The handler does not raise into whatever is running (an exception inside an extension's
-initialisation or a rerun call is what turned interrupts into tracebacks). It removes the
-temporary files staged by delta_sim.runtime.atomic (earlier results are only ever replaced by a rename,
-which atomic.commit performs with these signals blocked), writes one line to stderr and ends
-the process with os._exit. Only the standard library is imported here.
+initialisation or a rerun call is what turned interrupts into tracebacks). It removes the temporary
+files staged by delta_sim.runtime.atomic (earlier results are only ever replaced by a rename, which
+atomic.commit performs with these signals blocked), writes one line to stderr and ends the process
+with os._exit. Only the standard library is imported here.
 
 Code that handles an interrupt itself (a study keeps its finished rows and says how to resume)
 runs inside ``raising()``: there SIGINT and SIGTERM raise KeyboardInterrupt in the main thread,

@@ -35,7 +35,6 @@ from numpy.typing import NDArray
 from pydantic import Field
 from pydantic.dataclasses import dataclass as checked_dataclass
 
-from delta_sim.compiled import kernels
 from delta_sim._types import (
     PARAMETERS,
     Array,
@@ -45,14 +44,20 @@ from delta_sim._types import (
     PositiveFloat,
     Vector3,
 )
-from delta_sim.control.computed_torque import ComputedTorque, ComputedTorqueBatch, Controller, ControlOutput
-from delta_sim.plant.disturbance import TARGETS, Disturbance
+from delta_sim.compiled import kernels
+from delta_sim.control.computed_torque import (
+    ComputedTorque,
+    ComputedTorqueBatch,
+    Controller,
+    ControlOutput,
+)
 from delta_sim.model.fastmodel import evaluate_many
-from delta_sim.sim.initial import InitialCondition, initial_state
 from delta_sim.model.kinematics import Branch, JointMotion
-from delta_sim.plant.plant import Plant, PlantSpec
-from delta_sim.sim.signals import Signals
 from delta_sim.model.trajectory import Trajectory, joint_reference
+from delta_sim.plant.disturbance import TARGETS, Disturbance
+from delta_sim.plant.plant import Plant, PlantSpec
+from delta_sim.sim.initial import InitialCondition, initial_state
+from delta_sim.sim.signals import Signals
 
 __all__ = [
     "ActuatorLoss",

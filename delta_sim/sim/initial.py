@@ -12,8 +12,8 @@ from typing import Literal
 
 import numpy as np
 
-from delta_sim.model import kinematics
 from delta_sim._types import Array
+from delta_sim.model import kinematics
 from delta_sim.model.kinematics import Branch
 from delta_sim.model.params import Geometry
 from delta_sim.model.trajectory import Trajectory

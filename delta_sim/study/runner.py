@@ -17,11 +17,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from delta_sim.study.executors import Executor
 from delta_sim.experiment.runner import OutputError, _writable_dir, run_scenario, write_json_atomic
 from delta_sim.experiment.scenario import parse_scenario
-from delta_sim.study.spec import Study
+from delta_sim.study.executors import Executor
 from delta_sim.study.report import summarize, write_parquet
+from delta_sim.study.spec import Study
 from delta_sim.study.tasks import (
     Interrupted,
     Row,
@@ -145,7 +145,7 @@ def record_runs(
     study: Study, rows: Sequence[Row], which: Sequence[str], out_dir: Path
 ) -> list[Path]:
     """Re-run the chosen runs from their variants (values and seed from the row) and write a
-    Rerun recording of each (delta_sim.experiment.runner.run_scenario) into out_dir/<study>-recordings."""
+    Rerun recording of each (experiment.runner.run_scenario) into out_dir/<study>-recordings."""
     import json
 
     folder = out_dir / f"{study.name}-recordings"

@@ -14,10 +14,10 @@ every entry of a list or every element of a vector (`controllers[*].disturbed`,
 broadcast to three when one element is set (`gains.kp[0]`). A path that does not exist is an
 error naming it and the closest valid path.
 
-Every variant is the base scenario's data with its values set, re-validated by the scenario
-schema (delta_sim.experiment.scenario.parse_scenario), so a study cannot run anything a scenario file could
-not describe. A variant has a key (its run ids are `<key>/<controller>`), the varied values
-(one Parquet column each) and the seed of its sensor noise.
+Every variant is the base scenario's data with its values set, re-validated by the scenario schema
+(delta_sim.experiment.scenario.parse_scenario), so a study cannot run anything a scenario file could
+not describe. A variant has a key (its run ids are `<key>/<controller>`), the varied values (one
+Parquet column each) and the seed of its sensor noise.
 """
 
 from __future__ import annotations

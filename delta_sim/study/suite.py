@@ -19,11 +19,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from delta_sim.study.executors import Executor
 from delta_sim.experiment.runner import write_json_atomic
-from delta_sim.study.spec import Study, Suite
+from delta_sim.study.executors import Executor
 from delta_sim.study.report import format_summary, write_parquet
 from delta_sim.study.runner import StudyOutcome, run_study
+from delta_sim.study.spec import Study, Suite
 from delta_sim.study.tasks import Row
 
 __all__ = ["SuiteOutcome", "format_suite", "run_suite"]

@@ -27,9 +27,9 @@ import optuna
 from optuna.distributions import BaseDistribution, FloatDistribution
 from optuna.trial import TrialState
 
+from delta_sim.experiment.scenario import ScenarioError
 from delta_sim.study.executors import Executor
 from delta_sim.study.objectives import OBJECTIVES
-from delta_sim.experiment.scenario import ScenarioError
 from delta_sim.study.spec import Study, Variant, parse_path, sample_values, variant_seed
 from delta_sim.study.tasks import Row, RowJournal, RunTask, evaluate, run_task
 

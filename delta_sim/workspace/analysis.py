@@ -52,14 +52,12 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from delta_sim.model import dynamics
-
-from delta_sim.model import kinematics
 from delta_sim._types import Array
+from delta_sim.model import dynamics, kinematics
 from delta_sim.model.kinematics import Branch
-from delta_sim.plant.mjcf import HOME_POSITION
 from delta_sim.model.params import Geometry, RobotParams
 from delta_sim.model.trajectory import Trajectory
+from delta_sim.plant.mjcf import HOME_POSITION
 
 __all__ = [
     "SYMMETRIC_PHI",

@@ -28,9 +28,9 @@ import yaml
 from pydantic import ValidationError
 
 from delta_sim._types import Array
+from delta_sim.experiment.scenario import RobotOverrides, ScenarioError, load_scenario
 from delta_sim.model.kinematics import Branch, UnreachableError
 from delta_sim.model.params import RobotParams
-from delta_sim.experiment.scenario import RobotOverrides, ScenarioError, load_scenario
 from delta_sim.model.trajectory import Trajectory, paper_eq37
 from delta_sim.workspace.analysis import WorkspaceAnalysis, point_report, trajectory_report
 

@@ -25,8 +25,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 from matplotlib import colormaps
 
-from delta_sim.model import kinematics
 from delta_sim._types import Array
+from delta_sim.model import kinematics
 from delta_sim.workspace.analysis import WorkspaceAnalysis
 from delta_sim.workspace.plots import MEASURES
 

@@ -202,8 +202,8 @@ def _references(scenario_dict: dict) -> dict[str, list[float]]:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from delta_sim.experiment.runner import OutputError, run_scenario
     from delta_sim.experiment.report import metrics_table
+    from delta_sim.experiment.runner import OutputError, run_scenario
     from delta_sim.experiment.scenario import ScenarioError, load_scenario, parse_scenario
 
     try:
@@ -243,8 +243,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _recomputed(path: Path):
-    from delta_sim.sim.metrics import metrics_of
     from delta_sim.recording import read_recording
+    from delta_sim.sim.metrics import metrics_of
 
     contents = read_recording(path)
     return contents, [metrics_of(signals).to_dict() for signals in contents.runs.values()]
@@ -260,8 +260,8 @@ def _damaged(contents) -> str | None:
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
-    from delta_sim.recording import RecordingError
     from delta_sim.experiment.report import metrics_table
+    from delta_sim.recording import RecordingError
 
     try:
         contents, runs = _recomputed(args.recording)
@@ -295,8 +295,8 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from delta_sim.recording import RecordingError
     from delta_sim.experiment.report import comparison_table
+    from delta_sim.recording import RecordingError
 
     files = {}
     damaged = []
@@ -320,8 +320,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def _plot(
     recording: Path, out: Path, fmt: str, only: Sequence[str] | None, dpi: float | None
 ) -> int:
-    from delta_sim.recording.figures import render_recording
     from delta_sim.recording import RecordingError, read_recording
+    from delta_sim.recording.figures import render_recording
 
     try:
         contents = read_recording(recording)
@@ -370,12 +370,12 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from delta_sim.study.executors import make_executor
     from delta_sim.experiment.runner import OutputError
     from delta_sim.experiment.scenario import ScenarioError
-    from delta_sim.study.spec import is_suite, load_study, read_yaml
+    from delta_sim.study.executors import make_executor
     from delta_sim.study.report import format_summary
     from delta_sim.study.runner import record_runs, run_study
+    from delta_sim.study.spec import is_suite, load_study, read_yaml
     from delta_sim.study.tasks import Interrupted
 
     which = [w.strip() for w in (args.record or "").split(",") if w.strip()]
@@ -429,8 +429,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 def _cmd_suite(args: argparse.Namespace) -> int:
     """`study` on a suite file: its studies in turn, then its report (delta_sim.study.suite)."""
-    from delta_sim.study.executors import make_executor
     from delta_sim.experiment.runner import OutputError
+    from delta_sim.study.executors import make_executor
     from delta_sim.study.spec import load_suite
     from delta_sim.study.suite import format_suite, run_suite
     from delta_sim.study.tasks import Interrupted
