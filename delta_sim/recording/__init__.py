@@ -9,7 +9,12 @@ data flows:
 - ``geometry``: MuJoCo geoms to Rerun archetypes, quaternion conversions;
 - ``writer``: :func:`write_recording`;
 - ``reader``: :func:`read_recording` and what it returns, the salvage of cut files;
-- ``viewer``: :func:`open_viewer`.
+- ``viewer``: :func:`open_viewer`;
+- ``figures`` and ``style``: the paper's figures drawn from a recording (matplotlib, Agg) in the
+  colours the viewer uses.
+
+May import: rerun, mujoco, matplotlib, `delta_sim._types`, `delta_sim.model`, `delta_sim.plant`,
+`delta_sim.sim` (the RunResult it writes) and `delta_sim.runtime` (atomic files).
 """
 
 from __future__ import annotations
