@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from delta_sim.study.objectives import OBJECTIVES, check_objective
-from delta_sim.study.spec import ObjectiveSection
+from delta_sim.study.schema import ObjectiveSection
 
 
 def _row(name: str, kind: str, iae, ref, status="complete", disturbed=False) -> dict:

@@ -13,23 +13,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from delta_sim.experiment.scenario import load_scenario
+from delta_sim.study.paths import apply_values, get_path, parse_path, valid_paths
+from delta_sim.study.schema import Choice, LogUniform, Normal, RandomSection, StudyError, Uniform
 from delta_sim.study.spec import (
-    Choice,
-    LogUniform,
-    Normal,
-    RandomSection,
-    StudyError,
-    Uniform,
-    apply_values,
-    get_path,
     is_suite,
     load_study,
     load_suite,
-    parse_path,
     parse_study,
     read_yaml,
     sample_values,
-    valid_paths,
     variant_seed,
 )
 

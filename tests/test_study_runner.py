@@ -17,7 +17,8 @@ from delta_sim.sim.closed_loop import simulate
 from delta_sim.sim.metrics import metrics_of
 from delta_sim.study.executors import SerialExecutor
 from delta_sim.study.runner import record_runs, run_study
-from delta_sim.study.spec import StudyError, parse_study
+from delta_sim.study.schema import StudyError
+from delta_sim.study.spec import parse_study
 from delta_sim.study.tasks import Interrupted, RunTask, run_task
 
 ROOT = Path(__file__).parent.parent

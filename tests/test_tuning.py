@@ -19,8 +19,9 @@ import yaml
 from delta_sim.study.executors import SerialExecutor
 from delta_sim.study.objectives import OBJECTIVES, register
 from delta_sim.study.runner import run_study
-from delta_sim.study.spec import ObjectiveSection, StudyError, load_study, parse_study
-from delta_sim.study.tuning import condition_set, groups
+from delta_sim.study.schema import ObjectiveSection, StudyError
+from delta_sim.study.spec import load_study, parse_study
+from delta_sim.study.tuning import condition_set
 
 ROOT = Path(__file__).parent.parent
 BASE = str(ROOT / "scenarios" / "disturbance.yaml")
@@ -50,7 +51,7 @@ def tune_data(**tune) -> dict:
 
 def test_groups_of_the_shipped_tuning_study() -> None:
     s = load_study(ROOT / "studies" / "tune_paper.yaml")
-    got = {g.name: set(g.parameters) for g in groups(s)}
+    got = {g.name: set(g.parameters) for g in s.tuning_groups()}
     assert got == {
         "pd": {"controllers[*].gains.kp", "controllers[*].gains.kd"},
         "pid": {"controllers[*].gains.kp", "controllers[*].gains.kd", "controllers[pid].gains.ki"},

@@ -1,14 +1,21 @@
-"""Many runs of one scenario: the study file (`spec`: sweeps, random plants, tuning, suites),
-the tasks the runs are grouped into and their journal (`tasks`), where they run (`executors`:
-serial, process pool, Dask), gain tuning with Optuna (`tuning`) on named objectives
-(`objectives`), running and resuming a study (`runner`, `suite`), its summary and Parquet table
-(`report`), and the fit of Table IV's readings (`reading_fit`).
+"""Many runs of one scenario. In the order a study flows:
+
+- `schema`: the study file's sections (distributions, `random`, `tune`, suites);
+- `paths`: field paths into a scenario document (`controllers[pd].gains.kp`);
+- `groups`: which controllers one Optuna study tunes together;
+- `spec`: a loaded study: its base scenario, checks and variants;
+- `tasks`: variants grouped into tasks, run, and journalled as rows;
+- `executors`: where tasks run (serial, process pool, Dask);
+- `objectives` and `tuning`: gain tuning with Optuna on named objectives;
+- `runner` and `suite`: running and resuming a study or a suite of studies;
+- `report`: the summary and the Parquet table;
+- `reading_fit`: the fit of Table IV's readings (the fit_table4 suite).
 
 May import: `delta_sim._types`, `delta_sim.model`, `delta_sim.sim`, `delta_sim.experiment`,
 `delta_sim.runtime` and `delta_sim.paper` (the Table IV reference an objective matches).
 """
 
 __all__ = [
-    "executors", "objectives", "reading_fit", "report", "runner", "spec", "suite", "tasks",
-    "tuning",
+    "executors", "groups", "objectives", "paths", "reading_fit", "report", "runner", "schema",
+    "spec", "suite", "tasks", "tuning",
 ]  # fmt: skip

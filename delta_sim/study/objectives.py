@@ -17,7 +17,7 @@ import difflib
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from delta_sim.study.spec import ObjectiveSection
+from delta_sim.study.schema import ObjectiveSection
 
 __all__ = [
     "OBJECTIVES",

@@ -188,7 +188,7 @@ def _tuning(study: Study, rows: Sequence[Row], results: Sequence[Any]) -> dict[s
 def _hand_value(study: Study, path: str, controller: str) -> Any:
     """The base scenario's value at a tuned path (`controllers[*]` read at the tuned controller,
     any other `[*]` at its first element: they were all set to the same value)."""
-    from delta_sim.study.spec import get_path
+    from delta_sim.study.paths import get_path
 
     try:
         return get_path(

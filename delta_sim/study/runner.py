@@ -136,9 +136,7 @@ def _variant_controllers(study: Study, group: str | None) -> tuple[str, ...] | N
     """The controllers a row's variant was restricted to (a tuning group's), else None."""
     if group in (None, "baseline"):
         return None
-    from delta_sim.study.tuning import groups
-
-    return next(g.controllers for g in groups(study) if g.name == group)
+    return next(g.controllers for g in study.tuning_groups() if g.name == group)
 
 
 def record_runs(

@@ -28,413 +28,38 @@ import hashlib
 import itertools
 import json
 import math
-import re
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import ValidationError
 
 from delta_sim.experiment.scenario import Scenario, ScenarioError, _describe, parse_scenario
+from delta_sim.study.groups import Group, tuning_groups
+from delta_sim.study.paths import apply_values
+from delta_sim.study.schema import (
+    RandomSection,
+    StudyError,
+    StudyFile,
+    StudySuite,
+)
 
 __all__ = [
-    "Choice",
-    "Condition",
-    "Distribution",
-    "LogUniform",
-    "Normal",
-    "ObjectiveSection",
-    "RandomSection",
     "Study",
-    "StudyError",
-    "StudyFile",
-    "StudySuite",
     "Suite",
-    "TuneParameter",
-    "TuneSection",
-    "Uniform",
     "Variant",
-    "apply_values",
-    "get_path",
     "is_study",
     "is_suite",
     "load_study",
     "load_suite",
-    "parse_path",
     "parse_study",
     "read_yaml",
     "sample_values",
-    "set_path",
-    "valid_paths",
     "variant_seed",
 ]
-
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-
-
-class StudyError(ScenarioError):
-    """A study file that cannot be run, with a message meant for the user."""
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-# --- distributions ------------------------------------------------------------------------
-
-
-class Uniform(_Strict):
-    """Uniform on [low, high]."""
-
-    dist: Literal["uniform"]
-    low: Finite
-    high: Finite
-
-    @model_validator(mode="after")
-    def _ordered(self) -> Uniform:
-        if not self.high > self.low:
-            raise ValueError(f"high {self.high} must be greater than low {self.low}")
-        return self
-
-    def draw(self, rng: np.random.Generator) -> float:
-        return float(rng.uniform(self.low, self.high))
-
-    def extremes(self) -> list[Any]:
-        return [self.low, self.high]
-
-
-class LogUniform(Uniform):
-    """log(value) uniform on [log low, log high]; low > 0 (gains, masses, rates)."""
-
-    dist: Literal["log_uniform"]  # type: ignore[assignment]
-
-    @model_validator(mode="after")
-    def _positive(self) -> LogUniform:
-        if self.low <= 0:
-            raise ValueError(f"log_uniform needs low > 0, got {self.low}")
-        return self
-
-    def draw(self, rng: np.random.Generator) -> float:
-        return float(np.exp(rng.uniform(math.log(self.low), math.log(self.high))))
-
-
-class Normal(_Strict):
-    """Normal(mean, std) truncated to [low, high] by redrawing (bounds required: a physical
-    quantity never has unbounded support here)."""
-
-    dist: Literal["normal"]
-    mean: Finite
-    std: Annotated[float, Field(gt=0, allow_inf_nan=False)]
-    low: Finite
-    high: Finite
-
-    @model_validator(mode="after")
-    def _ordered(self) -> Normal:
-        if not self.low <= self.mean <= self.high or not self.high > self.low:
-            raise ValueError(
-                f"need low < high and the mean inside [low, high]: got low {self.low}, "
-                f"mean {self.mean}, high {self.high}"
-            )
-        return self
-
-    def draw(self, rng: np.random.Generator) -> float:
-        for _ in range(10_000):
-            value = float(rng.normal(self.mean, self.std))
-            if self.low <= value <= self.high:
-                return value
-        raise StudyError(f"normal({self.mean}, {self.std}) almost never falls in the bounds")
-
-    def extremes(self) -> list[Any]:
-        return [self.low, self.high]
-
-
-class Choice(_Strict):
-    """One of values (any YAML value the field accepts), with optional weights."""
-
-    dist: Literal["choice"]
-    values: Annotated[list[Any], Field(min_length=1)]
-    weights: list[Annotated[float, Field(ge=0, allow_inf_nan=False)]] | None = None
-
-    @model_validator(mode="after")
-    def _weights(self) -> Choice:
-        if self.weights is not None and (
-            len(self.weights) != len(self.values) or sum(self.weights) <= 0
-        ):
-            raise ValueError("weights must be one non-negative number per value, not all zero")
-        return self
-
-    def draw(self, rng: np.random.Generator) -> Any:
-        p = None if self.weights is None else np.asarray(self.weights) / sum(self.weights)
-        return copy.deepcopy(self.values[int(rng.choice(len(self.values), p=p))])
-
-    def extremes(self) -> list[Any]:
-        return list(self.values)
-
-
-Distribution = Annotated[Uniform | LogUniform | Normal | Choice, Field(discriminator="dist")]
-
-
-class RandomSection(_Strict):
-    """Monte Carlo: samples variants, each value drawn from its distribution. Sample i depends
-    only on (seed, i): adding samples never changes the earlier ones."""
-
-    samples: Annotated[int, Field(ge=1, le=1_000_000)]
-    seed: Annotated[int, Field(ge=0)] = 0
-    parameters: Annotated[dict[str, Distribution], Field(min_length=1)]
-
-
-# --- tuning --------------------------------------------------------------------------------
-
-
-class TuneParameter(_Strict):
-    """A tuned value in [low, high]; log: sample log(value) uniformly (gains)."""
-
-    low: Finite
-    high: Finite
-    log: bool = False
-
-    @model_validator(mode="after")
-    def _ordered(self) -> TuneParameter:
-        if not self.high > self.low:
-            raise ValueError(f"high {self.high} must be greater than low {self.low}")
-        if self.log and self.low <= 0:
-            raise ValueError(f"log scale needs low > 0, got {self.low}")
-        return self
-
-
-class ObjectiveSection(_Strict):
-    """What a trial minimises, from the metrics of its runs (delta_sim.study.objectives.OBJECTIVES).
-
-    weights: extra terms per run metric (e.g. peak_torque_nm, time_saturated_s); a run that
-    did not complete adds diverged_penalty (its IAE covers only the time before it stopped).
-    fitted_runs: for `reference_match`, the controllers whose reference figures are fitted (the
-    others are reported as predictions); None: every run with reference_iae_rad."""
-
-    name: str = "iae_sum"
-    weights: dict[str, Annotated[float, Field(ge=0, allow_inf_nan=False)]] = {}
-    diverged_penalty: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 100.0
-    fitted_runs: Annotated[list[str], Field(min_length=1)] | None = None
-
-
-class Condition(_Strict):
-    """One condition of the set a trial is scored over: values set on the scenario."""
-
-    name: Annotated[str, Field(min_length=1, max_length=40, pattern=r"^[A-Za-z0-9_\-]+$")]
-    set: dict[str, Any] = {}
-
-
-class TuneSection(_Strict):
-    """Gain tuning with Optuna.
-
-    controllers: the runs scored in each trial (default: every controller of the base).
-    mode: `each` tunes every controller in its own Optuna study, with the parameters whose path
-    names it (`controllers[pd].gains.kp`) or every controller (`controllers[*]...`, and
-    scenario-level paths); `joint` tunes all parameters in one study scored over all runs.
-    conditions x conditions_random: the condition set every trial runs on (default: the base).
-    batch: trials asked at once (ask/tell), run together on the executor.
-    """
-
-    controllers: list[str] | None = None
-    mode: Literal["each", "joint"] = "each"
-    parameters: Annotated[dict[str, TuneParameter], Field(min_length=1)]
-    objective: ObjectiveSection = ObjectiveSection()
-    trials: Annotated[int, Field(ge=1, le=100_000)]
-    batch: Annotated[int, Field(ge=1, le=1024)] = 8
-    sampler: Literal["tpe", "cmaes", "random"] = "tpe"
-    n_startup_trials: Annotated[int, Field(ge=0)] = 10
-    seed: Annotated[int, Field(ge=0)] = 0
-    conditions: Annotated[list[Condition], Field(min_length=1)] = [Condition(name="base")]
-    conditions_random: RandomSection | None = None
-
-    @model_validator(mode="after")
-    def _unique_conditions(self) -> TuneSection:
-        names = [c.name for c in self.conditions]
-        if len(set(names)) != len(names):
-            raise ValueError(f"condition names must be unique, got {names}")
-        return self
-
-
-class StudyFile(_Strict):
-    """A study file (top-level keys). scenario: path of the base scenario, relative to the
-    study file, or the scenario inline. runs_per_task: runs simulated together in one task
-    (one simulate_batch call); bounds memory and is the unit of retry."""
-
-    name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_\-]+$")]
-    description: str = ""
-    scenario: str | dict[str, Any]
-    set: dict[str, Any] = {}
-    controllers: list[str] | None = None
-    grid: dict[str, Annotated[list[Any], Field(min_length=1)]] | None = None
-    random: RandomSection | None = None
-    tune: TuneSection | None = None
-    runs_per_task: Annotated[int, Field(ge=1, le=100_000)] = 8
-
-    @model_validator(mode="after")
-    def _one_kind(self) -> StudyFile:
-        given = [k for k in ("grid", "random", "tune") if getattr(self, k) is not None]
-        if len(given) != 1:
-            raise ValueError(
-                "a study has exactly one of grid, random, tune; got "
-                + (", ".join(given) if given else "none")
-            )
-        if self.grid is not None and not self.grid:
-            raise ValueError("grid needs at least one field path")
-        return self
-
-    @property
-    def kind(self) -> Literal["grid", "random", "tune"]:
-        return "grid" if self.grid is not None else "random" if self.random is not None else "tune"
-
-
-class StudySuite(_Strict):
-    """A suite file: study files (paths relative to the suite file) run one after another into
-    the same output folder, each with its own base scenario, and one combined report.
-    report: `table4` adds, per study, its best trial run on all its runs and compared with the
-    reference figures (delta_sim.study.reading_fit); every study must then be a tune study."""
-
-    name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_\-]+$")]
-    description: str = ""
-    studies: Annotated[list[str], Field(min_length=1)]
-    report: Literal["table4"] | None = None
-
-    @model_validator(mode="after")
-    def _unique(self) -> StudySuite:
-        if len(set(self.studies)) != len(self.studies):
-            raise ValueError(f"studies must be listed once each, got {self.studies}")
-        return self
-
-
-# --- field paths ---------------------------------------------------------------------------
-
-_STEP = re.compile(r"\.?([A-Za-z_][A-Za-z0-9_]*)|\[([^\]]+)\]|\.(\d+)")
-
-
-def parse_path(path: str) -> tuple[str | int, ...]:
-    """Steps of a field path: keys (str), list indices (int), `[name]` as "=name", `[*]` as
-    "*". `controllers.0.gains.kp` is accepted as `controllers[0].gains.kp`."""
-    steps: list[str | int] = []
-    pos = 0
-    while pos < len(path):
-        m = _STEP.match(path, pos)
-        if m is None or m.end() == pos or (pos == 0 and path.startswith(".")):
-            raise KeyError(f"malformed field path {path!r} at character {pos + 1}")
-        key, bracket, dotted_index = m.groups()
-        if key is not None:
-            steps.append(key)
-        elif dotted_index is not None:
-            steps.append(int(dotted_index))
-        elif bracket.strip() == "*":
-            steps.append("*")
-        elif bracket.strip().lstrip("-").isdigit():
-            steps.append(int(bracket))
-        else:
-            steps.append("=" + bracket.strip())
-        pos = m.end()
-    if not steps:
-        raise KeyError("empty field path")
-    return tuple(steps)
-
-
-def _format_steps(steps: Sequence[str | int]) -> str:
-    out = ""
-    for step in steps:
-        if isinstance(step, int):
-            out += f"[{step}]"
-        elif step == "*":
-            out += "[*]"
-        elif step.startswith("="):
-            out += f"[{step[1:]}]"
-        else:
-            out += f".{step}" if out else step
-    return out
-
-
-def valid_paths(data: Any, prefix: tuple[str | int, ...] = ()) -> list[str]:
-    """Every field path of resolved scenario data (controllers by name), for suggestions."""
-    paths = [_format_steps(prefix)] if prefix else []
-    if isinstance(data, dict):
-        for key, value in data.items():
-            paths += valid_paths(value, (*prefix, key))
-    elif isinstance(data, list):
-        named = prefix == ("controllers",)
-        for i, value in enumerate(data):
-            step: str | int = f"={value['name']}" if named and isinstance(value, dict) else i
-            paths += valid_paths(value, (*prefix, step))
-    return paths
-
-
-def _unknown(path: str, data: Mapping[str, Any]) -> KeyError:
-    close = difflib.get_close_matches(path, valid_paths(data), n=1, cutoff=0.4)
-    hint = f"; the closest valid path is {close[0]!r}" if close else ""
-    return KeyError(f"unknown field path {path!r}{hint}")
-
-
-def _children(node: Any, step: str | int, path: str, root: Mapping[str, Any]) -> list[Any]:
-    """The keys/indices of node that step selects."""
-    if isinstance(node, dict):
-        if isinstance(step, str) and not step.startswith("=") and step != "*" and step in node:
-            return [step]
-        raise _unknown(path, root)
-    if isinstance(node, list):
-        if step == "*":
-            return list(range(len(node)))
-        if isinstance(step, int) and -len(node) <= step < len(node):
-            return [step % len(node)]
-        if isinstance(step, str) and step.startswith("="):
-            hits = [
-                i for i, x in enumerate(node) if isinstance(x, dict) and x.get("name") == step[1:]
-            ]
-            if hits:
-                return hits
-        raise _unknown(path, root)
-    raise _unknown(path, root)
-
-
-def get_path(data: Mapping[str, Any], path: str) -> Any:
-    """The value at a path without wildcards (KeyError naming the closest valid path)."""
-    node: Any = data
-    for step in parse_path(path):
-        if isinstance(node, (int, float)) and isinstance(step, int) and 0 <= step < 3:
-            return node
-        (child,) = _children(node, step, path, data)
-        node = node[child]
-    return node
-
-
-def set_path(data: dict[str, Any], path: str, value: Any) -> None:
-    """Set the value at path in data (in place); `[*]` sets every selected entry."""
-    steps = parse_path(path)
-
-    def visit(node: Any, i: int) -> None:
-        step = steps[i]
-        unset = isinstance(node, dict) and isinstance(step, str) and node.get(step, 0) is None
-        if unset and i + 1 < len(steps):
-            raise KeyError(
-                f"field path {path!r}: {_format_steps(steps[: i + 1])} is not set in the "
-                "base scenario (set it first, e.g. in the study's `set:`)"
-            )
-        for child in _children(node, step, path, data):
-            if i + 1 == len(steps):
-                node[child] = copy.deepcopy(value)
-                continue
-            nxt = node[child]
-            scalar = isinstance(nxt, (int, float)) and not isinstance(nxt, bool)
-            if scalar and (isinstance(steps[i + 1], int) or steps[i + 1] == "*"):
-                node[child] = nxt = [nxt, nxt, nxt]  # per-joint scalar broadcast to three
-            visit(nxt, i + 1)
-
-    visit(data, 0)
-
-
-def apply_values(data: Mapping[str, Any], values: Mapping[str, Any]) -> dict[str, Any]:
-    """A deep copy of data with each path set to its value, in order."""
-    out = copy.deepcopy(dict(data))
-    for path, value in values.items():
-        set_path(out, path, value)
-    return out
 
 
 # --- variants ------------------------------------------------------------------------------
@@ -488,6 +113,11 @@ class Study:
     @property
     def base_data(self) -> dict[str, Any]:
         return self.base.resolved()
+
+    def tuning_groups(self) -> list[Group]:
+        """The tuning groups of a tune study (delta_sim.study.groups)."""
+        assert self.spec.tune is not None
+        return tuning_groups(self.spec.tune, [c.name for c in self.base.controllers])
 
     def fingerprint(self) -> str:
         """Hash of everything that determines the results (to refuse resuming another study)."""
@@ -594,9 +224,9 @@ def _check(study: Study) -> None:
                     f"{study.source}: tune.controllers: no controller {name!r} in the base "
                     f"scenario{hint}; it has {', '.join(names)}"
                 )
-        from delta_sim.study.tuning import groups
-
-        for group in groups(study):  # all at their lower, then upper bounds (they may be coupled)
+        for (
+            group
+        ) in study.tuning_groups():  # all at their lower, then upper bounds (they may be coupled)
             for end in ("low", "high"):
                 at_bounds = {p: getattr(tune.parameters[p], end) for p in group.parameters}
                 where = f"tune.parameters at their {end} bounds (tuning {group.name})"

@@ -25,7 +25,8 @@ from delta_sim.experiment.scenario import parse_scenario
 from delta_sim.sim.closed_loop import RunResult, simulate_batch
 from delta_sim.sim.metrics import metrics_of
 from delta_sim.study.executors import Executor, TaskFailure, run_tasks
-from delta_sim.study.spec import Study, StudyError, Variant
+from delta_sim.study.schema import StudyError
+from delta_sim.study.spec import Study, Variant
 
 __all__ = [
     "Interrupted",

@@ -29,31 +29,21 @@ from optuna.trial import TrialState
 
 from delta_sim.experiment.scenario import ScenarioError
 from delta_sim.study.executors import Executor
+from delta_sim.study.groups import Group
 from delta_sim.study.objectives import OBJECTIVES
-from delta_sim.study.spec import Study, Variant, parse_path, sample_values, variant_seed
+from delta_sim.study.spec import Study, Variant, sample_values, variant_seed
 from delta_sim.study.tasks import Row, RowJournal, RunTask, evaluate, run_task
 
 __all__ = [
     "ConditionPoint",
-    "Group",
     "TuneResult",
     "baseline_variants",
     "condition_set",
-    "groups",
     "make_sampler",
     "total_runs",
     "trial_variants",
     "tune",
 ]
-
-
-@dataclass(frozen=True)
-class Group:
-    """One Optuna study: the controllers its trials run and the parameters it tunes."""
-
-    name: str
-    controllers: tuple[str, ...]
-    parameters: tuple[str, ...]
 
 
 @dataclass(frozen=True)
@@ -76,37 +66,6 @@ class TuneResult:
     best_value: float | None
     best_params: dict[str, float]
     best_rows: list[Row]
-
-
-def _path_controllers(path: str, names: list[str]) -> list[str] | None:
-    """The controllers a path addresses, or None for a scenario-level path."""
-    steps = parse_path(path)
-    if steps[0] != "controllers" or len(steps) < 2:
-        return None
-    step = steps[1]
-    if step == "*":
-        return list(names)
-    if isinstance(step, int):
-        return [names[step]]
-    return [str(step)[1:]]
-
-
-def groups(study: Study) -> list[Group]:
-    """The tuning groups of a tune study (see TuneSection.mode)."""
-    tune = study.spec.tune
-    assert tune is not None
-    names = [c.name for c in study.base.controllers]
-    tuned = tune.controllers or names
-    if tune.mode == "joint":
-        return [Group("joint", tuple(tuned), tuple(tune.parameters))]
-    out = []
-    for name in tuned:
-        params = tuple(
-            p for p in tune.parameters if (_path_controllers(p, names) or [name]).count(name)
-        )
-        if params:
-            out.append(Group(name, (name,), params))
-    return out
 
 
 def condition_set(study: Study) -> list[ConditionPoint]:
@@ -212,7 +171,7 @@ def tune(
     storage = JournalStorage(JournalFileBackend(str(storage_path)))
     evaluate(study, baseline_variants(study), executor, journal, runs_per_task, on_rows, task_fn)
     results = []
-    for group in groups(study):
+    for group in study.tuning_groups():
         name = f"{study.name}.{group.name}"
         distributions: dict[str, BaseDistribution] = {
             p: FloatDistribution(q.low, q.high, log=q.log)
@@ -283,4 +242,4 @@ def total_runs(study: Study) -> int:
     assert spec is not None
     n = len(condition_set(study))
     base = n * len(study.base.controllers)
-    return base + sum(spec.trials * n * len(g.controllers) for g in groups(study))
+    return base + sum(spec.trials * n * len(g.controllers) for g in study.tuning_groups())
