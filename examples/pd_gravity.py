@@ -13,7 +13,7 @@ control step returning a delta_sim.ControlOutput), so it runs under a scenario's
 goes into the recording and the metrics, and `python -m delta_sim inspect` / `plot` read it
 like a built-in run. As a script it runs beside the scenario's own controllers:
 
-    python examples/pd_gravity.py --out runs            # scenarios/disturbance.yaml
+    python examples/pd_gravity.py --out runs   # scenarios/disturbance.yaml -> runs/disturbance_pd_gravity.rrd
     python examples/pd_gravity.py SCENARIO.yaml --out DIR --duration 1 --kp 60 --kd 4
 """
 
@@ -89,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     scenario = delta_sim.load_scenario(args.scenario)
+    # Its own file names (runs/<scenario>_pd_gravity.rrd): never the scenario's own results.
+    scenario = scenario.replace(name=f"{scenario.name}_pd_gravity")
     if args.duration is not None:
         scenario = scenario.replace(duration=args.duration)
     controller = PDGravity(scenario.model_params(), kp=args.kp, kd=args.kd)

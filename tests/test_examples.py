@@ -169,7 +169,11 @@ def test_example_runs_as_a_script(tmp_path) -> None:
     rows = [line.split() for line in proc.stdout.splitlines()]
     (row,) = [r for r in rows if r and r[0] == "pd_gravity"]
     assert row[-1] == "complete"
-    rrd = tmp_path / "disturbance.rrd"
-    assert rrd.is_file() and (tmp_path / "disturbance.metrics.json").is_file()
+    # its own names, so it never replaces `run scenarios/disturbance.yaml`'s files
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "disturbance_pd_gravity.metrics.json",
+        "disturbance_pd_gravity.rrd",
+    ]
+    rrd = tmp_path / "disturbance_pd_gravity.rrd"
     (metrics,) = [delta_sim.metrics_of(r) for r in delta_sim.read_recording(rrd).runs.values()]
     assert [f"{x:.4f}" for x in metrics.iae_rad] == row[1:4]

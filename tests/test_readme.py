@@ -48,15 +48,17 @@ def ran(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
 
 def test_readme_example_prints_the_iae_it_writes(ran) -> None:
     here, out = ran
-    document = json.loads((here / "runs" / "disturbance.metrics.json").read_text())
+    document = json.loads((here / "runs" / "python" / "disturbance.metrics.json").read_text())
     assert document["scenario"]["duration"] == 2.0
+    # its own folder: never the main job's runs/disturbance.rrd
+    assert sorted(p.name for p in (here / "runs").iterdir()) == ["python"]
     rows = {}
     for line in out.splitlines():
         m = re.fullmatch(r"(\w+) \[([-\d.e, ]+)\] ([-\d.e]+)", line)
         if m:
             rows[m.group(1)] = ([float(x) for x in m.group(2).split(",")], float(m.group(3)))
     assert list(rows) == ["pd", "pid", "fuzzy_pd", "fuzzy_pid"]
-    contents = read_recording(here / "runs" / "disturbance.rrd")
+    contents = read_recording(here / "runs" / "python" / "disturbance.rrd")
     for stored in document["runs"]:
         name = stored["controller"]
         iae, total = rows[name]
@@ -71,8 +73,8 @@ def test_readme_example_prints_the_iae_it_writes(ran) -> None:
 def test_readme_example_reports_and_plots(ran) -> None:
     here, out = ran
     (line,) = [x for x in out.splitlines() if x.startswith("max |e| fuzzy_pid:")]
-    contents = read_recording(here / "runs" / "disturbance.rrd")
+    contents = read_recording(here / "runs" / "python" / "disturbance.rrd")
     run = contents.runs["fuzzy_pid"]
     assert float(line.split()[3]) == abs(run.q_d - run.q).max()
-    figures = sorted(p.name for p in (here / "runs" / "figures").iterdir())
+    figures = sorted(p.name for p in (here / "runs" / "python" / "figures").iterdir())
     assert figures == ["fig8.png", "iae.png"]
