@@ -30,7 +30,8 @@ def test_each_shipped_scenario_runs_end_to_end(path, tmp_path, capsys) -> None:
     assert (tmp_path / f"{name}.rrd").is_file() and (tmp_path / f"{name}.metrics.json").is_file()
     document = json.loads((tmp_path / f"{name}.metrics.json").read_text())
     assert document["scenario"]["duration"] == 0.3
-    assert {"mujoco", "numpy", "rerun-sdk", "scikit-fuzzy"} <= set(document["versions"])
+    assert {"mujoco", "numpy", "numba", "rerun-sdk"} <= set(document["versions"])
+    assert "scikit-fuzzy" not in document["versions"]  # a test-only dependency
     for run in document["runs"]:
         assert {"controller", "iae_rad", "iae_total_rad", "disturbed"} <= set(run)
         assert len(run["iae_rad"]) == 3 and run["complete"]

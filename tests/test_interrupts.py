@@ -15,12 +15,32 @@ from delta_sim.runtime.interrupts import EXIT_SIGINT, EXIT_SIGTERM
 ROOT = Path(__file__).parent.parent
 SCENARIO = str(ROOT / "scenarios" / "disturbance.yaml")
 
-# Instants (s after the process starts) spread over the imports (~0.1-1 s), the model
-# compilation and reference check, the simulation; signals alternate SIGINT / SIGTERM. The
-# handler is installed by the first line of delta_sim/__init__.py; a signal in the first
-# ~30-60 ms, before the interpreter has run any of delta_sim's code, gets Python's own default
-# (seen once at 0.05 s on a loaded machine), so the earliest instant is after that window.
-INSTANTS = (0.12, 0.2, 0.3, 0.45, 0.6, 0.85, 1.1, 1.4, 1.8, 2.3, 3.0)
+# Instants (s after delta_sim's handler is installed, by the first lines of
+# delta_sim/__init__.py) spread over the imports (~0.1-1 s), the model compilation and reference
+# check, the simulation; signals alternate SIGINT / SIGTERM. Before the handler is installed the
+# interpreter has run none of delta_sim's code and Python's own default applies: on a loaded
+# machine that window lasted past 0.12 s after the start, so the instants are counted from the
+# moment the process catches SIGTERM (read from /proc/PID/status), not from its start.
+INSTANTS = (0.0, 0.08, 0.18, 0.33, 0.48, 0.73, 0.98, 1.28, 1.68, 2.18, 2.88)
+
+
+def _wait_until_handled(proc: subprocess.Popen, timeout: float = 60.0) -> None:
+    """Until the process catches SIGTERM (bit 15 of SigCgt in /proc/PID/status): from then on
+    every signal is delta_sim's to handle."""
+    status = Path(f"/proc/{proc.pid}/status")
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            caught = next(
+                int(line.split()[1], 16)
+                for line in status.read_text().splitlines()
+                if line.startswith("SigCgt:")
+            )
+        except (OSError, StopIteration):
+            return  # no /proc here: count from the start
+        if caught >> (signal.SIGTERM - 1) & 1:
+            return
+        time.sleep(0.001)
 
 
 def _start(out: str, cwd: Path, duration: str) -> subprocess.Popen:
@@ -42,6 +62,7 @@ def test_a_signal_at_any_instant_exits_130_or_143_and_keeps_earlier_files(tmp_pa
     for k, instant in enumerate(INSTANTS):
         sig = signal.SIGINT if k % 2 == 0 else signal.SIGTERM
         proc = _start("out", tmp_path, "30")
+        _wait_until_handled(proc)
         time.sleep(instant)
         proc.send_signal(sig)
         _, stderr = proc.communicate(timeout=60)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -126,3 +128,58 @@ def test_the_numba_cache_moves_to_the_user_cache_when_the_package_is_read_only(
     monkeypatch.setenv("NUMBA_CACHE_DIR", "/somewhere/else")
     kernels._cache_dir()  # a user's own setting wins
     assert kernels.os.environ["NUMBA_CACHE_DIR"] == "/somewhere/else"
+
+
+def _import_kernels_on_a_terminal(cache: Path) -> str:
+    """stderr of `import delta_sim.compiled.kernels` in a fresh interpreter whose stderr is a
+    terminal (a pseudo-terminal) and whose numba cache is `cache`."""
+    import os
+    import pty
+    import subprocess
+    import sys
+
+    leader, follower = pty.openpty()
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+    env.pop("DELTA_SIM_KERNELS", None)
+    proc = subprocess.run(
+        [sys.executable, "-c", "import delta_sim.compiled.kernels"],
+        stderr=follower,
+        env=env,
+        cwd=Path(__file__).parent.parent,
+        timeout=120,
+    )
+    os.close(follower)
+    chunks = []
+    while True:
+        try:
+            chunk = os.read(leader, 4096)
+        except OSError:
+            break
+        if not chunk:
+            break
+        chunks.append(chunk)
+    os.close(leader)
+    assert proc.returncode == 0
+    return b"".join(chunks).decode()
+
+
+def test_a_cold_cache_is_announced_once_on_a_terminal_and_a_warm_one_is_not(tmp_path) -> None:
+    cold = _import_kernels_on_a_terminal(tmp_path)
+    assert cold.strip() == kernels.COMPILING
+    # piped (a log, CI): nothing
+    import os
+    import subprocess
+    import sys
+
+    piped = subprocess.run(
+        [sys.executable, "-c", "import delta_sim.compiled.kernels"],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)},
+        timeout=120,
+    )
+    assert piped.returncode == 0 and piped.stderr == ""
+    # numba's index files of this module, wherever in the cache folder, make it warm
+    (tmp_path / "somewhere").mkdir()
+    (tmp_path / "somewhere" / "kernels._fuzzy-239.py311.nbi").write_bytes(b"")
+    assert _import_kernels_on_a_terminal(tmp_path).strip() == ""

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ import numpy as np
 from delta_sim._types import Array, BoolArray, IndexArray
 
 __all__ = [
+    "COMPILING",
     "ENABLED",
     "apply_disturbances",
     "check_runs",
@@ -51,6 +53,13 @@ def _cache_dir() -> None:
         os.environ["NUMBA_CACHE_DIR"] = str(base / "delta_sim" / "numba")
 
 
+def _cached() -> bool:
+    """Whether numba's cache holds this module's kernels (their index files, *.nbi)."""
+    if folder := os.environ.get("NUMBA_CACHE_DIR"):
+        return any(Path(folder).rglob(f"{Path(__file__).stem}.*.nbi"))
+    return any((Path(__file__).resolve().parent / "__pycache__").glob("kernels.*.nbi"))
+
+
 def _load() -> Any:
     if os.environ.get("DELTA_SIM_KERNELS", "numba").lower() in ("numpy", "0", "off", "none"):
         return None
@@ -59,7 +68,16 @@ def _load() -> Any:
         import numba
     except ImportError:  # pragma: no cover - numba is a dependency; keep the numpy path working
         return None
+    if sys.stderr is not None and sys.stderr.isatty() and not _cached():
+        # The first command after an install compiles for ~15-20 s in silence otherwise.
+        print(COMPILING, file=sys.stderr, flush=True)
     return numba
+
+
+COMPILING = (
+    "delta_sim: compiling the closed loop's kernels with numba "
+    "(once after an install, about 15-20 s; cached afterwards)"
+)
 
 
 _numba = _load()

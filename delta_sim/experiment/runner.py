@@ -59,7 +59,7 @@ class ScenarioOutcome:
 
 def package_versions() -> dict[str, str]:
     versions = {"python": platform.python_version()}
-    for name in ("delta_sim", "mujoco", "numpy", "scikit-fuzzy", "rerun-sdk", "pydantic"):
+    for name in ("delta_sim", "mujoco", "numpy", "numba", "rerun-sdk", "pydantic"):
         try:
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:

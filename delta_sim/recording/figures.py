@@ -27,7 +27,7 @@ import uuid
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from functools import partial
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from matplotlib import rc_context
@@ -35,12 +35,14 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
-from matplotlib.typing import RcKeyType
 
 from delta_sim._types import Array
 from delta_sim.recording import RecordingContents, RunSignals, read_recording
 from delta_sim.recording.style import DESIRED_RGB, JOINT_RGB, RunStyle, hex_color, run_styles
 from delta_sim.sim.metrics import iae
+
+if TYPE_CHECKING:  # RcKeyType is not in matplotlib 3.9 or 3.10.0 (the lower bound is 3.9)
+    from matplotlib.typing import RcKeyType
 
 __all__ = [
     "FORMATS",
