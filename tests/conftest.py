@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import platform
+from collections.abc import Iterator
 from importlib import metadata
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -39,6 +41,17 @@ def _cpu() -> str:
     except OSError:
         pass
     return platform.processor() or platform.machine()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _no_mujoco_log_left_behind() -> Iterator[None]:
+    """MuJoCo appends its warnings to MUJOCO_LOG.TXT in the working directory; the suite provokes
+    warnings on purpose (divergence tests), so it removes the file it created."""
+    log = Path.cwd() / "MUJOCO_LOG.TXT"
+    existed = log.exists()
+    yield
+    if not existed:
+        log.unlink(missing_ok=True)
 
 
 @pytest.fixture(scope="session")
