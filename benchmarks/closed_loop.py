@@ -44,7 +44,8 @@ from delta_sim.experiment import runner as experiment
 from delta_sim.experiment.scenario import load_scenario
 from delta_sim.model import dynamics, trajectory
 from delta_sim.plant.plant import Plant, PlantSpec
-from delta_sim.sim.closed_loop import PayloadChange, RunConfig, RunJob, simulate_batch
+from delta_sim.sim.closed_loop import simulate_batch
+from delta_sim.sim.config import PayloadChange, RunConfig, RunJob
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "disturbance.yaml"

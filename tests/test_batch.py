@@ -16,14 +16,8 @@ from delta_sim.model.kinematics import JointMotion
 from delta_sim.model.params import PAPER_PARAMS
 from delta_sim.plant.disturbance import Disturbance, Profile
 from delta_sim.plant.plant import PlantSpec
-from delta_sim.sim.closed_loop import (
-    PayloadChange,
-    RunConfig,
-    RunJob,
-    RunResult,
-    SensorNoise,
-    simulate_batch,
-)
+from delta_sim.sim.closed_loop import RunResult, simulate_batch
+from delta_sim.sim.config import PayloadChange, RunConfig, RunJob, SensorNoise
 from delta_sim.sim.metrics import metrics_of
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -107,7 +101,7 @@ def mixed_jobs() -> list[RunJob]:
     pd = ComputedTorque(PAPER_PARAMS, Gains(kp=100.0, kd=20.0), False, 10.0)
     hold = trajectory.Hold(point=(0.0, 0.02, -0.3))
     user = RunJob(PlantSpec(), PDPlusGravity(), hold, RunConfig(0.5), "user")
-    from delta_sim.sim.closed_loop import ActuatorLoss
+    from delta_sim.sim.config import ActuatorLoss
 
     lossy = RunJob(PlantSpec(), pd, hold, RunConfig(0.6, actuator_losses=(ActuatorLoss(0.2, 2),)),
                    "lossy")  # fmt: skip

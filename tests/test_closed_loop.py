@@ -11,13 +11,8 @@ from delta_sim.control.computed_torque import ComputedTorque, Gains
 from delta_sim.model import dynamics, trajectory
 from delta_sim.plant.disturbance import Disturbance, Profile, total_disturbance
 from delta_sim.plant.plant import Plant, PlantSpec
-from delta_sim.sim.closed_loop import (
-    ActuatorLoss,
-    PayloadChange,
-    RunConfig,
-    SensorNoise,
-    simulate,
-)
+from delta_sim.sim.closed_loop import simulate
+from delta_sim.sim.config import ActuatorLoss, PayloadChange, RunConfig, SensorNoise
 
 HOLD = trajectory.Hold(point=(0.0, 0.02, -0.3))
 SIGNALS = ("t", "q", "qdot", "qddot", "q_d", "tau", "tau_command", "gains", "p", "loop_closure")
@@ -164,7 +159,7 @@ def test_the_batched_loop_states_the_measured_joint_error_above_the_limit(plant,
     last recorded sample's largest |q_d - q|), with enough digits to be above the limit."""
     import re
 
-    from delta_sim.sim.closed_loop import DivergenceLimits
+    from delta_sim.sim.config import DivergenceLimits
 
     limit = 0.05
     config = RunConfig(

@@ -13,7 +13,8 @@ from delta_sim.model import dynamics, trajectory
 from delta_sim.model.kinematics import JointMotion
 from delta_sim.plant.disturbance import Disturbance, Profile
 from delta_sim.plant.plant import Plant, PlantSpec
-from delta_sim.sim.closed_loop import RunConfig, simulate
+from delta_sim.sim.closed_loop import simulate
+from delta_sim.sim.config import RunConfig
 from delta_sim.sim.initial import InitialCondition
 from tests.skfuzzy_oracle import SkfuzzyOracle
 
@@ -250,7 +251,8 @@ def test_a_user_controller_through_the_protocol_holds_and_its_failure_stops_only
     params,
 ) -> None:
     from delta_sim.control.computed_torque import Controller
-    from delta_sim.sim.closed_loop import RunJob, simulate_batch
+    from delta_sim.sim.closed_loop import simulate_batch
+    from delta_sim.sim.config import RunJob
 
     good, bad = GravityHold(params), GravityHold(params, fail_after=0.2005)
     assert isinstance(good, Controller) and isinstance(pd(params), Controller)

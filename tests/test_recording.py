@@ -28,7 +28,8 @@ from delta_sim.recording import RecordingError, make_blueprint, read_recording, 
 from delta_sim.runtime import atomic
 from delta_sim.runtime.atomic import OutputError
 from delta_sim.sim import closed_loop
-from delta_sim.sim.closed_loop import RunConfig, RunResult, simulate
+from delta_sim.sim.closed_loop import RunResult, simulate
+from delta_sim.sim.config import RunConfig
 
 SIGNALS = (
     "t", "q", "q_d", "qdot", "qdot_d", "qddot", "qddot_d", "tau", "tau_command", "gains",
@@ -385,7 +386,8 @@ def test_file_of_a_writer_that_never_closed_is_read(tmp_path, results) -> None:
         from delta_sim.model import trajectory
         from delta_sim.control.computed_torque import ComputedTorque, Gains
         from delta_sim.plant.plant import Plant, PlantSpec
-        from delta_sim.sim.closed_loop import RunConfig, simulate
+        from delta_sim.sim.closed_loop import simulate
+        from delta_sim.sim.config import RunConfig
 
         plant = Plant(PlantSpec())
         runs = []

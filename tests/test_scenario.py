@@ -22,7 +22,8 @@ from delta_sim.model.params import PAPER_PARAMS
 from delta_sim.paper.table4 import PAPER_TABLE4
 from delta_sim.plant.mjcf import PlantSpec
 from delta_sim.sim import limits
-from delta_sim.sim.closed_loop import DivergenceLimits, SensorNoise, simulate
+from delta_sim.sim.closed_loop import simulate
+from delta_sim.sim.config import DivergenceLimits, SensorNoise
 
 SCENARIOS = sorted((Path(__file__).parent.parent / "scenarios").rglob("*.yaml"))
 BASE = yaml.safe_load((Path(__file__).parent.parent / "scenarios" / "disturbance.yaml").read_text())

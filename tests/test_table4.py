@@ -23,7 +23,8 @@ from delta_sim.paper import table4
 from delta_sim.paper.table4 import ErrorDynamics, StepInput, linear_iae
 from delta_sim.plant.disturbance import Disturbance, Profile
 from delta_sim.plant.plant import Plant, PlantSpec
-from delta_sim.sim.closed_loop import RunConfig, simulate
+from delta_sim.sim.closed_loop import simulate
+from delta_sim.sim.config import RunConfig
 from delta_sim.sim.initial import InitialCondition
 from delta_sim.sim.metrics import iae
 

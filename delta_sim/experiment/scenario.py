@@ -49,7 +49,7 @@ from delta_sim.model.params import Masses, RobotParams
 from delta_sim.plant.disturbance import Disturbance
 from delta_sim.plant.mjcf import PlantOptions
 from delta_sim.plant.plant import Plant, PlantSpec
-from delta_sim.sim.closed_loop import (
+from delta_sim.sim.config import (
     ActuatorLoss,
     DivergenceLimits,
     PayloadChange,

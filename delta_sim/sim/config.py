@@ -1,0 +1,126 @@
+"""What one closed-loop run is: its timing and conditions, and the job that names its plant,
+controller and reference.
+
+RunConfig: duration and control period T (s; a whole number of physics timesteps,
+physics_substeps, the one place this rule lives), display rate (Hz), initial condition,
+disturbances, sensor noise (rad, rad/s; SensorNoise), seed, kinematic branch, hold
+compensation, divergence limits (m, rad; DivergenceLimits) and the faults: payload changes
+(kg) and actuator losses, from a time (s) on. The pydantic-checked ones are those a scenario
+file gives field by field (their bounds are the file's). RunJob: one run for
+closed_loop.simulate_batch, here rather than beside it because the batch group reads jobs and
+closed_loop imports the group: this module sits below both.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Annotated
+
+from pydantic import Field
+from pydantic.dataclasses import dataclass as checked_dataclass
+
+from delta_sim._types import PARAMETERS, NonNegativeFloat, PositiveFloat, Vector3
+from delta_sim.control.computed_torque import Controller
+from delta_sim.model.kinematics import Branch
+from delta_sim.model.trajectory import Trajectory
+from delta_sim.plant.disturbance import Disturbance
+from delta_sim.plant.plant import PlantSpec
+from delta_sim.sim.initial import InitialCondition
+
+__all__ = [
+    "ActuatorLoss",
+    "DivergenceLimits",
+    "PayloadChange",
+    "RunConfig",
+    "RunJob",
+    "SensorNoise",
+    "physics_substeps",
+]
+
+
+@checked_dataclass(frozen=True, config=PARAMETERS)
+class SensorNoise:
+    """Gaussian noise (standard deviations) and constant biases on the measured joint angles
+    (rad) and rates (rad/s); drawn from a generator seeded by the run's seed."""
+
+    q_std: NonNegativeFloat = 0.0
+    qdot_std: NonNegativeFloat = 0.0
+    q_bias: Vector3 = (0.0, 0.0, 0.0)
+    qdot_bias: Vector3 = (0.0, 0.0, 0.0)
+
+    @property
+    def active(self) -> bool:
+        return bool(self.q_std or self.qdot_std or any(self.q_bias) or any(self.qdot_bias))
+
+
+@checked_dataclass(frozen=True, config=PARAMETERS)
+class PayloadChange:
+    """From time (s) on, the plant's platform carries extra_kg more (the controller's model
+    does not know); extra_kg in [-0.3, 10] (the paper's platform is 0.4 kg)."""
+
+    time: NonNegativeFloat
+    extra_kg: Annotated[float, Field(ge=-0.3, le=10.0, allow_inf_nan=False)]
+
+
+@checked_dataclass(frozen=True, config=PARAMETERS)
+class ActuatorLoss:
+    """From time (s) on, joint (1-3) gets zero torque whatever the controller commands."""
+
+    time: NonNegativeFloat
+    joint: Annotated[int, Field(ge=1, le=3)]
+
+
+@checked_dataclass(frozen=True, config=PARAMETERS)
+class DivergenceLimits:
+    """A run stops when the loop-closure error (m) or any joint error (rad) exceeds these,
+    when the state is not finite, or when MuJoCo raises a warning."""
+
+    loop_closure: PositiveFloat = 1e-3
+    joint_error: PositiveFloat = 1.0
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Timing and conditions of one run. control_period must be a whole number of physics
+    timesteps; poses for 3D display are kept at display_rate (Hz)."""
+
+    duration: float
+    control_period: float = 0.001
+    display_rate: float = 50.0
+    initial: InitialCondition = field(default_factory=InitialCondition)
+    disturbances: tuple[Disturbance, ...] = ()
+    noise: SensorNoise = field(default_factory=SensorNoise)
+    seed: int = 0
+    branch: Branch = "out"
+    hold_compensation: bool = True
+    limits: DivergenceLimits = field(default_factory=DivergenceLimits)
+    payload_changes: tuple[PayloadChange, ...] = ()
+    actuator_losses: tuple[ActuatorLoss, ...] = ()
+
+
+def physics_substeps(control_period: float, timestep: float) -> int:
+    """Physics steps per control period; ValueError unless the control period (s) is a whole
+    number (>= 1) of physics timesteps (s). The one place this rule lives."""
+    n_sub = round(control_period / timestep)
+    if n_sub < 1 or not math.isclose(n_sub * timestep, control_period, rel_tol=1e-9):
+        raise ValueError(
+            f"control_rate {1 / control_period:g} Hz must divide the physics rate "
+            f"{1 / timestep:g} Hz (timestep {timestep} s)"
+        )
+    return n_sub
+
+
+@dataclass(frozen=True)
+class RunJob:
+    """One run to simulate: the plant it runs on, its controller, reference and conditions.
+
+    A scenario gives one job per controller entry; a study gives one per sample and entry.
+    controller: a ComputedTorque (vectorised over the batch) or any Controller.
+    """
+
+    plant: PlantSpec
+    controller: Controller
+    trajectory: Trajectory
+    config: RunConfig
+    name: str
