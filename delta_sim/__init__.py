@@ -63,8 +63,8 @@ if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name live
         write_recording,
     )
     from delta_sim.recording.figures import plot_recording, render_recording
-    from delta_sim.sim.closed_loop import RunResult
     from delta_sim.sim.metrics import RunMetrics, metrics_of
+    from delta_sim.sim.result import RunResult
 
 _LAZY: dict[str, str] = {
     # scenario files -> run -> results
@@ -76,7 +76,7 @@ _LAZY: dict[str, str] = {
     "write_results": "delta_sim.experiment.runner",
     "ScenarioResults": "delta_sim.experiment.runner",
     "OutputError": "delta_sim.experiment.runner",
-    "RunResult": "delta_sim.sim.closed_loop",
+    "RunResult": "delta_sim.sim.result",
     # the plant
     "Plant": "delta_sim.plant.plant",
     "PlantSpec": "delta_sim.plant.plant",

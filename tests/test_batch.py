@@ -16,9 +16,10 @@ from delta_sim.model.kinematics import JointMotion
 from delta_sim.model.params import PAPER_PARAMS
 from delta_sim.plant.disturbance import Disturbance, Profile
 from delta_sim.plant.plant import PlantSpec
-from delta_sim.sim.closed_loop import RunResult, simulate_batch
+from delta_sim.sim.closed_loop import simulate_batch
 from delta_sim.sim.config import PayloadChange, RunConfig, RunJob, SensorNoise
 from delta_sim.sim.metrics import metrics_of
+from delta_sim.sim.result import RunResult
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.yaml"))

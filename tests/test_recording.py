@@ -27,9 +27,10 @@ from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.recording import RecordingError, make_blueprint, read_recording, write_recording
 from delta_sim.runtime import atomic
 from delta_sim.runtime.atomic import OutputError
-from delta_sim.sim import closed_loop
-from delta_sim.sim.closed_loop import RunResult, simulate
+from delta_sim.sim import result as run_result
+from delta_sim.sim.closed_loop import simulate
 from delta_sim.sim.config import RunConfig
+from delta_sim.sim.result import RunResult
 
 SIGNALS = (
     "t", "q", "q_d", "qdot", "qdot_d", "qddot", "qddot_d", "tau", "tau_command", "gains",
@@ -256,8 +257,8 @@ def test_version_1_files_are_still_read(tmp_path, results, plant, monkeypatch) -
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     monkeypatch.setitem(sys.modules, "recording_v1", module)  # dataclasses look it up
-    # The format-1 writer imports RunResult from the closed loop's module by its old name.
-    monkeypatch.setitem(sys.modules, "delta_sim.simulation", closed_loop)
+    # The format-1 writer imports RunResult from the module that held it, by its old name.
+    monkeypatch.setitem(sys.modules, "delta_sim.simulation", run_result)
     spec.loader.exec_module(module)
     path = module.write_recording(tmp_path / "v1.rrd", "v1", SCENARIO, {}, results, plant.model)
     assert _header(path)["version"] == 1

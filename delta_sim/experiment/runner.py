@@ -28,8 +28,9 @@ from delta_sim.control.computed_torque import Controller
 from delta_sim.experiment.scenario import Scenario, load_scenario
 from delta_sim.plant.plant import Plant
 from delta_sim.runtime.atomic import OutputError, commit, stage_bytes, write_bytes_atomic
-from delta_sim.sim.closed_loop import RunResult, simulate_batch
+from delta_sim.sim.closed_loop import simulate_batch
 from delta_sim.sim.metrics import RunMetrics, metrics_of
+from delta_sim.sim.result import RunResult
 
 __all__ = [
     "OutputError",

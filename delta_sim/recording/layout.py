@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from delta_sim._types import Array
-from delta_sim.sim.closed_loop import RunResult
+from delta_sim.sim.result import RunResult
 
 __all__ = [
     "APPLICATION_ID",

@@ -42,7 +42,7 @@ from delta_sim.recording.layout import (
 from delta_sim.recording.reader import RecordingError, verify_complete
 from delta_sim.recording.style import DESIRED_RGB, JOINT_RGB, LIMIT_RGB, RunStyle, run_styles
 from delta_sim.runtime import atomic
-from delta_sim.sim.closed_loop import RunResult
+from delta_sim.sim.result import RunResult
 
 __all__ = ["stage_recording", "write_recording"]
 

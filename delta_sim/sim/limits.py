@@ -39,7 +39,7 @@ MAX_CONTROL_STEPS = 3_600_001  # t = 0 .. 3600 s at 1 kHz
 MAX_PHYSICS_STEPS = 100_000_000
 MEMORY_BUDGET = 1.5e9  # bytes
 
-# closed_loop.RunResult: t (1) + q, qdot, qddot, q_d, qdot_d, qddot_d, tau, tau_command, p, p_d
+# result.RunResult: t (1) + q, qdot, qddot, q_d, qdot_d, qddot_d, tau, tau_command, p, p_d
 # (10 x 3) + gains (9) + disturbance (9) + loop closure (1) = 50 float64 per control step.
 BYTES_PER_STEP = 50 * 8
 # Per display pose: a position (3) and a quaternion (4) per body, float32 (what the recording

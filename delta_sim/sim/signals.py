@@ -1,6 +1,6 @@
 """The signals one run records: what the closed loop produces and a recording gives back.
 
-One definition for both ends (closed_loop.RunResult adds the poses and the valid-sample count;
+One definition for both ends (result.RunResult adds the poses and the valid-sample count;
 recording.RunSignals adds the run's status as read from the file), so a signal added here is
 in both.
 """

@@ -22,8 +22,9 @@ import numpy as np
 from tqdm import tqdm
 
 from delta_sim.experiment.scenario import parse_scenario
-from delta_sim.sim.closed_loop import RunResult, simulate_batch
+from delta_sim.sim.closed_loop import simulate_batch
 from delta_sim.sim.metrics import metrics_of
+from delta_sim.sim.result import RunResult
 from delta_sim.study.executors import Executor, TaskFailure, run_tasks
 from delta_sim.study.spec import Study, StudyError, Variant
 
