@@ -146,7 +146,7 @@ def test_qddot_is_the_acceleration_at_its_instant_at_250_hz(plant, params) -> No
 def test_divergence_messages_state_a_measured_value_above_the_limit() -> None:
     import re
 
-    from delta_sim.sim.group import _beyond
+    from delta_sim.sim.control_step import _beyond
 
     for value, limit in ((1.0004, 1.0), (1.00000002, 1.0), (2.5, 1.0), (0.0010001, 1e-3)):
         text = _beyond(value, limit)

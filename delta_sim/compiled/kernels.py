@@ -622,7 +622,7 @@ def fused_step(*args: Any) -> None:
     plant's range to ctrl, write the step's signals into the buffers (the command into its
     ring at c) and count = k + 1. ok (last argument) is True for the rows that did all of it;
     False for a checked-out row (code nonzero) or one whose model state is degenerate
-    (nothing of it written: the caller finishes it). See sim.group.Group."""
+    (nothing of it written: the caller finishes it). See sim.control_step."""
     _fused_step(*args)
 
 

@@ -17,6 +17,13 @@ disturbance applied from t_k, the disturbance at t_k.
 A run's numbers do not depend on which runs share its batch or on the thread count: MuJoCo's
 batch is bit-identical to one MjData per run, each run draws its noise from its own generator,
 and the controller arithmetic of a row does not depend on the other rows.
+
+This module holds the entry points: simulate (one run) and simulate_batch (many; jobs grouped
+by MuJoCo layout, integrator, timestep and control period, one group after another). The rest
+is beside it, in the order of the data flow: config (RunConfig, RunJob: what to run),
+group_state (everything decided up front), control_step (each control step, from sensing to
+recording, and its check), plant_step (the physics of the period), group (the loop over the
+steps) and result (RunResult, what comes back).
 """
 
 from __future__ import annotations

@@ -1,0 +1,148 @@
+"""The plant's side of a batch group's control period: what the plant undergoes between two
+control instants, for all live rows at once.
+
+The faults due at t_k (a payload change in kg, on the platform's mass and inertia; an actuator
+loss, a joint's torque zeroed from then on); the disturbances of each physics substep (joint
+torque N.m, platform force N and torque N.m; each distinct set's timeline evaluated CHUNK
+control steps at a time, summed as disturbance.total_disturbance sums them) written into
+qfrc_applied and xfrc_applied; the n_sub = T / timestep physics substeps on the batch's thread
+pool (a MuJoCo error stops its run only); and qddot at t_k (rad/s^2): with RK4 from the
+acceleration sensors after the first substep where every plant has them (Plant.acc_readout),
+else from qacc after an mj_forward before the step; with the other integrators from qacc after
+the first substep. The disturbance write has a compiled kernel (kernels.apply_disturbances)
+equal to its numpy code.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable
+
+import mujoco
+import mujoco.batch
+import numpy as np
+from numpy.typing import NDArray
+
+from delta_sim._types import Array, IndexArray
+from delta_sim.compiled import kernels
+from delta_sim.plant.disturbance import TARGETS
+from delta_sim.sim.group_state import GroupState, hashable
+
+__all__ = ["PlantStep"]
+
+
+class PlantStep(GroupState):
+    """A group's plant side of a control period: faults, disturbances, physics substeps."""
+
+    def _disturbance_chunk(self, times: Array) -> Array:
+        """Disturbances (distinct sets, len(times), 9) at the physics substep times (s),
+        summed as disturbance.total_disturbance sums them."""
+        out = np.zeros((len(self.dist_sets), len(times), 9))
+        values: dict[Hashable, Array] = {}
+        for slot, disturbances in enumerate(self.dist_sets):
+            for d in disturbances:
+                key = hashable(d.profile)
+                if key not in values:
+                    profile = d.profile
+                    values[key] = np.array([profile(t) for t in times.tolist()])
+                start = 3 * TARGETS.index(d.target)
+                out[slot, :, start : start + 3] += values[key][:, None] * np.asarray(
+                    d.magnitude, dtype=float
+                )
+        return out
+
+    def _faults(self, rows: IndexArray, t_k: float) -> None:
+        """Payload changes and actuator losses due at t_k (s)."""
+        changed = False
+        for i in rows.tolist():
+            pending = self.payloads[i]
+            while pending and pending[0].time <= t_k + 1e-12:
+                self._set_payload(i, pending.pop(0).extra_kg)
+                changed = True
+            losses = self.losses[i]
+            while losses and losses[0].time <= t_k + 1e-12:
+                self.alive[i, losses.pop(0).joint - 1] = 0.0
+        if changed and self.body_mass is None:
+            self.batch.set_models(self.models)
+        self.next_fault = self._next_fault()
+
+    def _set_payload(self, i: int, extra_kg: float) -> None:
+        """As Plant.set_payload_change, on run i's own model."""
+        plant = self.plants[i]
+        mass = plant._platform_mass + extra_kg
+        if not mass > 0:
+            raise ValueError(f"platform mass would become {mass} kg")
+        inertia = plant._platform_inertia * mass / plant._platform_mass
+        if self.body_mass is not None and self.body_inertia is not None:
+            self.body_mass[i, self.platform] = mass
+            self.body_inertia[i, self.platform] = inertia
+        else:
+            self.models[i].body_mass[self.platform] = mass
+            self.models[i].body_inertia[self.platform] = inertia
+
+    def _step(self, rows: IndexArray, c: int, dist: Array, dist_slot: IndexArray) -> Array:
+        """One control period of the live rows: the substeps with their disturbances
+        (dist_slot: each run's disturbance set, -1 none). Returns qddot at t_k (rad/s^2)."""
+        if rows is not self._step_rows or dist_slot is not self._step_slots:
+            # The live rows change rarely (a run ends or stops): index them once per change.
+            self._step_rows, self._step_slots = rows, dist_slot
+            self._step_ids = None if len(rows) == self.N else rows.astype(np.int32)
+            if len(self.dist_rows):
+                slots = dist_slot[rows]
+                self._d_rows, self._d_slots = rows[slots >= 0], slots[slots >= 0]
+            else:
+                self._d_rows = self._d_slots = self.dist_rows
+        ids, d_rows, d_slots = self._step_ids, self._d_rows, self._d_slots
+        n_sub = self.n_sub
+        if len(d_rows):
+            self._disturb(d_rows, d_slots, dist, c * n_sub)
+        qddot = None
+        if self.rk4 and self.acc_readout is None:
+            # RK4 leaves a later stage's acceleration in qacc: take it at t_k first
+            self.batch.forward(ids)
+            qddot = self.qacc[rows[:, None], self.dadr]
+        if len(d_rows) and n_sub > 1:  # the disturbance may change within the period
+            for j in range(n_sub):
+                if j:
+                    self._disturb(d_rows, d_slots, dist, c * n_sub + j)
+                self._advance(ids, 1)
+                if qddot is None:
+                    qddot = self._first_qddot(rows)
+        elif qddot is None and n_sub > 1:
+            self._advance(ids, 1)
+            qddot = self._first_qddot(rows)
+            self._advance(ids, n_sub - 1)
+        else:
+            self._advance(ids, n_sub)
+            if qddot is None:
+                qddot = self._first_qddot(rows)
+        assert qddot is not None  # every branch reads it after the first substep at the latest
+        return qddot
+
+    def _first_qddot(self, rows: IndexArray) -> Array:
+        """qddot (rad/s^2) at the start of the substep just taken: from the acceleration
+        sensors with RK4 (Plant.acc_readout), from qacc with the other integrators."""
+        if self.acc_readout is not None:
+            cols, divisors = self.acc_readout
+            return self.sensordata[rows[:, None], cols] / divisors
+        return self.qacc[rows[:, None], self.dadr]
+
+    def _disturb(self, d_rows: IndexArray, d_slots: IndexArray, dist: Array, col: int) -> None:
+        """Apply substep col of each disturbed row's set (dist (sets, substeps, 9)), as
+        Plant.set_disturbance."""
+        if kernels.ENABLED:
+            kernels.apply_disturbances(
+                d_rows, d_slots, dist, col, self.dadr, self.platform, self.qfrc, self.xfrc
+            )
+            return
+        d = dist[d_slots, col]
+        self.qfrc[d_rows[:, None], self.dadr] = d[:, :3]
+        self.xfrc[d_rows, self.platform, :3] = d[:, 3:6]
+        self.xfrc[d_rows, self.platform, 3:] = d[:, 6:]
+
+    def _advance(self, ids: NDArray[np.int32] | None, nstep: int) -> None:
+        try:
+            self.batch.step(ids, nstep=nstep)
+        except mujoco.batch.SimulationError as exc:
+            for i in np.asarray(exc.ids).tolist():
+                self._stop(i, f"MuJoCo error: {self.batch.error(i)}", float(self.time[i]))
+            self.errored = True
