@@ -13,7 +13,7 @@ control step returning a delta_sim.ControlOutput), so it runs under a scenario's
 goes into the recording and the metrics, and `python -m delta_sim inspect` / `plot` read it
 like a built-in run. As a script it runs beside the scenario's own controllers:
 
-    python examples/pd_gravity.py --out runs   # scenarios/disturbance.yaml -> runs/disturbance_pd_gravity.rrd
+    python examples/pd_gravity.py --out runs   # writes runs/disturbance_pd_gravity.rrd
     python examples/pd_gravity.py SCENARIO.yaml --out DIR --duration 1 --kp 60 --kd 4
 """
 
