@@ -11,7 +11,6 @@ All quantities are SI: m, rad, s, kg, N, N.m; gains in 1/s^2 (kp), 1/s^3 (ki), 1
 from __future__ import annotations
 
 import re
-import reprlib
 from collections.abc import Mapping
 from dataclasses import fields, replace
 from pathlib import Path
@@ -43,6 +42,7 @@ from delta_sim.control.computed_torque import (
     SupervisorScaling,
 )
 from delta_sim.control.fuzzy import FuzzySystem
+from delta_sim.experiment.messages import MAX_ERRORS, depth_problem, error_lines
 from delta_sim.model import kinematics
 from delta_sim.model import trajectory as trajectories
 from delta_sim.model.params import Masses, RobotParams
@@ -95,7 +95,6 @@ RUN_NAME = r"^[A-Za-z0-9_\-]{1,40}$"
 """What a run name may be (it becomes part of the recording's entity paths)."""
 
 MAX_ITEMS = 64  # runs, disturbances, faults of one kind
-MAX_DEPTH = 12  # nesting of a scenario document (the schema needs 6)
 CHECK_CHUNK = 100_000  # reference points checked per vectorised call (bounds its memory)
 
 
@@ -534,138 +533,23 @@ def _checked_user_controllers(
     return dict(controllers)
 
 
-_UNION_TAGS = ("eq37", "sinusoid", "quintic", "hold")
-_MAX_ERRORS = 3  # errors listed in one message; the rest are counted
-_SHOW = reprlib.Repr()
-_SHOW.maxlevel, _SHOW.maxstring, _SHOW.maxother = 2, 40, 40
-_SHOW.maxlist, _SHOW.maxtuple, _SHOW.maxdict = 4, 4, 3
-
-
-def _format_location(loc: tuple[int | str, ...]) -> str:
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        elif part in _UNION_TAGS or not str(part).isidentifier():
-            continue  # a union member's tag (e.g. "constrained-float"), not a field
-        else:
-            out += f".{part}" if out else str(part)
-    return out or "(top level)"
-
-
-def _allowed(error: Mapping[str, Any]) -> str:
-    """What the field allows, from the pydantic error type and context."""
-    kind, ctx = error["type"], error.get("ctx") or {}
-    bounds = {
-        "greater_than": (">", "gt"), "greater_than_equal": (">=", "ge"),
-        "less_than": ("<", "lt"), "less_than_equal": ("<=", "le"),
-    }  # fmt: skip
-    if kind in bounds:
-        sign, key = bounds[kind]
-        return f"must be {sign} {ctx.get(key)}"
-    simple = {
-        "finite_number": "must be a finite number",
-        "float_type": "must be a number", "float_parsing": "must be a number",
-        "int_type": "must be a whole number", "int_parsing": "must be a whole number",
-        "int_from_float": "must be a whole number", "bool_type": "must be true or false",
-        "bool_parsing": "must be true or false", "string_type": "must be text",
-        "list_type": "must be a list", "tuple_type": "must be a list",
-        "model_type": "must be a section (a mapping of keys to values)",
-        "model_attributes_type": "must be a section (a mapping of keys to values)",
-        "dict_type": "must be a section (a mapping of keys to values)",
-        "extra_forbidden": "unknown key (not part of the scenario schema)",
-        "missing": "required field is missing",
-    }  # fmt: skip
-    if kind in simple:
-        return simple[kind]
-    if kind == "literal_error":
-        return f"must be {ctx.get('expected', 'one of the listed values')}"
-    if kind == "union_tag_invalid":
-        return f"kind must be {ctx.get('expected_tags', 'a known kind')}"
-    if kind == "union_tag_not_found":
-        return f"needs a {ctx.get('discriminator', 'kind')} key"
-    if kind in ("too_short", "too_long", "string_too_short", "string_too_long"):
-        low, high = ctx.get("min_length"), ctx.get("max_length")
-        items = "characters" if kind.startswith("string") else "items"
-        return (
-            f"must have at least {low} {items}"
-            if low is not None
-            else (f"must have at most {high} {items}")
-        )
-    if kind == "string_pattern_mismatch":
-        return "must be made of letters, digits, '_' and '-'"
-    msg = str(error.get("msg", "")).removeprefix("Value error, ").removeprefix("Assertion failed, ")
-    return msg.replace("Input should be", "must be")[:400]
-
-
-def _shown(value: Any) -> str:
-    try:
-        return _SHOW.repr(value)
-    except Exception:  # a repr that fails or recurses: never worse than the type
-        return f"a {type(value).__name__}"
-
-
-def _describe(error: Mapping[str, Any]) -> str:
-    where = _format_location(tuple(error["loc"]))
-    kind = error["type"]
-    allowed = _allowed(error)
-    value = error.get("input")
-    if kind in ("extra_forbidden", "missing"):
-        return f"{where}: {allowed}"
-    section = isinstance(value, dict) or (
-        isinstance(value, list) and any(isinstance(v, dict) for v in value)
-    )
-    if kind in ("value_error", "assertion_error") and section:
-        # A check across fields (a model-level validator): its message names them.
-        return allowed if where == "(top level)" else f"{where}: {allowed}"
-    return f"{where}: {allowed}, got {_shown(value)}"
-
-
-def _messages(exc: ValidationError) -> list[str]:
-    lines: list[str] = []
-    for error in exc.errors(include_url=False):
-        line = _describe(error)
-        if line not in lines:
-            lines.append(line)
-    return lines
-
-
-def _depth_problem(data: Any) -> str | None:
-    """Where data nests deeper than MAX_DEPTH (checked without recursion), or None."""
-    stack: list[tuple[Any, int, str]] = [(data, 0, "")]
-    while stack:
-        node, depth, where = stack.pop()
-        if depth > MAX_DEPTH:
-            return (
-                f"{where or '(top level)'}: nested more than {MAX_DEPTH} levels deep; "
-                "a scenario needs at most 6"
-            )
-        if isinstance(node, dict):
-            stack.extend(
-                (v, depth + 1, f"{where}.{k}" if where else str(k)) for k, v in node.items()
-            )
-        elif isinstance(node, list | tuple):
-            stack.extend((v, depth + 1, f"{where}[{i}]") for i, v in enumerate(node))
-    return None
-
-
 def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
     """Validate already-parsed YAML data; raises ScenarioError naming source and fields."""
     if not isinstance(data, dict):
         raise ScenarioError(
             f"{source}: a scenario must be a mapping of keys to values, got {type(data).__name__}"
         )
-    problem = _depth_problem(data)
+    problem = depth_problem(data)
     if problem is not None:
         raise ScenarioError(f"{source}: {problem}")
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
-        lines = _messages(exc)
+        lines = error_lines(exc)
     except RecursionError:
         lines = ["nested too deeply to be a scenario"]
-    more = len(lines) - _MAX_ERRORS
-    shown = lines[:_MAX_ERRORS] + ([f"({more} more)"] if more > 0 else [])
+    more = len(lines) - MAX_ERRORS
+    shown = lines[:MAX_ERRORS] + ([f"({more} more)"] if more > 0 else [])
     if len(shown) == 1:
         raise ScenarioError(f"{source}: {shown[0]}")
     raise ScenarioError(f"{source}: invalid scenario:\n  " + "\n  ".join(shown))

@@ -38,7 +38,8 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from delta_sim.experiment.scenario import Scenario, ScenarioError, _describe, parse_scenario
+from delta_sim.experiment.messages import describe
+from delta_sim.experiment.scenario import Scenario, ScenarioError, parse_scenario
 
 __all__ = [
     "Choice",
@@ -641,7 +642,7 @@ def parse_study(data: Any, source: str = "<study>", folder: Path | None = None) 
     try:
         spec = StudyFile.model_validate(data)
     except ValidationError as exc:
-        lines = [_describe(e) for e in exc.errors()]
+        lines = [describe(e) for e in exc.errors()]
         raise StudyError(f"{source}: invalid study:\n  " + "\n  ".join(lines)) from None
     base = _base_scenario(spec, source, folder or Path.cwd())
     study = Study(spec, base, source)
@@ -682,7 +683,7 @@ def load_suite(path: str | Path) -> Suite:
     try:
         spec = StudySuite.model_validate(data)
     except ValidationError as exc:
-        lines = [_describe(dict(e)) for e in exc.errors()]
+        lines = [describe(dict(e)) for e in exc.errors()]
         raise StudyError(f"{path}: invalid suite:\n  " + "\n  ".join(lines)) from None
     studies = []
     for entry in spec.studies:
