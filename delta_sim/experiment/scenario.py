@@ -12,37 +12,42 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping
-from dataclasses import fields, replace
+from dataclasses import fields
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
 from pydantic import (
-    BaseModel,
-    ConfigDict,
     Field,
     ModelWrapValidatorHandler,
     ValidationError,
-    ValidatorFunctionWrapHandler,
-    WrapValidator,
     field_validator,
     model_validator,
 )
-from pydantic.dataclasses import dataclass as checked_dataclass
 
-from delta_sim._types import PARAMETERS, FiniteFloat, NonNegativeFloat, PositiveFloat
-from delta_sim._types import Vector3 as _Vector3
 from delta_sim.control.computed_torque import (
     ComputedTorque,
     Controller,
     FuzzySupervisor,
     GainBounds,
-    Gains,
-    SupervisorScaling,
 )
 from delta_sim.control.fuzzy import FuzzySystem
 from delta_sim.experiment.messages import MAX_ERRORS, depth_problem, error_lines
+from delta_sim.experiment.schema import (
+    MAX_ITEMS,
+    RUN_NAME,
+    ControllerSpec,
+    Eq37Trajectory,
+    FaultsSection,
+    InitialSection,
+    ModelSection,
+    PlantSection,
+    QuinticTrajectory,
+    SinusoidTrajectory,
+    Strict,
+    TrajectorySection,
+)
 from delta_sim.model import kinematics
 from delta_sim.model import trajectory as trajectories
 from delta_sim.model.params import Masses, RobotParams
@@ -50,19 +55,16 @@ from delta_sim.plant.disturbance import Disturbance
 from delta_sim.plant.mjcf import PlantOptions
 from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.sim.closed_loop import (
-    ActuatorLoss,
     DivergenceLimits,
-    PayloadChange,
     RunConfig,
     RunJob,
     SensorNoise,
     physics_substeps,
 )
-from delta_sim.sim.initial import InitialCondition, initial_state
+from delta_sim.sim.initial import initial_state
 from delta_sim.sim.limits import TIMESTEP_MAX, TIMESTEP_MIN, check_size, control_steps
 
 __all__ = [
-    "ControllerSpec",
     "Scenario",
     "ScenarioError",
     "check_reference",
@@ -73,28 +75,6 @@ __all__ = [
 ]
 
 
-def _one_message(message: str) -> Any:
-    """A validator that replaces the inner type's errors (several, for a union) by one."""
-
-    def wrap(value: Any, handler: ValidatorFunctionWrapHandler) -> Any:
-        try:
-            return handler(value)
-        except ValidationError:
-            raise ValueError(message) from None
-
-    return WrapValidator(wrap)
-
-
-Vector3 = Annotated[_Vector3, _one_message("must be three finite numbers [x, y, z]")]
-PerJoint = Annotated[
-    NonNegativeFloat | tuple[NonNegativeFloat, NonNegativeFloat, NonNegativeFloat],
-    _one_message("must be >= 0 (one finite number, or three: one per joint)"),
-]
-
-RUN_NAME = r"^[A-Za-z0-9_\-]{1,40}$"
-"""What a run name may be (it becomes part of the recording's entity paths)."""
-
-MAX_ITEMS = 64  # runs, disturbances, faults of one kind
 CHECK_CHUNK = 100_000  # reference points checked per vectorised call (bounds its memory)
 
 
@@ -102,185 +82,7 @@ class ScenarioError(ValueError):
     """A scenario file that cannot be run, with a message meant for the user."""
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class GeometryOverrides(_Strict):
-    """Table I overrides (m, rad)."""
-
-    r: PositiveFloat | None = None
-    a: PositiveFloat | None = None
-    b: PositiveFloat | None = None
-    h: PositiveFloat | None = None
-    phi: Vector3 | None = None
-    rod_spacing: PositiveFloat | None = None
-
-
-class MassOverrides(_Strict):
-    """Table II overrides (kg, m/s^2)."""
-
-    m_p: NonNegativeFloat | None = None
-    m_a: NonNegativeFloat | None = None
-    m_b: NonNegativeFloat | None = None
-    g: FiniteFloat | None = None
-
-
-class RobotOverrides(_Strict):
-    geometry: GeometryOverrides = GeometryOverrides()
-    masses: MassOverrides = MassOverrides()
-
-    def apply(self, base: RobotParams) -> RobotParams:
-        geometry = replace(base.geometry, **self.geometry.model_dump(exclude_none=True))
-        masses = replace(base.masses, **self.masses.model_dump(exclude_none=True))
-        return RobotParams(geometry=geometry, masses=masses)
-
-
-@checked_dataclass(frozen=True, config=PARAMETERS)
-class PlantSection(PlantOptions):
-    """The MuJoCo plant (the "real" robot): PlantOptions (fidelity, friction, payload, torque
-    limit, integrator: their defaults and checks live there) and Table I/II overrides. The
-    physics timestep is the scenario's."""
-
-    robot: RobotOverrides = RobotOverrides()
-
-
-class ModelSection(_Strict):
-    """The controller's own model (M-hat, H-hat): the robot as the controller believes it.
-
-    payload (kg) is added to the platform mass; mass_scale multiplies m_p, m_a and m_b.
-    """
-
-    payload: NonNegativeFloat = 0.0
-    mass_scale: PositiveFloat = 1.0
-    robot: RobotOverrides = RobotOverrides()
-
-
-class Eq37Trajectory(_Strict):
-    """Eq. 37 of the paper (no parameters)."""
-
-    kind: Literal["eq37"]
-
-
-class SinusoidTrajectory(_Strict):
-    """p_k(t) = centre_k + amplitude_k sin(omega_k t + phase_k); m, rad/s, rad."""
-
-    kind: Literal["sinusoid"]
-    centre: Vector3
-    amplitude: Vector3
-    omega: Vector3
-    phase: Vector3 = (0.0, 0.0, 0.0)
-
-
-class QuinticTrajectory(_Strict):
-    """Straight line from start to goal (m) with a quintic time law over duration (s)."""
-
-    kind: Literal["quintic"]
-    start: Vector3
-    goal: Vector3
-    duration: PositiveFloat
-    t_start: NonNegativeFloat = 0.0
-
-
-class HoldTrajectory(_Strict):
-    """Hold the platform at point (m)."""
-
-    kind: Literal["hold"]
-    point: Vector3
-
-
-TrajectorySection = Annotated[
-    Eq37Trajectory | SinusoidTrajectory | QuinticTrajectory | HoldTrajectory,
-    Field(discriminator="kind"),
-]
-
-
-class InitialSection(_Strict):
-    """At rest, or moving with the reference velocity, at p(0) + offset (m); or, with
-    joint_offset (rad), with every actuated joint at q_d(0) + joint_offset, at rest or at the
-    reference's joint rates (kind on_trajectory)."""
-
-    kind: Literal["rest", "on_trajectory"] = "on_trajectory"
-    offset: Vector3 = (0.0, 0.0, 0.0)
-    joint_offset: Vector3 | None = None
-
-    @model_validator(mode="after")
-    def _one_offset(self) -> InitialSection:
-        if self.joint_offset is not None and any(self.offset):
-            raise ValueError(
-                "offset (m, Cartesian) and joint_offset (rad, per joint) exclude each other: "
-                "give one of them"
-            )
-        return self
-
-    def condition(self) -> InitialCondition:
-        return InitialCondition(kind=self.kind, offset=self.offset, joint_offset=self.joint_offset)
-
-
-class GainsSection(_Strict):
-    """Feedback gains, one number for all joints or one per joint."""
-
-    kp: PerJoint
-    kd: PerJoint
-    ki: PerJoint = 0.0
-
-    def gains(self) -> Gains:
-        """The runtime Gains (Gains broadcasts one number to the three joints)."""
-        kp, kd, ki = (np.asarray(v, dtype=float) for v in (self.kp, self.kd, self.ki))
-        return Gains(kp=kp, kd=kd, ki=ki)
-
-
-class FuzzySection(_Strict):
-    """Supervisor settings: the upper gain bounds (the lower ones are the base gains), the
-    input scalings and the universe discretisation."""
-
-    high: GainsSection
-    scaling: SupervisorScaling = SupervisorScaling()
-    n_points: Annotated[int, Field(ge=13, le=2001)] = 241
-
-
-class ControllerSpec(_Strict):
-    """One run of the scenario: a controller and whether the scenario's disturbances act on it.
-
-    reference_iae_rad: the paper's Table IV figures for this run (per joint), printed beside
-    the measured ones.
-    """
-
-    name: Annotated[str, Field(pattern=RUN_NAME)]
-    kind: Literal["pd", "pid", "fuzzy_pd", "fuzzy_pid"]
-    gains: GainsSection
-    fuzzy: FuzzySection | None = None
-    disturbed: bool = True
-    anti_windup: bool = True
-    reference_iae_rad: Vector3 | None = None
-
-    @model_validator(mode="after")
-    def _fuzzy_matches_kind(self) -> ControllerSpec:
-        if self.kind.startswith("fuzzy") and self.fuzzy is None:
-            raise ValueError(f"controller kind {self.kind!r} needs a 'fuzzy' section (gain bounds)")
-        if not self.kind.startswith("fuzzy") and self.fuzzy is not None:
-            raise ValueError(f"controller kind {self.kind!r} takes no 'fuzzy' section")
-        if self.fuzzy is not None:
-            for gain in ("kp", "ki", "kd"):
-                low = np.broadcast_to(getattr(self.gains, gain), (3,))
-                high = np.broadcast_to(getattr(self.fuzzy.high, gain), (3,))
-                if np.any(high < low):
-                    raise ValueError(
-                        f"fuzzy.high.{gain} {list(high)} must be at least gains.{gain} "
-                        f"{list(low)} (the conventional gains are the lower bounds)"
-                    )
-        return self
-
-
-class FaultsSection(_Strict):
-    """Faults injected into the plant during every run (saturation is plant.torque_limit,
-    sensor faults are noise: std and bias, torque disturbances are disturbances:)."""
-
-    payload_changes: Annotated[list[PayloadChange], Field(max_length=MAX_ITEMS)] = []
-    actuator_losses: Annotated[list[ActuatorLoss], Field(max_length=MAX_ITEMS)] = []
-
-
-class Scenario(_Strict):
+class Scenario(Strict):
     """One experiment. paper_disturbance_reading states how the paper's "D = 1 N.m on the
     mobile platform" is read: as a torque at each actuated joint, as a torque or a force on the
     platform, or not used."""
@@ -302,7 +104,8 @@ class Scenario(_Strict):
     trajectory: TrajectorySection
     initial: InitialSection = InitialSection()
     controllers: Annotated[list[ControllerSpec], Field(min_length=1, max_length=MAX_ITEMS)]
-    disturbances: Annotated[list[Disturbance], Field(max_length=MAX_ITEMS)] = []
+    # A pydantic field (copied per instance); ruff cannot see that Strict is a BaseModel.
+    disturbances: Annotated[list[Disturbance], Field(max_length=MAX_ITEMS)] = []  # noqa: RUF012
     paper_disturbance_reading: Literal[
         "joint_torque", "platform_torque", "platform_force", "none"
     ] = "none"

@@ -28,7 +28,8 @@ import yaml
 from pydantic import ValidationError
 
 from delta_sim._types import Array
-from delta_sim.experiment.scenario import RobotOverrides, ScenarioError, load_scenario
+from delta_sim.experiment.scenario import ScenarioError, load_scenario
+from delta_sim.experiment.schema import RobotOverrides
 from delta_sim.model.kinematics import Branch, UnreachableError
 from delta_sim.model.params import RobotParams
 from delta_sim.model.trajectory import Trajectory, paper_eq37

@@ -1,0 +1,263 @@
+"""The sections of a scenario file: one pydantic model per section, unknown keys forbidden.
+
+Each section checks its own fields (bounds, lengths, a kind that needs another key) and knows
+how to build the runtime object it describes (RobotOverrides.apply, GainsSection.gains,
+InitialSection.condition); the whole file, and the checks across sections, are the Scenario
+model (delta_sim.experiment.scenario), which is built from these. The plant section and the
+disturbance, sensor-noise, fault and limit entries are the runtime's own parameter dataclasses,
+checked where they are defined.
+
+All quantities are SI: m, rad, s, kg, N, N.m; gains in 1/s^2 (kp), 1/s^3 (ki), 1/s (kd).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidatorFunctionWrapHandler,
+    WrapValidator,
+    model_validator,
+)
+from pydantic.dataclasses import dataclass as checked_dataclass
+
+from delta_sim._types import PARAMETERS, FiniteFloat, NonNegativeFloat, PositiveFloat
+from delta_sim._types import Vector3 as _Vector3
+from delta_sim.control.computed_torque import Gains, SupervisorScaling
+from delta_sim.model.params import RobotParams
+from delta_sim.plant.mjcf import PlantOptions
+from delta_sim.sim.closed_loop import ActuatorLoss, PayloadChange
+from delta_sim.sim.initial import InitialCondition
+
+__all__ = [
+    "MAX_ITEMS",
+    "RUN_NAME",
+    "ControllerSpec",
+    "Eq37Trajectory",
+    "FaultsSection",
+    "FuzzySection",
+    "GainsSection",
+    "GeometryOverrides",
+    "HoldTrajectory",
+    "InitialSection",
+    "MassOverrides",
+    "ModelSection",
+    "PerJoint",
+    "PlantSection",
+    "QuinticTrajectory",
+    "RobotOverrides",
+    "SinusoidTrajectory",
+    "Strict",
+    "TrajectorySection",
+    "Vector3",
+]
+
+
+def _one_message(message: str) -> Any:
+    """A validator that replaces the inner type's errors (several, for a union) by one."""
+
+    def wrap(value: Any, handler: ValidatorFunctionWrapHandler) -> Any:
+        try:
+            return handler(value)
+        except ValidationError:
+            raise ValueError(message) from None
+
+    return WrapValidator(wrap)
+
+
+Vector3 = Annotated[_Vector3, _one_message("must be three finite numbers [x, y, z]")]
+PerJoint = Annotated[
+    NonNegativeFloat | tuple[NonNegativeFloat, NonNegativeFloat, NonNegativeFloat],
+    _one_message("must be >= 0 (one finite number, or three: one per joint)"),
+]
+
+RUN_NAME = r"^[A-Za-z0-9_\-]{1,40}$"
+"""What a run name may be (it becomes part of the recording's entity paths)."""
+
+MAX_ITEMS = 64  # runs, disturbances, faults of one kind
+
+
+class Strict(BaseModel):
+    """A section of a scenario file: unknown keys are errors, and it cannot be changed."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class GeometryOverrides(Strict):
+    """Table I overrides (m, rad)."""
+
+    r: PositiveFloat | None = None
+    a: PositiveFloat | None = None
+    b: PositiveFloat | None = None
+    h: PositiveFloat | None = None
+    phi: Vector3 | None = None
+    rod_spacing: PositiveFloat | None = None
+
+
+class MassOverrides(Strict):
+    """Table II overrides (kg, m/s^2)."""
+
+    m_p: NonNegativeFloat | None = None
+    m_a: NonNegativeFloat | None = None
+    m_b: NonNegativeFloat | None = None
+    g: FiniteFloat | None = None
+
+
+class RobotOverrides(Strict):
+    geometry: GeometryOverrides = GeometryOverrides()
+    masses: MassOverrides = MassOverrides()
+
+    def apply(self, base: RobotParams) -> RobotParams:
+        geometry = replace(base.geometry, **self.geometry.model_dump(exclude_none=True))
+        masses = replace(base.masses, **self.masses.model_dump(exclude_none=True))
+        return RobotParams(geometry=geometry, masses=masses)
+
+
+@checked_dataclass(frozen=True, config=PARAMETERS)
+class PlantSection(PlantOptions):
+    """The MuJoCo plant (the "real" robot): PlantOptions (fidelity, friction, payload, torque
+    limit, integrator: their defaults and checks live there) and Table I/II overrides. The
+    physics timestep is the scenario's."""
+
+    robot: RobotOverrides = RobotOverrides()
+
+
+class ModelSection(Strict):
+    """The controller's own model (M-hat, H-hat): the robot as the controller believes it.
+
+    payload (kg) is added to the platform mass; mass_scale multiplies m_p, m_a and m_b.
+    """
+
+    payload: NonNegativeFloat = 0.0
+    mass_scale: PositiveFloat = 1.0
+    robot: RobotOverrides = RobotOverrides()
+
+
+class Eq37Trajectory(Strict):
+    """Eq. 37 of the paper (no parameters)."""
+
+    kind: Literal["eq37"]
+
+
+class SinusoidTrajectory(Strict):
+    """p_k(t) = centre_k + amplitude_k sin(omega_k t + phase_k); m, rad/s, rad."""
+
+    kind: Literal["sinusoid"]
+    centre: Vector3
+    amplitude: Vector3
+    omega: Vector3
+    phase: Vector3 = (0.0, 0.0, 0.0)
+
+
+class QuinticTrajectory(Strict):
+    """Straight line from start to goal (m) with a quintic time law over duration (s)."""
+
+    kind: Literal["quintic"]
+    start: Vector3
+    goal: Vector3
+    duration: PositiveFloat
+    t_start: NonNegativeFloat = 0.0
+
+
+class HoldTrajectory(Strict):
+    """Hold the platform at point (m)."""
+
+    kind: Literal["hold"]
+    point: Vector3
+
+
+TrajectorySection = Annotated[
+    Eq37Trajectory | SinusoidTrajectory | QuinticTrajectory | HoldTrajectory,
+    Field(discriminator="kind"),
+]
+
+
+class InitialSection(Strict):
+    """At rest, or moving with the reference velocity, at p(0) + offset (m); or, with
+    joint_offset (rad), with every actuated joint at q_d(0) + joint_offset, at rest or at the
+    reference's joint rates (kind on_trajectory)."""
+
+    kind: Literal["rest", "on_trajectory"] = "on_trajectory"
+    offset: Vector3 = (0.0, 0.0, 0.0)
+    joint_offset: Vector3 | None = None
+
+    @model_validator(mode="after")
+    def _one_offset(self) -> InitialSection:
+        if self.joint_offset is not None and any(self.offset):
+            raise ValueError(
+                "offset (m, Cartesian) and joint_offset (rad, per joint) exclude each other: "
+                "give one of them"
+            )
+        return self
+
+    def condition(self) -> InitialCondition:
+        return InitialCondition(kind=self.kind, offset=self.offset, joint_offset=self.joint_offset)
+
+
+class GainsSection(Strict):
+    """Feedback gains, one number for all joints or one per joint."""
+
+    kp: PerJoint
+    kd: PerJoint
+    ki: PerJoint = 0.0
+
+    def gains(self) -> Gains:
+        """The runtime Gains (Gains broadcasts one number to the three joints)."""
+        kp, kd, ki = (np.asarray(v, dtype=float) for v in (self.kp, self.kd, self.ki))
+        return Gains(kp=kp, kd=kd, ki=ki)
+
+
+class FuzzySection(Strict):
+    """Supervisor settings: the upper gain bounds (the lower ones are the base gains), the
+    input scalings and the universe discretisation."""
+
+    high: GainsSection
+    scaling: SupervisorScaling = SupervisorScaling()
+    n_points: Annotated[int, Field(ge=13, le=2001)] = 241
+
+
+class ControllerSpec(Strict):
+    """One run of the scenario: a controller and whether the scenario's disturbances act on it.
+
+    reference_iae_rad: the paper's Table IV figures for this run (per joint), printed beside
+    the measured ones.
+    """
+
+    name: Annotated[str, Field(pattern=RUN_NAME)]
+    kind: Literal["pd", "pid", "fuzzy_pd", "fuzzy_pid"]
+    gains: GainsSection
+    fuzzy: FuzzySection | None = None
+    disturbed: bool = True
+    anti_windup: bool = True
+    reference_iae_rad: Vector3 | None = None
+
+    @model_validator(mode="after")
+    def _fuzzy_matches_kind(self) -> ControllerSpec:
+        if self.kind.startswith("fuzzy") and self.fuzzy is None:
+            raise ValueError(f"controller kind {self.kind!r} needs a 'fuzzy' section (gain bounds)")
+        if not self.kind.startswith("fuzzy") and self.fuzzy is not None:
+            raise ValueError(f"controller kind {self.kind!r} takes no 'fuzzy' section")
+        if self.fuzzy is not None:
+            for gain in ("kp", "ki", "kd"):
+                low = np.broadcast_to(getattr(self.gains, gain), (3,))
+                high = np.broadcast_to(getattr(self.fuzzy.high, gain), (3,))
+                if np.any(high < low):
+                    raise ValueError(
+                        f"fuzzy.high.{gain} {list(high)} must be at least gains.{gain} "
+                        f"{list(low)} (the conventional gains are the lower bounds)"
+                    )
+        return self
+
+
+class FaultsSection(Strict):
+    """Faults injected into the plant during every run (saturation is plant.torque_limit,
+    sensor faults are noise: std and bias, torque disturbances are disturbances:)."""
+
+    payload_changes: Annotated[list[PayloadChange], Field(max_length=MAX_ITEMS)] = []
+    actuator_losses: Annotated[list[ActuatorLoss], Field(max_length=MAX_ITEMS)] = []
