@@ -1,9 +1,13 @@
 """Scenario files: one YAML file describes one experiment, validated when it is loaded.
 
-The schema is pydantic (unknown keys are errors); a bad file raises ScenarioError whose message
-names the file, the field path, the bad value and what is allowed. After the schema, the
-trajectory is checked against the robot: a reference that leaves the workspace or comes near a
-singularity is rejected before anything runs, with the first bad time and point.
+The Scenario model is the whole file: its sections (delta_sim.experiment.schema), the checks
+across them (a control rate that divides the physics rate, a run within delta_sim.sim.limits, a
+reference and a plant that can be followed and built: delta_sim.experiment.checks) and what a run
+is built from (plant spec, controller model, reference, controllers, jobs). parse_scenario and
+load_scenario validate data or a file; a bad one raises ScenarioError whose message names the
+file, the field path, the bad value and what is allowed (worded by delta_sim.experiment.messages).
+A reference that leaves the workspace or comes near a singularity is rejected before anything
+runs, with the first bad time and point.
 
 All quantities are SI: m, rad, s, kg, N, N.m; gains in 1/s^2 (kp), 1/s^3 (ki), 1/s (kd).
 """
@@ -16,7 +20,6 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import numpy as np
 import yaml
 from pydantic import (
     Field,
@@ -33,6 +36,7 @@ from delta_sim.control.computed_torque import (
     GainBounds,
 )
 from delta_sim.control.fuzzy import FuzzySystem
+from delta_sim.experiment.checks import plant_problem, reference_problem
 from delta_sim.experiment.messages import MAX_ERRORS, depth_problem, error_lines
 from delta_sim.experiment.schema import (
     MAX_ITEMS,
@@ -48,12 +52,11 @@ from delta_sim.experiment.schema import (
     Strict,
     TrajectorySection,
 )
-from delta_sim.model import kinematics
 from delta_sim.model import trajectory as trajectories
 from delta_sim.model.params import Masses, RobotParams
 from delta_sim.plant.disturbance import Disturbance
 from delta_sim.plant.mjcf import PlantOptions
-from delta_sim.plant.plant import Plant, PlantSpec
+from delta_sim.plant.plant import PlantSpec
 from delta_sim.sim.closed_loop import (
     DivergenceLimits,
     RunConfig,
@@ -61,8 +64,7 @@ from delta_sim.sim.closed_loop import (
     SensorNoise,
     physics_substeps,
 )
-from delta_sim.sim.initial import initial_state
-from delta_sim.sim.limits import TIMESTEP_MAX, TIMESTEP_MIN, check_size, control_steps
+from delta_sim.sim.limits import TIMESTEP_MAX, TIMESTEP_MIN, check_size
 
 __all__ = [
     "Scenario",
@@ -70,12 +72,7 @@ __all__ = [
     "check_reference",
     "load_scenario",
     "parse_scenario",
-    "plant_problem",
-    "reference_problem",
 ]
-
-
-CHECK_CHUNK = 100_000  # reference points checked per vectorised call (bounds its memory)
 
 
 class ScenarioError(ValueError):
@@ -413,140 +410,10 @@ def load_scenario(path: str | Path) -> Scenario:
     return parse_scenario(data, str(path))
 
 
-def _reference_points(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    """Every time (s) at which the run evaluates the reference, and which ones are half-period
-    points: the control instants k T of closed_loop.simulate and, with hold compensation, the
-    points k T + T/2 (the last one is past the end of the run)."""
-    period = 1.0 / scenario.control_rate
-    n = control_steps(scenario.duration, scenario.control_rate)
-    t = np.arange(n) * period
-    if not scenario.hold_compensation:
-        return t, np.zeros(n, dtype=bool)
-    both = np.empty(2 * n)
-    both[0::2], both[1::2] = t, t + 0.5 * period
-    mid = np.zeros(2 * n, dtype=bool)
-    mid[1::2] = True
-    return both, mid
-
-
-def _first_problem(
-    scenario: Scenario, times: np.ndarray, points: np.ndarray, what: str, motion: Any
-) -> tuple[int, str] | None:
-    """(index, message) of the first point that cannot be followed, or None."""
-    geometry = scenario.plant_spec().params.geometry
-    finite = np.isfinite(points).all(axis=1)
-    if not finite.all():
-        k = int(np.argmin(finite))
-        return k, f"{what} is not finite at t = {_time(times[k])} s"
-    try:
-        q = kinematics.actuated_angles(points, geometry, scenario.branch)
-    except kinematics.UnreachableError:
-        for k in range(len(times)):
-            try:
-                kinematics.actuated_angles(points[k], geometry, scenario.branch)
-            except kinematics.UnreachableError as exc:
-                reason = str(exc).split(": p = ")[0]
-                return k, (
-                    f"{what} leaves the workspace at t = {_time(times[k])} s, "
-                    f"p = {_point(points[k])} m: {reason}"
-                )
-        raise
-    s = kinematics.singularity(q, points, geometry)
-    worst = np.minimum(s.inverse, s.direct)
-    bad = np.flatnonzero(~(worst >= scenario.singularity_margin))
-    if bad.size:
-        k = int(bad[0])
-        kind = "inverse (B)" if s.inverse[k] < s.direct[k] else "direct (A)"
-        return k, (
-            f"{what} comes near an {kind} singularity at t = {_time(times[k])} s, "
-            f"p = {_point(points[k])} m (measure {worst[k]:.3g} < singularity_margin "
-            f"{scenario.singularity_margin})"
-        )
-    if motion is not None:
-        # Away from both singularities J = B^-1 A is well conditioned, so the joint velocity
-        # and acceleration are finite exactly when the platform's are.
-        ok = np.isfinite(motion.pdot).all(axis=1) & np.isfinite(motion.pddot).all(axis=1)
-        if not ok.all():
-            k = int(np.argmin(ok))
-            return k, f"{what} has no finite velocity or acceleration at t = {_time(times[k])} s"
-    return None
-
-
-def reference_problem(scenario: Scenario) -> str | None:
-    """Why the run's reference cannot be followed, or None.
-
-    Checks exactly the points the run evaluates (every control instant and, with hold
-    compensation, every half-period point; see _reference_points), and the initial point
-    (p(0) + initial.offset, or the assembly at q_d(0) + initial.joint_offset): each
-    reachable, away from singularities by singularity_margin, with finite motion.
-    Vectorised in chunks of CHECK_CHUNK points (about 4 us per point); MAX_CONTROL_STEPS
-    (delta_sim.sim.limits) bounds the total.
-    """
-    reference = scenario.reference()
-    geometry = scenario.plant_spec().params.geometry
-    found: tuple[int, str] | None = None
-    try:
-        with np.errstate(all="ignore"):
-            p0, _ = initial_state(
-                scenario.initial.condition(), reference, geometry, scenario.branch
-            )
-    except kinematics.UnreachableError as exc:  # a joint offset (a Cartesian one never raises)
-        with np.errstate(all="ignore"):
-            start = reference(0.0).p.reshape(1, 3)
-        if _first_problem(scenario, np.zeros(1), start, "the reference", None) is None:
-            joint_offset = list(scenario.initial.joint_offset or ())
-            return f"initial.joint_offset {joint_offset} rad has no assembly: {exc}"
-        # else the reference itself is unreachable at t = 0: reported below with its point
-    else:
-        found = _first_problem(scenario, np.zeros(1), p0.reshape(1, 3), "the initial point", None)
-    if found is not None:
-        return found[1]
-    times, mid = _reference_points(scenario)
-    for begin in range(0, len(times), CHECK_CHUNK):
-        chunk = times[begin : begin + CHECK_CHUNK]
-        with np.errstate(all="ignore"):
-            motion = reference(chunk)
-        found = _first_problem(scenario, chunk, motion.p, "the reference", motion)
-        if found is not None:
-            k, problem = found
-            if mid[begin + k]:
-                problem += " (a half-period point, used by hold compensation)"
-            return problem
-    return None
-
-
-def plant_problem(scenario: Scenario) -> str | None:
-    """Why the MuJoCo plant cannot be built from the scenario's plant section or assembled at
-    the initial state, or None. Builds it as the run does (about 12 ms)."""
-    try:
-        plant = Plant(scenario.plant_spec())
-        config = scenario.run_config(scenario.controllers[0])
-        geometry = plant.spec.params.geometry
-        p0, pdot0 = initial_state(config.initial, scenario.reference(), geometry, config.branch)
-        with np.errstate(all="ignore"):
-            plant.reset(p0, pdot0, branch=config.branch)
-    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        return (
-            f"plant: MuJoCo cannot build or assemble the robot from these parameters "
-            f"(geometry, masses, payload): {first.removeprefix('Error: ')}"
-        )
-    return None
-
-
 def check_reference(scenario: Scenario, source: str) -> None:
-    """Raise ScenarioError, naming source, the time and the point, if reference_problem finds
-    one (Scenario's own validator already runs it; this is for callers that build a scenario
-    with model_construct)."""
+    """Raise ScenarioError, naming source, the time and the point, if reference_problem
+    (delta_sim.experiment.checks) finds one (Scenario's own validator already runs it; this is
+    for callers that build a scenario with model_construct)."""
     problem = reference_problem(scenario)
     if problem is not None:
         raise ScenarioError(f"{source}: {problem}")
-
-
-def _time(t: float) -> str:
-    """Milliseconds shown as 0.001 s steps, finer instants (half-period points) in full."""
-    return f"{t:.3f}" if abs(t * 1000 - round(t * 1000)) < 1e-6 else f"{t:.6g}"
-
-
-def _point(p: np.ndarray) -> str:
-    return "(" + ", ".join(f"{v:.4f}" for v in p) + ")"
