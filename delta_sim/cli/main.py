@@ -24,6 +24,18 @@ from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, TypeVar
 
+from delta_sim.cli.exits import (
+    EXIT_CODES,
+    EXIT_DIVERGED,
+    EXIT_OK,
+    EXIT_OUTPUT,
+    EXIT_RECORDING,
+    EXIT_SCENARIO,
+    EXIT_USAGE,
+    error,
+)
+from delta_sim.cli.parser import build_parser
+
 if TYPE_CHECKING:
     from tqdm import tqdm
 
@@ -33,164 +45,6 @@ if TYPE_CHECKING:
 T = TypeVar("T")
 
 __all__ = ["EXIT_CODES", "main", "script"]
-
-EXIT_OK, EXIT_DIVERGED, EXIT_USAGE, EXIT_SCENARIO, EXIT_OUTPUT, EXIT_RECORDING = 0, 1, 2, 3, 4, 5
-EXIT_CODES = {
-    EXIT_OK: "success",
-    EXIT_DIVERGED: "a run diverged (study: a run failed); its results are written, marked",
-    EXIT_USAGE: "bad command line",
-    EXIT_SCENARIO: "scenario or study error (missing file, bad YAML, schema, bad reference)",
-    EXIT_OUTPUT: "output folder or file cannot be written",
-    EXIT_RECORDING: "recording cannot be read or is damaged",
-    130: "interrupted (SIGINT)",
-    143: "terminated (SIGTERM)",
-}
-
-
-def _positive_int(text: str) -> int:
-    """argparse type: an integer >= 1 (argparse reports the ValueError's message)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="python -m delta_sim",
-        description="MuJoCo testbed for the 3-RRPaR robot: run scenarios, inspect recordings.",
-        epilog="exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()),
-    )
-    sub = parser.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run every controller of a scenario file")
-    run.add_argument("scenario", type=Path, help="scenario YAML file")
-    run.add_argument("--out", type=Path, default=Path("runs"), help="output folder (default runs/)")
-    run.add_argument("--duration", type=float, help="override the scenario's duration (s)")
-    run.add_argument("--view", action="store_true", help="open the recording in the Rerun viewer")
-    run.add_argument("--no-progress", action="store_true", help="never show a progress bar")
-    run.add_argument(
-        "--threads",
-        type=_positive_int,
-        help="physics threads (default: one per core, at most one per run; the numbers do not "
-        "depend on it; 1 can be faster on a machine busy with other work)",
-    )
-    run.add_argument(
-        "--plot", action="store_true", help="render the figures (png) into OUT/<scenario>_figures/"
-    )
-    study = sub.add_parser(
-        "study", help="run a study file: a grid sweep, a Monte Carlo or gain tuning"
-    )
-    study.add_argument("study", type=Path, help="study YAML file (studies/)")
-    study.add_argument(
-        "--out", type=Path, default=Path("runs"), help="output folder (default runs/)"
-    )
-    study.add_argument(
-        "--scheduler", help="Dask scheduler address (tcp://HOST:8786); default: local processes"
-    )
-    study.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
-    study.add_argument("--runs-per-task", type=int, help="runs per task (default: the study's)")
-    study.add_argument(
-        "--record",
-        help="write Rerun recordings of chosen runs per controller, e.g. best,worst,median",
-    )
-    study.add_argument("--no-progress", action="store_true", help="never show a progress bar")
-    inspect = sub.add_parser("inspect", help="print a recording's scenario and metrics (headless)")
-    inspect.add_argument("recording", type=Path)
-    inspect.add_argument("--no-scenario", action="store_true", help="metrics only")
-    compare = sub.add_parser("compare", help="print the runs of several recordings side by side")
-    compare.add_argument("recordings", type=Path, nargs="+")
-    plot = sub.add_parser(
-        "plot", help="render the paper's figures from a recording (matplotlib, headless)"
-    )
-    plot.add_argument("recording", type=Path)
-    plot.add_argument(
-        "--out", type=Path, help="output folder (default: <recording>_figures/ beside the file)"
-    )
-    plot.add_argument("--format", choices=("png", "pdf", "svg"), default="png")
-    plot.add_argument(
-        "--only",
-        nargs="+",
-        metavar="FIGURE",
-        help="fig7 fig8 fig9 fig9_all_joints path3d iae (default: all)",
-    )
-    plot.add_argument("--dpi", type=float, help="resolution of png files (default 150)")
-    view = sub.add_parser("view", help="open a recording in the Rerun viewer (desktop only)")
-    view.add_argument("recording", type=Path)
-    validate = sub.add_parser("validate", help="check scenario and study files without running")
-    validate.add_argument("scenarios", type=Path, nargs="+")
-    schema = sub.add_parser("schema", help="print the JSON Schema of scenario files (for editors)")
-    schema.add_argument(
-        "--study", action="store_true", help="the schema of study and suite files instead"
-    )
-    _workspace_parser(sub)
-    return parser
-
-
-def _workspace_parser(sub: argparse._SubParsersAction) -> None:
-    ws = sub.add_parser(
-        "workspace",
-        help="workspace, singularity, dexterity and force-capability analysis of the robot",
-        description="Reachable and usable workspace on a 3D grid, singularity loci, condition "
-        "number, force and acceleration capability, and the reference trajectory's margins; "
-        "writes DIR/workspace.json, PNG slices and DIR/workspace.rrd. Lengths in m, angles of "
-        "--phi in degrees, other angles in rad.",
-    )
-    ws.add_argument(
-        "source",
-        type=Path,
-        nargs="?",
-        help="scenario file (its plant.robot, torque limit, payload, branch, margin and "
-        "reference) or robot file (geometry/masses keys); default: the paper's robot, Eq. 37",
-    )
-    ws.add_argument(
-        "--out", type=Path, default=Path("runs/workspace"), help="output folder (runs/workspace)"
-    )
-    ws.add_argument(
-        "--grid",
-        type=int,
-        nargs=3,
-        metavar=("NX", "NY", "NZ"),
-        default=[100, 100, 50],
-        help="grid points per axis (default 100 100 50; the convergence grid has half)",
-    )
-    ws.add_argument(
-        "--compare", choices=["symmetric"], help="add the same robot with phi = 0, 120, 240 deg"
-    )
-    ws.add_argument("--phi", type=float, nargs=3, metavar="DEG", help="limb angles (degrees)")
-    for name in ("r", "a", "b", "h"):
-        ws.add_argument(f"--{name}", type=float, help=f"geometry {name} of Table I (m)")
-    ws.add_argument("--branch", choices=["out", "in"], help="IK branch of every limb")
-    ws.add_argument(
-        "--margin", type=float, help="smallest singularity measure of a usable point (0.1)"
-    )
-    ws.add_argument(
-        "--joint-limits",
-        type=float,
-        nargs=2,
-        metavar=("LOW", "HIGH"),
-        help="limits of every actuated angle q1i (rad)",
-    )
-    ws.add_argument("--torque-limit", type=float, help="actuator torque limit (N.m)")
-    ws.add_argument("--payload", type=float, help="payload on the platform (kg)")
-    ws.add_argument(
-        "--point",
-        type=float,
-        nargs=3,
-        action="append",
-        default=[],
-        metavar=("X", "Y", "Z"),
-        help="also report the measures and singularity distances at this point (m); repeatable",
-    )
-    ws.add_argument("--no-recording", action="store_true", help="skip workspace.rrd")
-    ws.add_argument("--no-progress", action="store_true", help="never show a progress bar")
-
-
-def _error(message: str, code: int) -> int:
-    print(f"delta_sim: error: {message}", file=sys.stderr)
-    return code
 
 
 def _references(scenario_dict: dict) -> dict[str, list[float]]:
@@ -213,7 +67,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             data["duration"] = args.duration
             scenario = parse_scenario(data, f"{args.scenario} (--duration {args.duration})")
     except ScenarioError as exc:
-        return _error(str(exc), EXIT_SCENARIO)
+        return error(str(exc), EXIT_SCENARIO)
     try:
         outcome = run_scenario(
             scenario,
@@ -223,7 +77,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             nthread=args.threads,
         )
     except OutputError as exc:
-        return _error(str(exc), EXIT_OUTPUT)
+        return error(str(exc), EXIT_OUTPUT)
     runs = [m.to_dict() for m in outcome.metrics]
     print(f"scenario {scenario.name}: {scenario.description.strip()}".rstrip(": "))
     print(metrics_table(runs, _references(scenario.resolved())))
@@ -266,10 +120,10 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     try:
         contents, runs = _recomputed(args.recording)
     except RecordingError as exc:
-        return _error(str(exc), EXIT_RECORDING)
+        return error(str(exc), EXIT_RECORDING)
     damage = _damaged(contents)
     if not contents.runs:
-        return _error(str(damage), EXIT_RECORDING)
+        return error(str(damage), EXIT_RECORDING)
     if not args.no_scenario:
         print("scenario:")
         print(json.dumps(contents.scenario, indent=2))
@@ -284,7 +138,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     if damage is not None:
-        return _error(damage, EXIT_RECORDING)
+        return error(damage, EXIT_RECORDING)
     if not contents.complete:
         print(
             "delta_sim: warning: the recording has no footer (cut short or its writer never "
@@ -304,16 +158,16 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         try:
             contents, runs = _recomputed(path)
         except RecordingError as exc:
-            return _error(str(exc), EXIT_RECORDING)
+            return error(str(exc), EXIT_RECORDING)
         damage = _damaged(contents)
         if not contents.runs:
-            return _error(str(damage), EXIT_RECORDING)
+            return error(str(damage), EXIT_RECORDING)
         if damage is not None:
             damaged.append(damage)
         files[str(path)] = runs
     print(comparison_table(files))
     for damage in damaged:
-        _error(damage, EXIT_RECORDING)
+        error(damage, EXIT_RECORDING)
     return EXIT_RECORDING if damaged else EXIT_OK
 
 
@@ -326,16 +180,16 @@ def _plot(
     try:
         contents = read_recording(recording)
     except RecordingError as exc:
-        return _error(str(exc), EXIT_RECORDING)
+        return error(str(exc), EXIT_RECORDING)
     damage = _damaged(contents)
     if not contents.runs:
-        return _error(str(damage), EXIT_RECORDING)
+        return error(str(damage), EXIT_RECORDING)
     try:
         paths = render_recording(contents, out, fmt, only, dpi)  # type: ignore[arg-type]
     except ValueError as exc:
-        return _error(str(exc), EXIT_USAGE)
+        return error(str(exc), EXIT_USAGE)
     except OSError as exc:
-        return _error(f"cannot write the figures to {out}: {exc}", EXIT_OUTPUT)
+        return error(f"cannot write the figures to {out}: {exc}", EXIT_OUTPUT)
     print(f"wrote {len(paths)} figures to {out}: {', '.join(p.name for p in paths)}")
     if damage is not None:  # the figures show the recovered runs only
         print(f"delta_sim: warning: {damage}", file=sys.stderr)
@@ -364,7 +218,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
     try:
         check_recording_path(args.recording)
     except RecordingError as exc:
-        return _error(str(exc), EXIT_RECORDING)
+        return error(str(exc), EXIT_RECORDING)
     open_viewer(args.recording)
     return EXIT_OK
 
@@ -381,19 +235,19 @@ def _cmd_study(args: argparse.Namespace) -> int:
     which = [w.strip() for w in (args.record or "").split(",") if w.strip()]
     bad = [w for w in which if w not in ("best", "worst", "median")]
     if bad:
-        return _error(f"--record takes best, worst, median; got {', '.join(bad)}", EXIT_USAGE)
+        return error(f"--record takes best, worst, median; got {', '.join(bad)}", EXIT_USAGE)
     if args.workers is not None and args.workers < 1:
-        return _error("--workers must be at least 1", EXIT_USAGE)
+        return error("--workers must be at least 1", EXIT_USAGE)
     try:
         if is_suite(read_yaml(args.study)):
             return _cmd_suite(args)
         study = load_study(args.study)
     except ScenarioError as exc:
-        return _error(str(exc), EXIT_SCENARIO)
+        return error(str(exc), EXIT_SCENARIO)
     try:
         executor = make_executor(args.scheduler, args.workers)
     except (OSError, TimeoutError, ImportError) as exc:
-        return _error(f"cannot reach the Dask scheduler {args.scheduler}: {exc}", EXIT_USAGE)
+        return error(f"cannot reach the Dask scheduler {args.scheduler}: {exc}", EXIT_USAGE)
     from delta_sim.runtime import interrupts
 
     # The study handles an interrupt itself: finished rows are kept and it says how to resume.
@@ -408,15 +262,15 @@ def _cmd_study(args: argparse.Namespace) -> int:
             )
             paths = record_runs(study, outcome.rows, which, args.out) if which else []
         except Interrupted as exc:
-            return _error(str(exc), caught.exit_code)
+            return error(str(exc), caught.exit_code)
         except KeyboardInterrupt:  # outside the runs (journal, summary, recordings)
-            return _error(
+            return error(
                 f"interrupted; finished runs are kept in {args.out}: rerun the same command "
                 "(same --out) to resume",
                 caught.exit_code,
             )
         except OutputError as exc:
-            return _error(str(exc), EXIT_OUTPUT)
+            return error(str(exc), EXIT_OUTPUT)
     print(format_summary(outcome.summary))
     print(f"wrote {outcome.parquet_path} and {outcome.summary_path}")
     for path in paths:
@@ -436,7 +290,7 @@ def _cmd_suite(args: argparse.Namespace) -> int:
     from delta_sim.study.tasks import Interrupted
 
     if args.record:
-        return _error("--record is for a single study, not a suite", EXIT_USAGE)
+        return error("--record is for a single study, not a suite", EXIT_USAGE)
     suite = load_suite(args.study)
     try:
         outcome = run_suite(
@@ -447,11 +301,11 @@ def _cmd_suite(args: argparse.Namespace) -> int:
             args.runs_per_task,
         )
     except (OSError, TimeoutError, ImportError) as exc:
-        return _error(f"cannot run the suite: {exc}", EXIT_USAGE)
+        return error(f"cannot run the suite: {exc}", EXIT_USAGE)
     except Interrupted as exc:
-        return _error(str(exc), 130)
+        return error(str(exc), 130)
     except OutputError as exc:
-        return _error(str(exc), EXIT_OUTPUT)
+        return error(str(exc), EXIT_OUTPUT)
     print(format_suite(outcome))
     for o in outcome.outcomes:
         print(f"wrote {o.parquet_path} and {o.summary_path}")
@@ -554,13 +408,13 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
     )
 
     if min(args.grid) < 4:
-        return _error(f"--grid needs at least 4 points per axis, got {args.grid}", EXIT_USAGE)
+        return error(f"--grid needs at least 4 points per axis, got {args.grid}", EXIT_USAGE)
     try:
         source, specs = _workspace_specs(args)
     except ScenarioError as exc:
-        return _error(str(exc), EXIT_SCENARIO)
+        return error(str(exc), EXIT_SCENARIO)
     except ValueError as exc:
-        return _error(f"bad robot or conditions: {exc}", EXIT_SCENARIO)
+        return error(f"bad robot or conditions: {exc}", EXIT_SCENARIO)
     times = reference_times(source.duration)
     analyses = []
     for spec in specs:
@@ -589,7 +443,7 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
             analyses, args.out, header, source.reference(times).p, not args.no_recording, args.point
         )
     except OSError as exc:
-        return _error(f"cannot write to {args.out}: {exc}", EXIT_OUTPUT)
+        return error(f"cannot write to {args.out}: {exc}", EXIT_OUTPUT)
     print(summary_text(analyses, args.point))
     print("wrote " + ", ".join(str(p) for p in written))
     return EXIT_OK
@@ -604,7 +458,7 @@ def script() -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    args = build_parser().parse_args(argv)
     handlers = {
         "run": _cmd_run,
         "study": _cmd_study,
@@ -619,7 +473,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return handlers[args.command](args)
     except KeyboardInterrupt:
-        return _error("interrupted (SIGINT); earlier results are unchanged", 130)
+        return error("interrupted (SIGINT); earlier results are unchanged", 130)
     except BrokenPipeError:
         # The reader of our output went away (e.g. `| head`): not an error of ours.
         devnull = os.open(os.devnull, os.O_WRONLY)

@@ -1,0 +1,157 @@
+"""The argparse parser of `python -m delta_sim`: every subcommand with its arguments and flags.
+
+Apart from the commands (delta_sim.cli.commands, study_commands, workspace_commands) so that
+what the command line accepts reads in one place; it imports only the standard library, which
+keeps `--help` and a bad command line fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from delta_sim.cli.exits import EXIT_CODES
+
+__all__ = ["build_parser"]
+
+
+def _positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (argparse reports the ValueError's message)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of every subcommand (main() dispatches on its `command`)."""
+    parser = argparse.ArgumentParser(
+        prog="python -m delta_sim",
+        description="MuJoCo testbed for the 3-RRPaR robot: run scenarios, inspect recordings.",
+        epilog="exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()),
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run every controller of a scenario file")
+    run.add_argument("scenario", type=Path, help="scenario YAML file")
+    run.add_argument("--out", type=Path, default=Path("runs"), help="output folder (default runs/)")
+    run.add_argument("--duration", type=float, help="override the scenario's duration (s)")
+    run.add_argument("--view", action="store_true", help="open the recording in the Rerun viewer")
+    run.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+    run.add_argument(
+        "--threads",
+        type=_positive_int,
+        help="physics threads (default: one per core, at most one per run; the numbers do not "
+        "depend on it; 1 can be faster on a machine busy with other work)",
+    )
+    run.add_argument(
+        "--plot", action="store_true", help="render the figures (png) into OUT/<scenario>_figures/"
+    )
+    study = sub.add_parser(
+        "study", help="run a study file: a grid sweep, a Monte Carlo or gain tuning"
+    )
+    study.add_argument("study", type=Path, help="study YAML file (studies/)")
+    study.add_argument(
+        "--out", type=Path, default=Path("runs"), help="output folder (default runs/)"
+    )
+    study.add_argument(
+        "--scheduler", help="Dask scheduler address (tcp://HOST:8786); default: local processes"
+    )
+    study.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    study.add_argument("--runs-per-task", type=int, help="runs per task (default: the study's)")
+    study.add_argument(
+        "--record",
+        help="write Rerun recordings of chosen runs per controller, e.g. best,worst,median",
+    )
+    study.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+    inspect = sub.add_parser("inspect", help="print a recording's scenario and metrics (headless)")
+    inspect.add_argument("recording", type=Path)
+    inspect.add_argument("--no-scenario", action="store_true", help="metrics only")
+    compare = sub.add_parser("compare", help="print the runs of several recordings side by side")
+    compare.add_argument("recordings", type=Path, nargs="+")
+    plot = sub.add_parser(
+        "plot", help="render the paper's figures from a recording (matplotlib, headless)"
+    )
+    plot.add_argument("recording", type=Path)
+    plot.add_argument(
+        "--out", type=Path, help="output folder (default: <recording>_figures/ beside the file)"
+    )
+    plot.add_argument("--format", choices=("png", "pdf", "svg"), default="png")
+    plot.add_argument(
+        "--only",
+        nargs="+",
+        metavar="FIGURE",
+        help="fig7 fig8 fig9 fig9_all_joints path3d iae (default: all)",
+    )
+    plot.add_argument("--dpi", type=float, help="resolution of png files (default 150)")
+    view = sub.add_parser("view", help="open a recording in the Rerun viewer (desktop only)")
+    view.add_argument("recording", type=Path)
+    validate = sub.add_parser("validate", help="check scenario and study files without running")
+    validate.add_argument("scenarios", type=Path, nargs="+")
+    schema = sub.add_parser("schema", help="print the JSON Schema of scenario files (for editors)")
+    schema.add_argument(
+        "--study", action="store_true", help="the schema of study and suite files instead"
+    )
+    _workspace_parser(sub)
+    return parser
+
+
+def _workspace_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    ws = sub.add_parser(
+        "workspace",
+        help="workspace, singularity, dexterity and force-capability analysis of the robot",
+        description="Reachable and usable workspace on a 3D grid, singularity loci, condition "
+        "number, force and acceleration capability, and the reference trajectory's margins; "
+        "writes DIR/workspace.json, PNG slices and DIR/workspace.rrd. Lengths in m, angles of "
+        "--phi in degrees, other angles in rad.",
+    )
+    ws.add_argument(
+        "source",
+        type=Path,
+        nargs="?",
+        help="scenario file (its plant.robot, torque limit, payload, branch, margin and "
+        "reference) or robot file (geometry/masses keys); default: the paper's robot, Eq. 37",
+    )
+    ws.add_argument(
+        "--out", type=Path, default=Path("runs/workspace"), help="output folder (runs/workspace)"
+    )
+    ws.add_argument(
+        "--grid",
+        type=int,
+        nargs=3,
+        metavar=("NX", "NY", "NZ"),
+        default=[100, 100, 50],
+        help="grid points per axis (default 100 100 50; the convergence grid has half)",
+    )
+    ws.add_argument(
+        "--compare", choices=["symmetric"], help="add the same robot with phi = 0, 120, 240 deg"
+    )
+    ws.add_argument("--phi", type=float, nargs=3, metavar="DEG", help="limb angles (degrees)")
+    for name in ("r", "a", "b", "h"):
+        ws.add_argument(f"--{name}", type=float, help=f"geometry {name} of Table I (m)")
+    ws.add_argument("--branch", choices=["out", "in"], help="IK branch of every limb")
+    ws.add_argument(
+        "--margin", type=float, help="smallest singularity measure of a usable point (0.1)"
+    )
+    ws.add_argument(
+        "--joint-limits",
+        type=float,
+        nargs=2,
+        metavar=("LOW", "HIGH"),
+        help="limits of every actuated angle q1i (rad)",
+    )
+    ws.add_argument("--torque-limit", type=float, help="actuator torque limit (N.m)")
+    ws.add_argument("--payload", type=float, help="payload on the platform (kg)")
+    ws.add_argument(
+        "--point",
+        type=float,
+        nargs=3,
+        action="append",
+        default=[],
+        metavar=("X", "Y", "Z"),
+        help="also report the measures and singularity distances at this point (m); repeatable",
+    )
+    ws.add_argument("--no-recording", action="store_true", help="skip workspace.rrd")
+    ws.add_argument("--no-progress", action="store_true", help="never show a progress bar")
