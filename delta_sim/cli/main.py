@@ -11,442 +11,33 @@ User errors never show a traceback; each has a message and a distinct exit code:
     4 output folder or file cannot be written
     5 recording cannot be read (missing, a folder or pipe, not an .rrd, corrupt, damaged)
     130 interrupted (SIGINT), 143 terminated (SIGTERM): see delta_sim.runtime.interrupts
+
+main() parses the command line (delta_sim.cli.parser) and calls the command's function
+(delta_sim.cli.commands, study_commands, workspace_commands); the codes and the one-line error
+are delta_sim.cli.exits.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import sys
-from collections.abc import Iterable, Iterator, Sequence
-from functools import partial
-from pathlib import Path
-from typing import TYPE_CHECKING, TypeVar
+from collections.abc import Sequence
 
-from delta_sim.cli.exits import (
-    EXIT_CODES,
-    EXIT_DIVERGED,
-    EXIT_OK,
-    EXIT_OUTPUT,
-    EXIT_RECORDING,
-    EXIT_SCENARIO,
-    EXIT_USAGE,
-    error,
+from delta_sim.cli.commands import (
+    cmd_compare,
+    cmd_inspect,
+    cmd_plot,
+    cmd_run,
+    cmd_schema,
+    cmd_validate,
+    cmd_view,
 )
+from delta_sim.cli.exits import EXIT_CODES, EXIT_OK, error
 from delta_sim.cli.parser import build_parser
-
-if TYPE_CHECKING:
-    from tqdm import tqdm
-
-    from delta_sim.workspace.analysis import WorkspaceSpec
-    from delta_sim.workspace.output import WorkspaceSource
-
-T = TypeVar("T")
+from delta_sim.cli.study_commands import cmd_study
+from delta_sim.cli.workspace_commands import cmd_workspace
 
 __all__ = ["EXIT_CODES", "main", "script"]
-
-
-def _references(scenario_dict: dict) -> dict[str, list[float]]:
-    return {
-        c["name"]: c["reference_iae_rad"]
-        for c in scenario_dict.get("controllers", [])
-        if c.get("reference_iae_rad")
-    }
-
-
-def _cmd_run(args: argparse.Namespace) -> int:
-    from delta_sim.experiment.report import metrics_table
-    from delta_sim.experiment.runner import OutputError, run_scenario
-    from delta_sim.experiment.scenario import ScenarioError, load_scenario, parse_scenario
-
-    try:
-        scenario = load_scenario(args.scenario)
-        if args.duration is not None:
-            data = scenario.model_dump()
-            data["duration"] = args.duration
-            scenario = parse_scenario(data, f"{args.scenario} (--duration {args.duration})")
-    except ScenarioError as exc:
-        return error(str(exc), EXIT_SCENARIO)
-    try:
-        outcome = run_scenario(
-            scenario,
-            args.out,
-            str(args.scenario),
-            None if not args.no_progress else False,
-            nthread=args.threads,
-        )
-    except OutputError as exc:
-        return error(str(exc), EXIT_OUTPUT)
-    runs = [m.to_dict() for m in outcome.metrics]
-    print(f"scenario {scenario.name}: {scenario.description.strip()}".rstrip(": "))
-    print(metrics_table(runs, _references(scenario.resolved())))
-    print(f"wrote {outcome.rrd_path} and {outcome.metrics_path}")
-    for m in outcome.metrics:
-        if not m.complete:
-            print(f"delta_sim: run incomplete: {m.message}", file=sys.stderr)
-    if args.plot:
-        code = _plot(outcome.rrd_path, args.out / f"{scenario.name}_figures", "png", None, None)
-        if code != EXIT_OK:
-            return code
-    if args.view:
-        from delta_sim.recording import open_viewer
-
-        open_viewer(outcome.rrd_path)
-    return EXIT_OK if outcome.complete else EXIT_DIVERGED
-
-
-def _recomputed(path: Path):
-    from delta_sim.recording import read_recording
-    from delta_sim.sim.metrics import metrics_of
-
-    contents = read_recording(path)
-    return contents, [metrics_of(signals).to_dict() for signals in contents.runs.values()]
-
-
-def _damaged(contents) -> str | None:
-    """The error for a recording read only in part, or None when it is whole."""
-    if not contents.runs:
-        return f"nothing recoverable in {contents.path}: {contents.damage()}"
-    if contents.missing:
-        return f"{contents.path} is damaged, partly recovered: {contents.damage()}"
-    return None
-
-
-def _cmd_inspect(args: argparse.Namespace) -> int:
-    from delta_sim.experiment.report import metrics_table
-    from delta_sim.recording import RecordingError
-
-    try:
-        contents, runs = _recomputed(args.recording)
-    except RecordingError as exc:
-        return error(str(exc), EXIT_RECORDING)
-    damage = _damaged(contents)
-    if not contents.runs:
-        return error(str(damage), EXIT_RECORDING)
-    if not args.no_scenario:
-        print("scenario:")
-        print(json.dumps(contents.scenario, indent=2))
-    print("metrics recomputed from the recorded signals:")
-    print(metrics_table(runs, _references(contents.scenario)))
-    stored = contents.metrics.get("runs", []) if isinstance(contents.metrics, dict) else []
-    if stored == runs:
-        print("(equal to the metrics written when the scenario ran)")
-    elif damage is None:
-        print(
-            "delta_sim: warning: the recomputed metrics differ from the stored ones",
-            file=sys.stderr,
-        )
-    if damage is not None:
-        return error(damage, EXIT_RECORDING)
-    if not contents.complete:
-        print(
-            "delta_sim: warning: the recording has no footer (cut short or its writer never "
-            "closed); every run was recovered",
-            file=sys.stderr,
-        )
-    return EXIT_OK
-
-
-def _cmd_compare(args: argparse.Namespace) -> int:
-    from delta_sim.experiment.report import comparison_table
-    from delta_sim.recording import RecordingError
-
-    files = {}
-    damaged = []
-    for path in args.recordings:
-        try:
-            contents, runs = _recomputed(path)
-        except RecordingError as exc:
-            return error(str(exc), EXIT_RECORDING)
-        damage = _damaged(contents)
-        if not contents.runs:
-            return error(str(damage), EXIT_RECORDING)
-        if damage is not None:
-            damaged.append(damage)
-        files[str(path)] = runs
-    print(comparison_table(files))
-    for damage in damaged:
-        error(damage, EXIT_RECORDING)
-    return EXIT_RECORDING if damaged else EXIT_OK
-
-
-def _plot(
-    recording: Path, out: Path, fmt: str, only: Sequence[str] | None, dpi: float | None
-) -> int:
-    from delta_sim.recording import RecordingError, read_recording
-    from delta_sim.recording.figures import render_recording
-
-    try:
-        contents = read_recording(recording)
-    except RecordingError as exc:
-        return error(str(exc), EXIT_RECORDING)
-    damage = _damaged(contents)
-    if not contents.runs:
-        return error(str(damage), EXIT_RECORDING)
-    try:
-        paths = render_recording(contents, out, fmt, only, dpi)  # type: ignore[arg-type]
-    except ValueError as exc:
-        return error(str(exc), EXIT_USAGE)
-    except OSError as exc:
-        return error(f"cannot write the figures to {out}: {exc}", EXIT_OUTPUT)
-    print(f"wrote {len(paths)} figures to {out}: {', '.join(p.name for p in paths)}")
-    if damage is not None:  # the figures show the recovered runs only
-        print(f"delta_sim: warning: {damage}", file=sys.stderr)
-    elif not contents.complete:
-        print(
-            "delta_sim: warning: the recording has no footer (cut short or its writer never "
-            "closed); every run was recovered",
-            file=sys.stderr,
-        )
-    return EXIT_OK
-
-
-def _cmd_plot(args: argparse.Namespace) -> int:
-    out = (
-        args.out
-        if args.out is not None
-        else args.recording.with_name(f"{args.recording.stem}_figures")
-    )
-    return _plot(args.recording, out, args.format, args.only, args.dpi)
-
-
-def _cmd_view(args: argparse.Namespace) -> int:
-    from delta_sim.recording import RecordingError, open_viewer
-    from delta_sim.recording.reader import check_recording_path
-
-    try:
-        check_recording_path(args.recording)
-    except RecordingError as exc:
-        return error(str(exc), EXIT_RECORDING)
-    open_viewer(args.recording)
-    return EXIT_OK
-
-
-def _cmd_study(args: argparse.Namespace) -> int:
-    from delta_sim.experiment.runner import OutputError
-    from delta_sim.experiment.scenario import ScenarioError
-    from delta_sim.study.executors import make_executor
-    from delta_sim.study.report import format_summary
-    from delta_sim.study.runner import record_runs, run_study
-    from delta_sim.study.spec import is_suite, load_study, read_yaml
-    from delta_sim.study.tasks import Interrupted
-
-    which = [w.strip() for w in (args.record or "").split(",") if w.strip()]
-    bad = [w for w in which if w not in ("best", "worst", "median")]
-    if bad:
-        return error(f"--record takes best, worst, median; got {', '.join(bad)}", EXIT_USAGE)
-    if args.workers is not None and args.workers < 1:
-        return error("--workers must be at least 1", EXIT_USAGE)
-    try:
-        if is_suite(read_yaml(args.study)):
-            return _cmd_suite(args)
-        study = load_study(args.study)
-    except ScenarioError as exc:
-        return error(str(exc), EXIT_SCENARIO)
-    try:
-        executor = make_executor(args.scheduler, args.workers)
-    except (OSError, TimeoutError, ImportError) as exc:
-        return error(f"cannot reach the Dask scheduler {args.scheduler}: {exc}", EXIT_USAGE)
-    from delta_sim.runtime import interrupts
-
-    # The study handles an interrupt itself: finished rows are kept and it says how to resume.
-    with interrupts.raising() as caught:
-        try:
-            outcome = run_study(
-                study,
-                args.out,
-                executor,
-                None if not args.no_progress else False,
-                args.runs_per_task,
-            )
-            paths = record_runs(study, outcome.rows, which, args.out) if which else []
-        except Interrupted as exc:
-            return error(str(exc), caught.exit_code)
-        except KeyboardInterrupt:  # outside the runs (journal, summary, recordings)
-            return error(
-                f"interrupted; finished runs are kept in {args.out}: rerun the same command "
-                "(same --out) to resume",
-                caught.exit_code,
-            )
-        except OutputError as exc:
-            return error(str(exc), EXIT_OUTPUT)
-    print(format_summary(outcome.summary))
-    print(f"wrote {outcome.parquet_path} and {outcome.summary_path}")
-    for path in paths:
-        print(f"wrote {path}")
-    failed = outcome.summary["status"]["failed"]
-    if failed:
-        print(f"delta_sim: {failed} runs failed (see the error column)", file=sys.stderr)
-    return EXIT_DIVERGED if failed else EXIT_OK
-
-
-def _cmd_suite(args: argparse.Namespace) -> int:
-    """`study` on a suite file: its studies in turn, then its report (delta_sim.study.suite)."""
-    from delta_sim.experiment.runner import OutputError
-    from delta_sim.study.executors import make_executor
-    from delta_sim.study.spec import load_suite
-    from delta_sim.study.suite import format_suite, run_suite
-    from delta_sim.study.tasks import Interrupted
-
-    if args.record:
-        return error("--record is for a single study, not a suite", EXIT_USAGE)
-    suite = load_suite(args.study)
-    try:
-        outcome = run_suite(
-            suite,
-            args.out,
-            lambda: make_executor(args.scheduler, args.workers),
-            None if not args.no_progress else False,
-            args.runs_per_task,
-        )
-    except (OSError, TimeoutError, ImportError) as exc:
-        return error(f"cannot run the suite: {exc}", EXIT_USAGE)
-    except Interrupted as exc:
-        return error(str(exc), 130)
-    except OutputError as exc:
-        return error(str(exc), EXIT_OUTPUT)
-    print(format_suite(outcome))
-    for o in outcome.outcomes:
-        print(f"wrote {o.parquet_path} and {o.summary_path}")
-    if outcome.parquet_path is not None:
-        print(f"wrote {outcome.parquet_path} and {outcome.summary_path}")
-    failed = sum(o.summary["status"]["failed"] for o in outcome.outcomes)
-    if failed:
-        print(f"delta_sim: {failed} runs failed (see the error column)", file=sys.stderr)
-    return EXIT_DIVERGED if failed else EXIT_OK
-
-
-def _cmd_validate(args: argparse.Namespace) -> int:
-    from delta_sim.experiment.scenario import ScenarioError, load_scenario
-    from delta_sim.study.spec import is_study, is_suite, load_study, load_suite, read_yaml
-
-    code = EXIT_OK
-    for path in args.scenarios:
-        try:
-            if is_suite(data := read_yaml(path)):
-                suite = load_suite(path)
-                print(f"{path}: ok (suite {suite.name}, {len(suite.studies)} studies)")
-                continue
-            if is_study(data):
-                study = load_study(path)
-                spec = study.spec
-                size = (
-                    f"{study.count()} variants x {len(study.base.controllers)} controllers"
-                    if spec.tune is None
-                    else f"{spec.tune.trials} trials per group"
-                )
-                print(f"{path}: ok (study {study.name}, {spec.kind}, {size})")
-                continue
-            scenario = load_scenario(path)
-            print(f"{path}: ok ({scenario.name}, {len(scenario.controllers)} runs)")
-        except ScenarioError as exc:
-            print(f"delta_sim: error: {exc}", file=sys.stderr)
-            code = EXIT_SCENARIO
-    return code
-
-
-def _cmd_schema(args: argparse.Namespace) -> int:
-    from pydantic import TypeAdapter
-
-    from delta_sim.experiment.scenario import Scenario
-    from delta_sim.study.spec import StudyFile, StudySuite
-
-    schema = (
-        TypeAdapter(StudyFile | StudySuite).json_schema()
-        if args.study
-        else Scenario.model_json_schema()
-    )
-    print(json.dumps(schema, indent=2))
-    return EXIT_OK
-
-
-def _workspace_specs(args: argparse.Namespace) -> tuple[WorkspaceSource, list[WorkspaceSpec]]:
-    import math
-    from dataclasses import replace
-
-    from delta_sim.model.params import PAPER_PARAMS
-    from delta_sim.workspace.analysis import WorkspaceSpec, symmetric
-    from delta_sim.workspace.output import load_source
-
-    source = load_source(args.source)
-    lengths = {k: getattr(args, k) for k in ("r", "a", "b", "h") if getattr(args, k) is not None}
-    if args.phi is not None:
-        lengths["phi"] = tuple(math.radians(v) for v in args.phi)
-    geometry = replace(source.params.geometry, **lengths)
-    spec = WorkspaceSpec(
-        params=replace(source.params, geometry=geometry),
-        branch=args.branch or source.branch,
-        torque_limit=source.torque_limit if args.torque_limit is None else args.torque_limit,
-        payload=source.payload if args.payload is None else args.payload,
-        margin=source.margin if args.margin is None else args.margin,
-        joint_limits=None if args.joint_limits is None else tuple(args.joint_limits),
-        name="paper" if geometry == PAPER_PARAMS.geometry else "robot",
-    )
-    specs = [spec] + ([symmetric(spec)] if args.compare == "symmetric" else [])
-    return source, specs
-
-
-def _ticking(items: Iterable[T], bar: tqdm) -> Iterator[T]:
-    """Yield items, advancing the progress bar after each."""
-    for item in items:
-        yield item
-        bar.update()
-
-
-def _cmd_workspace(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from delta_sim import __version__
-    from delta_sim.experiment.scenario import ScenarioError
-    from delta_sim.workspace.analysis import analyse
-    from delta_sim.workspace.output import (
-        reference_times,
-        summary_text,
-        with_reference,
-        write_outputs,
-    )
-
-    if min(args.grid) < 4:
-        return error(f"--grid needs at least 4 points per axis, got {args.grid}", EXIT_USAGE)
-    try:
-        source, specs = _workspace_specs(args)
-    except ScenarioError as exc:
-        return error(str(exc), EXIT_SCENARIO)
-    except ValueError as exc:
-        return error(f"bad robot or conditions: {exc}", EXIT_SCENARIO)
-    times = reference_times(source.duration)
-    analyses = []
-    for spec in specs:
-        bar = tqdm(
-            desc=f"{spec.name} grid",
-            unit="slab",
-            disable=True if args.no_progress else None,
-            leave=False,
-            total=args.grid[0],
-        )
-        with bar:
-            analysis = analyse(spec, args.grid, progress=partial(_ticking, bar=bar))
-        analysis, warning = with_reference(analysis, source.reference, times)
-        if warning:
-            print(
-                f"delta_sim: warning: {spec.name}: {warning}; no trajectory report", file=sys.stderr
-            )
-        analyses.append(analysis)
-    header = {
-        "delta_sim_version": __version__,
-        "source": source.description,
-        "reference_samples": len(times),
-    }
-    try:
-        written = write_outputs(
-            analyses, args.out, header, source.reference(times).p, not args.no_recording, args.point
-        )
-    except OSError as exc:
-        return error(f"cannot write to {args.out}: {exc}", EXIT_OUTPUT)
-    print(summary_text(analyses, args.point))
-    print("wrote " + ", ".join(str(p) for p in written))
-    return EXIT_OK
 
 
 def script() -> int:
@@ -458,17 +49,18 @@ def script() -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line argv (default: sys.argv[1:]) and return its exit code."""
     args = build_parser().parse_args(argv)
     handlers = {
-        "run": _cmd_run,
-        "study": _cmd_study,
-        "inspect": _cmd_inspect,
-        "compare": _cmd_compare,
-        "plot": _cmd_plot,
-        "view": _cmd_view,
-        "validate": _cmd_validate,
-        "schema": _cmd_schema,
-        "workspace": _cmd_workspace,
+        "run": cmd_run,
+        "study": cmd_study,
+        "inspect": cmd_inspect,
+        "compare": cmd_compare,
+        "plot": cmd_plot,
+        "view": cmd_view,
+        "validate": cmd_validate,
+        "schema": cmd_schema,
+        "workspace": cmd_workspace,
     }
     try:
         return handlers[args.command](args)

@@ -1,8 +1,8 @@
 """The argparse parser of `python -m delta_sim`: every subcommand with its arguments and flags.
 
 Apart from the commands (delta_sim.cli.commands, study_commands, workspace_commands) so that
-what the command line accepts reads in one place; it imports only the standard library, which
-keeps `--help` and a bad command line fast.
+what the command line accepts reads in one place; it imports only the standard library (and
+the exit codes, for the epilog), which keeps `--help` and a bad command line fast.
 """
 
 from __future__ import annotations

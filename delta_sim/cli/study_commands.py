@@ -1,0 +1,116 @@
+"""The `study` command: a study file (grid, Monte Carlo or tuning) or a suite of them.
+
+Runs on this machine's processes or a Dask cluster (delta_sim.study.executors), keeps finished
+runs when interrupted so that the same command resumes, and optionally records chosen runs
+(--record best,worst,median). Imports what it uses when it runs, so that `--help` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from delta_sim.cli.exits import (
+    EXIT_DIVERGED,
+    EXIT_OK,
+    EXIT_OUTPUT,
+    EXIT_SCENARIO,
+    EXIT_USAGE,
+    error,
+)
+
+__all__ = ["cmd_study"]
+
+
+def cmd_study(args: argparse.Namespace) -> int:
+    from delta_sim.experiment.runner import OutputError
+    from delta_sim.experiment.scenario import ScenarioError
+    from delta_sim.study.executors import make_executor
+    from delta_sim.study.report import format_summary
+    from delta_sim.study.runner import record_runs, run_study
+    from delta_sim.study.spec import is_suite, load_study, read_yaml
+    from delta_sim.study.tasks import Interrupted
+
+    which = [w.strip() for w in (args.record or "").split(",") if w.strip()]
+    bad = [w for w in which if w not in ("best", "worst", "median")]
+    if bad:
+        return error(f"--record takes best, worst, median; got {', '.join(bad)}", EXIT_USAGE)
+    if args.workers is not None and args.workers < 1:
+        return error("--workers must be at least 1", EXIT_USAGE)
+    try:
+        if is_suite(read_yaml(args.study)):
+            return _cmd_suite(args)
+        study = load_study(args.study)
+    except ScenarioError as exc:
+        return error(str(exc), EXIT_SCENARIO)
+    try:
+        executor = make_executor(args.scheduler, args.workers)
+    except (OSError, TimeoutError, ImportError) as exc:
+        return error(f"cannot reach the Dask scheduler {args.scheduler}: {exc}", EXIT_USAGE)
+    from delta_sim.runtime import interrupts
+
+    # The study handles an interrupt itself: finished rows are kept and it says how to resume.
+    with interrupts.raising() as caught:
+        try:
+            outcome = run_study(
+                study,
+                args.out,
+                executor,
+                None if not args.no_progress else False,
+                args.runs_per_task,
+            )
+            paths = record_runs(study, outcome.rows, which, args.out) if which else []
+        except Interrupted as exc:
+            return error(str(exc), caught.exit_code)
+        except KeyboardInterrupt:  # outside the runs (journal, summary, recordings)
+            return error(
+                f"interrupted; finished runs are kept in {args.out}: rerun the same command "
+                "(same --out) to resume",
+                caught.exit_code,
+            )
+        except OutputError as exc:
+            return error(str(exc), EXIT_OUTPUT)
+    print(format_summary(outcome.summary))
+    print(f"wrote {outcome.parquet_path} and {outcome.summary_path}")
+    for path in paths:
+        print(f"wrote {path}")
+    failed = outcome.summary["status"]["failed"]
+    if failed:
+        print(f"delta_sim: {failed} runs failed (see the error column)", file=sys.stderr)
+    return EXIT_DIVERGED if failed else EXIT_OK
+
+
+def _cmd_suite(args: argparse.Namespace) -> int:
+    """`study` on a suite file: its studies in turn, then its report (delta_sim.study.suite)."""
+    from delta_sim.experiment.runner import OutputError
+    from delta_sim.study.executors import make_executor
+    from delta_sim.study.spec import load_suite
+    from delta_sim.study.suite import format_suite, run_suite
+    from delta_sim.study.tasks import Interrupted
+
+    if args.record:
+        return error("--record is for a single study, not a suite", EXIT_USAGE)
+    suite = load_suite(args.study)
+    try:
+        outcome = run_suite(
+            suite,
+            args.out,
+            lambda: make_executor(args.scheduler, args.workers),
+            None if not args.no_progress else False,
+            args.runs_per_task,
+        )
+    except (OSError, TimeoutError, ImportError) as exc:
+        return error(f"cannot run the suite: {exc}", EXIT_USAGE)
+    except Interrupted as exc:
+        return error(str(exc), 130)
+    except OutputError as exc:
+        return error(str(exc), EXIT_OUTPUT)
+    print(format_suite(outcome))
+    for o in outcome.outcomes:
+        print(f"wrote {o.parquet_path} and {o.summary_path}")
+    if outcome.parquet_path is not None:
+        print(f"wrote {outcome.parquet_path} and {outcome.summary_path}")
+    failed = sum(o.summary["status"]["failed"] for o in outcome.outcomes)
+    if failed:
+        print(f"delta_sim: {failed} runs failed (see the error column)", file=sys.stderr)
+    return EXIT_DIVERGED if failed else EXIT_OK
