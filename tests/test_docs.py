@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from delta_sim.cli.main import _parser
+from delta_sim.cli.parser import build_parser
 
 ROOT = Path(__file__).parent.parent
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -76,7 +76,7 @@ def _parse(argv: list[str]) -> str | None:
     err = io.StringIO()
     try:
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-            _parser().parse_args(argv)
+            build_parser().parse_args(argv)
     except SystemExit as exc:
         return None if exc.code == 0 else err.getvalue().strip().splitlines()[-1]
     return None

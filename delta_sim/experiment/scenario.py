@@ -1,9 +1,13 @@
 """Scenario files: one YAML file describes one experiment, validated when it is loaded.
 
-The schema is pydantic (unknown keys are errors); a bad file raises ScenarioError whose message
-names the file, the field path, the bad value and what is allowed. After the schema, the
-trajectory is checked against the robot: a reference that leaves the workspace or comes near a
-singularity is rejected before anything runs, with the first bad time and point.
+The Scenario model is the whole file: its sections (delta_sim.experiment.schema), the checks
+across them (a control rate that divides the physics rate, a run within delta_sim.sim.limits, a
+reference and a plant that can be followed and built: delta_sim.experiment.checks) and what a run
+is built from (plant spec, controller model, reference, controllers, jobs). parse_scenario and
+load_scenario validate data or a file; a bad one raises ScenarioError whose message names the
+file, the field path, the bad value and what is allowed (worded by delta_sim.experiment.messages).
+A reference that leaves the workspace or comes near a singularity is rejected before anything
+runs, with the first bad time and point.
 
 All quantities are SI: m, rad, s, kg, N, N.m; gains in 1/s^2 (kp), 1/s^3 (ki), 1/s (kd).
 """
@@ -11,277 +15,71 @@ All quantities are SI: m, rad, s, kg, N, N.m; gains in 1/s^2 (kp), 1/s^3 (ki), 1
 from __future__ import annotations
 
 import re
-import reprlib
 from collections.abc import Mapping
-from dataclasses import fields, replace
+from dataclasses import fields
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import numpy as np
 import yaml
 from pydantic import (
-    BaseModel,
-    ConfigDict,
     Field,
     ModelWrapValidatorHandler,
     ValidationError,
-    ValidatorFunctionWrapHandler,
-    WrapValidator,
     field_validator,
     model_validator,
 )
-from pydantic.dataclasses import dataclass as checked_dataclass
 
-from delta_sim._types import PARAMETERS, FiniteFloat, NonNegativeFloat, PositiveFloat
-from delta_sim._types import Vector3 as _Vector3
 from delta_sim.control.computed_torque import (
     ComputedTorque,
     Controller,
     FuzzySupervisor,
     GainBounds,
-    Gains,
-    SupervisorScaling,
 )
 from delta_sim.control.fuzzy import FuzzySystem
-from delta_sim.model import kinematics
+from delta_sim.experiment.checks import plant_problem, reference_problem
+from delta_sim.experiment.messages import MAX_ERRORS, depth_problem, error_lines
+from delta_sim.experiment.schema import (
+    MAX_ITEMS,
+    RUN_NAME,
+    ControllerSpec,
+    Eq37Trajectory,
+    FaultsSection,
+    InitialSection,
+    ModelSection,
+    PlantSection,
+    QuinticTrajectory,
+    SinusoidTrajectory,
+    Strict,
+    TrajectorySection,
+)
 from delta_sim.model import trajectory as trajectories
 from delta_sim.model.params import Masses, RobotParams
 from delta_sim.plant.disturbance import Disturbance
 from delta_sim.plant.mjcf import PlantOptions
-from delta_sim.plant.plant import Plant, PlantSpec
+from delta_sim.plant.plant import PlantSpec
 from delta_sim.sim.config import (
-    ActuatorLoss,
     DivergenceLimits,
-    PayloadChange,
     RunConfig,
     RunJob,
     SensorNoise,
     physics_substeps,
 )
-from delta_sim.sim.initial import InitialCondition, initial_state
-from delta_sim.sim.limits import TIMESTEP_MAX, TIMESTEP_MIN, check_size, control_steps
+from delta_sim.sim.limits import TIMESTEP_MAX, TIMESTEP_MIN, check_size
 
 __all__ = [
-    "ControllerSpec",
     "Scenario",
     "ScenarioError",
     "check_reference",
     "load_scenario",
     "parse_scenario",
-    "plant_problem",
-    "reference_problem",
 ]
-
-
-def _one_message(message: str) -> Any:
-    """A validator that replaces the inner type's errors (several, for a union) by one."""
-
-    def wrap(value: Any, handler: ValidatorFunctionWrapHandler) -> Any:
-        try:
-            return handler(value)
-        except ValidationError:
-            raise ValueError(message) from None
-
-    return WrapValidator(wrap)
-
-
-Vector3 = Annotated[_Vector3, _one_message("must be three finite numbers [x, y, z]")]
-PerJoint = Annotated[
-    NonNegativeFloat | tuple[NonNegativeFloat, NonNegativeFloat, NonNegativeFloat],
-    _one_message("must be >= 0 (one finite number, or three: one per joint)"),
-]
-
-RUN_NAME = r"^[A-Za-z0-9_\-]{1,40}$"
-"""What a run name may be (it becomes part of the recording's entity paths)."""
-
-MAX_ITEMS = 64  # runs, disturbances, faults of one kind
-MAX_DEPTH = 12  # nesting of a scenario document (the schema needs 6)
-CHECK_CHUNK = 100_000  # reference points checked per vectorised call (bounds its memory)
 
 
 class ScenarioError(ValueError):
     """A scenario file that cannot be run, with a message meant for the user."""
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class GeometryOverrides(_Strict):
-    """Table I overrides (m, rad)."""
-
-    r: PositiveFloat | None = None
-    a: PositiveFloat | None = None
-    b: PositiveFloat | None = None
-    h: PositiveFloat | None = None
-    phi: Vector3 | None = None
-    rod_spacing: PositiveFloat | None = None
-
-
-class MassOverrides(_Strict):
-    """Table II overrides (kg, m/s^2)."""
-
-    m_p: NonNegativeFloat | None = None
-    m_a: NonNegativeFloat | None = None
-    m_b: NonNegativeFloat | None = None
-    g: FiniteFloat | None = None
-
-
-class RobotOverrides(_Strict):
-    geometry: GeometryOverrides = GeometryOverrides()
-    masses: MassOverrides = MassOverrides()
-
-    def apply(self, base: RobotParams) -> RobotParams:
-        geometry = replace(base.geometry, **self.geometry.model_dump(exclude_none=True))
-        masses = replace(base.masses, **self.masses.model_dump(exclude_none=True))
-        return RobotParams(geometry=geometry, masses=masses)
-
-
-@checked_dataclass(frozen=True, config=PARAMETERS)
-class PlantSection(PlantOptions):
-    """The MuJoCo plant (the "real" robot): PlantOptions (fidelity, friction, payload, torque
-    limit, integrator: their defaults and checks live there) and Table I/II overrides. The
-    physics timestep is the scenario's."""
-
-    robot: RobotOverrides = RobotOverrides()
-
-
-class ModelSection(_Strict):
-    """The controller's own model (M-hat, H-hat): the robot as the controller believes it.
-
-    payload (kg) is added to the platform mass; mass_scale multiplies m_p, m_a and m_b.
-    """
-
-    payload: NonNegativeFloat = 0.0
-    mass_scale: PositiveFloat = 1.0
-    robot: RobotOverrides = RobotOverrides()
-
-
-class Eq37Trajectory(_Strict):
-    """Eq. 37 of the paper (no parameters)."""
-
-    kind: Literal["eq37"]
-
-
-class SinusoidTrajectory(_Strict):
-    """p_k(t) = centre_k + amplitude_k sin(omega_k t + phase_k); m, rad/s, rad."""
-
-    kind: Literal["sinusoid"]
-    centre: Vector3
-    amplitude: Vector3
-    omega: Vector3
-    phase: Vector3 = (0.0, 0.0, 0.0)
-
-
-class QuinticTrajectory(_Strict):
-    """Straight line from start to goal (m) with a quintic time law over duration (s)."""
-
-    kind: Literal["quintic"]
-    start: Vector3
-    goal: Vector3
-    duration: PositiveFloat
-    t_start: NonNegativeFloat = 0.0
-
-
-class HoldTrajectory(_Strict):
-    """Hold the platform at point (m)."""
-
-    kind: Literal["hold"]
-    point: Vector3
-
-
-TrajectorySection = Annotated[
-    Eq37Trajectory | SinusoidTrajectory | QuinticTrajectory | HoldTrajectory,
-    Field(discriminator="kind"),
-]
-
-
-class InitialSection(_Strict):
-    """At rest, or moving with the reference velocity, at p(0) + offset (m); or, with
-    joint_offset (rad), with every actuated joint at q_d(0) + joint_offset, at rest or at the
-    reference's joint rates (kind on_trajectory)."""
-
-    kind: Literal["rest", "on_trajectory"] = "on_trajectory"
-    offset: Vector3 = (0.0, 0.0, 0.0)
-    joint_offset: Vector3 | None = None
-
-    @model_validator(mode="after")
-    def _one_offset(self) -> InitialSection:
-        if self.joint_offset is not None and any(self.offset):
-            raise ValueError(
-                "offset (m, Cartesian) and joint_offset (rad, per joint) exclude each other: "
-                "give one of them"
-            )
-        return self
-
-    def condition(self) -> InitialCondition:
-        return InitialCondition(kind=self.kind, offset=self.offset, joint_offset=self.joint_offset)
-
-
-class GainsSection(_Strict):
-    """Feedback gains, one number for all joints or one per joint."""
-
-    kp: PerJoint
-    kd: PerJoint
-    ki: PerJoint = 0.0
-
-    def gains(self) -> Gains:
-        """The runtime Gains (Gains broadcasts one number to the three joints)."""
-        kp, kd, ki = (np.asarray(v, dtype=float) for v in (self.kp, self.kd, self.ki))
-        return Gains(kp=kp, kd=kd, ki=ki)
-
-
-class FuzzySection(_Strict):
-    """Supervisor settings: the upper gain bounds (the lower ones are the base gains), the
-    input scalings and the universe discretisation."""
-
-    high: GainsSection
-    scaling: SupervisorScaling = SupervisorScaling()
-    n_points: Annotated[int, Field(ge=13, le=2001)] = 241
-
-
-class ControllerSpec(_Strict):
-    """One run of the scenario: a controller and whether the scenario's disturbances act on it.
-
-    reference_iae_rad: the paper's Table IV figures for this run (per joint), printed beside
-    the measured ones.
-    """
-
-    name: Annotated[str, Field(pattern=RUN_NAME)]
-    kind: Literal["pd", "pid", "fuzzy_pd", "fuzzy_pid"]
-    gains: GainsSection
-    fuzzy: FuzzySection | None = None
-    disturbed: bool = True
-    anti_windup: bool = True
-    reference_iae_rad: Vector3 | None = None
-
-    @model_validator(mode="after")
-    def _fuzzy_matches_kind(self) -> ControllerSpec:
-        if self.kind.startswith("fuzzy") and self.fuzzy is None:
-            raise ValueError(f"controller kind {self.kind!r} needs a 'fuzzy' section (gain bounds)")
-        if not self.kind.startswith("fuzzy") and self.fuzzy is not None:
-            raise ValueError(f"controller kind {self.kind!r} takes no 'fuzzy' section")
-        if self.fuzzy is not None:
-            for gain in ("kp", "ki", "kd"):
-                low = np.broadcast_to(getattr(self.gains, gain), (3,))
-                high = np.broadcast_to(getattr(self.fuzzy.high, gain), (3,))
-                if np.any(high < low):
-                    raise ValueError(
-                        f"fuzzy.high.{gain} {list(high)} must be at least gains.{gain} "
-                        f"{list(low)} (the conventional gains are the lower bounds)"
-                    )
-        return self
-
-
-class FaultsSection(_Strict):
-    """Faults injected into the plant during every run (saturation is plant.torque_limit,
-    sensor faults are noise: std and bias, torque disturbances are disturbances:)."""
-
-    payload_changes: Annotated[list[PayloadChange], Field(max_length=MAX_ITEMS)] = []
-    actuator_losses: Annotated[list[ActuatorLoss], Field(max_length=MAX_ITEMS)] = []
-
-
-class Scenario(_Strict):
+class Scenario(Strict):
     """One experiment. paper_disturbance_reading states how the paper's "D = 1 N.m on the
     mobile platform" is read: as a torque at each actuated joint, as a torque or a force on the
     platform, or not used."""
@@ -303,7 +101,8 @@ class Scenario(_Strict):
     trajectory: TrajectorySection
     initial: InitialSection = InitialSection()
     controllers: Annotated[list[ControllerSpec], Field(min_length=1, max_length=MAX_ITEMS)]
-    disturbances: Annotated[list[Disturbance], Field(max_length=MAX_ITEMS)] = []
+    # A pydantic field (copied per instance); ruff cannot see that Strict is a BaseModel.
+    disturbances: Annotated[list[Disturbance], Field(max_length=MAX_ITEMS)] = []  # noqa: RUF012
     paper_disturbance_reading: Literal[
         "joint_torque", "platform_torque", "platform_force", "none"
     ] = "none"
@@ -534,138 +333,23 @@ def _checked_user_controllers(
     return dict(controllers)
 
 
-_UNION_TAGS = ("eq37", "sinusoid", "quintic", "hold")
-_MAX_ERRORS = 3  # errors listed in one message; the rest are counted
-_SHOW = reprlib.Repr()
-_SHOW.maxlevel, _SHOW.maxstring, _SHOW.maxother = 2, 40, 40
-_SHOW.maxlist, _SHOW.maxtuple, _SHOW.maxdict = 4, 4, 3
-
-
-def _format_location(loc: tuple[int | str, ...]) -> str:
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        elif part in _UNION_TAGS or not str(part).isidentifier():
-            continue  # a union member's tag (e.g. "constrained-float"), not a field
-        else:
-            out += f".{part}" if out else str(part)
-    return out or "(top level)"
-
-
-def _allowed(error: Mapping[str, Any]) -> str:
-    """What the field allows, from the pydantic error type and context."""
-    kind, ctx = error["type"], error.get("ctx") or {}
-    bounds = {
-        "greater_than": (">", "gt"), "greater_than_equal": (">=", "ge"),
-        "less_than": ("<", "lt"), "less_than_equal": ("<=", "le"),
-    }  # fmt: skip
-    if kind in bounds:
-        sign, key = bounds[kind]
-        return f"must be {sign} {ctx.get(key)}"
-    simple = {
-        "finite_number": "must be a finite number",
-        "float_type": "must be a number", "float_parsing": "must be a number",
-        "int_type": "must be a whole number", "int_parsing": "must be a whole number",
-        "int_from_float": "must be a whole number", "bool_type": "must be true or false",
-        "bool_parsing": "must be true or false", "string_type": "must be text",
-        "list_type": "must be a list", "tuple_type": "must be a list",
-        "model_type": "must be a section (a mapping of keys to values)",
-        "model_attributes_type": "must be a section (a mapping of keys to values)",
-        "dict_type": "must be a section (a mapping of keys to values)",
-        "extra_forbidden": "unknown key (not part of the scenario schema)",
-        "missing": "required field is missing",
-    }  # fmt: skip
-    if kind in simple:
-        return simple[kind]
-    if kind == "literal_error":
-        return f"must be {ctx.get('expected', 'one of the listed values')}"
-    if kind == "union_tag_invalid":
-        return f"kind must be {ctx.get('expected_tags', 'a known kind')}"
-    if kind == "union_tag_not_found":
-        return f"needs a {ctx.get('discriminator', 'kind')} key"
-    if kind in ("too_short", "too_long", "string_too_short", "string_too_long"):
-        low, high = ctx.get("min_length"), ctx.get("max_length")
-        items = "characters" if kind.startswith("string") else "items"
-        return (
-            f"must have at least {low} {items}"
-            if low is not None
-            else (f"must have at most {high} {items}")
-        )
-    if kind == "string_pattern_mismatch":
-        return "must be made of letters, digits, '_' and '-'"
-    msg = str(error.get("msg", "")).removeprefix("Value error, ").removeprefix("Assertion failed, ")
-    return msg.replace("Input should be", "must be")[:400]
-
-
-def _shown(value: Any) -> str:
-    try:
-        return _SHOW.repr(value)
-    except Exception:  # a repr that fails or recurses: never worse than the type
-        return f"a {type(value).__name__}"
-
-
-def _describe(error: Mapping[str, Any]) -> str:
-    where = _format_location(tuple(error["loc"]))
-    kind = error["type"]
-    allowed = _allowed(error)
-    value = error.get("input")
-    if kind in ("extra_forbidden", "missing"):
-        return f"{where}: {allowed}"
-    section = isinstance(value, dict) or (
-        isinstance(value, list) and any(isinstance(v, dict) for v in value)
-    )
-    if kind in ("value_error", "assertion_error") and section:
-        # A check across fields (a model-level validator): its message names them.
-        return allowed if where == "(top level)" else f"{where}: {allowed}"
-    return f"{where}: {allowed}, got {_shown(value)}"
-
-
-def _messages(exc: ValidationError) -> list[str]:
-    lines: list[str] = []
-    for error in exc.errors(include_url=False):
-        line = _describe(error)
-        if line not in lines:
-            lines.append(line)
-    return lines
-
-
-def _depth_problem(data: Any) -> str | None:
-    """Where data nests deeper than MAX_DEPTH (checked without recursion), or None."""
-    stack: list[tuple[Any, int, str]] = [(data, 0, "")]
-    while stack:
-        node, depth, where = stack.pop()
-        if depth > MAX_DEPTH:
-            return (
-                f"{where or '(top level)'}: nested more than {MAX_DEPTH} levels deep; "
-                "a scenario needs at most 6"
-            )
-        if isinstance(node, dict):
-            stack.extend(
-                (v, depth + 1, f"{where}.{k}" if where else str(k)) for k, v in node.items()
-            )
-        elif isinstance(node, list | tuple):
-            stack.extend((v, depth + 1, f"{where}[{i}]") for i, v in enumerate(node))
-    return None
-
-
 def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
     """Validate already-parsed YAML data; raises ScenarioError naming source and fields."""
     if not isinstance(data, dict):
         raise ScenarioError(
             f"{source}: a scenario must be a mapping of keys to values, got {type(data).__name__}"
         )
-    problem = _depth_problem(data)
+    problem = depth_problem(data)
     if problem is not None:
         raise ScenarioError(f"{source}: {problem}")
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
-        lines = _messages(exc)
+        lines = error_lines(exc)
     except RecursionError:
         lines = ["nested too deeply to be a scenario"]
-    more = len(lines) - _MAX_ERRORS
-    shown = lines[:_MAX_ERRORS] + ([f"({more} more)"] if more > 0 else [])
+    more = len(lines) - MAX_ERRORS
+    shown = lines[:MAX_ERRORS] + ([f"({more} more)"] if more > 0 else [])
     if len(shown) == 1:
         raise ScenarioError(f"{source}: {shown[0]}")
     raise ScenarioError(f"{source}: invalid scenario:\n  " + "\n  ".join(shown))
@@ -726,140 +410,10 @@ def load_scenario(path: str | Path) -> Scenario:
     return parse_scenario(data, str(path))
 
 
-def _reference_points(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    """Every time (s) at which the run evaluates the reference, and which ones are half-period
-    points: the control instants k T of closed_loop.simulate and, with hold compensation, the
-    points k T + T/2 (the last one is past the end of the run)."""
-    period = 1.0 / scenario.control_rate
-    n = control_steps(scenario.duration, scenario.control_rate)
-    t = np.arange(n) * period
-    if not scenario.hold_compensation:
-        return t, np.zeros(n, dtype=bool)
-    both = np.empty(2 * n)
-    both[0::2], both[1::2] = t, t + 0.5 * period
-    mid = np.zeros(2 * n, dtype=bool)
-    mid[1::2] = True
-    return both, mid
-
-
-def _first_problem(
-    scenario: Scenario, times: np.ndarray, points: np.ndarray, what: str, motion: Any
-) -> tuple[int, str] | None:
-    """(index, message) of the first point that cannot be followed, or None."""
-    geometry = scenario.plant_spec().params.geometry
-    finite = np.isfinite(points).all(axis=1)
-    if not finite.all():
-        k = int(np.argmin(finite))
-        return k, f"{what} is not finite at t = {_time(times[k])} s"
-    try:
-        q = kinematics.actuated_angles(points, geometry, scenario.branch)
-    except kinematics.UnreachableError:
-        for k in range(len(times)):
-            try:
-                kinematics.actuated_angles(points[k], geometry, scenario.branch)
-            except kinematics.UnreachableError as exc:
-                reason = str(exc).split(": p = ")[0]
-                return k, (
-                    f"{what} leaves the workspace at t = {_time(times[k])} s, "
-                    f"p = {_point(points[k])} m: {reason}"
-                )
-        raise
-    s = kinematics.singularity(q, points, geometry)
-    worst = np.minimum(s.inverse, s.direct)
-    bad = np.flatnonzero(~(worst >= scenario.singularity_margin))
-    if bad.size:
-        k = int(bad[0])
-        kind = "inverse (B)" if s.inverse[k] < s.direct[k] else "direct (A)"
-        return k, (
-            f"{what} comes near an {kind} singularity at t = {_time(times[k])} s, "
-            f"p = {_point(points[k])} m (measure {worst[k]:.3g} < singularity_margin "
-            f"{scenario.singularity_margin})"
-        )
-    if motion is not None:
-        # Away from both singularities J = B^-1 A is well conditioned, so the joint velocity
-        # and acceleration are finite exactly when the platform's are.
-        ok = np.isfinite(motion.pdot).all(axis=1) & np.isfinite(motion.pddot).all(axis=1)
-        if not ok.all():
-            k = int(np.argmin(ok))
-            return k, f"{what} has no finite velocity or acceleration at t = {_time(times[k])} s"
-    return None
-
-
-def reference_problem(scenario: Scenario) -> str | None:
-    """Why the run's reference cannot be followed, or None.
-
-    Checks exactly the points the run evaluates (every control instant and, with hold
-    compensation, every half-period point; see _reference_points), and the initial point
-    (p(0) + initial.offset, or the assembly at q_d(0) + initial.joint_offset): each
-    reachable, away from singularities by singularity_margin, with finite motion.
-    Vectorised in chunks of CHECK_CHUNK points (about 4 us per point); MAX_CONTROL_STEPS
-    (delta_sim.sim.limits) bounds the total.
-    """
-    reference = scenario.reference()
-    geometry = scenario.plant_spec().params.geometry
-    found: tuple[int, str] | None = None
-    try:
-        with np.errstate(all="ignore"):
-            p0, _ = initial_state(
-                scenario.initial.condition(), reference, geometry, scenario.branch
-            )
-    except kinematics.UnreachableError as exc:  # a joint offset (a Cartesian one never raises)
-        with np.errstate(all="ignore"):
-            start = reference(0.0).p.reshape(1, 3)
-        if _first_problem(scenario, np.zeros(1), start, "the reference", None) is None:
-            joint_offset = list(scenario.initial.joint_offset or ())
-            return f"initial.joint_offset {joint_offset} rad has no assembly: {exc}"
-        # else the reference itself is unreachable at t = 0: reported below with its point
-    else:
-        found = _first_problem(scenario, np.zeros(1), p0.reshape(1, 3), "the initial point", None)
-    if found is not None:
-        return found[1]
-    times, mid = _reference_points(scenario)
-    for begin in range(0, len(times), CHECK_CHUNK):
-        chunk = times[begin : begin + CHECK_CHUNK]
-        with np.errstate(all="ignore"):
-            motion = reference(chunk)
-        found = _first_problem(scenario, chunk, motion.p, "the reference", motion)
-        if found is not None:
-            k, problem = found
-            if mid[begin + k]:
-                problem += " (a half-period point, used by hold compensation)"
-            return problem
-    return None
-
-
-def plant_problem(scenario: Scenario) -> str | None:
-    """Why the MuJoCo plant cannot be built from the scenario's plant section or assembled at
-    the initial state, or None. Builds it as the run does (about 12 ms)."""
-    try:
-        plant = Plant(scenario.plant_spec())
-        config = scenario.run_config(scenario.controllers[0])
-        geometry = plant.spec.params.geometry
-        p0, pdot0 = initial_state(config.initial, scenario.reference(), geometry, config.branch)
-        with np.errstate(all="ignore"):
-            plant.reset(p0, pdot0, branch=config.branch)
-    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        return (
-            f"plant: MuJoCo cannot build or assemble the robot from these parameters "
-            f"(geometry, masses, payload): {first.removeprefix('Error: ')}"
-        )
-    return None
-
-
 def check_reference(scenario: Scenario, source: str) -> None:
-    """Raise ScenarioError, naming source, the time and the point, if reference_problem finds
-    one (Scenario's own validator already runs it; this is for callers that build a scenario
-    with model_construct)."""
+    """Raise ScenarioError, naming source, the time and the point, if reference_problem
+    (delta_sim.experiment.checks) finds one (Scenario's own validator already runs it; this is
+    for callers that build a scenario with model_construct)."""
     problem = reference_problem(scenario)
     if problem is not None:
         raise ScenarioError(f"{source}: {problem}")
-
-
-def _time(t: float) -> str:
-    """Milliseconds shown as 0.001 s steps, finer instants (half-period points) in full."""
-    return f"{t:.3f}" if abs(t * 1000 - round(t * 1000)) < 1e-6 else f"{t:.6g}"
-
-
-def _point(p: np.ndarray) -> str:
-    return "(" + ", ".join(f"{v:.4f}" for v in p) + ")"

@@ -37,7 +37,8 @@ import numpy as np
 import yaml
 from pydantic import ValidationError
 
-from delta_sim.experiment.scenario import Scenario, ScenarioError, _describe, parse_scenario
+from delta_sim.experiment.messages import describe
+from delta_sim.experiment.scenario import Scenario, ScenarioError, parse_scenario
 from delta_sim.study.groups import Group, tuning_groups
 from delta_sim.study.paths import apply_values
 from delta_sim.study.schema import (
@@ -271,7 +272,7 @@ def parse_study(data: Any, source: str = "<study>", folder: Path | None = None) 
     try:
         spec = StudyFile.model_validate(data)
     except ValidationError as exc:
-        lines = [_describe(e) for e in exc.errors()]
+        lines = [describe(e) for e in exc.errors()]
         raise StudyError(f"{source}: invalid study:\n  " + "\n  ".join(lines)) from None
     base = _base_scenario(spec, source, folder or Path.cwd())
     study = Study(spec, base, source)
@@ -312,7 +313,7 @@ def load_suite(path: str | Path) -> Suite:
     try:
         spec = StudySuite.model_validate(data)
     except ValidationError as exc:
-        lines = [_describe(dict(e)) for e in exc.errors()]
+        lines = [describe(dict(e)) for e in exc.errors()]
         raise StudyError(f"{path}: invalid suite:\n  " + "\n  ".join(lines)) from None
     studies = []
     for entry in spec.studies:
