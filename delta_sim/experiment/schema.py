@@ -249,8 +249,8 @@ class ControllerSpec(Strict):
                 high = np.broadcast_to(getattr(self.fuzzy.high, gain), (3,))
                 if np.any(high < low):
                     raise ValueError(
-                        f"fuzzy.high.{gain} {list(high)} must be at least gains.{gain} "
-                        f"{list(low)} (the conventional gains are the lower bounds)"
+                        f"fuzzy.high.{gain} {high.tolist()} must be at least gains.{gain} "
+                        f"{low.tolist()} (the conventional gains are the lower bounds)"
                     )
         return self
 
