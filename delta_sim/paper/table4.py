@@ -27,7 +27,6 @@ located by root finding), so each claim about Table IV below is a number, not pr
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -37,14 +36,21 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.linalg import expm
-from scipy.optimize import brentq
 
 from delta_sim._types import Array
 from delta_sim.model import dynamics, kinematics
 from delta_sim.model.kinematics import Branch
 from delta_sim.model.params import PAPER_PARAMS, RobotParams
 from delta_sim.model.trajectory import joint_reference, paper_eq37
+from delta_sim.paper.error_dynamics import (
+    ErrorDynamics,
+    StepInput,
+    error_response,
+    grid_iae,
+    grid_states,
+    linear_iae,
+)
+from delta_sim.paper.readings import DISTURBANCE_START, PAPER_TABLE4, PaperRun, j2_ratio, per_joint
 
 __all__ = [
     "DISTURBANCE_START",
@@ -74,199 +80,6 @@ __all__ = [
     "runs_from_metrics",
     "steady_offsets",
 ]
-
-DISTURBANCE_START = 1.15  # s, "exerted ... at t = 1.15 sec" (Section V)
-
-
-@dataclass(frozen=True)
-class PaperRun:
-    """One column of Table IV: controller kind, with or without the disturbance, IAE per joint
-    (the paper's unit label rad; it is rad s)."""
-
-    kind: str
-    disturbed: bool
-    iae_rad: tuple[float, float, float]
-
-
-PAPER_TABLE4: dict[str, PaperRun] = {
-    "pd": PaperRun("pd", False, (0.0487, 0.0484, 0.0501)),
-    "pid": PaperRun("pid", False, (0.0089, 0.0078, 0.0082)),
-    "fuzzy_pd": PaperRun("fuzzy_pd", False, (0.0485, 0.0481, 0.0498)),
-    "fuzzy_pid": PaperRun("fuzzy_pid", False, (0.0080, 0.0068, 0.0073)),
-    "pd_disturbed": PaperRun("pd", True, (0.9494, 0.7993, 0.9695)),
-    "pid_disturbed": PaperRun("pid", True, (0.8562, 0.7165, 0.8650)),
-    "fuzzy_pd_disturbed": PaperRun("fuzzy_pd", True, (0.5925, 0.4982, 0.5975)),
-    "fuzzy_pid_disturbed": PaperRun("fuzzy_pid", True, (0.4525, 0.4161, 0.5604)),
-}
-"""Table IV of the paper, keyed by the run names of scenarios/paper_table4.yaml."""
-
-
-# --- the linear error dynamics (Eqs. 34, 35) -------------------------------------------------
-
-
-@dataclass(frozen=True)
-class ErrorDynamics:
-    """Gains of one joint's error dynamics: K_P (1/s^2), K_D (1/s), K_I (1/s^3; 0 is PD)."""
-
-    kp: float
-    kd: float
-    ki: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name in ("kp", "kd", "ki"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"{name} must be a finite gain >= 0, got {value!r}")
-
-    @property
-    def stable(self) -> bool:
-        """Routh-Hurwitz for s^3 + K_D s^2 + K_P s + K_I (or s^2 + K_D s + K_P when K_I = 0)."""
-        if self.ki == 0.0:
-            return self.kp > 0.0 and self.kd > 0.0
-        return self.kp > 0.0 and self.kd > 0.0 and self.kd * self.kp > self.ki
-
-    def matrix(self, w: float) -> Array:
-        """Generator of the affine system x' = A x for x = (z, e, e', 1) under a constant input
-        w (rad/s^2); z = int e is the PID integral (and, for PD, only an output)."""
-        return np.array(
-            [
-                [0.0, 1.0, 0.0, 0.0],
-                [0.0, 0.0, 1.0, 0.0],
-                [-self.ki, -self.kp, -self.kd, w],
-                [0.0, 0.0, 0.0, 0.0],
-            ]
-        )
-
-    def fastest_oscillation(self) -> float:
-        """Largest |imaginary part| of the characteristic roots (rad/s)."""
-        coeffs = [1.0, self.kd, self.kp, self.ki] if self.ki else [1.0, self.kd, self.kp]
-        return float(np.max(np.abs(np.roots(coeffs).imag), initial=0.0))
-
-
-@dataclass(frozen=True)
-class StepInput:
-    """An input w (rad/s^2) entering the error dynamics from start (s) until end (s): a step
-    when end is inf, a pulse otherwise."""
-
-    magnitude: float
-    start: float = 0.0
-    end: float = math.inf
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.magnitude) and math.isfinite(self.start)):
-            raise ValueError(f"magnitude and start must be finite, got {self!r}")
-        if not (self.start >= 0.0 and self.end > self.start):
-            raise ValueError(f"need 0 <= start < end, got start {self.start}, end {self.end}")
-
-
-def _pieces(horizon: float, inputs: Sequence[StepInput]) -> list[tuple[float, float, float]]:
-    """(t_from, t_to, w) over [0, horizon] with w constant on each piece."""
-    cuts = {0.0, horizon}
-    for u in inputs:
-        cuts.update(t for t in (u.start, u.end) if 0.0 < t < horizon)
-    edges = sorted(cuts)
-    out = []
-    for a, b in itertools.pairwise(edges):
-        mid = 0.5 * (a + b)
-        out.append((a, b, sum(u.magnitude for u in inputs if u.start <= mid < u.end)))
-    return out
-
-
-def _check_horizon(horizon: float) -> None:
-    if not (math.isfinite(horizon) and horizon > 0.0):
-        raise ValueError(f"horizon must be a positive time in s, got {horizon!r}")
-
-
-def error_response(
-    dyn: ErrorDynamics,
-    t: Array,
-    e0: float = 0.0,
-    edot0: float = 0.0,
-    inputs: Sequence[StepInput] = (),
-) -> Array:
-    """e(t) (rad) of Eq. 34/35 at the sorted times t (s) from e(0) = e0 (rad), e'(0) = edot0
-    (rad/s) and a zero integral, by the matrix exponential of each constant-input piece."""
-    t = np.asarray(t, dtype=float)
-    horizon = float(t[-1]) if t.size and t[-1] > 0 else 1.0
-    x = np.array([0.0, e0, edot0, 1.0])
-    out = np.empty_like(t)
-    for a, b, w in _pieces(horizon, inputs):
-        gen = dyn.matrix(w)
-        last = b == horizon
-        mask = (t >= a) & ((t <= b) if last else (t < b))
-        for k in np.flatnonzero(mask):
-            out[k] = (expm(gen * (t[k] - a)) @ x)[1]
-        x = expm(gen * (b - a)) @ x
-    return out
-
-
-def linear_iae(
-    dyn: ErrorDynamics,
-    horizon: float,
-    e0: float = 0.0,
-    edot0: float = 0.0,
-    inputs: Sequence[StepInput] = (),
-) -> float:
-    """IAE (Eq. 36) of Eq. 34 (ki = 0) or Eq. 35 over [0, horizon] (rad s), exactly.
-
-    On each piece of constant input the state (z, e, e') moves by the matrix exponential; the
-    sign changes of e are bracketed on a grid of at least 40 points per period of the fastest
-    mode and located by Brent's method to 1e-15 s, and int |e| is the sum of |z(t_k+1) - z(t_k)|
-    between them (z = int e is part of the state, so no quadrature error enters).
-    """
-    _check_horizon(horizon)
-    omega = dyn.fastest_oscillation()
-    h_max = min(horizon / 400.0, math.pi / (20.0 * omega) if omega > 0 else math.inf)
-    x = np.array([0.0, e0, edot0, 1.0])
-    total = 0.0
-    for a, b, w in _pieces(horizon, inputs):
-        gen = dyn.matrix(w)
-        n = max(1, math.ceil((b - a) / h_max))
-        h = (b - a) / n
-        step = expm(gen * h)
-        for _ in range(n):
-            nxt = step @ x
-            if x[1] * nxt[1] < 0.0:
-                root = _sign_change(gen, x, h)
-                at_root = expm(gen * root) @ x
-                total += abs(at_root[0] - x[0]) + abs(nxt[0] - at_root[0])
-            else:
-                total += abs(nxt[0] - x[0])
-            x = nxt
-    return total
-
-
-def _sign_change(gen: Array, x: Array, h: float) -> float:
-    """The time s in (0, h) (s) where e of expm(gen s) x crosses zero, to 1e-15 s."""
-    return float(brentq(lambda s: (expm(gen * s) @ x)[1], 0.0, h, xtol=1e-15))
-
-
-def _grid_iae(e: Array, z: Array, h: float) -> Array:
-    """Running IAE (rad s) along a grid of spacing h (s) of e and z = int e, shape (n, ...):
-    |dz| per cell, and where e changes sign the integral of |e| with e linear in the cell."""
-    de = np.abs(np.diff(z, axis=0))
-    a, b = e[:-1], e[1:]
-    cross = a * b < 0.0
-    split = 0.5 * h * (a * a + b * b) / np.where(cross, np.abs(a) + np.abs(b), 1.0)
-    cells = np.where(cross, split, de)
-    return np.concatenate([np.zeros((1, *e.shape[1:])), np.cumsum(cells, axis=0)])
-
-
-def _grid_states(
-    dyn: ErrorDynamics, x0: Array, h: float, n: int, inputs: Sequence[StepInput] = ()
-) -> Array:
-    """States (n + 1, 4) on the grid k h from x0; input switching times must lie on the grid."""
-    xs = np.empty((n + 1, 4))
-    xs[0] = x0
-    times = np.arange(n + 1) * h
-    steps: dict[float, Array] = {}
-    for k in range(n):
-        mid = times[k] + 0.5 * h
-        w = sum(u.magnitude for u in inputs if u.start <= mid < u.end)
-        if w not in steps:
-            steps[w] = expm(dyn.matrix(w) * h)
-        xs[k + 1] = steps[w] @ xs[k]
-    return xs
 
 
 # --- claim (a): the PD undisturbed row ---------------------------------------------------------
@@ -319,24 +132,19 @@ def claim_a(
     ok = True
     for branch in ("out", "in"):
         qdot0 = joint_reference(paper_eq37(), 0.0, params.geometry, branch).qdot
-        rest_rate[branch] = _triple(qdot0)
-        values = _triple([linear_iae(pd, horizon, edot0=float(v)) for v in qdot0])
+        rest_rate[branch] = per_joint(qdot0)
+        values = per_joint([linear_iae(pd, horizon, edot0=float(v)) for v in qdot0])
         rest_iae[branch] = values
         ok = ok and values[1] < 0.01 * min(values[0], values[2])
     return ClaimA(
         row=row,
-        offset_needed=_triple(offset),
-        rate_needed=_triple(rate),
+        offset_needed=per_joint(offset),
+        rate_needed=per_joint(rate),
         spread=max(row) / min(row),
         rest_rate_error=rest_rate,
         rest_iae=rest_iae,
         confirmed=ok,
     )
-
-
-def _triple(values: Any) -> tuple[float, float, float]:
-    a, b, c = (float(v) for v in values)
-    return (a, b, c)
 
 
 # --- claim (b): PID / PD from an initial error -----------------------------------------------
@@ -381,11 +189,11 @@ def _paper_ratio(disturbed: bool) -> float:
 def _start_iae(dyn: ErrorDynamics, starts: Array, h: float, n: int) -> Array:
     """Running IAE (n + 1, N) from each start (e0, e'0) = starts[:, j], by superposition of
     the responses to e0 = 1 and e'0 = 1 on a grid of spacing h."""
-    xa = _grid_states(dyn, np.array([0.0, 1.0, 0.0, 1.0]), h, n)
-    xb = _grid_states(dyn, np.array([0.0, 0.0, 1.0, 1.0]), h, n)
+    xa = grid_states(dyn, np.array([0.0, 1.0, 0.0, 1.0]), h, n)
+    xb = grid_states(dyn, np.array([0.0, 0.0, 1.0, 1.0]), h, n)
     z = xa[:, :1] * starts[0] + xb[:, :1] * starts[1]
     e = xa[:, 1:2] * starts[0] + xb[:, 1:2] * starts[1]
-    return _grid_iae(e, z, h)
+    return grid_iae(e, z, h)
 
 
 def _stable_ki(kp: float, kd: float, n: int) -> Array:
@@ -486,10 +294,10 @@ def _input_iae(
     """IAE over n h of the unit persistent input alone, and of rho x it plus the unit step from
     start, for every rho (superposition on the grid)."""
     zero = np.array([0.0, 0.0, 0.0, 1.0])
-    a = _grid_states(dyn, zero, h, n, [StepInput(1.0, 0.0)])
-    b = _grid_states(dyn, zero, h, n, [StepInput(1.0, start)])
-    alone = _grid_iae(a[:, 1], a[:, 0], h)[-1]
-    both = _grid_iae(a[:, 1:2] * rho + b[:, 1:2], a[:, :1] * rho + b[:, :1], h)[-1]
+    a = grid_states(dyn, zero, h, n, [StepInput(1.0, 0.0)])
+    b = grid_states(dyn, zero, h, n, [StepInput(1.0, start)])
+    alone = grid_iae(a[:, 1], a[:, 0], h)[-1]
+    both = grid_iae(a[:, 1:2] * rho + b[:, 1:2], a[:, :1] * rho + b[:, :1], h)[-1]
     return alone, both
 
 
@@ -565,10 +373,6 @@ class ClaimD:
     confirmed: bool
 
 
-def _j2_ratio(values: Sequence[float]) -> float:
-    return float(values[1] / (0.5 * (values[0] + values[2])))
-
-
 def disturbance_pattern(
     generalized: Array,
     params: RobotParams = PAPER_PARAMS,
@@ -584,7 +388,7 @@ def disturbance_pattern(
     mass = dynamics.mass_matrix(ref.q, params)
     tau = np.broadcast_to(np.asarray(generalized, dtype=float), (len(t), 3))
     accel = np.linalg.solve(mass, tau[..., None])[..., 0]
-    return _triple(np.mean(np.abs(accel), axis=0))
+    return per_joint(np.mean(np.abs(accel), axis=0))
 
 
 def steady_offsets(
@@ -629,30 +433,30 @@ def claim_d(params: RobotParams = PAPER_PARAMS, horizon: float = 4.0) -> ClaimD:
     mean_accel = {
         b: disturbance_pattern(np.ones(3), params, b, horizon=horizon) for b in ("out", "in")
     }
-    ratios = {b: _j2_ratio(v) for b, v in mean_accel.items()}
+    ratios = {b: j2_ratio(v) for b, v in mean_accel.items()}
     readings: dict[str, float] = {}
     for k in range(3):
         unit = np.zeros(3)
         unit[k] = 1.0
-        readings[f"joint {k + 1} only"] = _j2_ratio(disturbance_pattern(unit, params, "out"))
+        readings[f"joint {k + 1} only"] = j2_ratio(disturbance_pattern(unit, params, "out"))
     for name, force in (("platform force -z", (0, 0, -1.0)), ("platform force +x", (1.0, 0, 0)),
                         ("platform force +y", (0, 1.0, 0))):  # fmt: skip
         tau = _platform_force_torques(force, params, "out")
-        readings[name] = _j2_ratio(disturbance_pattern(tau, params, "out"))
+        readings[name] = j2_ratio(disturbance_pattern(tau, params, "out"))
     offset_iae: dict[str, tuple[float, float, float] | None] = {}
     for b in ("out", "in"):
         t = np.arange(DISTURBANCE_START, horizon + 1e-12, 0.01)
         e = steady_offsets(np.ones(3), SHIPPED_GAINS.kp, params, b, t)
         span = horizon - DISTURBANCE_START
-        offset_iae[b] = None if e is None else _triple(np.mean(np.abs(e), 0) * span)
+        offset_iae[b] = None if e is None else per_joint(np.mean(np.abs(e), 0) * span)
     largest = all(v[1] > max(v[0], v[2]) for v in mean_accel.values())
     paper = PAPER_TABLE4["pd_disturbed"].iae_rad
     return ClaimD(
         mean_accel=mean_accel,
         j2_ratio=ratios,
         offset_iae=offset_iae,
-        offset_j2_ratio={b: None if v is None else _j2_ratio(v) for b, v in offset_iae.items()},
-        paper_j2_ratio=_j2_ratio(paper),
+        offset_j2_ratio={b: None if v is None else j2_ratio(v) for b, v in offset_iae.items()},
+        paper_j2_ratio=j2_ratio(paper),
         readings=readings,
         confirmed=largest,
     )
@@ -751,7 +555,7 @@ def reference_match(
         if np.any(reference == 0.0):
             raise ValueError(f"run {run['controller']!r}: a reference of 0 has no relative error")
         rel = np.abs(measured - reference) / np.abs(reference)
-        per_run[str(run["controller"])] = _triple(rel)
+        per_run[str(run["controller"])] = per_joint(rel)
         errors.extend(rel.tolist())
         (fit_err if run["controller"] in fitted else pred_err).extend(rel.tolist())
         j = int(np.argmax(rel))
@@ -763,7 +567,7 @@ def reference_match(
     if disturbed:
         measured_sum = np.sum([r["iae_rad"] for r in disturbed], axis=0)
         paper_sum = np.sum([r["reference_iae_rad"] for r in disturbed], axis=0)
-        j2 = (_j2_ratio(measured_sum), _j2_ratio(paper_sum))
+        j2 = (j2_ratio(measured_sum), j2_ratio(paper_sum))
     peaks = [float(np.max(r["peak_torque_nm"])) for r in used if r.get("peak_torque_nm")]
     return ReferenceMatch(
         n_numbers=len(errors),
