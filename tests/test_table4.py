@@ -19,7 +19,7 @@ from delta_sim.control.computed_torque import ComputedTorque, Gains
 from delta_sim.experiment.scenario import load_scenario
 from delta_sim.model import dynamics
 from delta_sim.model.trajectory import joint_reference, paper_eq37
-from delta_sim.paper import table4
+from delta_sim.paper import report, table4
 from delta_sim.paper.table4 import ErrorDynamics, StepInput, linear_iae
 from delta_sim.plant.disturbance import Disturbance, Profile
 from delta_sim.plant.plant import Plant, PlantSpec
@@ -256,7 +256,7 @@ def test_runs_from_metrics_reads_kind_and_references_from_the_stored_scenario() 
 
 
 def test_command_line_prints_every_claim(capsys) -> None:
-    assert table4.main(["--quick"]) == 0
+    assert report.main(["--quick"]) == 0
     out = capsys.readouterr().out
     for claim in ("(a) CONFIRMED", "(b)", "(c)", "(d)"):
         assert claim in out
@@ -271,13 +271,13 @@ def test_command_line_compares_a_metrics_file_and_refuses_a_bad_one(tmp_path, ca
     ]  # fmt: skip
     good = tmp_path / "x.metrics.json"
     good.write_text(json.dumps({"scenario": scenario.resolved(), "runs": runs}))
-    assert table4.main(["--metrics", str(good)]) == 0
+    assert report.main(["--metrics", str(good)]) == 0
     out = capsys.readouterr().out
     assert "24 numbers: median rel. error 1.000" in out
     assert "within 25 %: 0" in out and "peak torque 2.500 N.m" in out
     bad = tmp_path / "bad.json"
     bad.write_text("{}")
-    assert table4.main(["--metrics", str(bad)]) == 3
+    assert report.main(["--metrics", str(bad)]) == 3
     assert "bad.json: cannot compare" in capsys.readouterr().out
 
 

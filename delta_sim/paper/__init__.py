@@ -5,4 +5,4 @@ readings. `python -m delta_sim.paper` prints them (docs/table4.md explains them)
 May import: numpy, scipy, `delta_sim._types` and `delta_sim.model`.
 """
 
-__all__ = ["error_dynamics", "readings", "reference", "table4"]
+__all__ = ["error_dynamics", "readings", "reference", "report", "table4"]
