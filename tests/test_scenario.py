@@ -19,7 +19,7 @@ from delta_sim.control.computed_torque import SupervisorScaling
 from delta_sim.experiment.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
 from delta_sim.model import kinematics
 from delta_sim.model.params import PAPER_PARAMS
-from delta_sim.paper.table4 import PAPER_TABLE4
+from delta_sim.paper.readings import PAPER_TABLE4
 from delta_sim.plant.mjcf import PlantSpec
 from delta_sim.sim import limits
 from delta_sim.sim.closed_loop import DivergenceLimits, SensorNoise, simulate

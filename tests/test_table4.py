@@ -19,8 +19,8 @@ from delta_sim.control.computed_torque import ComputedTorque, Gains
 from delta_sim.experiment.scenario import load_scenario
 from delta_sim.model import dynamics
 from delta_sim.model.trajectory import joint_reference, paper_eq37
-from delta_sim.paper import report, table4
-from delta_sim.paper.table4 import ErrorDynamics, StepInput, linear_iae
+from delta_sim.paper import claims, reference, report
+from delta_sim.paper.error_dynamics import ErrorDynamics, StepInput, error_response, linear_iae
 from delta_sim.plant.disturbance import Disturbance, Profile
 from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.sim.closed_loop import RunConfig, simulate
@@ -80,7 +80,7 @@ def test_error_response_agrees_with_solve_ivp() -> None:
     dyn = ErrorDynamics(KP, 0.5 * KD, 40.0)
     inputs = (StepInput(-20.0, 1.15, 2.0),)
     t = np.linspace(0.0, 4.0, 41)
-    mine = table4.error_response(dyn, t, 0.1, -0.3, inputs)
+    mine = error_response(dyn, t, 0.1, -0.3, inputs)
 
     def rhs(tt: float, s: list[float]) -> list[float]:
         z, e, ed = s
@@ -119,13 +119,13 @@ def test_physics_consistency_linear_iae_predicts_the_closed_loop_from_rest(ideal
     # Robot at rest at p(0): e(0) = 0, e'(0) = qdot_d(0); with the exact model each joint obeys
     # Eq. 34. The closed loop is sampled at 1 kHz, which shifts the IAE by order K_D T / 2 ~ 1 %.
     measured = _pd_run(ideal_plant, InitialCondition(kind="rest"))
-    predicted = table4.claim_a().rest_iae["out"]
+    predicted = claims.claim_a().rest_iae["out"]
     np.testing.assert_allclose(measured[[0, 2]], np.array(predicted)[[0, 2]], rtol=0.02)
     assert measured[1] < 2e-3 * measured[0]  # sampling leaves ~2e-5 rad s
 
 
 def test_claim_a_pd_row_needs_equal_initial_errors_and_rest_gives_joint_2_none() -> None:
-    a = table4.claim_a()
+    a = claims.claim_a()
     assert a.confirmed
     # the row is one-signed and linear in the start: needed errors are proportional to it
     assert a.spread == pytest.approx(0.0501 / 0.0484)
@@ -141,7 +141,7 @@ def test_claim_a_pd_row_needs_equal_initial_errors_and_rest_gives_joint_2_none()
 
 
 def test_claim_b_no_stable_ki_brings_pid_over_pd_near_the_papers_ratio() -> None:
-    b = table4.claim_b(kp_grid=(10.0, 85.0), zeta_grid=(1.0, 8.0), n_dirs=60, n_ki=20)
+    b = claims.claim_b(kp_grid=(10.0, 85.0), zeta_grid=(1.0, 8.0), n_dirs=60, n_ki=20)
     assert b.paper_ratio == pytest.approx(0.0249 / 0.1472)
     assert b.confirmed
     # at the shipped gains PID never beats PD by more than 0.1 % on an initial error ...
@@ -160,7 +160,7 @@ def test_claim_b_no_stable_ki_brings_pid_over_pd_near_the_papers_ratio() -> None
 
 
 def test_claim_c_table_sized_persistent_error_keeps_the_undisturbed_ratio_high() -> None:
-    c = table4.claim_c(kp_grid=(10.0, 85.0), zeta_grid=(1.0, 8.0), n_ki=24)
+    c = claims.claim_c(kp_grid=(10.0, 85.0), zeta_grid=(1.0, 8.0), n_ki=24)
     assert c.confirmed
     assert c.paper_size_ratio == pytest.approx(0.1472 / 2.7182)
     bound = c.consistent
@@ -181,7 +181,7 @@ def test_claim_c_table_sized_persistent_error_keeps_the_undisturbed_ratio_high()
 
 
 def test_claim_d_joint_2_has_the_largest_offset_under_a_torque_at_each_joint(params) -> None:
-    d = table4.claim_d()
+    d = claims.claim_d()
     assert d.confirmed
     assert d.paper_j2_ratio == pytest.approx(0.7993 / (0.5 * (0.9494 + 0.9695)))
     for branch in ("out", "in"):
@@ -201,14 +201,14 @@ def test_physics_consistency_claim_d_pattern_matches_the_closed_loop(ideal_plant
     # the offset state (errors of 0.25-0.5 rad: M(q_d) alone would predict twice the IAE).
     step = Disturbance("joint_torque", (1.0, 1.0, 1.0), Profile("step", start=1.15))
     measured = _pd_run(ideal_plant, InitialCondition(kind="on_trajectory"), [step])
-    d = table4.claim_d()
+    d = claims.claim_d()
     assert np.argmax(measured) == 1
     np.testing.assert_allclose(measured, d.offset_iae["out"], rtol=0.05)
     assert d.offset_j2_ratio["out"] > d.j2_ratio["out"] > 1.0
 
 
 def test_reference_match_of_the_paper_itself_is_perfect() -> None:
-    match = table4.reference_match(table4.paper_runs())
+    match = reference.reference_match(reference.paper_runs())
     assert (match.n_numbers, match.within_10, match.within_25) == (24, 24, 24)
     assert match.median_rel_error == 0.0 and match.max_rel_error == 0.0
     assert match.pid_pd_undisturbed == pytest.approx((0.0249 / 0.1472,) * 2, rel=1e-3)
@@ -221,11 +221,11 @@ def test_reference_match_of_the_paper_itself_is_perfect() -> None:
 
 
 def test_reference_match_counts_errors_and_fitted_against_predicted_numbers() -> None:
-    runs = table4.paper_runs()
+    runs = reference.paper_runs()
     for k, run in enumerate(runs):  # half the runs 20 % high, half 5 % low
         run["iae_rad"] = [v * (1.2 if k % 2 else 0.95) for v in run["reference_iae_rad"]]
     fitted = [r["controller"] for k, r in enumerate(runs) if k % 2 == 0]
-    match = table4.reference_match(runs, fitted_runs=fitted, n_parameters=3)
+    match = reference.reference_match(runs, fitted_runs=fitted, n_parameters=3)
     assert (match.within_10, match.within_25) == (12, 24)
     assert match.max_rel_error == pytest.approx(0.2)
     assert (match.n_fitted, match.n_predicted, match.n_parameters) == (12, 12, 3)
@@ -233,9 +233,9 @@ def test_reference_match_counts_errors_and_fitted_against_predicted_numbers() ->
     assert match.predicted_median_rel_error == pytest.approx(0.2)
     assert match.objective == pytest.approx(0.05)
     with pytest.raises(ValueError, match="nope"):
-        table4.reference_match(runs, fitted_runs=["nope"])
+        reference.reference_match(runs, fitted_runs=["nope"])
     with pytest.raises(ValueError, match="reference"):
-        table4.reference_match([{**runs[0], "reference_iae_rad": None}])
+        reference.reference_match([{**runs[0], "reference_iae_rad": None}])
 
 
 def test_runs_from_metrics_reads_kind_and_references_from_the_stored_scenario() -> None:
@@ -247,10 +247,10 @@ def test_runs_from_metrics_reads_kind_and_references_from_the_stored_scenario() 
             for c in scenario.controllers
         ],
     }
-    runs = table4.runs_from_metrics(document)
+    runs = reference.runs_from_metrics(document)
     assert [r["kind"] for r in runs][:4] == ["pd", "pid", "fuzzy_pd", "fuzzy_pid"]
     assert runs[0]["reference_iae_rad"] == [0.0487, 0.0484, 0.0501]
-    match = table4.reference_match(runs)
+    match = reference.reference_match(runs)
     assert match.n_numbers == 24
     assert match.pid_pd_undisturbed == pytest.approx((1.0, 0.0249 / 0.1472), rel=1e-3)
 

@@ -16,8 +16,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from delta_sim.paper.claims import SHIPPED_GAINS, claim_a, claim_b, claim_c, claim_d
 from delta_sim.paper.reference import ReferenceMatch, reference_match, runs_from_metrics
-from delta_sim.paper.table4 import SHIPPED_GAINS, claim_a, claim_b, claim_c, claim_d
 
 __all__ = ["main", "report_claims"]
 

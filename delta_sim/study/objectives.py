@@ -87,10 +87,10 @@ def iae_sum(rows: Sequence[Row], spec: ObjectiveSection) -> float:
 @register("reference_match")
 def reference_match(rows: Sequence[Row], spec: ObjectiveSection) -> float:
     """Median relative error of every fitted run's IAE per joint against its reference_iae_rad
-    (Table IV), by delta_sim.paper.table4.reference_match over `spec.fitted_runs` (None: all runs
-    with references); plus each weighted metric and diverged_penalty per run that did not
+    (Table IV), by delta_sim.paper.reference.reference_match over `spec.fitted_runs` (None: all
+    runs with references); plus each weighted metric and diverged_penalty per run that did not
     complete (summed over runs, as in iae_sum)."""
-    from delta_sim.paper.table4 import reference_match as match
+    from delta_sim.paper.reference import reference_match as match
 
     value = match(rows, fitted_runs=spec.fitted_runs).objective
     for row in rows:

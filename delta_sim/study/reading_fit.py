@@ -4,11 +4,11 @@ A fit study (studies/table4/*.yaml) tunes at most three parameters of one readin
 on some of its runs (the objective `reference_match`, delta_sim.study.objectives). Here the best
 trial's parameters are set on the reading's base scenario with every controller (the fuzzy
 runs included, which the trials did not run), those runs are simulated once, and compared with
-their reference_iae_rad by delta_sim.paper.table4.reference_match: the numbers the fit was tuned on
-are "fitted", the others "predicted". Beside the figures, what the fit asks of the robot:
-the largest applied torque against the largest the reference itself needs (inverse dynamics,
-Eq. 27), and the smallest singularity measure (kinematics.singularity, min of inverse and
-direct, 0 at a singularity) along the motion the runs actually made against the reference's.
+their reference_iae_rad by delta_sim.paper.reference.reference_match: the numbers the fit was
+tuned on are "fitted", the others "predicted". Beside the figures, what the fit asks of the
+robot: the largest applied torque against the largest the reference itself needs (inverse
+dynamics, Eq. 27), and the smallest singularity measure (kinematics.singularity, min of inverse
+and direct, 0 at a singularity) along the motion the runs actually made against the reference's.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import numpy as np
 
 from delta_sim.experiment.scenario import parse_scenario
 from delta_sim.model import dynamics, kinematics
-from delta_sim.paper.table4 import ReferenceMatch, reference_match
+from delta_sim.paper.reference import ReferenceMatch, reference_match
 from delta_sim.sim.closed_loop import RunResult, simulate_batch
 from delta_sim.sim.metrics import metrics_of
 from delta_sim.study.spec import Study

@@ -5,7 +5,7 @@
 # Against over-fitting: each trial runs and fits only the four conventional runs (pd, pid,
 # pd_disturbed, pid_disturbed: 12 numbers); studies/fit_table4.yaml then runs the best trial's
 # parameters on all eight runs and reports the 12 fuzzy numbers as predictions.
-# Objective: median relative error of the fitted IAE figures (delta_sim.paper.table4.reference_match).
+# Objective: median relative error of the fitted IAE figures (delta_sim.paper.reference.reference_match).
 name: fit_table4_joint3_torque
 description: "Table IV reading joint3_torque: K_P, K_I and disturbances[0].magnitude[2] fitted to the 12 PD/PID figures"
 scenario: ../../scenarios/table4/joint3_torque.yaml

@@ -5,7 +5,7 @@
 # Against over-fitting: each trial runs and fits only the four conventional runs (pd, pid,
 # pd_disturbed, pid_disturbed: 12 numbers); studies/fit_table4.yaml then runs the best trial's
 # parameters on all eight runs and reports the 12 fuzzy numbers as predictions.
-# Objective: median relative error of the fitted IAE figures (delta_sim.paper.table4.reference_match).
+# Objective: median relative error of the fitted IAE figures (delta_sim.paper.reference.reference_match).
 name: fit_table4_joint_torque_rest
 description: "Table IV reading joint_torque_rest: K_P, K_I and controllers[*].gains.kd fitted to the 12 PD/PID figures"
 scenario: ../../scenarios/table4/joint_torque_rest.yaml

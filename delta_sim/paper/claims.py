@@ -1,16 +1,5 @@
-"""Table IV of the paper, analysed: what its error dynamics (Eqs. 34-35) allow, and how close a
-set of runs comes to its 24 numbers.
-
-Under computed torque with an exact model (Eqs. 28-29) every joint obeys its own linear error
-dynamics, decoupled from the others:
-
-    PD  (Eq. 34):  e'' + K_D e' + K_P e           = w(t)
-    PID (Eq. 35):  e'' + K_D e' + K_P e + K_I z   = w(t),   z = int_0^t e dt
-
-with e = q_d - q (rad) and w (rad/s^2) what a disturbance adds: a joint torque d gives
-w = -(M(q)^-1 d)_i. The IAE (Eq. 36) of these equations is computed exactly here (matrix
-exponential of the companion matrix, absolute value integrated between the sign changes of e,
-located by root finding), so each claim about Table IV below is a number, not prose:
+"""Four claims about Table IV, computed from the paper's own error dynamics (Eqs. 34-35), so
+that each is a number, not prose:
 
 (a) the PD undisturbed row needs nearly equal initial errors on all three joints; a robot at
     rest at p(0) gives joint 2 none;
@@ -21,7 +10,12 @@ located by root finding), so each claim about Table IV below is a number, not pr
 (d) under 1 N.m at each joint the steady offset -K_P^-1 M^-1 d makes joint 2 the largest along
     Eq. 37 after 1.15 s, for either assembly branch.
 
-`python -m delta_sim.paper` prints them; docs/table4.md explains them.
+(a)-(c) rest on the exact IAE of delta_sim.paper.error_dynamics (and its grid form for the
+searches over gains, start directions and inputs); (d) on the analytic mass matrix M(q) of
+delta_sim.model.dynamics along Eq. 37. The paper's figures come from delta_sim.paper.readings.
+Units: IAE rad s, e rad, e' rad/s, w rad/s^2, torques N.m, forces N, times s; gains K_P 1/s^2,
+K_D 1/s, K_I 1/s^3. `python -m delta_sim.paper` prints them (delta_sim.paper.report);
+docs/table4.md explains them.
 """
 
 from __future__ import annotations
@@ -41,38 +35,25 @@ from delta_sim.model.trajectory import joint_reference, paper_eq37
 from delta_sim.paper.error_dynamics import (
     ErrorDynamics,
     StepInput,
-    error_response,
     grid_iae,
     grid_states,
     linear_iae,
 )
-from delta_sim.paper.readings import DISTURBANCE_START, PAPER_TABLE4, PaperRun, j2_ratio, per_joint
-from delta_sim.paper.reference import ReferenceMatch, paper_runs, reference_match, runs_from_metrics
+from delta_sim.paper.readings import DISTURBANCE_START, PAPER_TABLE4, j2_ratio, per_joint
 
 __all__ = [
-    "DISTURBANCE_START",
-    "PAPER_TABLE4",
     "SHIPPED_GAINS",
     "ClaimA",
     "ClaimB",
     "ClaimC",
     "ClaimD",
-    "ErrorDynamics",
-    "PaperRun",
     "RatioBound",
     "RatioPoint",
-    "ReferenceMatch",
-    "StepInput",
     "claim_a",
     "claim_b",
     "claim_c",
     "claim_d",
     "disturbance_pattern",
-    "error_response",
-    "linear_iae",
-    "paper_runs",
-    "reference_match",
-    "runs_from_metrics",
     "steady_offsets",
 ]
 
