@@ -7,4 +7,4 @@ May import: `delta_sim._types`, `delta_sim.model`, `delta_sim.plant` and `delta_
 (a scenario file as the robot to analyse and its reference to check).
 """
 
-__all__ = ["analysis", "output", "plots", "recording"]
+__all__ = ["analysis", "grid", "measures", "output", "plots", "recording", "spec"]

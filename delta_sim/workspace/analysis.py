@@ -43,8 +43,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field, replace
-from functools import cached_property
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -54,10 +53,17 @@ from scipy.spatial import cKDTree
 
 from delta_sim._types import Array
 from delta_sim.model import dynamics, kinematics
-from delta_sim.model.kinematics import Branch
-from delta_sim.model.params import Geometry, RobotParams
 from delta_sim.model.trajectory import Trajectory
 from delta_sim.plant.mjcf import HOME_POSITION
+from delta_sim.workspace.grid import Grid, Mask, grid_for, reachable
+from delta_sim.workspace.measures import (
+    Maps,
+    capability,
+    evaluate,
+    evaluate_grid,
+    home_sign,
+)
+from delta_sim.workspace.spec import SYMMETRIC_PHI, WorkspaceSpec, symmetric
 
 __all__ = [
     "SYMMETRIC_PHI",
@@ -87,277 +93,10 @@ __all__ = [
     "volume",
 ]
 
-SYMMETRIC_PHI = (0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0)
-Mask = NDArray[np.bool_]
-"""A boolean numpy array over points or grid points."""
 _BISECTIONS = 30
 _EDGE_ROUNDING = 1e-12
 """How far (m) a box or cylinder may reach past the grid's outermost points: an absolute
 rounding allowance, the same on every grid (a relative one scales with the grid's size)."""
-
-
-@dataclass(frozen=True)
-class WorkspaceSpec:
-    """The robot and the conditions of the analysis.
-
-    torque_limit (N.m) per actuator; payload (kg) on the platform; margin: the smallest
-    singularity measure (kinematics.singularity, in [0, 1]) a usable point may have;
-    joint_limits: (low, high) of every actuated angle q1i (rad), None for none.
-    """
-
-    params: RobotParams = field(default_factory=RobotParams)
-    branch: Branch | tuple[Branch, Branch, Branch] = "out"
-    torque_limit: float = 10.0
-    payload: float = 0.0
-    margin: float = 0.1
-    joint_limits: tuple[float, float] | None = None
-    name: str = "paper"
-
-    def __post_init__(self) -> None:
-        kinematics.branch_signs(self.branch)
-        if not (math.isfinite(self.torque_limit) and self.torque_limit > 0):
-            raise ValueError(f"torque_limit must be positive (N.m), got {self.torque_limit!r}")
-        if not (math.isfinite(self.payload) and self.payload >= 0):
-            raise ValueError(f"payload must be a non-negative mass (kg), got {self.payload!r}")
-        if not (0.0 <= self.margin < 1.0):
-            raise ValueError(f"margin must be in [0, 1), got {self.margin!r}")
-        if self.joint_limits is not None and not self.joint_limits[0] < self.joint_limits[1]:
-            raise ValueError(
-                f"joint_limits must be (low, high) with low < high (rad), got {self.joint_limits!r}"
-            )
-        self.home  # noqa: B018 -- fails here, not mid-analysis, for a robot with no home pose
-
-    @cached_property
-    def home(self) -> Array:
-        """The home pose (m): mjcf.HOME_POSITION if the robot reaches it, else the point of the
-        z axis farthest from both singularities. Raises ValueError if no axis point is."""
-        g = self.params.geometry
-        if reachable(np.asarray(HOME_POSITION), g):
-            return np.asarray(HOME_POSITION, dtype=float)
-        axis = np.zeros((399, 3))
-        axis[:, 2] = np.linspace(-(g.a + g.b), 0.0, 401)[1:-1]
-        axis = axis[reachable(axis, g)]
-        if not len(axis):
-            raise ValueError("the robot reaches no point of the z axis below its base plane")
-        s = kinematics.singularity(kinematics.actuated_angles(axis, g, self.branch), axis, g)
-        return axis[int(np.argmax(np.minimum(s.inverse, s.direct)))]
-
-    @property
-    def loaded(self) -> RobotParams:
-        """The robot with the payload on its platform (the dynamics of the maps)."""
-        return self.params.with_payload(self.payload)
-
-
-def symmetric(spec: WorkspaceSpec) -> WorkspaceSpec:
-    """The same robot and conditions with a Delta robot's phi = 0, 120, 240 degrees."""
-    geometry = replace(spec.params.geometry, phi=SYMMETRIC_PHI)
-    return replace(spec, params=replace(spec.params, geometry=geometry), name="symmetric")
-
-
-@dataclass(frozen=True)
-class Grid:
-    """A cell-centred grid: x, y, z are the point coordinates along each axis (m)."""
-
-    x: Array
-    y: Array
-    z: Array
-
-    @property
-    def shape(self) -> tuple[int, int, int]:
-        return (self.x.size, self.y.size, self.z.size)
-
-    @property
-    def spacing(self) -> Array:
-        """Cell sizes along x, y, z (m)."""
-        return np.array([self.x[1] - self.x[0], self.y[1] - self.y[0], self.z[1] - self.z[0]])
-
-    @property
-    def cell_volume(self) -> float:
-        """m^3."""
-        return float(np.prod(self.spacing))
-
-    def points(self) -> Array:
-        """All points, shape (nx, ny, nz, 3), m."""
-        return np.stack(np.meshgrid(self.x, self.y, self.z, indexing="ij"), axis=-1)
-
-    @staticmethod
-    def over(low: ArrayLike, high: ArrayLike, shape: Sequence[int]) -> Grid:
-        """The cell-centred grid of shape cells over the box [low, high] (m)."""
-        low, high = np.asarray(low, float), np.asarray(high, float)
-        # Offsets from the centre: a box symmetric about 0 gives exactly opposite coordinates.
-        axes = [
-            0.5 * (lo + hi) + (np.arange(n) - 0.5 * (n - 1)) * ((hi - lo) / n)
-            for lo, hi, n in zip(low, high, shape, strict=True)
-        ]
-        return Grid(*axes)
-
-    def bounds(self) -> tuple[Array, Array]:
-        """The box the cells cover (m)."""
-        half = 0.5 * self.spacing
-        low = np.array([self.x[0], self.y[0], self.z[0]]) - half
-        high = np.array([self.x[-1], self.y[-1], self.z[-1]]) + half
-        return low, high
-
-
-def reachable(p: ArrayLike, geometry: Geometry) -> Mask:
-    """True where every limb's IK has a real solution and p is below the base plane (Eqs. 3-7).
-
-    The same conditions under which kinematics.inverse_kinematics raises UnreachableError,
-    evaluated without raising so that a grid can be masked; shape p.shape[:-1].
-    """
-    p = np.asarray(p, dtype=float)
-    rot = kinematics.limb_rotations(geometry)
-    c = np.einsum("lji,...j->...li", rot, p)
-    c[..., 0] += geometry.h - geometry.r
-    a, b = geometry.a, geometry.b
-    ratio = c[..., 1] / b
-    inside = np.abs(ratio) < 1.0
-    b_eff = b * np.sqrt(np.clip(1.0 - ratio**2, 0.0, None))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        k = (np.sum(c * c, axis=-1) - a**2 - b**2) / (2.0 * a * b_eff)
-    inside &= np.abs(k) <= 1.0
-    return np.all(inside, axis=-1) & (p[..., 2] < 0.0)
-
-
-def grid_for(geometry: Geometry, shape: Sequence[int], coarse: int = 60) -> Grid:
-    """A grid of `shape` points over the reachable set's bounding box, symmetric about the z
-    axis in x and y (so that boxes and cylinders centred on it have grid points on their faces).
-
-    The box comes from a coarse scan of the a-priori bound |C_i - A_i| <= a + b below z = 0,
-    padded by two coarse cells and clipped to that bound.
-    """
-    reach = geometry.a + geometry.b
-    side = reach + abs(geometry.r - geometry.h)
-    scan = Grid.over((-side, -side, -reach), (side, side, 0.0), (coarse, coarse, coarse))
-    mask = reachable(scan.points(), geometry)
-    if not mask.any():
-        raise ValueError("the robot reaches no point below its base plane")
-    pts = scan.points()[mask]
-    pad = 2.0 * scan.spacing
-    half = np.minimum(np.abs(pts[:, :2]).max(axis=0) + pad[:2], side)
-    low = (-half[0], -half[1], max(pts[:, 2].min() - pad[2], -reach))
-    high = (half[0], half[1], min(pts[:, 2].max() + pad[2], 0.0))
-    return Grid.over(low, high, shape)
-
-
-@dataclass(frozen=True)
-class Maps:
-    """Every measure at a set of points (shape (...) of the points); NaN where not defined.
-
-    reachable, home_mode, within_limits: booleans. inverse, direct: kinematics.singularity
-    measures; det_a: det A (m^3); condition: kappa(J); force (N), acceleration (m/s^2): the
-    capabilities of the module docstring (NaN outside the home assembly mode); q: actuated
-    angles (rad).
-    """
-
-    reachable: Mask
-    home_mode: Mask
-    within_limits: Mask
-    inverse: Array
-    direct: Array
-    det_a: Array
-    condition: Array
-    force: Array
-    acceleration: Array
-    q: Array
-
-    def usable_pointwise(self, margin: float) -> Mask:
-        """Every pointwise condition of "usable" (connectivity is the grid's business)."""
-        with np.errstate(invalid="ignore"):
-            clear = np.fmin(self.inverse, self.direct) >= margin
-        return self.reachable & self.home_mode & self.within_limits & clear
-
-
-def _home_sign(spec: WorkspaceSpec) -> float:
-    home = spec.home
-    g = spec.params.geometry
-    a_mat, _ = kinematics.jacobian_factors(
-        kinematics.actuated_angles(home, g, spec.branch), home, g
-    )
-    return float(np.sign(np.linalg.det(a_mat)))
-
-
-def capability(q: ArrayLike, p: ArrayLike, spec: WorkspaceSpec) -> tuple[Array, Array]:
-    """Force (N) and acceleration (m/s^2) capability at (q, p).
-
-    Inscribed-ball radii of the polytopes {F : |J^-T F + G|_i <= tau_max} and
-    {a : |M J a + G|_i <= tau_max} (module docstring); G and M of Eq. 26 with the payload on the
-    platform, evaluated at the given p: dynamics.gravity and mass_matrix would find p by
-    forward kinematics, whose "below" solution is the other assembly mode where the plane of
-    the sphere centres is steep.
-    """
-    q, p = np.asarray(q, float), np.asarray(p, float)
-    params = spec.loaded
-    jac = kinematics.jacobian(q, p, params.geometry)
-    j_inv = np.asarray(np.linalg.inv(jac), dtype=float)
-    grav = dynamics._gravity(q, j_inv, params)
-    mass = dynamics._mass(j_inv, params)
-    headroom = np.clip(spec.torque_limit - np.abs(grav), 0.0, None)
-    force = np.min(headroom / np.linalg.norm(np.swapaxes(j_inv, -1, -2), axis=-1), axis=-1)
-    accel = np.min(headroom / np.linalg.norm(mass @ jac, axis=-1), axis=-1)
-    return force, accel
-
-
-def evaluate(p: ArrayLike, spec: WorkspaceSpec) -> Maps:
-    """All pointwise measures at platform positions p (m), shape (..., 3); vectorised."""
-    p = np.asarray(p, dtype=float)
-    shape = p.shape[:-1]
-    g = spec.params.geometry
-    reach = reachable(p, g)
-    nan = np.full(shape, np.nan)
-    out = {k: nan.copy() for k in ("inverse", "direct", "det_a", "condition", "force", "accel")}
-    q_all = np.full((*shape, 3), np.nan)
-    home_mode = np.zeros(shape, bool)
-    limits = np.zeros(shape, bool)
-    pts = p[reach]
-    if pts.size:
-        q = kinematics.actuated_angles(pts, g, spec.branch)
-        a_mat, b_diag = kinematics.jacobian_factors(q, pts, g)
-        s = kinematics.singularity(q, pts, g)
-        det = np.linalg.det(a_mat)
-        sv = np.linalg.svd(a_mat / b_diag[..., None], compute_uv=False)
-        with np.errstate(divide="ignore"):
-            condition = sv[..., 0] / sv[..., -1]
-        mode = np.sign(det) == _home_sign(spec)
-        force, accel = np.full(len(pts), np.nan), np.full(len(pts), np.nan)
-        if mode.any():
-            force[mode], accel[mode] = capability(q[mode], pts[mode], spec)
-        lim = spec.joint_limits
-        ok = np.ones(len(pts), bool) if lim is None else np.all((q >= lim[0]) & (q <= lim[1]), -1)
-        for key, value in (
-            ("inverse", s.inverse),
-            ("direct", s.direct),
-            ("det_a", det),
-            ("condition", condition),
-            ("force", force),
-            ("accel", accel),
-        ):
-            out[key][reach] = value
-        q_all[reach] = q
-        home_mode[reach] = mode
-        limits[reach] = ok
-    return Maps(
-        reachable=reach,
-        home_mode=home_mode,
-        within_limits=limits,
-        inverse=out["inverse"],
-        direct=out["direct"],
-        det_a=out["det_a"],
-        condition=out["condition"],
-        force=out["force"],
-        acceleration=out["accel"],
-        q=q_all,
-    )
-
-
-def evaluate_grid(
-    grid: Grid, spec: WorkspaceSpec, progress: Callable[[Any], Any] | None = None
-) -> Maps:
-    """evaluate() over a grid, one x-slab at a time (wrapped in `progress`, e.g. tqdm)."""
-    pts = grid.points()
-    slabs = range(grid.shape[0])
-    parts = [evaluate(pts[i], spec) for i in (progress(slabs) if progress else slabs)]
-    return Maps(**{k: np.stack([getattr(m, k) for m in parts]) for k in Maps.__dataclass_fields__})
 
 
 def usable_region(grid: Grid, maps: Maps, margin: float, home: ArrayLike = HOME_POSITION) -> Mask:
@@ -568,7 +307,7 @@ def singularity_loci(grid: Grid, maps: Maps, spec: WorkspaceSpec) -> Singularity
     inv = inv[inv[:, 2] < -1e-9]
 
     a, b = _edges(grid, [reach, sign], lambda u, v: u[0] & v[0] & (u[1] * v[1] < 0))
-    home = _home_sign(spec)
+    home = home_sign(spec)
 
     def home_side(p: Array) -> Mask:
         ok = reachable(p, g)
