@@ -19,19 +19,13 @@ from typing import Any
 import numpy as np
 
 from delta_sim.model.trajectory import paper_eq37
-from delta_sim.workspace.analysis import (
-    Grid,
-    WorkspaceSpec,
-    analyse,
-    evaluate_grid,
-    grid_for,
-    largest_box,
-    largest_cylinder,
-    singularity_loci,
-    symmetric,
-    trajectory_report,
-    usable_region,
-)
+from delta_sim.workspace.analysis import analyse
+from delta_sim.workspace.grid import Grid, grid_for
+from delta_sim.workspace.loci import singularity_loci
+from delta_sim.workspace.measures import evaluate_grid
+from delta_sim.workspace.regions import largest_box, largest_cylinder, usable_region
+from delta_sim.workspace.spec import WorkspaceSpec, symmetric
+from delta_sim.workspace.trajectory import trajectory_report
 
 SHAPE = (100, 100, 50)
 

@@ -14,7 +14,8 @@ import pytest
 import yaml
 
 from delta_sim.cli.main import main
-from delta_sim.workspace import analysis as workspace
+from delta_sim.workspace.measures import evaluate
+from delta_sim.workspace.spec import WorkspaceSpec
 
 ROOT = Path(__file__).parent.parent
 CONVENTIONAL = ["pd", "pid", "pd_disturbed", "pid_disturbed"]
@@ -147,7 +148,7 @@ def test_reference_margin_equals_the_workspace_measure_along_eq37(suite_run) -> 
     _, _, out = suite_run
     fit = json.loads((out / "suite.summary.json").read_text())["fits"][0]
     t = np.arange(0.0, 1.5, 0.001)
-    maps = workspace.evaluate(paper_eq37()(t).p, workspace.WorkspaceSpec())
+    maps = evaluate(paper_eq37()(t).p, WorkspaceSpec())
     along = float(np.min(np.fmin(maps.inverse, maps.direct)))
     assert fit["reference_margin"] == pytest.approx(along, rel=1e-3)
     assert 0 < fit["min_margin"] <= 1

@@ -1,4 +1,5 @@
-"""Tests of delta_sim.workspace.analysis, its outputs and the `workspace` command.
+"""Tests of delta_sim.workspace (the analysis and the modules it is built from), its outputs and
+the `workspace` command.
 
 Oracles: the IK's own UnreachableError, Monte Carlo integration, numpy's condition number of
 kinematics.jacobian, brute-force searches over boxes and cylinders, forward kinematics (the
@@ -25,23 +26,13 @@ from delta_sim.experiment.scenario import ScenarioError, parse_scenario
 from delta_sim.model import dynamics, kinematics
 from delta_sim.model.trajectory import paper_eq37
 from delta_sim.plant.mjcf import HOME_POSITION
-from delta_sim.workspace.analysis import (
-    Grid,
-    WorkspaceSpec,
-    analyse,
-    distance_to,
-    evaluate,
-    evaluate_grid,
-    grid_for,
-    largest_box,
-    largest_cylinder,
-    reachable,
-    singularity_loci,
-    symmetric,
-    trajectory_report,
-    usable_region,
-    volume,
-)
+from delta_sim.workspace.analysis import analyse
+from delta_sim.workspace.grid import Grid, grid_for, reachable
+from delta_sim.workspace.loci import distance_to, singularity_loci
+from delta_sim.workspace.measures import evaluate, evaluate_grid
+from delta_sim.workspace.regions import largest_box, largest_cylinder, usable_region, volume
+from delta_sim.workspace.spec import WorkspaceSpec, symmetric
+from delta_sim.workspace.trajectory import trajectory_report
 
 PAPER = WorkspaceSpec()
 SYMMETRIC = symmetric(PAPER)

@@ -18,14 +18,10 @@ from scipy.optimize import minimize
 from delta_sim.model import dynamics, kinematics
 from delta_sim.plant.mjcf import HOME_POSITION
 from delta_sim.plant.plant import Plant, PlantSpec
-from delta_sim.workspace.analysis import (
-    WorkspaceSpec,
-    evaluate,
-    evaluate_grid,
-    grid_for,
-    singularity_loci,
-    symmetric,
-)
+from delta_sim.workspace.grid import grid_for
+from delta_sim.workspace.loci import singularity_loci
+from delta_sim.workspace.measures import evaluate, evaluate_grid
+from delta_sim.workspace.spec import WorkspaceSpec, symmetric
 
 SPECS = {"paper": WorkspaceSpec(), "symmetric": symmetric(WorkspaceSpec())}
 

@@ -27,8 +27,8 @@ from typing import TYPE_CHECKING, TypeVar
 if TYPE_CHECKING:
     from tqdm import tqdm
 
-    from delta_sim.workspace.analysis import WorkspaceSpec
     from delta_sim.workspace.output import WorkspaceSource
+    from delta_sim.workspace.spec import WorkspaceSpec
 
 T = TypeVar("T")
 
@@ -512,8 +512,8 @@ def _workspace_specs(args: argparse.Namespace) -> tuple[WorkspaceSource, list[Wo
     from dataclasses import replace
 
     from delta_sim.model.params import PAPER_PARAMS
-    from delta_sim.workspace.analysis import WorkspaceSpec, symmetric
     from delta_sim.workspace.output import load_source
+    from delta_sim.workspace.spec import WorkspaceSpec, symmetric
 
     source = load_source(args.source)
     lengths = {k: getattr(args, k) for k in ("r", "a", "b", "h") if getattr(args, k) is not None}

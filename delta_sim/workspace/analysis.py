@@ -28,9 +28,9 @@ import numpy as np
 
 from delta_sim._types import Array
 from delta_sim.model.trajectory import Trajectory
-from delta_sim.workspace.grid import Grid, Mask, grid_for, reachable
-from delta_sim.workspace.loci import SingularityLoci, distance_to, singularity_loci
-from delta_sim.workspace.measures import Maps, capability, evaluate, evaluate_grid
+from delta_sim.workspace.grid import Grid, Mask, grid_for
+from delta_sim.workspace.loci import SingularityLoci, singularity_loci
+from delta_sim.workspace.measures import Maps, evaluate, evaluate_grid
 from delta_sim.workspace.regions import (
     BoxRegion,
     CylinderRegion,
@@ -39,36 +39,10 @@ from delta_sim.workspace.regions import (
     usable_region,
     volume,
 )
-from delta_sim.workspace.spec import SYMMETRIC_PHI, WorkspaceSpec, symmetric
+from delta_sim.workspace.spec import WorkspaceSpec
 from delta_sim.workspace.trajectory import TrajectoryReport, trajectory_report
 
-__all__ = [
-    "SYMMETRIC_PHI",
-    "BoxRegion",
-    "CylinderRegion",
-    "Grid",
-    "Maps",
-    "Mask",
-    "SingularityLoci",
-    "TrajectoryReport",
-    "WorkspaceAnalysis",
-    "WorkspaceSpec",
-    "analyse",
-    "capability",
-    "distance_to",
-    "evaluate",
-    "evaluate_grid",
-    "grid_for",
-    "largest_box",
-    "largest_cylinder",
-    "point_report",
-    "reachable",
-    "singularity_loci",
-    "symmetric",
-    "trajectory_report",
-    "usable_region",
-    "volume",
-]
+__all__ = ["WorkspaceAnalysis", "analyse", "point_report"]
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,8 @@ from delta_sim.experiment.scenario import RobotOverrides, ScenarioError, load_sc
 from delta_sim.model.kinematics import Branch, UnreachableError
 from delta_sim.model.params import RobotParams
 from delta_sim.model.trajectory import Trajectory, paper_eq37
-from delta_sim.workspace.analysis import WorkspaceAnalysis, point_report, trajectory_report
+from delta_sim.workspace.analysis import WorkspaceAnalysis, point_report
+from delta_sim.workspace.trajectory import trajectory_report
 
 __all__ = [
     "DEFINITIONS",

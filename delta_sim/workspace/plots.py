@@ -23,7 +23,8 @@ from matplotlib.figure import Figure
 from matplotlib.image import AxesImage
 
 from delta_sim._types import Array
-from delta_sim.workspace.analysis import Maps, WorkspaceAnalysis, evaluate
+from delta_sim.workspace.analysis import WorkspaceAnalysis
+from delta_sim.workspace.measures import Maps, evaluate
 
 __all__ = [
     "MEASURES",
