@@ -1,9 +1,11 @@
 """delta_sim: a MuJoCo testbed for the asymmetric 3-RRPaR Delta-family parallel robot.
 
-Modules, in the order data flows: params (Table I/II), kinematics (Section II), dynamics
-(Section III), trajectory (Eq. 37 and friends), mjcf + plant (the MuJoCo "real" robot),
-fuzzy + control (Section IV), scenario -> experiment (closed_loop) -> metrics + recording ->
-figures, cli.
+Subpackages, in the order data flows (docs/architecture.md): model (the paper's analytic robot,
+Sections II-III), plant (the MuJoCo "real" robot), control (Section IV: computed torque and the
+fuzzy supervisors), sim (the batched closed loop and its metrics), recording (Rerun files and
+figures), experiment (scenario files to results on disk), study (many runs), paper (Table IV
+analysed), workspace, cli; compiled (numba kernels) and runtime (atomic files, interrupts) at
+the bottom.
 
 The public API is re-exported here (``__all__``). Importing the package is cheap: each name
 is imported from its module on first use (PEP 562), so ``import delta_sim`` does not load

@@ -55,6 +55,20 @@ def test_round_trip_run_rrd_inspect_reproduces_the_metrics(tmp_path, capsys) -> 
     contents = read_recording(tmp_path / "disturbance.rrd")
     assert contents.metrics["runs"] == document["runs"]
     assert contents.scenario == document["scenario"]
+    # By default one line of scenario, then the table; the JSON only with --scenario, after it.
+    assert main(["inspect", str(tmp_path / "disturbance.rrd")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("scenario disturbance: 1.5 s, control 1000.0 Hz, plant ideal")
+    assert lines[1] == "metrics recomputed from the recorded signals:"
+    assert "{" not in "".join(lines)
+    assert main(["inspect", str(tmp_path / "disturbance.rrd"), "--scenario"]) == 0
+    out = capsys.readouterr().out
+    table_at, json_at = out.index("metrics recomputed"), out.index("scenario as run:\n{")
+    assert table_at < json_at
+    assert (
+        json.loads(out[json_at + len("scenario as run:\n") :].split("\n}\n")[0] + "\n}")
+        == (document["scenario"])
+    )
 
 
 def test_compare_prints_runs_side_by_side(tmp_path, capsys) -> None:

@@ -118,3 +118,17 @@ def test_the_checks_fail_on_a_broken_link_and_an_unknown_flag(tmp_path: Path) ->
     assert _links(doc) == ["missing.md"]
     (command,) = _commands(doc)
     assert "unrecognized arguments: --frobnicate" in (_parse(shlex.split(command)[3:]) or "")
+
+
+def test_the_architecture_page_lists_every_module_under_its_subpackage() -> None:
+    page = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    listed = {
+        (pkg, module)
+        for pkg, body in re.findall(r"^## `(\w+)/`\n(.*?)(?=^## |\Z)", page, re.M | re.S)
+        for module in re.findall(r"^\| `(\w+\.py)` \|", body, re.M)
+    }
+    package = ROOT / "delta_sim"
+    modules = {(p.parent.name, p.name) for p in package.glob("*/*.py") if p.name != "__init__.py"}
+    assert listed == modules, (
+        f"missing: {sorted(modules - listed)}; gone: {sorted(listed - modules)}"
+    )

@@ -105,6 +105,19 @@ def _damaged(contents: RecordingContents) -> str | None:
     return None
 
 
+def _scenario_summary(scenario: Any) -> str:
+    """One line: the scenario's name, duration, rates and runs (the JSON is behind --scenario)."""
+    if not isinstance(scenario, dict):
+        return "scenario: not recorded"
+    runs = [c.get("name", "?") for c in scenario.get("controllers", []) if isinstance(c, dict)]
+    plant = scenario.get("plant", {}) if isinstance(scenario.get("plant"), dict) else {}
+    return (
+        f"scenario {scenario.get('name', '?')}: {scenario.get('duration', '?')} s, "
+        f"control {scenario.get('control_rate', '?')} Hz, plant {plant.get('fidelity', '?')}, "
+        f"runs {', '.join(runs) or '-'} (--scenario prints it in full)"
+    )
+
+
 def cmd_inspect(args: argparse.Namespace) -> int:
     from delta_sim.experiment.report import metrics_table
     from delta_sim.recording import RecordingError
@@ -117,8 +130,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     if not contents.runs:
         return error(str(damage), EXIT_RECORDING)
     if not args.no_scenario:
-        print("scenario:")
-        print(json.dumps(contents.scenario, indent=2))
+        print(_scenario_summary(contents.scenario))
     print("metrics recomputed from the recorded signals:")
     print(metrics_table(runs, _references(contents.scenario)))
     stored = contents.metrics.get("runs", []) if isinstance(contents.metrics, dict) else []
@@ -129,6 +141,9 @@ def cmd_inspect(args: argparse.Namespace) -> int:
             "delta_sim: warning: the recomputed metrics differ from the stored ones",
             file=sys.stderr,
         )
+    if args.scenario:
+        print("scenario as run:")
+        print(json.dumps(contents.scenario, indent=2))
     if damage is not None:
         return error(damage, EXIT_RECORDING)
     if not contents.complete:

@@ -66,9 +66,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="write Rerun recordings of chosen runs per controller, e.g. best,worst,median",
     )
     study.add_argument("--no-progress", action="store_true", help="never show a progress bar")
-    inspect = sub.add_parser("inspect", help="print a recording's scenario and metrics (headless)")
+    inspect = sub.add_parser("inspect", help="print a recording's metrics and scenario (headless)")
     inspect.add_argument("recording", type=Path)
-    inspect.add_argument("--no-scenario", action="store_true", help="metrics only")
+    shown = inspect.add_mutually_exclusive_group()
+    shown.add_argument(
+        "--scenario", action="store_true", help="also print the scenario as run (JSON), after"
+    )
+    shown.add_argument(
+        "--no-scenario", action="store_true", help="metrics only, not even the scenario's summary"
+    )
     compare = sub.add_parser("compare", help="print the runs of several recordings side by side")
     compare.add_argument("recordings", type=Path, nargs="+")
     plot = sub.add_parser(
