@@ -105,3 +105,16 @@ def test_any_platform_mass_passes_the_inertia_triangle_check() -> None:
     inertia = model.body("platform").inertia
     assert inertia[0] + inertia[1] >= inertia[2]
     assert inertia[2] == pytest.approx(2 * 0.5547846749285816 * 0.12**2 / 4, rel=1e-15)
+
+
+def test_the_home_keyframe_text_does_not_depend_on_the_last_ulp() -> None:
+    """The committed files are compared as text, so a CPU whose maths library rounds the last
+    bit of a sine differently (numpy picks its code path by CPU) must write the same text:
+    every keyframe value, moved one ulp either way, prints the same."""
+    values = mjcf.assembly_qpos(mjcf.PlantSpec().params, mjcf.HOME_POSITION)
+    for v in values:
+        text = mjcf._f_stable(v)
+        assert mjcf._f_stable(np.nextafter(v, np.inf)) == text
+        assert mjcf._f_stable(np.nextafter(v, -np.inf)) == text
+    written = mjcf.robot_xml(mjcf.PlantSpec())
+    assert f'<key name="home" qpos="{mjcf._f_stable(*values)}"/>' in written

@@ -52,7 +52,7 @@ Fidelity = Literal["ideal", "realistic"]
 Integrator = Literal["RK4", "implicitfast", "implicit", "Euler"]
 Timestep = Annotated[float, Field(gt=0, le=0.01, allow_inf_nan=False)]
 """The physics timestep (s): at most 10 ms."""
-MODEL_DIR = Path(__file__).resolve().parent.parent / "models" / "delta_3rrpar"
+MODEL_DIR = Path(__file__).resolve().parents[2] / "models" / "delta_3rrpar"
 HOME_POSITION = (0.0, 0.0, -0.29)
 ROD_RADIUS = 0.004
 LINK_RADIUS = 0.008
