@@ -8,6 +8,7 @@ inside functions), so a lazy import that would close a cycle at run time is caug
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -16,25 +17,23 @@ import delta_sim
 
 PACKAGE = Path(delta_sim.__file__).parent
 
-# Subpackage -> the subpackages of delta_sim it may import (besides itself and the leaf module
-# delta_sim._types). The order of this table is the data flow: each one only looks back.
-MAY_IMPORT: dict[str, set[str]] = {
-    "compiled": set(),
-    "runtime": set(),
-    "model": {"compiled"},
-    "plant": {"model"},
-    "control": {"model", "compiled"},
-    "sim": {"model", "plant", "control", "compiled"},
-    "recording": {"model", "plant", "sim", "runtime"},
-    "experiment": {"model", "plant", "control", "sim", "recording", "runtime"},
-    "paper": {"model"},
-    "study": {"model", "sim", "experiment", "runtime", "paper"},
-    "workspace": {"model", "plant", "experiment", "recording", "runtime"},
-    "cli": {
-        "model", "plant", "control", "sim", "recording", "experiment", "runtime", "paper",
-        "study", "workspace",
-    },
-}  # fmt: skip
+
+def _rule(subpackage: str) -> set[str]:
+    """What the subpackage's __init__ docstring says it may import: the `delta_sim.X` names of
+    its "May import" paragraph ("all of delta_sim" for the command line). The docstring is the
+    rule; this test holds the code to it."""
+    doc = ast.get_docstring(ast.parse((PACKAGE / subpackage / "__init__.py").read_text())) or ""
+    match = re.search(r"May import:?(.*?)(?:\n\n|$)", doc, re.S)
+    assert match, f"delta_sim/{subpackage}/__init__.py has no 'May import' paragraph"
+    if "all of delta_sim" in match.group(1):
+        return SUBPACKAGES - {subpackage}
+    named = set(re.findall(r"delta_sim\.(\w+)", match.group(1))) - {"_types"}
+    assert named <= SUBPACKAGES, f"delta_sim/{subpackage}: unknown {named - SUBPACKAGES}"
+    return named
+
+
+SUBPACKAGES = {p.parent.name for p in PACKAGE.glob("*/__init__.py")}
+MAY_IMPORT: dict[str, set[str]] = {name: _rule(name) for name in sorted(SUBPACKAGES)}
 
 
 def _module_name(path: Path) -> str:
@@ -83,12 +82,18 @@ def _subpackage(module: str) -> str | None:
     return parts[1] if len(parts) > 1 and (PACKAGE / parts[1]).is_dir() else None
 
 
-def test_every_subpackage_has_a_layering_rule_and_a_docstring_saying_what_it_may_import() -> None:
-    folders = {p.parent.name for p in PACKAGE.glob("*/__init__.py")}
-    assert folders == set(MAY_IMPORT)
-    for name in folders:
-        doc = ast.get_docstring(ast.parse((PACKAGE / name / "__init__.py").read_text()))
-        assert doc and "May import" in doc, f"delta_sim/{name}/__init__.py"
+def test_the_rules_are_a_data_flow_each_layer_only_looks_back() -> None:
+    """The "may import" rules form no cycle, and the bottom layers import nothing of delta_sim."""
+    assert MAY_IMPORT["compiled"] == set() and MAY_IMPORT["runtime"] == set()
+    done: list[str] = []
+    pending = dict(MAY_IMPORT)
+    while pending:
+        ready = [name for name, deps in pending.items() if deps <= set(done)]
+        assert ready, f"the rules of {sorted(pending)} import each other"
+        done += sorted(ready)
+        for name in ready:
+            del pending[name]
+    assert done.index("model") < done.index("plant") < done.index("sim") < done.index("study")
 
 
 def test_each_subpackage_lists_its_modules_in_all() -> None:
