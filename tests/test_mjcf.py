@@ -118,3 +118,49 @@ def test_the_home_keyframe_text_does_not_depend_on_the_last_ulp() -> None:
         assert mjcf._f_stable(np.nextafter(v, -np.inf)) == text
     written = mjcf.robot_xml(mjcf.PlantSpec())
     assert f'<key name="home" qpos="{mjcf._f_stable(*values)}"/>' in written
+
+
+@pytest.mark.parametrize("name", ["scene.xml", "scene_realistic.xml"])
+def test_the_default_configuration_is_the_assembled_home_pose(name) -> None:
+    """What MuJoCo's viewer, `simulate` and mj_resetData start from (qpos0) is the home
+    keyframe, assembled; let go without torque from there the mechanism falls with its loops
+    closed and no MuJoCo warning (from the old unassembled qpos0 the loops were 0.256 m open and
+    the ideal model warned of a huge QVEL at t = 0.76 s)."""
+    model = mujoco.MjModel.from_xml_path(str(mjcf.MODEL_DIR / name))
+    data = mujoco.MjData(model)
+    np.testing.assert_array_equal(model.qpos0, model.key("home").qpos)
+    spec = mjcf.PlantSpec()
+    np.testing.assert_allclose(
+        model.qpos0, mjcf.assembly_qpos(spec.params, mjcf.HOME_POSITION), atol=1e-12
+    )
+    mujoco.mj_resetData(model, data)
+    mujoco.mj_forward(model, data)
+    assert _worst_gap(model, data) < 1e-12
+    for _ in range(1000):  # 1 s at 1 ms
+        mujoco.mj_step(model, data)
+        assert _worst_gap(model, data) < 1e-3
+    assert not data.warning.number.any()
+    assert np.isfinite(data.qvel).all()
+
+
+def _worst_gap(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+    return max(
+        float(
+            np.linalg.norm(data.site_xpos[model.eq_obj1id[k]] - data.site_xpos[model.eq_obj2id[k]])
+        )
+        for k in range(model.neq)
+    )
+
+
+@pytest.mark.parametrize("fidelity", FIDELITIES)
+def test_a_joint_reads_the_same_angle_with_frames_built_at_home(fidelity) -> None:
+    """Frames built at the home pose with ref = home angle: at any assembled pose (from the
+    analytic IK, not from the model), the loops close and the platform is where IK put it."""
+    spec = mjcf.PlantSpec(fidelity=fidelity)
+    model = mujoco.MjModel.from_xml_string(mjcf.robot_xml(spec))
+    data = mujoco.MjData(model)
+    for p in [(0.05, -0.03, -0.25), (-0.08, 0.06, -0.33), (0.0, 0.1, -0.2)]:
+        data.qpos[:] = mjcf.assembly_qpos(spec.params, p)
+        mujoco.mj_forward(model, data)
+        assert _worst_gap(model, data) < 1e-11
+        np.testing.assert_allclose(data.site("platform_center").xpos, p, atol=1e-15)

@@ -119,12 +119,37 @@ def _disk_inertia(i: float) -> str:
     return text if a + b >= c else " ".join(repr(float(x)) for x in (i, i, 2 * i))
 
 
-def _quat_z(angle: float) -> str:
-    return _f(math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2))
+def _quat_axis(axis: tuple[float, float, float], angle: float) -> Array:
+    """Unit quaternion (w, x, y, z) of a rotation by angle (rad) about a unit axis."""
+    return np.array([math.cos(angle / 2), *(math.sin(angle / 2) * np.asarray(axis))])
+
+
+def _quat_mul(a: Array, b: Array) -> Array:
+    """Hamilton product a b (w, x, y, z): rotation b in the frame of rotation a."""
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    ])  # fmt: skip
+
+
+def _home_angles(spec: PlantSpec) -> list[tuple[float, float, float]]:
+    """Per limb (q1i, swing, tilt) of the assembled home pose, rounded as the file writes them
+    (the model's frames are built at these angles and each joint's ref is the same number)."""
+    qpos = [float(v) for v in _f_stable(*assembly_qpos(spec.params, HOME_POSITION)).split()]
+    return [(qpos[5 * i], qpos[5 * i + 1], qpos[5 * i + 2]) for i in range(3)]
 
 
 def _limb_xml(spec: PlantSpec, i: int) -> list[str]:
+    """Limb i, its bodies placed in the assembled home pose with each joint's ref the home angle
+    (so qpos0 is the home pose and a joint still reads the same angle as with unrotated frames:
+    the frame turned by the ref, then by qpos - ref). The swing axis is the old y axis seen from
+    the tilted frame, Rx(-tilt0) y, since MuJoCo applies a body's joints one after the other."""
     g, m = spec.params.geometry, spec.params.masses
+    q0, swing0, tilt0 = _home_angles(spec)[i]
     n = i + 1
     phi = g.phi[i]
     a, b, s = g.a, g.b, g.rod_spacing / 2
@@ -134,10 +159,13 @@ def _limb_xml(spec: PlantSpec, i: int) -> list[str]:
         rod_perp, rod_spin = m.m_b * b**2 / 4, 1e-7 * m.m_b * b**2 / 4
     else:
         rod_perp, rod_spin = m.m_b * b**2 / 12, m.m_b * ROD_RADIUS**2 / 2
+    upper_quat = _quat_mul(_quat_axis((0.0, 0.0, 1.0), phi), _quat_axis((0.0, -1.0, 0.0), q0))
+    rod_quat = _quat_mul(_quat_axis((0.0, 1.0, 0.0), swing0), _quat_axis((1.0, 0.0, 0.0), tilt0))
+    swing_axis = (0.0, math.cos(tilt0), -math.sin(tilt0))
     lines = [
         f'      <body name="upper_{n}" pos="{_f(g.r * math.cos(phi), g.r * math.sin(phi), 0)}" '
-        f'quat="{_quat_z(phi)}">',
-        f'        <joint name="q1{n}" class="actuated"/>',
+        f'quat="{_f(*upper_quat)}">',
+        f'        <joint name="q1{n}" class="actuated" ref="{_f(q0)}"/>',
         f'        <inertial pos="{_f(a / 2, 0, 0)}" mass="{_f(m.m_a)}" '
         f'diaginertia="{_f(link_spin, link_perp, link_perp)}"/>',
         f'        <geom name="upper_{n}" class="upper_link" fromto="0 0 0 {_f(a)} 0 0"/>',
@@ -145,9 +173,11 @@ def _limb_xml(spec: PlantSpec, i: int) -> list[str]:
     ]
     for side, y in (("a", -s), ("b", s)):
         lines += [
-            f'        <body name="rod_{n}{side}" pos="{_f(a, y, 0)}">',
-            f'          <joint name="rod_{n}{side}_swing" class="rod_joint" axis="0 1 0"/>',
-            f'          <joint name="rod_{n}{side}_tilt" class="rod_joint" axis="1 0 0"/>',
+            f'        <body name="rod_{n}{side}" pos="{_f(a, y, 0)}" quat="{_f(*rod_quat)}">',
+            f'          <joint name="rod_{n}{side}_swing" class="rod_joint" '
+            f'axis="{_f(*swing_axis)}" ref="{_f(swing0)}"/>',
+            f'          <joint name="rod_{n}{side}_tilt" class="rod_joint" axis="1 0 0" '
+            f'ref="{_f(tilt0)}"/>',
             f'          <inertial pos="{_f(0, 0, -b / 2)}" mass="{_f(m.m_b)}" '
             f'diaginertia="{_f(rod_perp, rod_perp, rod_spin)}"/>',
             f'          <geom name="rod_{n}{side}" class="rod" fromto="0 0 0 0 0 {_f(-b)}"/>',

@@ -38,61 +38,61 @@
   <worldbody>
     <body name="base" childclass="delta_3rrpar">
       <geom name="base" class="base" size="0.18 0.01" pos="0 0 0.012"/>
-      <body name="upper_1" pos="0.16 0 0" quat="1 0 0 0">
-        <joint name="q11" class="actuated"/>
+      <body name="upper_1" pos="0.16 0 0" quat="0.887428707241 0 0.460944996247 0">
+        <joint name="q11" class="actuated" ref="-0.958119548864"/>
         <inertial pos="0.1 0 0" mass="0.3" diaginertia="9.6e-06 0.001 0.001"/>
         <geom name="upper_1" class="upper_link" fromto="0 0 0 0.2 0 0"/>
         <geom class="elbow" fromto="0.2 -0.025 0 0.2 0.025 0"/>
-        <body name="rod_1a" pos="0.2 -0.025 0">
-          <joint name="rod_1a_swing" class="rod_joint" axis="0 1 0"/>
-          <joint name="rod_1a_tilt" class="rod_joint" axis="1 0 0"/>
+        <body name="rod_1a" pos="0.2 -0.025 0" quat="0.999364420297 0 -0.0356476569272 0">
+          <joint name="rod_1a_swing" class="rod_joint" axis="0 1 0" ref="-0.0713104223137"/>
+          <joint name="rod_1a_tilt" class="rod_joint" axis="1 0 0" ref="0"/>
           <inertial pos="0 0 -0.1" mass="0.1" diaginertia="0.000333333333333 0.000333333333333 8e-07"/>
           <geom name="rod_1a" class="rod" fromto="0 0 0 0 0 -0.2"/>
           <site name="rod_1a_end" class="joint_site" pos="0 0 -0.2"/>
         </body>
-        <body name="rod_1b" pos="0.2 0.025 0">
-          <joint name="rod_1b_swing" class="rod_joint" axis="0 1 0"/>
-          <joint name="rod_1b_tilt" class="rod_joint" axis="1 0 0"/>
+        <body name="rod_1b" pos="0.2 0.025 0" quat="0.999364420297 0 -0.0356476569272 0">
+          <joint name="rod_1b_swing" class="rod_joint" axis="0 1 0" ref="-0.0713104223137"/>
+          <joint name="rod_1b_tilt" class="rod_joint" axis="1 0 0" ref="0"/>
           <inertial pos="0 0 -0.1" mass="0.1" diaginertia="0.000333333333333 0.000333333333333 8e-07"/>
           <geom name="rod_1b" class="rod" fromto="0 0 0 0 0 -0.2"/>
           <site name="rod_1b_end" class="joint_site" pos="0 0 -0.2"/>
         </body>
       </body>
-      <body name="upper_2" pos="0 0.16 0" quat="0.707106781187 0 0 0.707106781187">
-        <joint name="q12" class="actuated"/>
+      <body name="upper_2" pos="0 0.16 0" quat="0.627506856709 -0.3259373326 0.3259373326 0.627506856709">
+        <joint name="q12" class="actuated" ref="-0.958119548864"/>
         <inertial pos="0.1 0 0" mass="0.3" diaginertia="9.6e-06 0.001 0.001"/>
         <geom name="upper_2" class="upper_link" fromto="0 0 0 0.2 0 0"/>
         <geom class="elbow" fromto="0.2 -0.025 0 0.2 0.025 0"/>
-        <body name="rod_2a" pos="0.2 -0.025 0">
-          <joint name="rod_2a_swing" class="rod_joint" axis="0 1 0"/>
-          <joint name="rod_2a_tilt" class="rod_joint" axis="1 0 0"/>
+        <body name="rod_2a" pos="0.2 -0.025 0" quat="0.999364420297 0 -0.0356476569272 0">
+          <joint name="rod_2a_swing" class="rod_joint" axis="0 1 0" ref="-0.0713104223137"/>
+          <joint name="rod_2a_tilt" class="rod_joint" axis="1 0 0" ref="0"/>
           <inertial pos="0 0 -0.1" mass="0.1" diaginertia="0.000333333333333 0.000333333333333 8e-07"/>
           <geom name="rod_2a" class="rod" fromto="0 0 0 0 0 -0.2"/>
           <site name="rod_2a_end" class="joint_site" pos="0 0 -0.2"/>
         </body>
-        <body name="rod_2b" pos="0.2 0.025 0">
-          <joint name="rod_2b_swing" class="rod_joint" axis="0 1 0"/>
-          <joint name="rod_2b_tilt" class="rod_joint" axis="1 0 0"/>
+        <body name="rod_2b" pos="0.2 0.025 0" quat="0.999364420297 0 -0.0356476569272 0">
+          <joint name="rod_2b_swing" class="rod_joint" axis="0 1 0" ref="-0.0713104223137"/>
+          <joint name="rod_2b_tilt" class="rod_joint" axis="1 0 0" ref="0"/>
           <inertial pos="0 0 -0.1" mass="0.1" diaginertia="0.000333333333333 0.000333333333333 8e-07"/>
           <geom name="rod_2b" class="rod" fromto="0 0 0 0 0 -0.2"/>
           <site name="rod_2b_end" class="joint_site" pos="0 0 -0.2"/>
         </body>
       </body>
-      <body name="upper_3" pos="-0.16 0 0" quat="0 0 0 1">
-        <joint name="q13" class="actuated"/>
+      <body name="upper_3" pos="-0.16 0 0" quat="0 -0.460944996247 0 0.887428707241">
+        <joint name="q13" class="actuated" ref="-0.958119548864"/>
         <inertial pos="0.1 0 0" mass="0.3" diaginertia="9.6e-06 0.001 0.001"/>
         <geom name="upper_3" class="upper_link" fromto="0 0 0 0.2 0 0"/>
         <geom class="elbow" fromto="0.2 -0.025 0 0.2 0.025 0"/>
-        <body name="rod_3a" pos="0.2 -0.025 0">
-          <joint name="rod_3a_swing" class="rod_joint" axis="0 1 0"/>
-          <joint name="rod_3a_tilt" class="rod_joint" axis="1 0 0"/>
+        <body name="rod_3a" pos="0.2 -0.025 0" quat="0.999364420297 0 -0.0356476569272 0">
+          <joint name="rod_3a_swing" class="rod_joint" axis="0 1 0" ref="-0.0713104223137"/>
+          <joint name="rod_3a_tilt" class="rod_joint" axis="1 0 0" ref="0"/>
           <inertial pos="0 0 -0.1" mass="0.1" diaginertia="0.000333333333333 0.000333333333333 8e-07"/>
           <geom name="rod_3a" class="rod" fromto="0 0 0 0 0 -0.2"/>
           <site name="rod_3a_end" class="joint_site" pos="0 0 -0.2"/>
         </body>
-        <body name="rod_3b" pos="0.2 0.025 0">
-          <joint name="rod_3b_swing" class="rod_joint" axis="0 1 0"/>
-          <joint name="rod_3b_tilt" class="rod_joint" axis="1 0 0"/>
+        <body name="rod_3b" pos="0.2 0.025 0" quat="0.999364420297 0 -0.0356476569272 0">
+          <joint name="rod_3b_swing" class="rod_joint" axis="0 1 0" ref="-0.0713104223137"/>
+          <joint name="rod_3b_tilt" class="rod_joint" axis="1 0 0" ref="0"/>
           <inertial pos="0 0 -0.1" mass="0.1" diaginertia="0.000333333333333 0.000333333333333 8e-07"/>
           <geom name="rod_3b" class="rod" fromto="0 0 0 0 0 -0.2"/>
           <site name="rod_3b_end" class="joint_site" pos="0 0 -0.2"/>
