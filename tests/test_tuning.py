@@ -17,11 +17,11 @@ import pytest
 import yaml
 
 from delta_sim.study.executors import SerialExecutor
-from delta_sim.study.objectives import OBJECTIVES, register
+from delta_sim.study.objectives import LABELS, OBJECTIVES, register
 from delta_sim.study.runner import run_study
 from delta_sim.study.schema import ObjectiveSection, StudyError
 from delta_sim.study.spec import load_study, parse_study
-from delta_sim.study.tuning import condition_set
+from delta_sim.study.tuning import DIVERGED, INTERRUPTED, condition_set
 
 ROOT = Path(__file__).parent.parent
 BASE = str(ROOT / "scenarios" / "disturbance.yaml")
@@ -97,6 +97,48 @@ def test_a_registered_objective_is_what_optuna_minimises(tmp_path) -> None:
         assert 20.0 <= r["controllers[*].gains.kp"] <= 400.0
 
 
+def test_optunas_dashboard_sees_names_attributes_and_diverged_trials_as_infeasible(
+    tmp_path,
+) -> None:
+    """The journal a dashboard reads: the objective's name and unit, the study's scenario and
+    controllers, and per trial the constraint `diverged_runs` equal to the number of its runs
+    that did not complete (from the rows, not from Optuna), so diverged trials are infeasible
+    rather than merely large; the reported best trial is the best feasible one."""
+    data = tune_data(
+        trials=6,
+        batch=3,
+        n_startup_trials=3,
+        parameters={
+            "controllers[*].gains.kp": {"low": 1.0, "high": 3000.0, "log": True},
+            "controllers[*].gains.kd": {"low": 2.0, "high": 150.0, "log": True},
+        },
+    )
+    data["set"] = {
+        "duration": 0.6,
+        "disturbances[0].profile.start": 0.05,
+        "limits.joint_error": 0.25,  # soft gains exceed it, stiff ones do not
+    }
+    outcome = run_study(parse_study(data), tmp_path, SerialExecutor(), False)
+    storage = optuna.storages.JournalStorage(
+        optuna.storages.journal.JournalFileBackend(str(tmp_path / "tn.optuna.journal"))
+    )
+    ostudy = optuna.load_study(study_name="tn.pd", storage=storage)
+    assert ostudy.metric_names == ["IAE sum over the condition set (rad s)"] == [LABELS["iae_sum"]]
+    assert ostudy.user_attrs["scenario"] == "disturbance"
+    assert ostudy.user_attrs["controllers"] == ["pd"]
+    assert ostudy.user_attrs["objective"] == "iae_sum"
+    not_complete = {t: 0 for t in range(6)}
+    for row in outcome.rows:
+        if row.get("group") == "pd" and row["status"] != "complete":
+            not_complete[row["trial"]] += 1
+    trials = ostudy.get_trials()
+    assert [t.constraints[DIVERGED] for t in trials] == [not_complete[t.number] for t in trials]
+    feasible = [t for t in trials if not_complete[t.number] == 0]
+    assert 0 < len(feasible) < len(trials)
+    best = outcome.summary["tuning"]["groups"]["pd"]
+    assert best["best_trial"] == min(feasible, key=lambda t: t.value).number
+
+
 def test_cmaes_and_a_condition_set(tmp_path) -> None:
     s = parse_study(
         tune_data(
@@ -126,7 +168,7 @@ def _trials(out: Path) -> list[tuple[str, dict, float | None]]:
     """State, parameters and value of each trial, leaving out those a kill cut while they
     were being asked (they are asked again, see tuning._discard)."""
     trials = _trials_of(out / "tk.optuna.journal", "tk.pd")
-    return [(t.state.name, t.params, t.value) for t in trials if not t.user_attrs]
+    return [(t.state.name, t.params, t.value) for t in trials if INTERRUPTED not in t.user_attrs]
 
 
 def _cli(study: Path, out: Path) -> list[str]:

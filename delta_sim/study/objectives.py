@@ -5,7 +5,7 @@ reference_iae_rad when the scenario gives one) with its status. An objective rec
 of one trial (all tuned controllers under every condition of the condition set) and the study's
 `tune.objective` section. Add one with:
 
-    @register("my_objective")
+    @register("my_objective", label="what it measures (unit)")
     def my_objective(rows: Sequence[Row], spec: ObjectiveSection) -> float: ...
 
 and name it in a study file (`tune.objective.name: my_objective`).
@@ -20,6 +20,7 @@ from typing import Any
 from delta_sim.study.schema import ObjectiveSection
 
 __all__ = [
+    "LABELS",
     "OBJECTIVES",
     "WEIGHTABLE",
     "Objective",
@@ -34,6 +35,8 @@ Row = Mapping[str, Any]
 Objective = Callable[[Sequence[Row], ObjectiveSection], float]
 
 OBJECTIVES: dict[str, Objective] = {}
+LABELS: dict[str, str] = {}
+"""Objective name -> what its value is, with its unit: the metric name Optuna's dashboard shows."""
 
 WEIGHTABLE = {
     "peak_torque_nm": "largest applied torque over the three joints (N.m)",
@@ -43,11 +46,12 @@ WEIGHTABLE = {
 }
 
 
-def register(name: str) -> Callable[[Objective], Objective]:
-    """Add an objective to the registry under name."""
+def register(name: str, label: str | None = None) -> Callable[[Objective], Objective]:
+    """Add an objective to the registry under name; label says what its value is (unit)."""
 
     def add(function: Objective) -> Objective:
         OBJECTIVES[name] = function
+        LABELS[name] = label or name
         return function
 
     return add
@@ -71,7 +75,7 @@ def _scalar(row: Row, key: str) -> float:
     return float(max(value)) if isinstance(value, (list, tuple)) else float(value)
 
 
-@register("iae_sum")
+@register("iae_sum", label="IAE sum over the condition set (rad s)")
 def iae_sum(rows: Sequence[Row], spec: ObjectiveSection) -> float:
     """Sum over runs of the IAE summed over the three joints (Eq. 36, rad s), plus each weighted
     metric, plus diverged_penalty per run that did not complete."""
@@ -84,7 +88,7 @@ def iae_sum(rows: Sequence[Row], spec: ObjectiveSection) -> float:
     return total
 
 
-@register("reference_match")
+@register("reference_match", label="median relative error against Table IV (1)")
 def reference_match(rows: Sequence[Row], spec: ObjectiveSection) -> float:
     """Median relative error of every fitted run's IAE per joint against its reference_iae_rad
     (Table IV), by delta_sim.paper.reference.reference_match over `spec.fitted_runs` (None: all

@@ -30,15 +30,17 @@ from optuna.trial import TrialState
 from delta_sim.experiment.scenario import ScenarioError
 from delta_sim.study.executors import Executor
 from delta_sim.study.groups import Group
-from delta_sim.study.objectives import OBJECTIVES
+from delta_sim.study.objectives import LABELS, OBJECTIVES
 from delta_sim.study.spec import Study, Variant, sample_values, variant_seed
 from delta_sim.study.tasks import Row, RowJournal, RunTask, evaluate, run_task
 
 __all__ = [
+    "DIVERGED",
     "ConditionPoint",
     "TuneResult",
     "baseline_variants",
     "condition_set",
+    "diverged_constraint",
     "make_sampler",
     "total_runs",
     "trial_variants",
@@ -86,13 +88,27 @@ def condition_set(study: Study) -> list[ConditionPoint]:
     return points
 
 
+DIVERGED = "diverged_runs"
+"""Trial user attribute: how many of the trial's runs did not complete (diverged or failed)."""
+
+
+def diverged_constraint(trial: optuna.trial.FrozenTrial) -> float:
+    """How many of the trial's runs did not complete: its constraint value with TPE (feasible
+    when <= 0, Optuna's convention), its user attribute with every sampler."""
+    return float(trial.user_attrs.get(DIVERGED, 0))
+
+
 def make_sampler(kind: str, seed: int, n_startup_trials: int) -> optuna.samplers.BaseSampler:
-    """TPE (default; multivariate, constant liar for batches), CMA-ES or random."""
+    """TPE (default; multivariate, constant liar for batches; it reads the trials' constraint
+    values, so a diverged trial counts as infeasible), CMA-ES or random."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         if kind == "tpe":
             return optuna.samplers.TPESampler(
-                seed=seed, n_startup_trials=n_startup_trials, multivariate=True, constant_liar=True
+                seed=seed,
+                n_startup_trials=n_startup_trials,
+                multivariate=True,
+                constant_liar=True,
             )
         if kind == "cmaes":
             return optuna.samplers.CmaEsSampler(seed=seed, n_startup_trials=n_startup_trials)
@@ -134,6 +150,12 @@ def _mark(storage: Any, study_name: str, number: int, key: str, value: Any) -> N
     study_id = storage.get_study_id_from_name(study_name)
     trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, number)
     storage.set_trial_user_attr(trial_id, key, value)
+
+
+def _trial(ostudy: optuna.Study, storage: Any, study_name: str, number: int) -> optuna.Trial:
+    """The live trial `number` (asked in this process or before a restart)."""
+    study_id = storage.get_study_id_from_name(study_name)
+    return optuna.Trial(ostudy, storage.get_trial_id_from_study_id_trial_number(study_id, number))
 
 
 def _discard(storage: Any, study_name: str, numbers: list[int]) -> None:
@@ -184,6 +206,7 @@ def tune(
             load_if_exists=True,
             sampler=make_sampler(spec.sampler, spec.seed, spec.n_startup_trials),
         )
+        _describe_study(ostudy, study, group)
         while True:
             trials = [
                 t for t in ostudy.get_trials(deepcopy=False) if INTERRUPTED not in t.user_attrs
@@ -214,13 +237,24 @@ def tune(
             evaluate(study, every, executor, journal, runs_per_task, on_rows, task_fn)
             for number, variants in batch.items():
                 rows = _rows(journal, variants)
+                diverged = sum(r["status"] != "complete" for r in rows)
+                _mark(storage, name, number, "runs", len(rows))
+                _mark(storage, name, number, DIVERGED, diverged)
+                if spec.sampler == "tpe":  # the sampler that reads constraints (CMA-ES warns)
+                    # infeasible for the sampler and the dashboard, not merely a large value
+                    _trial(ostudy, storage, name, number).set_constraint(DIVERGED, diverged)
                 if any(r["status"] == "failed" for r in rows):
                     ostudy.tell(number, state=TrialState.FAIL)
                 else:
                     ostudy.tell(number, objective(rows, spec.objective))
         kept = [t for t in ostudy.get_trials(deepcopy=False) if INTERRUPTED not in t.user_attrs]
         complete = [t for t in kept if t.state == TrialState.COMPLETE]
-        best = min(complete, key=lambda t: (t.value, t.number)) if complete else None
+        # feasible trials (every run complete) first, then the lowest value
+        best = (
+            min(complete, key=lambda t: (diverged_constraint(t) > 0, t.value, t.number))
+            if complete
+            else None
+        )
         results.append(
             TuneResult(
                 group=group,
@@ -234,6 +268,28 @@ def tune(
             )
         )
     return results
+
+
+def _describe_study(ostudy: optuna.Study, study: Study, group: Group) -> None:
+    """What Optuna's dashboard shows of a tuning group: the objective's name and unit, and the
+    study's scenario, controllers, tuned parameters and conditions as user attributes."""
+    spec = study.spec.tune
+    assert spec is not None
+    with warnings.catch_warnings():  # experimental since Optuna 3.2, stable in use
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        ostudy.set_metric_names([LABELS.get(spec.objective.name, spec.objective.name)])
+    for key, value in {
+        "delta_sim_study": study.name,
+        "study_file": study.source,
+        "scenario": study.base.name,
+        "controllers": list(group.controllers),
+        "parameters": list(group.parameters),
+        "conditions": [p.key for p in condition_set(study)],
+        "objective": spec.objective.name,
+        "diverged_trials": f"infeasible (constraint {DIVERGED} > 0); their value includes "
+        f"diverged_penalty {spec.objective.diverged_penalty:g} per run that did not complete",
+    }.items():
+        ostudy.set_user_attr(key, value)
 
 
 def total_runs(study: Study) -> int:
