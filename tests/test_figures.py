@@ -199,16 +199,18 @@ def test_metrics_json_is_not_mistaken_for_a_recording(recorded, tmp_path) -> Non
     assert main(["plot", str(metrics), "--out", str(tmp_path / "f")]) == 5
 
 
-def test_readme_shows_the_figures_plot_renders() -> None:
-    """The README's Table IV section shows Fig. 8 and Fig. 9 (committed, small) and says how to
+def test_the_docs_show_the_figures_plot_renders() -> None:
+    """The README shows Fig. 8, docs/table4.md Figs. 8 and 9 (committed, small) and says how to
     regenerate them with `plot`."""
     readme = (ROOT / "README.md").read_text()
+    table4 = (ROOT / "docs" / "table4.md").read_text()
+    assert "](docs/figures/fig8.png)" in readme
     for name in ("fig8", "fig9"):
         image = ROOT / "docs" / "figures" / f"{name}.png"
-        assert f"](docs/figures/{name}.png)" in readme
+        assert f"](figures/{name}.png)" in table4
         assert image.read_bytes()[:4] == b"\x89PNG"
         assert image.stat().st_size < 300_000
-    assert "plot runs/disturbance.rrd --out docs/figures --only fig8 fig9" in readme
+    assert "plot runs/disturbance.rrd --out docs/figures --only fig8 fig9" in table4
 
 
 @pytest.mark.parametrize(
