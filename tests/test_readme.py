@@ -78,3 +78,23 @@ def test_readme_example_reports_and_plots(ran) -> None:
     assert float(line.split()[3]) == abs(run.q_d - run.q).max()
     figures = sorted(p.name for p in (here / "runs" / "python" / "figures").iterdir())
     assert figures == ["fig8.png", "iae.png"]
+
+
+def test_readme_dataframe_example_builds_the_frame_from_the_recording(ran, monkeypatch) -> None:
+    """The README's pandas example, run against the recording the Python block wrote, with a
+    stand-in pandas (not a dependency) that keeps the columns it was given."""
+    import types
+
+    here, _ = ran
+    code = readme_block("<!-- readme:dataframe -->").replace(
+        "runs/disturbance.rrd", str(here / "runs" / "python" / "disturbance.rrd")
+    )
+    fake = types.ModuleType("pandas")
+    fake.DataFrame = lambda columns: columns  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "pandas", fake)
+    scope: dict = {}
+    exec(compile(code, "README.md", "exec"), scope)
+    run = read_recording(here / "runs" / "python" / "disturbance.rrd").runs["pid"]
+    frame = scope["frame"]
+    assert list(frame) == ["t", "e1", "e2", "e3"]
+    assert (frame["t"] == run.t).all() and (frame["e2"] == run.q_d[:, 1] - run.q[:, 1]).all()

@@ -5,6 +5,7 @@ and recordings of chosen runs reproduce their rows."""
 from __future__ import annotations
 
 import json
+from importlib import metadata
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -95,6 +96,16 @@ def test_parquet_has_one_row_per_run_with_every_column(tmp_path) -> None:
     assert table.column("run_id").to_pylist() == [r["run_id"] for r in outcome.rows]
     summary = json.loads(outcome.summary_path.read_text())
     assert summary["runs"] == 4 and set(summary["per_controller"]) == {"pd", "fuzzy_pid"}
+    # The file carries what a reader needs without the study: units, study, versions, base.
+    schema = table.schema
+    assert schema.field("iae_total_rad").metadata == {b"unit": b"rad s"}
+    assert schema.field("peak_torque_nm").metadata == {b"unit": b"N.m"}
+    assert schema.field("run_id").metadata is None
+    meta = json.loads(schema.metadata[b"delta_sim"])
+    assert meta["study"] == outcome.study.name
+    assert meta["fingerprint"] == outcome.study.fingerprint()
+    assert meta["base_scenario"] == json.loads(json.dumps(outcome.study.base.resolved()))
+    assert meta["versions"]["mujoco"] == metadata.version("mujoco")
 
 
 def test_time_saturated_counts_clipped_commands(tmp_path) -> None:

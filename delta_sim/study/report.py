@@ -8,6 +8,7 @@ both completed, with a percentile bootstrap confidence interval resampling sampl
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import tempfile
@@ -23,9 +24,11 @@ import pyarrow.parquet as pq
 from delta_sim.study.spec import Study
 
 __all__ = [
+    "UNITS",
     "describe",
     "format_summary",
     "paired_bootstrap",
+    "study_metadata",
     "summarize",
     "write_parquet",
 ]
@@ -354,9 +357,44 @@ def _atomic(path: Path) -> tuple[int, str]:
     return tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
 
 
-def write_parquet(rows: Sequence[Row], path: Path) -> Path:
+UNITS = {
+    "iae_rad": "rad s",
+    "iae_total_rad": "rad s",
+    "reference_iae_rad": "rad s",
+    "max_abs_error_rad": "rad",
+    "rms_error_rad": "rad",
+    "cartesian_rms_m": "m",
+    "cartesian_max_m": "m",
+    "peak_torque_nm": "N.m",
+    "max_loop_closure_m": "m",
+    "time_saturated_s": "s",
+    "duration_s": "s",
+}
+"""Unit of each metric column (SI; IAE is Eq. 36's integral of |e|, rad s)."""
+
+
+def study_metadata(study: Study) -> dict[str, Any]:
+    """What a table of a study's rows needs to be read on its own: the study, its file and
+    fingerprint, the base scenario as run, the package versions and the columns' units."""
+    from delta_sim.experiment.runner import package_versions
+
+    return {
+        "study": study.name,
+        "study_file": study.source,
+        "fingerprint": study.fingerprint(),
+        "base_scenario": study.base_data,
+        "versions": package_versions(),
+        "units": UNITS,
+    }
+
+
+def write_parquet(
+    rows: Sequence[Row], path: Path, metadata: Mapping[str, Any] | None = None
+) -> Path:
     """One row per run, written beside path and renamed into place. Lists (per joint) are
-    list<double> columns; private keys (starting with _) are left out."""
+    list<double> columns; private keys (starting with _) are left out. `metadata` (JSON-able,
+    e.g. study_metadata) goes into the schema's metadata under b"delta_sim", and each metric
+    column carries its unit as field metadata b"unit" (pyarrow, polars and duckdb read both)."""
     names: dict[str, None] = {}
     for r in rows:
         for k in r:
@@ -364,6 +402,14 @@ def write_parquet(rows: Sequence[Row], path: Path) -> Path:
                 names.setdefault(k, None)
     columns = {k: [r.get(k) for r in rows] for k in names}
     table = pa.table(columns) if rows else pa.table({"run_id": pa.array([], pa.string())})
+    fields = [
+        f.with_metadata({b"unit": UNITS[f.name].encode()}) if f.name in UNITS else f
+        for f in table.schema
+    ]
+    schema = pa.schema(fields)
+    if metadata is not None:
+        schema = schema.with_metadata({b"delta_sim": json.dumps(metadata, default=str).encode()})
+    table = pa.Table.from_arrays(table.columns, schema=schema)
     fd, tmp = _atomic(path)
     os.close(fd)
     umask = os.umask(0)

@@ -20,7 +20,7 @@ from typing import Any
 from delta_sim.experiment.runner import OutputError, _writable_dir, run_scenario, write_json_atomic
 from delta_sim.experiment.scenario import parse_scenario
 from delta_sim.study.executors import Executor
-from delta_sim.study.report import summarize, write_parquet
+from delta_sim.study.report import study_metadata, summarize, write_parquet
 from delta_sim.study.spec import Study
 from delta_sim.study.tasks import (
     Interrupted,
@@ -103,7 +103,7 @@ def run_study(
     parquet_path = out_dir / f"{study.name}.parquet"
     summary_path = out_dir / f"{study.name}.summary.json"
     try:
-        write_parquet(rows, parquet_path)
+        write_parquet(rows, parquet_path, study_metadata(study))
         write_json_atomic(summary_path, summary)
     except OSError as exc:
         raise OutputError(f"cannot write results to {out_dir}: {exc}") from None
