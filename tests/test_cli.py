@@ -167,6 +167,31 @@ def test_inspect_of_a_cut_recording_says_which_runs_are_missing(tmp_path, capsys
     assert seen_missing == {True, False}
 
 
+def test_inspect_of_a_filtered_recording_prints_the_whole_runs(tmp_path, capsys) -> None:
+    """`rerun rrd filter --drop-entity` leaves a closed file (footer and all) without one run's
+    series: the three intact runs are printed and the lost one named, exit 5 (partly
+    recovered)."""
+    scenario = ROOT / "scenarios" / "disturbance.yaml"
+    assert main(["run", str(scenario), "--out", str(tmp_path), "--duration", "0.2"]) == 0
+    filtered = tmp_path / "filtered.rrd"
+    subprocess.run(
+        [sys.executable, "-m", "rerun", "rrd", "filter", "--drop-entity", "/runs/2_pid/joints",
+         "-o", str(filtered), str(tmp_path / "disturbance.rrd")],
+        check=True, capture_output=True, timeout=120,
+    )  # fmt: skip
+    capsys.readouterr()
+    contents = read_recording(filtered)
+    assert list(contents.runs) == ["pd", "fuzzy_pd", "fuzzy_pid"]
+    assert contents.missing == ("pid",) and not contents.complete
+    assert main(["inspect", str(filtered), "--no-scenario"]) == 5
+    out, err = capsys.readouterr()
+    rows = [line.split()[0] for line in out.splitlines() if line.startswith(("pd", "fuzzy"))]
+    assert rows == ["pd", "fuzzy_pd", "fuzzy_pid"], out
+    (line,) = err.splitlines()
+    assert line.startswith("delta_sim: error: ") and "not recoverable: pid (0 of" in line, err
+    assert "recovered runs: pd (" in line, err
+
+
 def test_exit_codes_are_documented_in_the_readme() -> None:
     readme = (ROOT / "README.md").read_text()
     for code in EXIT_CODES:

@@ -99,8 +99,9 @@ class RecordingContents:
     """What read_recording returns.
 
     runs: by controller name, in the order they were written. complete is False when the file
-    had to be read without its footer (a writer that never closed, or a cut file) and missing
-    names the runs that could not be recovered from it.
+    had to be read without its footer (a writer that never closed, or a cut file) or when some
+    of its runs are not whole (a cut file, or a closed one that lost series, e.g. to
+    `rerun rrd filter`); missing names the runs that could not be recovered from it.
     """
 
     path: Path
@@ -488,7 +489,8 @@ def read_recording(path: Path) -> RecordingContents:
     Headless (no viewer, no server). Signals come back bit-equal to the RunResult's (t
     included: it is stored as a float64 series beside the nanosecond timeline). A file
     without a footer (its writer never closed) or cut short is read message by message: the
-    runs it holds entirely are returned and the others listed in ``missing``. Raises
+    runs it holds entirely are returned and the others listed in ``missing`` (as are the runs
+    of a closed file that lost some of their series, e.g. to ``rerun rrd filter``). Raises
     RecordingError, naming the file, for a missing, foreign, corrupt or unreadable file.
 
     Examples
@@ -530,8 +532,8 @@ def read_recording(path: Path) -> RecordingContents:
             found[missing[-1]] = (_samples_found(collected, run), int(run["n"]))
         else:
             runs[signals.controller] = signals
-    if missing and complete:
-        raise RecordingError(f"{path}: corrupt recording: no complete signals for {missing}")
+    # A closed file can lack runs too (e.g. `rerun rrd filter --drop-entity` removed some of
+    # their series): like a cut file, its whole runs are returned and the others named.
     return RecordingContents(
         path=path,
         scenario=scenario,
