@@ -491,6 +491,52 @@ def test_blueprint_builds_with_the_paper_tabs(written) -> None:
     assert isinstance(fuzzy, rrb.Blueprint)
 
 
+def _message_ends(data: bytes) -> list[int]:
+    """Byte offsets where each whole message of an .rrd ends (its framing, reader._salvage)."""
+    from delta_sim.recording.reader import _RRD_FRAME, _RRD_HEADER
+
+    ends, off = [], _RRD_HEADER
+    while off + _RRD_FRAME.size <= len(data):
+        kind, length = _RRD_FRAME.unpack_from(data, off)
+        if kind == 0:
+            break
+        off += _RRD_FRAME.size + length
+        ends.append(off)
+    return ends
+
+
+@pytest.mark.filterwarnings("ignore:RRD file has no footer")
+def test_blueprint_comes_before_any_run_data(tmp_path, written) -> None:
+    """Rerun's web viewer uses a default blueprint only when it arrives before the data: the
+    file's prefix that ends just before the first run's series already holds the whole
+    blueprint (its tabs), after the properties."""
+    data = written.read_bytes()
+    ends = _message_ends(data)
+
+    def prefix(k: int) -> rr.chunk.RrdReader:
+        path = tmp_path / f"prefix_{k}.rrd"
+        path.write_bytes(data[: ends[k]])
+        return rr.chunk.RrdReader(path)
+
+    def has_runs(k: int) -> bool:
+        return any(c.entity_path.startswith("/runs/") for c in prefix(k).stream())
+
+    low, high = 0, len(ends) - 1  # the first message holding run data, by bisection
+    assert has_runs(high) and not has_runs(low)
+    while high - low > 1:
+        mid = (low + high) // 2
+        low, high = (low, mid) if has_runs(mid) else (mid, high)
+    before = prefix(low)
+    (entry,) = before.blueprints()
+    names = set()
+    for chunk in before.stream(store=entry):
+        if "ContainerBlueprint:display_name" in chunk.to_record_batch().schema.names:
+            names.update(v for row in _column(chunk, "ContainerBlueprint:display_name") for v in row)
+    assert {"Summary", "Fig. 8 tracking", "3D"} <= names
+    properties = {c.entity_path for c in before.stream() if "__properties" in c.entity_path}
+    assert "/__properties/delta_sim" in properties
+
+
 def test_3d_has_a_transform_per_body_per_run_and_static_geoms(written, results, plant) -> None:
     model = plant.model
     chunks = _chunks(written)

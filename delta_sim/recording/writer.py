@@ -497,12 +497,12 @@ def stage_recording(
     def produce(target: Path) -> None:
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
         try:
-            rec.save(target)
+            # The default blueprint goes first, before the recording's own messages: Rerun's
+            # web viewer uses one only when it arrives before the data (the native viewer takes
+            # it anywhere). A file cut short then still holds the blueprint, its properties and
+            # its whole runs; the views of the runs it lost are empty.
+            rec.save(target, default_blueprint=blueprint)
             _log_recording(rec, scenario_name, scenario_json, metrics_json, results, model)
-            # The blueprint (a third of a short file) goes last, so a file cut short still
-            # begins with its properties and whole runs.
-            rec.send_blueprint(blueprint, make_active=False, make_default=True)
-            rec.flush()
         finally:
             rec.disconnect()  # closes the file sink: writes the footer
 
