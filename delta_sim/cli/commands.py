@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -51,6 +52,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     from delta_sim.experiment.report import metrics_table
     from delta_sim.experiment.runner import OutputError, run_scenario
     from delta_sim.experiment.scenario import ScenarioError, load_scenario, parse_scenario
+    from delta_sim.recording.viewer import has_display
+
+    if args.view and not has_display():  # said before the run, not after it
+        return error(
+            "--view needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set): run without "
+            "it, then `python -m delta_sim view --web FILE.rrd` (a browser) or "
+            "`python -m delta_sim plot FILE.rrd` (the figures)",
+            EXIT_USAGE,
+        )
 
     try:
         scenario = load_scenario(args.scenario)
@@ -82,9 +92,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         if code != EXIT_OK:
             return code
     if args.view:
-        from delta_sim.recording import open_viewer
+        from delta_sim.recording.viewer import ViewerError, open_viewer
 
-        open_viewer(outcome.rrd_path)
+        try:
+            open_viewer(outcome.rrd_path)
+        except ViewerError as exc:
+            return error(str(exc), EXIT_USAGE)
     return EXIT_OK if outcome.complete else EXIT_DIVERGED
 
 
@@ -219,15 +232,47 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from delta_sim.recording import RecordingError, open_viewer
+    """The native viewer (left running; exit 2 at once without a display, saying what to do
+    instead), or with --web the web viewer, served until Ctrl-C."""
+    from delta_sim.recording import RecordingError
     from delta_sim.recording.reader import check_recording_path
+    from delta_sim.recording.viewer import ViewerError, open_viewer
 
     try:
         check_recording_path(args.recording)
     except RecordingError as exc:
         return error(str(exc), EXIT_RECORDING)
-    open_viewer(args.recording)
+    if args.web:
+        return _serve_web(args.recording, args.bind, args.port)
+    try:
+        open_viewer(args.recording, args.bind)
+    except ViewerError as exc:
+        return error(str(exc), EXIT_USAGE)
     return EXIT_OK
+
+
+def _serve_web(path: Path, bind: str, port: int) -> int:
+    """Serve path in Rerun's web viewer until Ctrl-C (exit 0) or SIGTERM (143)."""
+    from delta_sim.recording.viewer import ViewerError, serve_web
+    from delta_sim.runtime import interrupts
+
+    with interrupts.raising() as caught:
+        try:
+            viewer = serve_web(path, bind, port)
+        except ViewerError as exc:
+            return error(f"{exc} (is port {port} taken? choose another with --port)", EXIT_USAGE)
+        except OSError as exc:
+            return error(f"cannot listen on {bind}: {exc.strerror or exc}", EXIT_USAGE)
+        try:
+            print(f"serving {path} in Rerun's web viewer: open {viewer.url}", flush=True)
+            print("(Ctrl-C stops it)", flush=True)
+            code = viewer.wait()
+        except KeyboardInterrupt:
+            viewer.stop()
+            print(f"stopped serving {path}", flush=True)
+            return caught.exit_code if caught.signum == signal.SIGTERM else EXIT_OK
+        viewer.stop()
+    return error(f"the Rerun web viewer stopped on its own (exit code {code})", EXIT_USAGE)
 
 
 def cmd_validate(args: argparse.Namespace) -> int:

@@ -26,6 +26,14 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _port(text: str) -> int:
+    """argparse type: a TCP port, 1 to 65535."""
+    value = _positive_int(text)
+    if value > 65535:
+        raise argparse.ArgumentTypeError(f"a port is at most 65535, got {value}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every subcommand (main() dispatches on its `command`)."""
     parser = argparse.ArgumentParser(
@@ -38,7 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", type=Path, help="scenario YAML file")
     run.add_argument("--out", type=Path, default=Path("runs"), help="output folder (default runs/)")
     run.add_argument("--duration", type=float, help="override the scenario's duration (s)")
-    run.add_argument("--view", action="store_true", help="open the recording in the Rerun viewer")
+    run.add_argument(
+        "--view",
+        action="store_true",
+        help="open the recording in the Rerun viewer (needs a display; else see `view --web`)",
+    )
     run.add_argument("--no-progress", action="store_true", help="never show a progress bar")
     run.add_argument(
         "--threads",
@@ -92,8 +104,29 @@ def build_parser() -> argparse.ArgumentParser:
         help="fig7 fig8 fig9 fig9_all_joints path3d iae (default: all)",
     )
     plot.add_argument("--dpi", type=float, help="resolution of png files (default 150)")
-    view = sub.add_parser("view", help="open a recording in the Rerun viewer (desktop only)")
+    view = sub.add_parser(
+        "view",
+        help="open a recording in the Rerun viewer (desktop), or serve it to a browser (--web)",
+    )
     view.add_argument("recording", type=Path)
+    view.add_argument(
+        "--web",
+        action="store_true",
+        help="serve it in Rerun's web viewer and print the URL to open (Ctrl-C stops it)",
+    )
+    view.add_argument(
+        "--bind",
+        default="127.0.0.1",
+        metavar="ADDRESS",
+        help="address the viewer listens on (default 127.0.0.1, this machine only; "
+        "0.0.0.0 is every interface)",
+    )
+    view.add_argument(
+        "--port",
+        type=_port,
+        default=9090,
+        help="port of the web viewer's page (--web; default 9090)",
+    )
     validate = sub.add_parser("validate", help="check scenario and study files without running")
     validate.add_argument("scenarios", type=Path, nargs="+")
     schema = sub.add_parser("schema", help="print the JSON Schema of scenario files (for editors)")

@@ -9,7 +9,7 @@ data flows:
 - ``geometry``: MuJoCo geoms to Rerun archetypes, quaternion conversions;
 - ``writer``: :func:`write_recording`;
 - ``reader``: :func:`read_recording` and what it returns, the salvage of cut files;
-- ``viewer``: :func:`open_viewer`;
+- ``viewer``: :func:`open_viewer` (native) and ``serve_web`` (Rerun's web viewer);
 - ``figures`` and ``style``: the paper's figures drawn from a recording (matplotlib, Agg) in the
   colours the viewer uses.
 
