@@ -519,7 +519,10 @@ def test_blueprint_comes_before_any_run_data(tmp_path, written) -> None:
         return rr.chunk.RrdReader(path)
 
     def has_runs(k: int) -> bool:
-        return any(c.entity_path.startswith("/runs/") for c in prefix(k).stream())
+        try:
+            return any(c.entity_path.startswith("/runs/") for c in prefix(k).stream())
+        except ValueError:  # "No recording store found": the blueprint's messages only
+            return False
 
     low, high = 0, len(ends) - 1  # the first message holding run data, by bisection
     assert has_runs(high) and not has_runs(low)
@@ -531,10 +534,63 @@ def test_blueprint_comes_before_any_run_data(tmp_path, written) -> None:
     names = set()
     for chunk in before.stream(store=entry):
         if "ContainerBlueprint:display_name" in chunk.to_record_batch().schema.names:
-            names.update(v for row in _column(chunk, "ContainerBlueprint:display_name") for v in row)
+            names.update(
+                v for row in _column(chunk, "ContainerBlueprint:display_name") for v in row
+            )
     assert {"Summary", "Fig. 8 tracking", "3D"} <= names
     properties = {c.entity_path for c in before.stream() if "__properties" in c.entity_path}
     assert "/__properties/delta_sim" in properties
+
+
+def _projected_fill(
+    eye: rrb.EyeControls3D, points: np.ndarray, aspect: float
+) -> tuple[float, float]:
+    """Fraction of a 3D view's width and height that points (n, 3) span, seen from eye
+    through a pinhole camera with Rerun's default 55-degree vertical field of view."""
+    position = np.array(eye.position.as_arrow_array().to_pylist()[0])  # type: ignore[union-attr]
+    target = np.array(eye.look_target.as_arrow_array().to_pylist()[0])  # type: ignore[union-attr]
+    forward = (target - position) / np.linalg.norm(target - position)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    rel = points - position
+    depth = rel @ forward
+    assert np.all(depth > 0), "part of the robot is behind the eye"
+    half = np.tan(np.radians(55.0) / 2)
+    x = rel @ right / (depth * half * aspect)
+    y = rel @ up / (depth * half)
+    assert np.all(np.abs(x) <= 1) and np.all(np.abs(y) <= 1), "part of the robot is out of view"
+    return float(np.ptp(x) / 2), float(np.ptp(y) / 2)
+
+
+def test_3d_views_are_framed_on_the_robot_s_motion(results, plant) -> None:
+    """Each run's 3D view (four runs, on a 1920x1000 viewport) looks at what the robot and both
+    paths sweep (every geom's box at every pose, p and p_d) from close enough that it spans
+    most of the view's width or height, all of it in view (the old row of four tall views,
+    framed on a sphere around the bodies' origins, left the robot a third of each)."""
+    from dataclasses import replace
+
+    from delta_sim.recording import writer
+    from delta_sim.recording.layout import plan_runs
+
+    runs = [replace(results[k % 2], controller=name)
+            for k, name in enumerate(("pd", "pid", "fuzzy_pd", "fuzzy_pid"))]  # fmt: skip
+    reference, plans = plan_runs(runs)
+    data = writer._view_data(runs, reference, plans, None, plant.model)
+    blueprint = make_blueprint([r.controller for r in runs], data=data)
+    (grid,) = [c for c in blueprint.root_container.contents if c.name == "3D"]
+    columns = grid.grid_columns or len(grid.contents)
+    rows = -(-len(grid.contents) // columns)
+    aspect = (1920 / columns) / (1000 / rows)
+    origins = np.concatenate(
+        [np.concatenate([r.body_pos.reshape(-1, 3), r.p, r.p_d]) for r in runs]
+    )
+    geoms = np.concatenate([c for r in runs for c in writer._geom_points(r, plant.model, 1)])
+    for view in grid.contents:
+        eye = view.properties["EyeControls3D"]
+        _projected_fill(eye, origins, aspect)  # every body's origin and both paths in view
+        fill_x, fill_y = _projected_fill(eye, geoms, aspect)  # and every geom, filling it
+        assert max(fill_x, fill_y) >= 0.8, (fill_x, fill_y)
 
 
 def test_3d_has_a_transform_per_body_per_run_and_static_geoms(written, results, plant) -> None:

@@ -16,6 +16,7 @@ corner where the plotted data leave the most room (computed from the data when g
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -47,18 +48,26 @@ _CORNERS = (
 _LEGEND_ROWS_IN_A_QUARTER = 7
 """Legend entries that fit a plot a quarter of a 1080-pixel screen high (about 17 px each)."""
 _UNITS = {"q": "rad", "qdot": "rad/s", "qddot": "rad/s²", "tau": "N·m"}
+_SCREEN = (1920.0, 1000.0)
+"""The viewport (px) the views are sized for: a 1080-pixel screen less the viewer's bars."""
+_FOV_Y = math.radians(55.0)
+"""Rerun's default vertical field of view of a 3D view."""
+_FILL = 0.85
+"""At most this fraction of a 3D view's width and height is taken by the swept points (the
+geoms reach past the bodies' origins)."""
 _GAIN_TITLES = {"kp": ("K_P", "1/s²"), "ki": ("K_I", "1/s³"), "kd": ("K_D", "1/s")}
 
 
 @dataclass(frozen=True)
 class ViewData:
     """What the blueprint needs beyond names: the plans, and (optional) data to place legends
-    and frame the 3D views. series: entity path -> (t (n,), values (n, k)); bounds: (lower,
-    upper) corner (m) of everything drawn in 3D."""
+    and frame the 3D views. series: entity path -> (t (n,), values (n, k)); points: (n, 3) a
+    sample of what the robot and the paths sweep (m): every body's position at the display
+    rate, p and p_d."""
 
     plans: Sequence[RunPlan]
     series: Mapping[str, tuple[Array, Array]]
-    bounds: tuple[Array, Array] | None = None
+    points: Array | None = None
 
 
 @dataclass(frozen=True)
@@ -319,9 +328,15 @@ def make_blueprint(
             name="Fig. 9 gains",
         )
 
-    # 3D: one view per run, framed on the workspace.
-    rows_3d = max(1, -(-len(order) // columns))
-    eye = _eye(data.bounds if data is not None else None, (1920 / columns) / (1000 / rows_3d))
+    # 3D: one view per run, framed on what the robot sweeps; a grid as square as can be, so
+    # each view is wider than high like the robot and its motion (a row of four tall views
+    # left the robot a third of each).
+    columns_3d = max(1, math.ceil(math.sqrt(len(order))))
+    rows_3d = max(1, -(-len(order) // columns_3d))
+    eye = _eye(
+        data.points if data is not None else None,
+        (_SCREEN[0] / columns_3d) / (_SCREEN[1] / rows_3d),
+    )
     spatial_views = [
         rrb.Spatial3DView(
             origin="/",
@@ -335,7 +350,7 @@ def make_blueprint(
         )
         for p in order
     ]
-    spatial = rrb.Grid(contents=spatial_views, grid_columns=columns, name="3D")
+    spatial = rrb.Grid(contents=spatial_views, grid_columns=columns_3d, name="3D")
 
     # Cartesian and loop closure.
     axis_views = []
@@ -455,20 +470,38 @@ def _status_views(
     ]
 
 
-def _eye(bounds: tuple[Array, Array] | None, aspect: float = 1.0) -> rrb.EyeControls3D | None:
-    """An orbital eye on the box (m) the robot sweeps: looking at its centre, from the front and
-    a little above, z up, far enough for the box to fit a view of width/height aspect (about
-    55 degrees of vertical field of view: 2.2 radii, more for narrow views)."""
-    if bounds is None:
+def _eye(points: Array | None, aspect: float = 1.0) -> rrb.EyeControls3D | None:
+    """An orbital eye on points (m, (n, 3)): looking at the centre of their box, from the front
+    and a little above, z up, as close as lets every point fill at most _FILL of the view's
+    width and height (a pinhole of Rerun's default 55-degree vertical field of view, for a
+    view of width/height aspect). None without finite points."""
+    if points is None:
         return None
-    lower, upper = (np.asarray(b, dtype=float) for b in bounds)
-    if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if not len(pts):
         return None
-    centre = (lower + upper) / 2
-    radius = max(float(np.linalg.norm(upper - lower)) / 2, 1e-3)
-    direction = np.array([0.9, -1.6, 0.7])
-    distance = 2.2 * radius / min(1.0, max(aspect, 0.2))
-    position = centre + distance * direction / np.linalg.norm(direction)
+    centre = (pts.min(axis=0) + pts.max(axis=0)) / 2
+    back = np.array([0.9, -1.6, 0.7])
+    back /= np.linalg.norm(back)  # from the centre towards the eye
+    forward = -back
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    half_y = math.tan(_FOV_Y / 2) * _FILL
+    half_x = half_y * max(aspect, 0.2)
+    for _ in range(4):  # the box's centre projects off the middle: recentre, refit
+        rel = pts - centre
+        # The eye at centre + d back sees a point at depth d + rel.forward; it is in view when
+        # its offsets along up and right are within half_y and half_x of that depth.
+        depth = rel @ forward
+        need = np.maximum(np.abs(rel @ up) / half_y, np.abs(rel @ right) / half_x)
+        distance = max(float(np.max(need - depth)), 1e-3)
+        x = (rel @ right) / (distance + depth)
+        y = (rel @ up) / (distance + depth)
+        shift = (x.max() + x.min()) / 2 * right + (y.max() + y.min()) / 2 * up
+        centre = centre + distance * shift
+    position = centre + distance * back
     return rrb.EyeControls3D(
         kind=rrb.Eye3DKind.Orbital,
         position=position.tolist(),

@@ -23,7 +23,7 @@ from rerun.error_utils import catch_and_log_exceptions
 
 from delta_sim._types import Array
 from delta_sim.recording.blueprint import ViewData, make_blueprint
-from delta_sim.recording.geometry import _geom_archetypes, _xyzw
+from delta_sim.recording.geometry import _geom_archetypes, _quat_to_mat, _xyzw
 from delta_sim.recording.layout import (
     APPLICATION_ID,
     FORMAT,
@@ -132,6 +132,13 @@ def _send_series(
     )
 
 
+ACTUAL_RADIUS = 0.002
+DESIRED_RADIUS = 0.001
+"""Radii (m) of the 3D paths: the actual one in its run's colour, twice as thick as the light
+grey desired one, so the desired path shows where they part and is hidden inside the actual
+one where they agree."""
+
+
 FLUSH_BYTES = 8 * 2**20
 """Values sent between two flushes of the sink (bytes): rerun-sdk 0.41 keeps every encoded
 chunk in memory until a flush (a 600 s, 4-run scenario: about the size of the file, ~0.7 GB,
@@ -183,7 +190,7 @@ def _log_reference(rec: rr.RecordingStream, source: RunResult, flusher: _Flusher
     path = np.asarray(source.p_d, dtype=np.float32)
     rec.log(
         f"{REFERENCE}/path",
-        rr.LineStrips3D([path], colors=DESIRED_RGB, radii=0.0008),
+        rr.LineStrips3D([path], colors=DESIRED_RGB, radii=DESIRED_RADIUS),
         static=True,
         strict=True,
     )
@@ -228,13 +235,15 @@ def _log_run(
         if not plan.shared_reference:
             rec.log(
                 f"{base}/path/desired",
-                rr.LineStrips3D([result.p_d.astype(np.float32)], colors=DESIRED_RGB, radii=0.0008),
+                rr.LineStrips3D(
+                    [result.p_d.astype(np.float32)], colors=DESIRED_RGB, radii=DESIRED_RADIUS
+                ),
                 static=True,
                 strict=True,
             )
         rec.log(
             f"{base}/path/actual",
-            rr.LineStrips3D([result.p.astype(np.float32)], colors=style.rgb, radii=0.001),
+            rr.LineStrips3D([result.p.astype(np.float32)], colors=style.rgb, radii=ACTUAL_RADIUS),
             static=True,
             strict=True,
         )
@@ -407,9 +416,11 @@ def _view_data(
     reference: RunResult | None,
     plans: Sequence[RunPlan],
     torque_limit: float | None,
+    model: mujoco.MjModel | None = None,
 ) -> ViewData:
     """What the blueprint places legends and frames the 3D views with (previews of the logged
-    series: the rows the legend placement samples, layout.preview_step)."""
+    series: the rows the legend placement samples, layout.preview_step; the points swept, with
+    the model's geoms when given)."""
     series: dict[str, tuple[Array, Array]] = {}
     for r, plan in zip(results, plans, strict=True):
         for suffix, values in plan.series.items():
@@ -424,25 +435,60 @@ def _view_data(
     if longest is not None and len(longest.t) and torque_limit is not None:
         ends = np.array([longest.t[0], longest.t[-1]])
         series["limits/torque"] = (ends, np.array([[torque_limit, -torque_limit]] * 2))
-    return ViewData(plans=plans, series=series, bounds=_bounds(results))
+    return ViewData(plans=plans, series=series, points=_swept_points(results, model))
 
 
-def _bounds(results: Sequence[RunResult]) -> tuple[Array, Array] | None:
-    """Lowest and highest x, y, z of every finite body position, p and p_d (m), taken a chunk
-    of rows at a time (no stacked copy of a long run's points)."""
-    low, high = np.full(3, np.inf), np.full(3, -np.inf)
+SWEPT_POINTS = 20_000
+"""Points of the sample the 3D views are framed on (about 0.5 MB whatever the duration)."""
+
+
+def _geom_points(result: RunResult, model: mujoco.MjModel, step: int) -> list[Array]:
+    """Every step-th pose of the run's geoms: the eight corners of each geom's box in its own
+    frame (MuJoCo's geom_aabb), in the world (m); so the base plate's and the platform's rims
+    are framed too, not only the bodies' origins."""
+    out = []
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+    rotation = _quat_to_mat(result.body_quat[::step])  # (m, nb, 3, 3)
+    position = np.asarray(result.body_pos[::step], dtype=float)  # (m, nb, 3)
+    for j, name in enumerate(result.body_names):
+        body = model.body(name).id
+        first, count = model.body_geomadr[body], model.body_geomnum[body]
+        for g in range(first, first + count):
+            box = model.geom_aabb[g]
+            local = (
+                model.geom_pos[g] + (box[:3] + signs * box[3:]) @ _quat_to_mat(model.geom_quat[g]).T
+            )  # (8, 3) in the body frame
+            out.append((position[:, j, None, :] + local @ rotation[:, j].transpose(0, 2, 1))
+                       .reshape(-1, 3))  # fmt: skip
+    return out
+
+
+def _swept_points(
+    results: Sequence[RunResult], model: mujoco.MjModel | None = None
+) -> Array | None:
+    """A sample of what the robot and the paths sweep (m, (k, 3)): the geoms at the display rate
+    (given the model; else the bodies' origins), p and p_d, finite ones only, each strided
+    down so the sample stays near SWEPT_POINTS (no copy of a long run's points); None when
+    there is none."""
+    arrays: list[Array] = []
+    total = sum(
+        2 * len(r.t) + len(r.pose_t) * (8 * model.ngeom if model is not None else len(r.body_names))
+        for r in results
+    )
+    step = max(1, total // SWEPT_POINTS)
     for r in results:
-        for points in (r.body_pos, r.p, r.p_d):
-            flat = np.asarray(points).reshape(-1, 3)
-            for rows in chunks(len(flat)):
-                part = np.asarray(flat[rows], dtype=float)
-                part = part[np.all(np.isfinite(part), axis=1)]
-                if len(part):
-                    low, high = (
-                        np.minimum(low, part.min(axis=0)),
-                        np.maximum(high, part.max(axis=0)),
-                    )
-    return (low, high) if np.all(np.isfinite(low)) else None
+        if len(r.pose_t):
+            if model is not None:
+                arrays += _geom_points(r, model, step)
+            else:
+                arrays.append(np.asarray(r.body_pos[::step], dtype=float).reshape(-1, 3))
+        arrays += [np.asarray(a[::step], dtype=float).reshape(-1, 3) for a in (r.p, r.p_d)]
+    arrays = [a for a in arrays if len(a)]
+    if not arrays:
+        return None
+    sample = np.concatenate(arrays)
+    sample = sample[np.all(np.isfinite(sample), axis=1)]
+    return sample if len(sample) else None
 
 
 def write_recording(
@@ -488,7 +534,7 @@ def stage_recording(
     scenario_json = _to_json(scenario, "scenario")
     metrics_json = _to_json(metrics, "metrics")
     reference, plans = plan_runs(results)
-    data = _view_data(results, reference, plans, _torque_limit(scenario))
+    data = _view_data(results, reference, plans, _torque_limit(scenario), model)
     status = {r.controller: (r.status, float(r.t[-1]) if len(r.t) else None) for r in results}
     blueprint = make_blueprint(names, scenario=scenario, data=data, status=status)
 
