@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -260,6 +261,32 @@ def test_duration_override_obeys_the_same_limits(tmp_path, capsys) -> None:
     assert not any(tmp_path.iterdir())
 
 
+def _message_ends(data: bytes) -> list[int]:
+    """Byte offsets where each whole message of an .rrd ends (12-byte header, then (u64 kind,
+    u64 length, payload) messages; kind 0 ends the stream)."""
+    ends, off = [], 12
+    while off + 16 <= len(data):
+        kind, length = struct.unpack_from("<QQ", data, off)
+        if kind == 0:
+            break
+        off += 16 + length
+        ends.append(off)
+    return ends
+
+
+def _first_readable(data: bytes, path: Path) -> int:
+    """The shortest prefix of whole messages of data (written to path) that read_recording
+    reads: the blueprint and the recording's properties."""
+    for end in _message_ends(data):
+        path.write_bytes(data[:end])
+        try:
+            read_recording(path)
+            return end
+        except RecordingError:
+            continue
+    raise AssertionError("no prefix of the file is readable")
+
+
 def test_damaged_directory_and_pipe_recordings_are_refused_as_such(tmp_path, capsys) -> None:
     scenario = ROOT / "scenarios" / "nominal.yaml"
     args = ["run", str(scenario), "--out", str(tmp_path), "--duration", "0.5", "--no-progress"]
@@ -271,12 +298,17 @@ def test_damaged_directory_and_pipe_recordings_are_refused_as_such(tmp_path, cap
     one.write_text(yaml.safe_dump(data))
     assert main(["run", str(one), "--out", str(tmp_path), "--duration", "0.5"]) == 0
     capsys.readouterr()
-    # The first 15 % of a one-run recording: properties, but no run in full (in this short
-    # file the blueprint, written last, is a third of the size).
+    # A one-run recording cut within the blueprint, which comes first (a third of this short
+    # file): nothing of the recording is there, and the error says so.
+    one_rrd = (tmp_path / "one.rrd").read_bytes()
     cut = tmp_path / "cut.rrd"
-    cut.write_bytes(
-        (tmp_path / "one.rrd").read_bytes()[: int(0.15 * (tmp_path / "one.rrd").stat().st_size)]
-    )
+    cut.write_bytes(one_rrd[: int(0.15 * len(one_rrd))])
+    assert main(["inspect", str(cut)]) == 5
+    (line,) = capsys.readouterr().err.splitlines()
+    assert "cut short within the viewer's layout" in line and "nothing recoverable" in line, line
+    # Cut just after the properties that follow the blueprint: they name the run, of which no
+    # sample is whole.
+    cut.write_bytes(one_rrd[: _first_readable(one_rrd, cut)])
     assert main(["inspect", str(cut)]) == 5
     err = capsys.readouterr().err
     assert f"nothing recoverable in {cut}" in err and "pd (" in err and "samples" in err, err
@@ -284,7 +316,8 @@ def test_damaged_directory_and_pipe_recordings_are_refused_as_such(tmp_path, cap
     assert f"nothing recoverable in {cut}" in capsys.readouterr().err
     # Most of a four-run recording: some runs whole, the others counted.
     part = tmp_path / "part.rrd"
-    part.write_bytes(whole[: int(0.1 * len(whole))])  # the reference, pd, part of pid
+    start = _first_readable(whole, part)  # the blueprint and the properties
+    part.write_bytes(whole[: start + int(0.15 * (len(whole) - start))])  # reference, pd, pid cut
     assert main(["inspect", str(part), "--no-scenario"]) == 5
     captured = capsys.readouterr()
     assert "partly recovered: recovered runs: pd (501 samples)" in captured.err, captured.err

@@ -276,6 +276,7 @@ def _read_chunks(path: Path) -> tuple[_Collected, bool]:
             except Exception as exc:
                 errors.append(f"{type(exc).__name__}: {exc}")
         out = _Collected()
+        layout_only = False
         with tempfile.TemporaryDirectory() as tmp:
             trimmed = Path(tmp) / "salvaged.rrd"
             if _salvage(path.read_bytes(), trimmed):
@@ -285,9 +286,24 @@ def _read_chunks(path: Path) -> tuple[_Collected, bool]:
                     raise
                 except Exception as exc:  # a damaged message: what came before it is kept
                     errors.append(f"{type(exc).__name__}: {exc}")
+                    layout_only = _layout_only(trimmed)
         if not out.properties and not out.scalars:
+            if layout_only:
+                raise RecordingError(
+                    f"{path}: cut short within the viewer's layout (the blueprint, which comes "
+                    "first), before any of its data: nothing recoverable"
+                )
             raise RecordingError(f"{path}: unreadable .rrd file ({errors[-1]})")
         return out, False
+
+
+def _layout_only(path: Path) -> bool:
+    """Whether the whole messages of path hold a blueprint and no recording at all."""
+    try:
+        reader = rr.chunk.RrdReader(path)
+        return bool(reader.blueprints()) and not reader.recordings()
+    except Exception:
+        return False
 
 
 def _read_store(path: Path, out: _Collected) -> None:
