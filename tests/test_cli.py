@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -167,6 +168,31 @@ def test_inspect_of_a_cut_recording_says_which_runs_are_missing(tmp_path, capsys
     assert seen_missing == {True, False}
 
 
+def test_inspect_of_a_filtered_recording_prints_the_whole_runs(tmp_path, capsys) -> None:
+    """`rerun rrd filter --drop-entity` leaves a closed file (footer and all) without one run's
+    series: the three intact runs are printed and the lost one named, exit 5 (partly
+    recovered)."""
+    scenario = ROOT / "scenarios" / "disturbance.yaml"
+    assert main(["run", str(scenario), "--out", str(tmp_path), "--duration", "0.2"]) == 0
+    filtered = tmp_path / "filtered.rrd"
+    subprocess.run(
+        [sys.executable, "-m", "rerun", "rrd", "filter", "--drop-entity", "/runs/2_pid/joints",
+         "-o", str(filtered), str(tmp_path / "disturbance.rrd")],
+        check=True, capture_output=True, timeout=120,
+    )  # fmt: skip
+    capsys.readouterr()
+    contents = read_recording(filtered)
+    assert list(contents.runs) == ["pd", "fuzzy_pd", "fuzzy_pid"]
+    assert contents.missing == ("pid",) and not contents.complete
+    assert main(["inspect", str(filtered), "--no-scenario"]) == 5
+    out, err = capsys.readouterr()
+    rows = [line.split()[0] for line in out.splitlines() if line.startswith(("pd", "fuzzy"))]
+    assert rows == ["pd", "fuzzy_pd", "fuzzy_pid"], out
+    (line,) = err.splitlines()
+    assert line.startswith("delta_sim: error: ") and "not recoverable: pid (0 of" in line, err
+    assert "recovered runs: pd (" in line, err
+
+
 def test_exit_codes_are_documented_in_the_readme() -> None:
     readme = (ROOT / "README.md").read_text()
     for code in EXIT_CODES:
@@ -235,6 +261,32 @@ def test_duration_override_obeys_the_same_limits(tmp_path, capsys) -> None:
     assert not any(tmp_path.iterdir())
 
 
+def _message_ends(data: bytes) -> list[int]:
+    """Byte offsets where each whole message of an .rrd ends (12-byte header, then (u64 kind,
+    u64 length, payload) messages; kind 0 ends the stream)."""
+    ends, off = [], 12
+    while off + 16 <= len(data):
+        kind, length = struct.unpack_from("<QQ", data, off)
+        if kind == 0:
+            break
+        off += 16 + length
+        ends.append(off)
+    return ends
+
+
+def _first_readable(data: bytes, path: Path) -> int:
+    """The shortest prefix of whole messages of data (written to path) that read_recording
+    reads: the blueprint and the recording's properties."""
+    for end in _message_ends(data):
+        path.write_bytes(data[:end])
+        try:
+            read_recording(path)
+            return end
+        except RecordingError:
+            continue
+    raise AssertionError("no prefix of the file is readable")
+
+
 def test_damaged_directory_and_pipe_recordings_are_refused_as_such(tmp_path, capsys) -> None:
     scenario = ROOT / "scenarios" / "nominal.yaml"
     args = ["run", str(scenario), "--out", str(tmp_path), "--duration", "0.5", "--no-progress"]
@@ -246,12 +298,17 @@ def test_damaged_directory_and_pipe_recordings_are_refused_as_such(tmp_path, cap
     one.write_text(yaml.safe_dump(data))
     assert main(["run", str(one), "--out", str(tmp_path), "--duration", "0.5"]) == 0
     capsys.readouterr()
-    # The first 15 % of a one-run recording: properties, but no run in full (in this short
-    # file the blueprint, written last, is a third of the size).
+    # A one-run recording cut within the blueprint, which comes first (a third of this short
+    # file): nothing of the recording is there, and the error says so.
+    one_rrd = (tmp_path / "one.rrd").read_bytes()
     cut = tmp_path / "cut.rrd"
-    cut.write_bytes(
-        (tmp_path / "one.rrd").read_bytes()[: int(0.15 * (tmp_path / "one.rrd").stat().st_size)]
-    )
+    cut.write_bytes(one_rrd[: int(0.15 * len(one_rrd))])
+    assert main(["inspect", str(cut)]) == 5
+    (line,) = capsys.readouterr().err.splitlines()
+    assert "cut short within the viewer's layout" in line and "nothing recoverable" in line, line
+    # Cut just after the properties that follow the blueprint: they name the run, of which no
+    # sample is whole.
+    cut.write_bytes(one_rrd[: _first_readable(one_rrd, cut)])
     assert main(["inspect", str(cut)]) == 5
     err = capsys.readouterr().err
     assert f"nothing recoverable in {cut}" in err and "pd (" in err and "samples" in err, err
@@ -259,7 +316,8 @@ def test_damaged_directory_and_pipe_recordings_are_refused_as_such(tmp_path, cap
     assert f"nothing recoverable in {cut}" in capsys.readouterr().err
     # Most of a four-run recording: some runs whole, the others counted.
     part = tmp_path / "part.rrd"
-    part.write_bytes(whole[: int(0.1 * len(whole))])  # the reference, pd, part of pid
+    start = _first_readable(whole, part)  # the blueprint and the properties
+    part.write_bytes(whole[: start + int(0.15 * (len(whole) - start))])  # reference, pd, pid cut
     assert main(["inspect", str(part), "--no-scenario"]) == 5
     captured = capsys.readouterr()
     assert "partly recovered: recovered runs: pd (501 samples)" in captured.err, captured.err
