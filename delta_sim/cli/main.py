@@ -10,11 +10,13 @@ User errors never show a traceback; each has a message and a distinct exit code:
     3 scenario or study error: missing file, bad YAML, schema, unreachable or singular reference
     4 output folder or file cannot be written
     5 recording cannot be read (missing, a folder or pipe, not an .rrd, corrupt, damaged)
+    70 internal error (a bug: one line naming the exception, "please report"; with
+       DELTA_SIM_TRACEBACK=1 the traceback instead) or out of memory
     130 interrupted (SIGINT), 143 terminated (SIGTERM): see delta_sim.runtime.interrupts
 
 main() parses the command line (delta_sim.cli.parser) and calls the command's function
 (delta_sim.cli.commands, study_commands, workspace_commands); the codes and the one-line error
-are delta_sim.cli.exits.
+are delta_sim.cli.exits, and whatever a command lets escape goes through exits.report.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from delta_sim.cli.commands import (
     cmd_validate,
     cmd_view,
 )
-from delta_sim.cli.exits import EXIT_CODES, EXIT_OK, error
+from delta_sim.cli.exits import EXIT_CODES, EXIT_OK, report
 from delta_sim.cli.parser import build_parser
 from delta_sim.cli.study_commands import cmd_study
 from delta_sim.cli.workspace_commands import cmd_workspace
@@ -64,10 +66,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     try:
         return handlers[args.command](args)
-    except KeyboardInterrupt:
-        return error("interrupted (SIGINT); earlier results are unchanged", 130)
     except BrokenPipeError:
         # The reader of our output went away (e.g. `| head`): not an error of ours.
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return EXIT_OK
+    except (Exception, KeyboardInterrupt) as exc:
+        # Whatever a command let escape: one line and its code (delta_sim.cli.exits.report).
+        if os.environ.get("DELTA_SIM_TRACEBACK"):
+            raise
+        return report(exc)
