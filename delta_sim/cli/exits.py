@@ -18,8 +18,8 @@ import errno
 import sys
 
 __all__ = [
-    "EXIT_CODES",
     "EXIT_BY_CLASS",
+    "EXIT_CODES",
     "EXIT_DIVERGED",
     "EXIT_INTERNAL",
     "EXIT_OK",

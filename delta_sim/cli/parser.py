@@ -66,6 +66,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="write Rerun recordings of chosen runs per controller, e.g. best,worst,median",
     )
     study.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+    study.add_argument(
+        "--restart",
+        action="store_true",
+        help="discard the journals in OUT of this study (finished runs, Optuna trials) and "
+        "start afresh, e.g. after the study file changed",
+    )
     inspect = sub.add_parser("inspect", help="print a recording's metrics and scenario (headless)")
     inspect.add_argument("recording", type=Path)
     shown = inspect.add_mutually_exclusive_group()

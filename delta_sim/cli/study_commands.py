@@ -58,6 +58,7 @@ def cmd_study(args: argparse.Namespace) -> int:
                 executor,
                 None if not args.no_progress else False,
                 args.runs_per_task,
+                restart=args.restart,
             )
             paths = record_runs(study, outcome.rows, which, args.out) if which else []
         except Interrupted as exc:
@@ -70,6 +71,8 @@ def cmd_study(args: argparse.Namespace) -> int:
             )
         except OutputError as exc:
             return error(str(exc), EXIT_OUTPUT)
+        except ScenarioError as exc:  # a journal that cannot be resumed (StudyError)
+            return error(str(exc), EXIT_SCENARIO)
     print(format_summary(outcome.summary))
     print(f"wrote {outcome.parquet_path} and {outcome.summary_path}")
     for path in paths:
@@ -83,6 +86,7 @@ def cmd_study(args: argparse.Namespace) -> int:
 def _cmd_suite(args: argparse.Namespace) -> int:
     """`study` on a suite file: its studies in turn, then its report (delta_sim.study.suite)."""
     from delta_sim.experiment.runner import OutputError
+    from delta_sim.experiment.scenario import ScenarioError
     from delta_sim.study.executors import make_executor
     from delta_sim.study.spec import load_suite
     from delta_sim.study.suite import format_suite, run_suite
@@ -98,13 +102,16 @@ def _cmd_suite(args: argparse.Namespace) -> int:
             lambda: make_executor(args.scheduler, args.workers),
             None if not args.no_progress else False,
             args.runs_per_task,
+            restart=args.restart,
         )
+    except OutputError as exc:
+        return error(str(exc), EXIT_OUTPUT)
+    except ScenarioError as exc:  # a journal that cannot be resumed (StudyError)
+        return error(str(exc), EXIT_SCENARIO)
     except (OSError, TimeoutError, ImportError) as exc:
         return error(f"cannot run the suite: {exc}", EXIT_USAGE)
     except Interrupted as exc:
         return error(str(exc), 130)
-    except OutputError as exc:
-        return error(str(exc), EXIT_OUTPUT)
     print(format_suite(outcome))
     for o in outcome.outcomes:
         print(f"wrote {o.parquet_path} and {o.summary_path}")

@@ -5,6 +5,7 @@
 - `groups`: which controllers one Optuna study tunes together;
 - `spec`: a loaded study: its base scenario, checks and variants;
 - `tasks`: variants grouped into tasks, run, and journalled as rows;
+- `journal`: the journals (rows, Optuna's, a suite's cache) as a kill leaves them, repaired;
 - `executors`: where tasks run (serial, process pool, Dask);
 - `objectives` and `tuning`: gain tuning with Optuna on named objectives;
 - `runner` and `suite`: running and resuming a study or a suite of studies;
@@ -16,6 +17,6 @@ May import: `delta_sim._types`, `delta_sim.model`, `delta_sim.sim`, `delta_sim.e
 """
 
 __all__ = [
-    "executors", "groups", "objectives", "paths", "reading_fit", "report", "runner", "schema",
+    "executors", "groups", "journal", "objectives", "paths", "reading_fit", "report", "runner", "schema",
     "spec", "suite", "tasks", "tuning",
 ]  # fmt: skip

@@ -19,8 +19,10 @@ from typing import Any
 
 from delta_sim.experiment.runner import OutputError, _writable_dir, run_scenario, write_json_atomic
 from delta_sim.experiment.scenario import parse_scenario
+from delta_sim.study import journal as study_journal
 from delta_sim.study.executors import Executor
 from delta_sim.study.report import summarize, write_parquet
+from delta_sim.study.schema import StudyError
 from delta_sim.study.spec import Study
 from delta_sim.study.tasks import (
     Interrupted,
@@ -59,17 +61,25 @@ def run_study(
     show_progress: bool | None = None,
     runs_per_task: int | None = None,
     task_fn: Callable[[RunTask], list[Row]] = run_task,
+    restart: bool = False,
 ) -> StudyOutcome:
-    """Run (or resume) the study and write its files; Interrupted on Ctrl-C (rows kept)."""
+    """Run (or resume) the study and write its files; Interrupted on Ctrl-C (rows kept).
+
+    restart: discard what the journals hold (also a journal of another version of the study)
+    and start afresh. Raises StudyError for a journal that cannot be resumed (damaged before
+    its last line, of another version of the study, trials without their rows) and
+    OutputError when a file cannot be written."""
     _writable_dir(out_dir)
     tuning = study.spec.tune is not None
-    try:
-        journal = RowJournal(out_dir / f"{study.name}.rows.jsonl", study, keep_rows=tuning)
-    except OSError as exc:
-        raise OutputError(f"cannot write the journal in {out_dir}: {exc}") from None
-    size = runs_per_task_for(study, executor, runs_per_task)
+    journal = RowJournal(
+        out_dir / f"{study.name}.rows.jsonl", study, keep_rows=tuning, restart=restart
+    )
+    storage = out_dir / f"{study.name}.optuna.journal"
     tune_results = None
     with contextlib.closing(journal):
+        if tuning:
+            _prepare_storage(storage, journal, restart)
+        size = runs_per_task_for(study, executor, runs_per_task)
         if tuning:
             from delta_sim.study.tuning import total_runs, tune
 
@@ -87,7 +97,6 @@ def run_study(
         try:
             with bar:
                 if tuning:
-                    storage = out_dir / f"{study.name}.optuna.journal"
                     tune_results = tune(study, storage, executor, journal, size, advance, task_fn)
                 else:
                     evaluate(study, study.variants(), executor, journal, size, advance, task_fn)
@@ -108,6 +117,27 @@ def run_study(
     except OSError as exc:
         raise OutputError(f"cannot write results to {out_dir}: {exc}") from None
     return StudyOutcome(study, rows, summary, parquet_path, summary_path, simulated)
+
+
+def _prepare_storage(storage: Path, journal: RowJournal, restart: bool) -> None:
+    """Make the Optuna journal of a tune study ready to open, with its row journal (locked)
+    open: removed on restart; else repaired at its end, and refused if it holds finished
+    trials while the row journal holds no row at all."""
+    if restart:
+        for path in (storage, Path(f"{storage}.lock")):
+            if path.exists() or path.is_symlink():
+                try:
+                    path.unlink()
+                except OSError as exc:
+                    raise OutputError(f"cannot remove {path}: {exc.strerror}") from None
+                study_journal.note(f"--restart: removed {path}")
+        return
+    complete = study_journal.prepare_optuna(storage)
+    if complete and journal.fresh:
+        raise StudyError(
+            f"{storage} holds {complete} finished trials but {journal.path} holds none of "
+            f"their runs (it was deleted or emptied): {study_journal.AFRESH}"
+        )
 
 
 def select_runs(rows: Sequence[Row], which: Sequence[str]) -> list[tuple[str, Row]]:

@@ -20,6 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from delta_sim.experiment.runner import write_json_atomic
+from delta_sim.runtime.atomic import OutputError
+from delta_sim.study import journal
 from delta_sim.study.executors import Executor
 from delta_sim.study.report import format_summary, write_parquet
 from delta_sim.study.runner import StudyOutcome, run_study
@@ -48,21 +50,38 @@ def _best(outcome: StudyOutcome) -> tuple[dict[str, float] | None, int]:
     return params, int(group["trials"])
 
 
-def _cached(path: Path) -> dict[str, dict[str, Any]]:
+def _cached(path: Path, restart: bool = False) -> dict[str, dict[str, Any]]:
+    """The best-run cache by key: its cut last line repaired or dropped (said in one line),
+    damage elsewhere refused naming the line (delta_sim.study.journal); emptied on restart."""
     if not path.exists():
         return {}
     out = {}
-    for line in path.read_text(encoding="utf-8").splitlines():
-        entry = json.loads(line)
-        out[entry["key"]] = entry
+    try:
+        with path.open("r+b") as f:
+            if restart:
+                f.truncate(0)
+                journal.note(f"--restart: emptied {path}")
+                return {}
+            entries, repair = journal.read(f, path)
+            for number, entry in entries:
+                if not (isinstance(entry, dict) and {"key", "fit", "rows"} <= set(entry)):
+                    raise journal.damaged(path, number, "not an entry of a best-run cache")
+                out[entry["key"]] = entry
+            if repair is not None:
+                repair.apply(f)
+                journal.note(repair.note)
+    except OSError as exc:
+        raise OutputError(f"cannot read or repair {path}: {exc.strerror or exc}") from None
     return out
 
 
-def _table4(suite: Suite, outcomes: list[StudyOutcome], out_dir: Path) -> tuple[dict, list[Row]]:
+def _table4(
+    suite: Suite, outcomes: list[StudyOutcome], out_dir: Path, restart: bool = False
+) -> tuple[dict, list[Row]]:
     from delta_sim.study.reading_fit import best_runs, fit_of
 
     cache_path = out_dir / f"{suite.name}.best.jsonl"
-    cache = _cached(cache_path)
+    cache = _cached(cache_path, restart)
     fits, rows = [], []
     for study, outcome in zip(suite.studies, outcomes, strict=True):
         params, trials = _best(outcome)
@@ -90,17 +109,21 @@ def run_suite(
     show_progress: bool | None = None,
     runs_per_task: int | None = None,
     on_study: Callable[[Study, StudyOutcome], None] | None = None,
+    restart: bool = False,
 ) -> SuiteOutcome:
-    """Run (or resume) every study of the suite (each on a fresh executor), then the report."""
+    """Run (or resume) every study of the suite (each on a fresh executor), then the report;
+    restart: every study and the best-run cache start afresh (run_study)."""
     outcomes = []
     for study in suite.studies:
-        outcome = run_study(study, out_dir, make_executor(), show_progress, runs_per_task)
+        outcome = run_study(
+            study, out_dir, make_executor(), show_progress, runs_per_task, restart=restart
+        )
         outcomes.append(outcome)
         if on_study is not None:
             on_study(study, outcome)
     result = SuiteOutcome(suite, outcomes)
     if suite.spec.report == "table4":
-        summary, rows = _table4(suite, outcomes, out_dir)
+        summary, rows = _table4(suite, outcomes, out_dir, restart)
         result.summary = summary
         result.parquet_path = write_parquet(rows, out_dir / f"{suite.name}.parquet")
         result.summary_path = out_dir / f"{suite.name}.summary.json"

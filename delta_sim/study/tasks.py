@@ -3,12 +3,14 @@
 variants -> tasks (at most runs_per_task runs each) -> executor (run_tasks: retry once) ->
 run_task on a worker: parse each variant, Scenario.jobs(), one simulate_batch call for the
 whole task, metrics_of each result, signals dropped -> rows -> the journal (one JSON line per
-run, flushed as each task finishes). Rerunning a study skips every run the journal holds, so
+run, fsynced as each task finishes; a kill can cut only its last line, see
+delta_sim.study.journal). Rerunning a study skips every run the journal holds, so
 an interrupted study resumes where it stopped; runs recorded as failed are tried again.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -16,15 +18,17 @@ import sys
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 from tqdm import tqdm
 
 from delta_sim.experiment.scenario import parse_scenario
+from delta_sim.runtime.atomic import OutputError
 from delta_sim.sim.closed_loop import simulate_batch
 from delta_sim.sim.metrics import metrics_of
 from delta_sim.sim.result import RunResult
+from delta_sim.study import journal
 from delta_sim.study.executors import Executor, TaskFailure, run_tasks
 from delta_sim.study.schema import StudyError
 from delta_sim.study.spec import Study, Variant
@@ -139,37 +143,98 @@ def pack_tasks(
         yield RunTask(study, tuple(chunk), nthread)
 
 
+_STATUSES = ("complete", "diverged", "failed")
+
+
 class RowJournal:
-    """Finished rows of a study, one JSON line each, appended and flushed as tasks finish.
+    """Finished rows of a study, one JSON line each, appended and fsynced as tasks finish.
 
     The first line holds the study's fingerprint: a journal of a different study (another
     file, or this one edited) is refused instead of being mixed in. The last row of a run id
-    wins (a failed run tried again and completed replaces its failed row)."""
+    wins (a failed run tried again and completed replaces its failed row). A last line cut by
+    a kill is repaired or dropped, saying so in one line; damage anywhere else is refused
+    naming the line (delta_sim.study.journal). The file is locked for this process while
+    open: a second study writing into the same journal is refused. restart: empty it first
+    (--restart), whatever it held. fresh: no row was read (a new, emptied or header-only
+    journal)."""
 
-    def __init__(self, path: Path, study: Study, keep_rows: bool = False) -> None:
+    def __init__(
+        self, path: Path, study: Study, keep_rows: bool = False, restart: bool = False
+    ) -> None:
         self.path = path
         self.keep_rows = keep_rows
         self.done: set[str] = set()
         self.rows: dict[str, Row] = {}
-        header = {"study": study.name, "fingerprint": study.fingerprint()}
-        if path.exists() and path.stat().st_size:
-            with path.open(encoding="utf-8") as f:
-                first = json.loads(f.readline())
-                if first != header:
-                    raise StudyError(
-                        f"{path} holds results of another version of study "
-                        f"{first.get('study')!r} (the study file or its scenario changed): "
-                        "use another --out folder, or delete the file to start over"
-                    )
-                for line in f:
-                    if not line.endswith("\n"):
-                        break  # a line cut by a kill: that run is simply redone
-                    self._remember(json.loads(line))
-            self._file = path.open("a", encoding="utf-8")
-        else:
-            self._file = path.open("w", encoding="utf-8")
-            self._file.write(json.dumps(header) + "\n")
-            self._file.flush()
+        self.fresh = True
+        self._header = {"study": study.name, "fingerprint": study.fingerprint()}
+        flags = os.O_RDWR | os.O_CREAT | os.O_APPEND | getattr(os, "O_CLOEXEC", 0)
+        try:
+            self._fd = os.open(path, flags, 0o666)
+        except OSError as exc:
+            raise OutputError(f"cannot write the journal {path}: {exc.strerror or exc}") from None
+        try:
+            journal.lock(self._fd, path)
+            if restart and os.fstat(self._fd).st_size:
+                os.ftruncate(self._fd, 0)
+                journal.note(f"--restart: emptied {path}, the study starts afresh")
+            self._load()
+            self._size = os.fstat(self._fd).st_size
+            if not self._size:
+                self._write([self._header])
+        except OSError as exc:
+            os.close(self._fd)
+            raise OutputError(f"cannot write the journal {path}: {exc.strerror or exc}") from None
+        except BaseException:
+            os.close(self._fd)
+            raise
+
+    def _reader(self) -> IO[bytes]:
+        """A buffered reader on the journal's own descriptor: closing it must not close the
+        descriptor (that would drop the lock, see journal.lock)."""
+        return open(self._fd, "rb", closefd=False)
+
+    def _check_header(self, value: Any) -> None:
+        if not (isinstance(value, dict) and set(value) == set(self._header)):
+            raise journal.damaged(self.path, 1, "not the header of a study journal")
+        if value != self._header:
+            raise StudyError(
+                f"{self.path} holds results of another version of study "
+                f"{value.get('study')!r} (the study file or its scenario changed): "
+                f"{journal.AFRESH}"
+            )
+
+    def _row(self, line: int, value: Any) -> Row:
+        if not (
+            isinstance(value, dict)
+            and isinstance(value.get("run_id"), str)
+            and value.get("status") in _STATUSES
+        ):
+            raise journal.damaged(self.path, line, "not a row of a study: no run_id and status")
+        return value
+
+    def _entries(self) -> Iterator[tuple[int, Row]]:
+        """(line, row) of every row; the header checked on the way; the end repaired (once
+        the whole file has been read, so a refused journal is never changed)."""
+        with self._reader() as f:
+            lines = journal.scan(f, self.path)
+            while True:
+                try:
+                    number, value = next(lines)
+                except StopIteration as stop:
+                    repair: journal.Repair | None = stop.value
+                    break
+                if number == 1:
+                    self._check_header(value)
+                else:
+                    yield number, self._row(number, value)
+            if repair is not None:
+                repair.apply(f)
+                journal.note(repair.note)
+
+    def _load(self) -> None:
+        for _, row in self._entries():
+            self.fresh = False
+            self._remember(row)
 
     def _remember(self, row: Row) -> None:
         if row["status"] == "failed":
@@ -179,26 +244,43 @@ class RowJournal:
         if self.keep_rows:
             self.rows[row["run_id"]] = row
 
+    def _write(self, records: Sequence[dict[str, Any]]) -> None:
+        """Append records in one piece and fsync; on failure cut the file back to what it
+        held, so a full disk leaves no partial line, and raise the OSError."""
+        data = b"".join((json.dumps(r) + "\n").encode("utf-8") for r in records)
+        size = os.fstat(self._fd).st_size
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(self._fd, view) :]
+            os.fsync(self._fd)
+        except OSError:
+            with contextlib.suppress(OSError):
+                os.ftruncate(self._fd, size)
+            raise
+        self._size = size + len(data)
+
     def append(self, rows: Sequence[Row]) -> None:
+        """Append the rows of a finished task; OutputError (rows kept so far) if it fails."""
+        try:
+            self._write(rows)
+        except OSError as exc:
+            raise OutputError(
+                f"cannot append to {self.path}: {exc.strerror or exc}; the runs finished "
+                "before are kept in it: make room, then rerun the same command to resume"
+            ) from None
         for row in rows:
-            self._file.write(json.dumps(row) + "\n")
             self._remember(row)
-        self._file.flush()
-        os.fsync(self._file.fileno())
 
     def read(self) -> Iterator[Row]:
         """Every row, the last one per run id, in journal order of first appearance."""
         latest: dict[str, Row] = {}
-        with self.path.open(encoding="utf-8") as f:
-            f.readline()
-            for line in f:
-                if line.endswith("\n"):
-                    row = json.loads(line)
-                    latest[row["run_id"]] = row
+        for _, row in self._entries():
+            latest[row["run_id"]] = row
         yield from latest.values()
 
     def close(self) -> None:
-        self._file.close()
+        os.close(self._fd)
 
 
 def progress_bar(total: int, initial: int, desc: str, show: bool | None) -> tqdm:
