@@ -17,6 +17,6 @@ May import: `delta_sim._types`, `delta_sim.model`, `delta_sim.sim`, `delta_sim.e
 """
 
 __all__ = [
-    "executors", "groups", "journal", "objectives", "paths", "reading_fit", "report", "runner", "schema",
-    "spec", "suite", "tasks", "tuning",
+    "executors", "groups", "journal", "objectives", "paths", "reading_fit", "report", "runner",
+    "schema", "spec", "suite", "tasks", "tuning",
 ]  # fmt: skip
