@@ -8,6 +8,7 @@ Imports what it uses when it runs (scipy, tqdm, the analysis), so that `--help` 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Iterable, Iterator
 from functools import partial
@@ -65,6 +66,7 @@ def cmd_workspace(args: argparse.Namespace) -> int:
     from delta_sim import __version__
     from delta_sim.experiment.scenario import ScenarioError
     from delta_sim.workspace.analysis import analyse
+    from delta_sim.workspace.grid import check_grid_size
     from delta_sim.workspace.output import (
         reference_times,
         summary_text,
@@ -74,6 +76,16 @@ def cmd_workspace(args: argparse.Namespace) -> int:
 
     if min(args.grid) < 4:
         return error(f"--grid needs at least 4 points per axis, got {args.grid}", EXIT_USAGE)
+    robots = 2 if args.compare == "symmetric" else 1
+    try:
+        check_grid_size(args.grid, robots)
+    except ValueError as exc:
+        flags = "--grid " + " ".join(str(n) for n in args.grid)
+        return error(f"{flags}{' with --compare' if robots > 1 else ''}: {exc}", EXIT_USAGE)
+    for point in args.point:
+        if not all(math.isfinite(v) for v in point):
+            given = " ".join(f"{v:g}" for v in point)
+            return error(f"--point {given}: coordinates must be finite numbers (m)", EXIT_USAGE)
     try:
         source, specs = _workspace_specs(args)
     except ScenarioError as exc:

@@ -28,7 +28,7 @@ import numpy as np
 
 from delta_sim._types import Array
 from delta_sim.model.trajectory import Trajectory
-from delta_sim.workspace.grid import Grid, Mask, grid_for
+from delta_sim.workspace.grid import Grid, Mask, check_grid_size, grid_for
 from delta_sim.workspace.loci import SingularityLoci, singularity_loci
 from delta_sim.workspace.measures import Maps, evaluate, evaluate_grid
 from delta_sim.workspace.regions import (
@@ -199,7 +199,9 @@ def analyse(
 ) -> WorkspaceAnalysis:
     """The whole analysis on a grid of `shape` points, with the grid-convergence figures from
     a grid of half as many points per axis over the same box; reference = (trajectory, times)
-    adds the trajectory report."""
+    adds the trajectory report. Raises ValueError for a grid beyond the memory budget
+    (grid.check_grid_size), before anything is allocated."""
+    check_grid_size(shape)
     g = spec.params.geometry
     grid = grid_for(g, shape)
     maps = evaluate_grid(grid, spec, progress)

@@ -10,10 +10,15 @@
 Mask is the boolean array every per-point test of delta_sim.workspace returns. These come first
 because everything else is built on them: the spec's home pose (delta_sim.workspace.spec), the
 measures, the regions and the loci are all evaluated at reachable points of such grids.
+
+Memory: an analysis holds every map over its grid at once, so its memory is bounded like a
+run's signals (delta_sim.sim.limits): grid_bytes() estimates it from the grid's shape and
+check_grid_size() refuses, before anything is allocated, a grid beyond GRID_MEMORY_BUDGET.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -24,7 +29,25 @@ from delta_sim._types import Array
 from delta_sim.model import kinematics
 from delta_sim.model.params import Geometry
 
-__all__ = ["Grid", "Mask", "grid_for", "reachable"]
+__all__ = [
+    "BYTES_PER_GRID_POINT",
+    "GRID_MEMORY_BUDGET",
+    "Grid",
+    "Mask",
+    "check_grid_size",
+    "grid_bytes",
+    "grid_for",
+    "reachable",
+]
+
+GRID_MEMORY_BUDGET = 1.5e9  # bytes, the same budget as a scenario's signals
+# Peak bytes per grid point of one robot's analysis: the maps (3 booleans, 6 floats and q:
+# 75 B) held twice while the x-slabs are stacked, the points (24 B), the convergence grid's
+# eighth of that, labels and masks of the regions. Measured peak: 174 B per point (tracemalloc,
+# 0.5 to 1.7 million points); tests/test_workspace_faults.py checks the bound.
+BYTES_PER_GRID_POINT = 200
+# What an analysis holds whatever its grid: the 60^3 scan of grid_for, the reference's samples.
+GRID_FIXED_BYTES = 50e6
 
 Mask = NDArray[np.bool_]
 """A boolean numpy array over points or grid points."""
@@ -114,3 +137,27 @@ def grid_for(geometry: Geometry, shape: Sequence[int], coarse: int = 60) -> Grid
     low = (-half[0], -half[1], max(pts[:, 2].min() - pad[2], -reach))
     high = (half[0], half[1], min(pts[:, 2].max() + pad[2], 0.0))
     return Grid.over(low, high, shape)
+
+
+def grid_bytes(shape: Sequence[int], robots: int = 1) -> float:
+    """Estimated peak bytes of analysing `robots` robots on grids of `shape` points."""
+    points = math.prod(int(n) for n in shape)
+    return robots * (points * BYTES_PER_GRID_POINT + GRID_FIXED_BYTES)
+
+
+def check_grid_size(shape: Sequence[int], robots: int = 1) -> None:
+    """Raise ValueError (the points, the estimate and the budget, and the largest cube that
+    fits) unless analysing `robots` robots on grids of `shape` points fits the memory budget."""
+    need = grid_bytes(shape, robots)
+    if need <= GRID_MEMORY_BUDGET:
+        return
+    points = math.prod(int(n) for n in shape)
+    fits = (GRID_MEMORY_BUDGET / robots - GRID_FIXED_BYTES) / BYTES_PER_GRID_POINT
+    side = max(int(fits ** (1 / 3)), 1)
+    who = "1 robot" if robots == 1 else f"{robots} robots"
+    raise ValueError(
+        f"{points:.3g} grid points for {who} need about {need / 1e9:.3g} GB of memory "
+        f"({BYTES_PER_GRID_POINT} B per point and robot); the memory budget is "
+        f"{GRID_MEMORY_BUDGET / 1e9:.1f} GB, at most {fits:.3g} points per robot "
+        f"(e.g. {side} {side} {side})"
+    )
