@@ -125,6 +125,85 @@ def test_user_torque_is_recorded_as_the_actuators_apply_it(short) -> None:
     np.testing.assert_array_equal(run.tau_command[0], [50.0, -50.0, 0.0])
 
 
+class _Returns(_Hold):
+    """A controller that returns the same value at every step."""
+
+    kind = "fixed_output"
+
+    def __init__(self, value: object) -> None:
+        self.value = value
+
+    def __call__(self, q, qdot, ref, dt):  # type: ignore[no-untyped-def]
+        return self.value
+
+
+BAD_OUTPUTS = {
+    "5-vector": (np.zeros(5), ["shape (5,)", "shape (3,)"]),
+    "scalar": (0.5, ["shape ()", "shape (3,)"]),
+    "1-vector": (np.zeros(1), ["shape (1,)", "shape (3,)"]),
+    "column": (np.zeros((3, 1)), ["shape (3, 1)", "shape (3,)"]),
+    "batch of two": (np.zeros((2, 3)), ["shape (2, 3)", "shape (3,)"]),
+    "list of 4": ([1.0, 2.0, 3.0, 4.0], ["a list of shape (4,)"]),
+    "complex": (np.array([1, 2, 3], dtype=complex), ["complex128", "real numbers"]),
+    "booleans": (np.array([True, False, True]), ["bool", "real numbers"]),
+    "text": ("abc", ["a str 'abc'"]),
+    "nothing": (None, ["None"]),
+    "ragged": ([1.0, [2.0, 3.0], 4.0], ["a list that is not an array"]),
+    "command of 5": (delta_sim.ControlOutput(tau=np.zeros(3), tau_command=np.zeros(5)),
+                     ["tau_command", "shape (5,)", "shape (3,)"]),
+    "gains of 5": (delta_sim.ControlOutput(tau=np.zeros(3), gains=np.zeros(5)),
+                   ["gains", "shape (3, 3)"]),
+    "tau of 5": (delta_sim.ControlOutput(tau=np.zeros(5)), ["tau in its output", "shape (3,)"]),
+    "text signal": (delta_sim.ControlOutput(tau=np.zeros(3), signals={"x": "high"}),
+                    ["signal 'x'", "a str 'high'"]),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", list(BAD_OUTPUTS))
+def test_a_user_controller_output_of_the_wrong_shape_or_type_stops_its_run_saying_so(
+    name, short
+) -> None:
+    value, fragments = BAD_OUTPUTS[name]
+    results = delta_sim.run(short, {"bad": _Returns(value), "good": _Hold()})
+    by_name = {m.controller: m for m in results.metrics}
+    bad = by_name["bad"]
+    assert bad.status == "diverged" and not results.complete
+    assert "_Returns" in bad.message and "'fixed_output'" in bad.message, bad.message
+    assert "returned" in bad.message and "expected" in bad.message, bad.message
+    for fragment in fragments:
+        assert fragment in bad.message, bad.message
+    assert "the controller raised" not in bad.message, bad.message  # the loop's check, not it
+    # every other run goes on to its end
+    assert all(m.status == "complete" for n, m in by_name.items() if n != "bad"), by_name
+    assert results["good"].n == results["pd"].n
+
+
+def test_a_user_controller_with_integer_torques_or_a_list_is_accepted(short) -> None:
+    alone = {"scenario_controllers": False}
+    ints = delta_sim.run(short, {"ints": _Returns(np.array([1, -1, 0]))}, **alone)
+    listed = delta_sim.run(short, {"list": _Returns([1.0, -1.0, 0.0])}, **alone)
+    assert ints.complete and listed.complete
+    np.testing.assert_array_equal(ints["ints"].tau, listed["list"].tau)
+
+
+def test_check_output_takes_a_batch_of_torques_when_asked() -> None:
+    from delta_sim.control.output import check_output
+
+    out = check_output(np.ones((2, 3), dtype=np.int64), runs=2)
+    assert out.tau.dtype == np.float64 and out.tau.shape == (2, 3)
+    with pytest.raises(ValueError, match=r"shape \(3,\).*expected .*shape \(2, 3\)"):
+        check_output(np.ones(3), runs=2)
+    gains = np.zeros((2, 3, 3))
+    assert check_output(delta_sim.ControlOutput(tau=np.ones((2, 3)), gains=gains), 2).gains.shape
+
+
+def test_a_non_finite_user_torque_marks_only_its_run_diverged(short) -> None:
+    results = delta_sim.run(short, {"nan": _Returns(np.array([np.nan, 0.0, 0.0]))})
+    by_name = {m.controller: m for m in results.metrics}
+    assert by_name["nan"].status == "diverged" and "non-finite torque" in by_name["nan"].message
+    assert all(m.status == "complete" for n, m in by_name.items() if n != "nan")
+
+
 DOCTESTED = (
     "delta_sim",
     "delta_sim.experiment.runner",

@@ -175,7 +175,8 @@ class Controller(Protocol):
     ``controller(q, qdot, ref, dt)`` with the MEASURED actuated joint angles q (rad) and rates
     qdot (rad/s), each of shape (3,), the reference at t_k (``ref.q``, ``ref.qdot``,
     ``ref.qddot``: rad, rad/s, rad/s^2, shape (3,)) and the control period dt (s). It returns a
-    ControlOutput (or just the torque, shape (3,), N.m), held on the plant for one period.
+    ControlOutput (or just the torque, shape (3,), N.m), held on the plant for one period; the
+    loop checks it (delta_sim.control.output) and stops the run, saying why, if it is not.
     kind names the controller in recordings when the run has no name of its own. The plant
     saturates the torque to its actuator range; divergence, recording and metrics are the
     loop's. ComputedTorque implements this protocol and is evaluated for all the runs of a

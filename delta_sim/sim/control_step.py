@@ -2,8 +2,9 @@
 
 Sense (q in rad, qdot in rad/s and p in m from the batch state, plus each run's seeded noise
 and bias), control (the computed-torque law of Eq. 28, tau = M-hat(q) u + H-hat(q, qdot), for
-the ComputedTorque rows in one vectorised call; any other Controller once per run; a
-controller that fails stops its own run only), apply (actuator losses, then the plant's
+the ComputedTorque rows in one vectorised call; any other Controller once per run, its output
+checked by delta_sim.control.output; a controller that fails or returns a torque of the wrong
+shape or type stops its own run only), apply (actuator losses, then the plant's
 torque range, N.m), the plant's period (plant_step) and record (the step's signals into the
 buffers, the poses at the display rate). Two paths, the same arithmetic: _numpy_step (numpy,
 the only one that calls user controllers) and _fused_step (ComputedTorque rows only, one
@@ -15,6 +16,7 @@ value.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import mujoco
@@ -22,7 +24,7 @@ import numpy as np
 
 from delta_sim._types import Array, BoolArray, IndexArray
 from delta_sim.compiled import kernels
-from delta_sim.control.computed_torque import ControlOutput
+from delta_sim.control.output import check_output
 from delta_sim.model.fastmodel import evaluate_many
 from delta_sim.model.kinematics import JointMotion
 from delta_sim.sim.plant_step import PlantStep
@@ -227,15 +229,19 @@ class ControlStep(PlantStep):
             motion = JointMotion(q=ref.q[k], qdot=ref.qdot[k], qddot=ref.qddot[k])
             try:
                 raw = self.user[i](q[at].copy(), qdot[at].copy(), motion, self.period)
-                out = raw if isinstance(raw, ControlOutput) else ControlOutput(tau=raw)
-                tau[at] = np.broadcast_to(np.asarray(out.tau, dtype=np.float64), (3,))
-                command[at] = tau[at] if out.tau_command is None else out.tau_command
-                if out.gains is not None:
-                    gains[at] = out.gains
-                self._signals(i, k, out.signals)
             except Exception as exc:  # a user's controller: keep the other runs going
                 failed[int(at)] = f"the controller raised {type(exc).__name__}: {exc}"
                 continue
+            try:  # what it returned, checked before anything of it is used or recorded
+                out = check_output(raw)
+                self._signals(i, k, out.signals)
+            except ValueError as exc:
+                failed[int(at)] = f"its controller ({self._who(i)}) returned {exc}"
+                continue
+            tau[at] = out.tau
+            command[at] = tau[at] if out.tau_command is None else out.tau_command
+            if out.gains is not None:
+                gains[at] = out.gains
             if not np.all(np.isfinite(tau[at])):
                 failed[int(at)] = f"the controller returned a non-finite torque {tau[at]}"
         return tau, command, gains, failed
@@ -257,12 +263,28 @@ class ControlStep(PlantStep):
         failed = {j: f"{why}: {exc}" for j, exc in step.failures.items()}
         return step.tau, step.command, step.gains, failed
 
-    def _signals(self, i: int, k: int, signals: Any) -> None:
+    def _who(self, i: int) -> str:
+        """The user controller of run i, for a message: its class and kind."""
+        ctrl = self.user[i]
+        try:
+            kind = repr(ctrl.kind)
+        except Exception as exc:  # a user's property
+            kind = f"unknown ({type(exc).__name__})"
+        return f"{type(ctrl).__name__}, kind {kind}"
+
+    def _signals(self, i: int, k: int, signals: Mapping[str, Any]) -> None:
+        """Record step k of run i's named signals (checked arrays, check_output); a signal's
+        shape is fixed by its first step (ValueError, naming it, if it changes)."""
         store = self.signals[i]
-        for name, value in dict(signals).items():
-            value = np.asarray(value, dtype=float)
+        for name, value in signals.items():
+            value = np.asarray(value, dtype=np.float64)
             if name not in store:
                 store[name] = np.full((int(self.n[i]), *value.shape), np.nan)
+            elif store[name].shape[1:] != value.shape:
+                raise ValueError(
+                    f"signal {name!r} of shape {value.shape} at step {k}; expected the shape "
+                    f"of its first step, {store[name].shape[1:]}"
+                )
             store[name][k] = value
 
     def _diverged(
