@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import errno
 import os
-import subprocess
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -20,10 +19,11 @@ from delta_sim.cli.main import main
 from delta_sim.experiment import runner as experiment
 from delta_sim.recording import read_recording
 from delta_sim.runtime import atomic
+from tests import disks
 
 ROOT = Path(__file__).parent.parent
 SCENARIO = ROOT / "scenarios" / "faults.yaml"
-PAGE = 4096
+PAGE = disks.PAGE
 
 
 def test_failing_writer_keeps_the_earlier_file_and_leaves_no_temporary(tmp_path) -> None:
@@ -73,34 +73,11 @@ def test_staged_files_are_listed_until_committed_so_an_interrupt_can_remove_them
 @pytest.fixture
 def small_disk(tmp_path) -> Iterator[Path]:
     """A 6 MiB tmpfs of its own, unmounted afterwards."""
-    mount_point = tmp_path / "disk"
-    mount_point.mkdir()
-    proc = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "size=6m", "tmpfs", str(mount_point)],
-        capture_output=True,
-        text=True,
-    )
-    if proc.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here (needs root): {proc.stderr.strip()}")
-    try:
+    with disks.small_disk(tmp_path) as mount_point:
         yield mount_point
-    finally:
-        subprocess.run(["umount", "-l", str(mount_point)], check=False)
 
 
-def _free(folder: Path) -> int:
-    st = os.statvfs(folder)
-    return st.f_bavail * st.f_frsize
-
-
-def _fill_to(folder: Path, free: int) -> Path:
-    """Leave exactly `free` bytes (a whole number of pages) on folder's device."""
-    filler = folder / "filler"
-    filler.write_bytes(b"")
-    with open(filler, "wb") as fh:
-        fh.write(b"\0" * (_free(folder) - free))
-    assert _free(folder) == free
-    return filler
+_fill_to = disks.fill_to
 
 
 def _check_failed_write(
