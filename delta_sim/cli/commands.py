@@ -183,6 +183,7 @@ def _plot(
 ) -> int:
     from delta_sim.recording import RecordingError, read_recording
     from delta_sim.recording.figures import render_recording
+    from delta_sim.runtime.atomic import OutputError
 
     try:
         contents = read_recording(recording)
@@ -195,8 +196,10 @@ def _plot(
         paths = render_recording(contents, out, fmt, only, dpi)  # type: ignore[arg-type]
     except ValueError as exc:
         return error(str(exc), EXIT_USAGE)
-    except OSError as exc:
-        return error(f"cannot write the figures to {out}: {exc}", EXIT_OUTPUT)
+    except OutputError as exc:  # a figure (named); the earlier figures are unchanged
+        return error(str(exc), EXIT_OUTPUT)
+    except OSError as exc:  # the folder itself
+        return error(f"cannot write the figures to {out}: {exc.strerror or exc}", EXIT_OUTPUT)
     print(f"wrote {len(paths)} figures to {out}: {', '.join(p.name for p in paths)}")
     if damage is not None:  # the figures show the recovered runs only
         print(f"delta_sim: warning: {damage}", file=sys.stderr)

@@ -65,6 +65,7 @@ def cmd_workspace(args: argparse.Namespace) -> int:
 
     from delta_sim import __version__
     from delta_sim.experiment.scenario import ScenarioError
+    from delta_sim.runtime.atomic import OutputError
     from delta_sim.workspace.analysis import analyse
     from delta_sim.workspace.grid import check_grid_size
     from delta_sim.workspace.output import (
@@ -119,8 +120,10 @@ def cmd_workspace(args: argparse.Namespace) -> int:
         written = write_outputs(
             analyses, args.out, header, source.reference(times).p, not args.no_recording, args.point
         )
-    except OSError as exc:
-        return error(f"cannot write to {args.out}: {exc}", EXIT_OUTPUT)
+    except OutputError as exc:  # a file of the set (named), earlier files unchanged
+        return error(str(exc), EXIT_OUTPUT)
+    except OSError as exc:  # the folder itself
+        return error(f"cannot write to {args.out}: {exc.strerror or exc}", EXIT_OUTPUT)
     print(summary_text(analyses, args.point))
     print("wrote " + ", ".join(str(p) for p in written))
     return EXIT_OK

@@ -22,8 +22,6 @@ is marked on every time axis. Runs keep the scenario's order; colours and labels
 
 from __future__ import annotations
 
-import os
-import uuid
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from functools import partial
 from pathlib import Path
@@ -39,6 +37,7 @@ from matplotlib.patches import Patch
 from delta_sim._types import Array
 from delta_sim.recording import RecordingContents, RunSignals, read_recording
 from delta_sim.recording.style import DESIRED_RGB, JOINT_RGB, RunStyle, hex_color, run_styles
+from delta_sim.runtime import atomic
 from delta_sim.sim.metrics import iae
 
 if TYPE_CHECKING:  # RcKeyType is not in matplotlib 3.9 or 3.10.0 (the lower bound is 3.9)
@@ -57,6 +56,7 @@ __all__ = [
     "plot_recording",
     "render_recording",
     "save_figure",
+    "stage_figure",
 ]
 
 Format = Literal["png", "pdf", "svg"]
@@ -413,17 +413,28 @@ RECORDING_FIGURES: dict[str, RecordingFigure] = {
 # Writing
 
 
-def save_figure(fig: Figure, path: Path, dpi: float | None = None) -> Path:
-    """Save fig to path (format from its suffix), atomically: a temporary file beside it,
-    then os.replace, so an earlier figure survives a failed write."""
+def stage_figure(fig: Figure, path: Path, dpi: float | None = None) -> atomic.StagedFile:
+    """Save fig (format from path's suffix) to a verified temporary file beside path, not yet
+    renamed into place (delta_sim.runtime.atomic): commit it together with the other figures
+    of the same set. Raises atomic.OutputError naming path and the cause."""
     path = Path(path)
-    tmp = path.with_name(f".{path.stem}.tmp-{uuid.uuid4().hex[:8]}{path.suffix}")
-    try:
-        fig.savefig(tmp, dpi=dpi if dpi is not None else "figure", metadata=_metadata(path))
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+
+    def write(tmp: Path) -> None:
+        fig.savefig(
+            tmp,
+            dpi=dpi if dpi is not None else "figure",
+            format=path.suffix.lstrip(".").lower(),
+            metadata=_metadata(path),
+        )
+
+    return atomic.stage(path, write)
+
+
+def save_figure(fig: Figure, path: Path, dpi: float | None = None) -> Path:
+    """Save fig to path (format from its suffix), atomically: staged beside it, fsynced, then
+    renamed into place, so an earlier figure survives a failed write (atomic.OutputError)."""
+    atomic.commit([stage_figure(fig, path, dpi)])
+    return Path(path)
 
 
 def _metadata(path: Path) -> dict[str, Any] | None:
@@ -445,8 +456,10 @@ def render_recording(
 ) -> list[Path]:
     """Write the figures of a recording to out_dir as <name>.<fmt>; returns their paths.
 
-    only: names from RECORDING_FIGURES (default all); dpi: for png (default 150). Raises
-    ValueError for an unknown name or format, OSError when out_dir cannot be written.
+    only: names from RECORDING_FIGURES (default all); dpi: for png (default 150). Every
+    figure is staged before any replaces an earlier one, so a failure leaves the earlier set
+    whole. Raises ValueError for an unknown name or format, OSError (atomic.OutputError for a
+    figure) when out_dir cannot be written.
     """
     if fmt not in FORMATS:
         raise ValueError(f"figure format {fmt!r}: expected one of {', '.join(FORMATS)}")
@@ -458,12 +471,18 @@ def render_recording(
         )
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
-    with rc_context(_RC):
-        for name in names:
-            fig = RECORDING_FIGURES[name](contents)
-            paths.append(save_figure(fig, out_dir / f"{name}.{fmt}", dpi))
-    return paths
+    staged: list[atomic.StagedFile] = []
+    try:
+        with rc_context(_RC):
+            for name in names:
+                fig = RECORDING_FIGURES[name](contents)
+                staged.append(stage_figure(fig, out_dir / f"{name}.{fmt}", dpi))
+        atomic.commit(staged)  # every figure staged: the set is replaced at once
+    except BaseException:
+        for f in staged:
+            f.discard()
+        raise
+    return [f.path for f in staged]
 
 
 def plot_recording(

@@ -8,9 +8,9 @@ both completed, with a percentile bootstrap confidence interval resampling sampl
 
 from __future__ import annotations
 
+import errno
+import json
 import math
-import os
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from itertools import combinations
 from pathlib import Path
@@ -20,13 +20,16 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from delta_sim.runtime import atomic
 from delta_sim.study.spec import Study
 
 __all__ = [
     "describe",
     "format_summary",
     "paired_bootstrap",
+    "stage_parquet",
     "summarize",
+    "write_pair",
     "write_parquet",
 ]
 
@@ -350,12 +353,9 @@ def _short(value: Any) -> str:
     return str(value)
 
 
-def _atomic(path: Path) -> tuple[int, str]:
-    return tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-
-
-def write_parquet(rows: Sequence[Row], path: Path) -> Path:
-    """One row per run, written beside path and renamed into place. Lists (per joint) are
+def stage_parquet(rows: Sequence[Row], path: Path) -> atomic.StagedFile:
+    """One row per run, written to a verified temporary file beside path, not yet renamed
+    into place (delta_sim.runtime.atomic: commit it with the summary). Lists (per joint) are
     list<double> columns; private keys (starting with _) are left out."""
     names: dict[str, None] = {}
     for r in rows:
@@ -364,15 +364,35 @@ def write_parquet(rows: Sequence[Row], path: Path) -> Path:
                 names.setdefault(k, None)
     columns = {k: [r.get(k) for r in rows] for k in names}
     table = pa.table(columns) if rows else pa.table({"run_id": pa.array([], pa.string())})
-    fd, tmp = _atomic(path)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        os.chmod(tmp, 0o666 & ~umask)
-        pq.write_table(table, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+    def verify(tmp: Path) -> None:
+        try:
+            whole = pq.read_metadata(tmp).num_rows == table.num_rows
+        except Exception as exc:  # pyarrow's errors on a damaged file
+            raise OSError(errno.EIO, f"the written file does not read back ({exc})") from None
+        if not whole:
+            raise OSError(errno.EIO, "the written file does not hold every row")
+
+    return atomic.stage(path, lambda tmp: pq.write_table(table, tmp), verify)
+
+
+def write_parquet(rows: Sequence[Row], path: Path) -> Path:
+    """stage_parquet, renamed into place at once; returns path."""
+    atomic.commit([stage_parquet(rows, path)])
     return path
+
+
+def write_pair(
+    rows: Sequence[Row], parquet_path: Path, summary: dict[str, Any], summary_path: Path
+) -> None:
+    """The Parquet table and the summary JSON, both staged before either is renamed into
+    place, so they always belong together; atomic.OutputError (earlier pair unchanged)."""
+    staged = [stage_parquet(rows, parquet_path)]
+    try:
+        text = json.dumps(summary, indent=2) + "\n"
+        staged.append(atomic.stage_bytes(summary_path, text.encode("utf-8")))
+        atomic.commit(staged)
+    except BaseException:
+        for f in staged:
+            f.discard()
+        raise

@@ -17,11 +17,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from delta_sim.experiment.runner import OutputError, _writable_dir, run_scenario, write_json_atomic
+from delta_sim.experiment.runner import OutputError, _writable_dir, run_scenario
 from delta_sim.experiment.scenario import parse_scenario
 from delta_sim.study import journal as study_journal
 from delta_sim.study.executors import Executor
-from delta_sim.study.report import summarize, write_parquet
+from delta_sim.study.report import summarize, write_pair
 from delta_sim.study.schema import StudyError
 from delta_sim.study.spec import Study
 from delta_sim.study.tasks import (
@@ -111,11 +111,7 @@ def run_study(
     summary = summarize(study, rows, tune_results)
     parquet_path = out_dir / f"{study.name}.parquet"
     summary_path = out_dir / f"{study.name}.summary.json"
-    try:
-        write_parquet(rows, parquet_path)
-        write_json_atomic(summary_path, summary)
-    except OSError as exc:
-        raise OutputError(f"cannot write results to {out_dir}: {exc}") from None
+    write_pair(rows, parquet_path, summary, summary_path)
     return StudyOutcome(study, rows, summary, parquet_path, summary_path, simulated)
 
 

@@ -19,11 +19,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from delta_sim.experiment.runner import write_json_atomic
 from delta_sim.runtime.atomic import OutputError
 from delta_sim.study import journal
 from delta_sim.study.executors import Executor
-from delta_sim.study.report import format_summary, write_parquet
+from delta_sim.study.report import format_summary, write_pair
 from delta_sim.study.runner import StudyOutcome, run_study
 from delta_sim.study.spec import Study, Suite
 from delta_sim.study.tasks import Row
@@ -125,9 +124,9 @@ def run_suite(
     if suite.spec.report == "table4":
         summary, rows = _table4(suite, outcomes, out_dir, restart)
         result.summary = summary
-        result.parquet_path = write_parquet(rows, out_dir / f"{suite.name}.parquet")
+        result.parquet_path = out_dir / f"{suite.name}.parquet"
         result.summary_path = out_dir / f"{suite.name}.summary.json"
-        write_json_atomic(result.summary_path, summary)
+        write_pair(rows, result.parquet_path, summary, result.summary_path)
     return result
 
 

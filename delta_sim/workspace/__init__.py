@@ -9,8 +9,9 @@ loci and distances to them), `trajectory` (a reference checked against the works
 `analysis` (all of it for one robot, as workspace.json reports it); then its output files
 (`output`), slice figures (`plots`) and a recording to view in Rerun (`recording`).
 
-May import: `delta_sim._types`, `delta_sim.model`, `delta_sim.plant` and `delta_sim.experiment`
-(a scenario file as the robot to analyse and its reference to check).
+May import: `delta_sim._types`, `delta_sim.model`, `delta_sim.plant`, `delta_sim.experiment`
+(a scenario file as the robot to analyse and its reference to check), `delta_sim.recording`
+(the check that a written .rrd reads back) and `delta_sim.runtime` (atomic files).
 """
 
 __all__ = [

@@ -7,17 +7,15 @@ a scenario the reference is Eq. 37 over 4 s.
 
 Output folder: workspace.json (every number, with the definitions), slices_<robot>_<measure>.png,
 comparison_<measure>.png (robots side by side, xy at the home height, z = -0.29 m for the
-paper's robot) when there
-are several robots, and workspace.rrd, each written beside its final name and renamed into
-place.
+paper's robot) when there are several robots, and workspace.rrd: all staged beside their final
+names and verified before any is renamed into place (delta_sim.runtime.atomic), so a failure
+leaves the earlier set whole.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import os
-import uuid
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -33,6 +31,7 @@ from delta_sim.experiment.schema import RobotOverrides
 from delta_sim.model.kinematics import Branch, UnreachableError
 from delta_sim.model.params import RobotParams
 from delta_sim.model.trajectory import Trajectory, paper_eq37
+from delta_sim.runtime import atomic
 from delta_sim.workspace.analysis import WorkspaceAnalysis, point_report
 from delta_sim.workspace.trajectory import trajectory_report
 
@@ -200,18 +199,8 @@ def summary_text(
     return "\n".join(lines)
 
 
-def _replace_into(path: Path, write: Any) -> Path:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
-
-
-def write_json(path: Path, content: dict[str, Any]) -> Path:
-    """JSON (NaN and inf written as null), atomically."""
+def _json_bytes(content: dict[str, Any]) -> bytes:
+    """JSON (NaN and inf written as null), indented, one trailing newline."""
 
     def clean(x: Any) -> Any:
         if isinstance(x, float):
@@ -222,8 +211,12 @@ def write_json(path: Path, content: dict[str, Any]) -> Path:
             return [clean(v) for v in x]
         return x
 
-    text = json.dumps(clean(content), indent=2, allow_nan=False) + "\n"
-    return _replace_into(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    return (json.dumps(clean(content), indent=2, allow_nan=False) + "\n").encode("utf-8")
+
+
+def write_json(path: Path, content: dict[str, Any]) -> Path:
+    """JSON (NaN and inf written as null), atomically (staged, verified, renamed)."""
+    return atomic.write_bytes_atomic(path, _json_bytes(content))
 
 
 def write_outputs(
@@ -235,32 +228,43 @@ def write_outputs(
     points: Sequence[Sequence[float]] = (),
 ) -> list[Path]:
     """Write workspace.json (with a point report for each of `points`, m), the PNG slices and
-    workspace.rrd into out; returns the paths. Raises OSError when the folder or a file cannot
-    be written."""
+    workspace.rrd into out; returns the paths. Every file is staged (delta_sim.runtime.atomic)
+    before any replaces an earlier one, so a failure (a full disk at any point) leaves the
+    earlier set whole. Raises OSError (atomic.OutputError for a file, naming it) when the
+    folder or a file cannot be written."""
     from delta_sim.workspace.plots import (
         MEASURES,
         comparison_figure,
         planes,
         slice_figure,
-        write_png,
+        stage_png,
     )
-    from delta_sim.workspace.recording import write_recording
+    from delta_sim.workspace.recording import stage_recording
 
     out.mkdir(parents=True, exist_ok=True)
     content = header | {
         "definitions": DEFINITIONS,
         "robots": {a.spec.name: a.to_dict(points) for a in analyses},
     }
-    written = [write_json(out / "workspace.json", content)]
-    for analysis in analyses:
-        slices = planes(analysis)
-        for key, measure in MEASURES.items():
-            fig = slice_figure(analysis, measure, path_points, slices)
-            written.append(write_png(fig, out / f"slices_{analysis.spec.name}_{key}.png"))
-    if len(analyses) > 1:
-        for key in ("conditioning", "force"):
-            fig = comparison_figure(analyses, MEASURES[key], analyses[0].spec.home[2], path_points)
-            written.append(write_png(fig, out / f"comparison_{key}.png", dpi=90))
-    if recording:
-        written.append(write_recording(analyses, out / "workspace.rrd", path_points))
-    return written
+    staged: list[atomic.StagedFile] = []
+    try:
+        staged.append(atomic.stage_bytes(out / "workspace.json", _json_bytes(content)))
+        for analysis in analyses:
+            slices = planes(analysis)
+            for key, measure in MEASURES.items():
+                fig = slice_figure(analysis, measure, path_points, slices)
+                path = out / f"slices_{analysis.spec.name}_{key}.png"
+                staged.append(stage_png(fig, path))
+        if len(analyses) > 1:
+            for key in ("conditioning", "force"):
+                home_z = analyses[0].spec.home[2]
+                fig = comparison_figure(analyses, MEASURES[key], home_z, path_points)
+                staged.append(stage_png(fig, out / f"comparison_{key}.png", dpi=90))
+        if recording:
+            staged.append(stage_recording(analyses, out / "workspace.rrd", path_points))
+        atomic.commit(staged)
+    except BaseException:
+        for f in staged:
+            f.discard()
+        raise
+    return [f.path for f in staged]

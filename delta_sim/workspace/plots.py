@@ -10,8 +10,7 @@ matplotlib's Agg canvas directly (no pyplot, no display, no global figure state)
 
 from __future__ import annotations
 
-import os
-import uuid
+import errno
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +22,7 @@ from matplotlib.figure import Figure
 from matplotlib.image import AxesImage
 
 from delta_sim._types import Array
+from delta_sim.runtime import atomic
 from delta_sim.workspace.analysis import WorkspaceAnalysis
 from delta_sim.workspace.measures import Maps, evaluate
 
@@ -35,6 +35,7 @@ __all__ = [
     "planes",
     "slice_figure",
     "slice_heights",
+    "stage_png",
     "write_png",
 ]
 
@@ -191,13 +192,20 @@ def comparison_figure(
     return fig
 
 
-def write_png(fig: Figure, path: Path, dpi: int = 110) -> Path:
-    """Save fig to path through a temporary file (an earlier file survives a failure)."""
+def stage_png(fig: Figure, path: Path, dpi: int = 110) -> atomic.StagedFile:
+    """Save fig as PNG to a verified temporary file beside path, not yet renamed into place
+    (delta_sim.runtime.atomic); atomic.OutputError naming path and the cause."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
-    try:
-        fig.savefig(tmp, dpi=dpi, format="png")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+
+    def verify(tmp: Path) -> None:
+        with open(tmp, "rb") as fh:
+            if fh.read(8) != b"\x89PNG\r\n\x1a\n":
+                raise OSError(errno.EIO, "the written file is not a PNG")
+
+    return atomic.stage(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"), verify)
+
+
+def write_png(fig: Figure, path: Path, dpi: int = 110) -> Path:
+    """Save fig to path through a staged temporary file (an earlier file survives a failure)."""
+    atomic.commit([stage_png(fig, path, dpi)])
     return path

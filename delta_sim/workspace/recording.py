@@ -15,7 +15,7 @@ measure, and the legend.
 
 from __future__ import annotations
 
-import os
+import errno
 import uuid
 from collections.abc import Sequence
 from pathlib import Path
@@ -27,10 +27,12 @@ from matplotlib import colormaps
 
 from delta_sim._types import Array
 from delta_sim.model import kinematics
+from delta_sim.recording.reader import RecordingError, verify_complete
+from delta_sim.runtime import atomic
 from delta_sim.workspace.analysis import WorkspaceAnalysis
 from delta_sim.workspace.plots import MEASURES
 
-__all__ = ["APPLICATION_ID", "robot_strips", "write_recording"]
+__all__ = ["APPLICATION_ID", "robot_strips", "stage_recording", "write_recording"]
 
 APPLICATION_ID = "delta_sim_workspace"
 _INVERSE_COLOR = (255, 140, 0)
@@ -183,27 +185,41 @@ def _tab(name: str) -> rrb.Container:
     return rrb.Horizontal(rrb.Grid(*views, grid_columns=3), legend, column_shares=[4, 1], name=name)
 
 
+def stage_recording(
+    analyses: Sequence[WorkspaceAnalysis], path: Path, trajectory: Array | None = None
+) -> atomic.StagedFile:
+    """Write every analysis (and the reference path (n, 3) m, if any) to a verified temporary
+    file beside path, not yet renamed into place (delta_sim.runtime.atomic). Rerun's file
+    sink writes through a pipe that delta_sim copies to disk (atomic.stage_stream), so a full
+    disk is an atomic.OutputError here, never a hang or a silently cut file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    blueprint = rrb.Blueprint(rrb.Tabs(*[_tab(a.spec.name) for a in analyses]))
+
+    def produce(target: Path) -> None:
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
+        try:
+            rec.save(target, default_blueprint=blueprint)
+            rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+            for analysis in analyses:
+                _log_robot(rec, analysis, trajectory)
+            rec.flush()
+        finally:
+            rec.disconnect()  # closes the file sink: writes the footer
+
+    def verify(tmp: Path) -> None:
+        try:
+            verify_complete(tmp)
+        except RecordingError as exc:
+            raise OSError(errno.EIO, f"the written file is incomplete ({exc})") from None
+
+    return atomic.stage_stream(path, produce, verify)
+
+
 def write_recording(
     analyses: Sequence[WorkspaceAnalysis], path: Path, trajectory: Array | None = None
 ) -> Path:
-    """Write every analysis (and the reference path (n, 3) m, if any) to path; returns path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
-    blueprint = rrb.Blueprint(rrb.Tabs(*[_tab(a.spec.name) for a in analyses]))
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
-    try:
-        rec.save(tmp, default_blueprint=blueprint)
-        rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        for analysis in analyses:
-            _log_robot(rec, analysis, trajectory)
-        rec.flush()
-        rec.disconnect()
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            rec.disconnect()
-        finally:
-            tmp.unlink(missing_ok=True)
-        raise
-    return path
+    """Write every analysis (and the reference path (n, 3) m, if any) to path, atomically
+    (stage_recording); returns path."""
+    atomic.commit([stage_recording(analyses, path, trajectory)])
+    return Path(path)
