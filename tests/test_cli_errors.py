@@ -165,3 +165,44 @@ def test_an_internal_error_in_a_real_process_has_no_traceback(tmp_path) -> None:
     assert proc.returncode == EXIT_INTERNAL, proc.stderr
     line = _one_line(proc.stderr)
     assert "internal error" in line and "ValueError: deliberate" in line, line
+
+
+HOSTILE_FLAGS = [
+    (["study", "s.yaml", "--runs-per-task", "0"], "--runs-per-task"),
+    (["study", "s.yaml", "--runs-per-task", "-3"], "--runs-per-task"),
+    (["study", "s.yaml", "--runs-per-task", "1e9"], "--runs-per-task"),
+    (["study", "s.yaml", "--workers", "0"], "--workers"),
+    (["study", "s.yaml", "--workers", "100000"], "--workers"),
+    (["study", "s.yaml", "--scheduler", "foo"], "--scheduler"),
+    (["plot", "x.rrd", "--dpi", "nan"], "--dpi"),
+    (["plot", "x.rrd", "--dpi", "0"], "--dpi"),
+    (["plot", "x.rrd", "--dpi", "1e6"], "--dpi"),
+    (["run", "x.yaml", "--threads", "0"], "--threads"),
+    (["run", "x.yaml", "--duration", "abc"], "--duration"),
+    (["workspace", "--grid", "10", "10"], "--grid"),
+    (["fly"], "fly"),
+    (["run"], "scenario"),
+]
+
+
+@pytest.mark.parametrize(
+    ("argv", "flag"), HOSTILE_FLAGS, ids=[" ".join(a) for a, _ in HOSTILE_FLAGS]
+)
+def test_a_bad_flag_is_one_line_naming_it_and_exit_2(argv, flag, tmp_path, capsys) -> None:
+    study = tmp_path / "s.yaml"
+    study.write_text(
+        f"name: s\nscenario: {ROOT / 'scenarios' / 'nominal.yaml'}\n"
+        "controllers: [pd]\ngrid: {duration: [0.05]}\n"
+    )
+    recording = tmp_path / "x.rrd"
+    recording.write_bytes(b"")
+    argv = [str(study) if a == "s.yaml" else str(recording) if a == "x.rrd" else a for a in argv]
+    try:
+        code = cli_main.main([*argv, "--out", str(tmp_path / "out")] if argv[0] != "fly"
+                             and len(argv) > 1 else argv)  # fmt: skip
+    except SystemExit as exc:  # argparse
+        code = exc.code
+    line = _one_line(capsys.readouterr().err)
+    assert code == 2, line
+    assert line.startswith("delta_sim: error: ") and flag in line, line
+    assert not (tmp_path / "out").exists()

@@ -2,15 +2,22 @@
 
 Apart from the commands (delta_sim.cli.commands, study_commands, workspace_commands) so that
 what the command line accepts reads in one place; it imports only the standard library (and
-the exit codes, for the epilog), which keeps `--help` and a bad command line fast.
+the exit codes, for the epilog), which keeps `--help` and a bad command line fast. A bad
+command line is one line, like every other error (exit 2). Flags that size what a command
+allocates are bounded here: --workers (WORKERS_PER_CORE per core), --runs-per-task (the
+study file's own bound) and --dpi.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import NoReturn
 
-from delta_sim.cli.exits import EXIT_CODES
+from delta_sim.cli.exits import EXIT_CODES, EXIT_USAGE
 
 __all__ = ["build_parser"]
 
@@ -26,9 +33,47 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _int_in(low: int, high: int, why: str = "") -> Callable[[str], int]:
+    """argparse type: an integer in [low, high]; why says where the upper bound comes from."""
+
+    def parse(text: str) -> int:
+        value = _positive_int(text) if low == 1 else int(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be between {low} and {high}{why}, got {value}")
+        return value
+
+    return parse
+
+
+def _dpi(text: str) -> float:
+    """argparse type of --dpi: a finite resolution in [DPI_MIN, DPI_MAX] (a huge one would
+    need gigabytes for one figure)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(value) and DPI_MIN <= value <= DPI_MAX):
+        raise argparse.ArgumentTypeError(f"must be between {DPI_MIN} and {DPI_MAX}, got {text}")
+    return value
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser with its errors as the one line every delta_sim error is."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"delta_sim: error: {message} (see {self.prog} --help)\n")
+
+
+# Bounds of the flags that size what a command allocates.
+DPI_MIN, DPI_MAX = 10, 1200
+MAX_RUNS_PER_TASK = 100_000  # the study file's own bound (study.schema)
+WORKERS_PER_CORE = 4  # local worker processes per core at most
+MAX_WORKERS = WORKERS_PER_CORE * (os.cpu_count() or 1)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every subcommand (main() dispatches on its `command`)."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="python -m delta_sim",
         description="MuJoCo testbed for the 3-RRPaR robot: run scenarios, inspect recordings.",
         epilog="exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items()),
@@ -59,8 +104,16 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument(
         "--scheduler", help="Dask scheduler address (tcp://HOST:8786); default: local processes"
     )
-    study.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
-    study.add_argument("--runs-per-task", type=int, help="runs per task (default: the study's)")
+    study.add_argument(
+        "--workers",
+        type=_int_in(1, MAX_WORKERS, f" ({WORKERS_PER_CORE} per core)"),
+        help="local worker processes (default: one per core)",
+    )
+    study.add_argument(
+        "--runs-per-task",
+        type=_int_in(1, MAX_RUNS_PER_TASK),
+        help="runs per task (default: the study's)",
+    )
     study.add_argument(
         "--record",
         help="write Rerun recordings of chosen runs per controller, e.g. best,worst,median",
@@ -97,7 +150,9 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FIGURE",
         help="fig7 fig8 fig9 fig9_all_joints path3d iae (default: all)",
     )
-    plot.add_argument("--dpi", type=float, help="resolution of png files (default 150)")
+    plot.add_argument(
+        "--dpi", type=_dpi, help=f"resolution of png files ({DPI_MIN} to {DPI_MAX}, default 150)"
+    )
     view = sub.add_parser("view", help="open a recording in the Rerun viewer (desktop only)")
     view.add_argument("recording", type=Path)
     validate = sub.add_parser("validate", help="check scenario and study files without running")
@@ -110,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _workspace_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _workspace_parser(sub: argparse._SubParsersAction[_Parser]) -> None:
     ws = sub.add_parser(
         "workspace",
         help="workspace, singularity, dexterity and force-capability analysis of the robot",

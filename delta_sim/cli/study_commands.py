@@ -37,6 +37,10 @@ def cmd_study(args: argparse.Namespace) -> int:
         return error(f"--record takes best, worst, median; got {', '.join(bad)}", EXIT_USAGE)
     if args.workers is not None and args.workers < 1:
         return error("--workers must be at least 1", EXIT_USAGE)
+    if args.scheduler is not None:
+        problem = _bad_scheduler(args.scheduler)
+        if problem:
+            return error(f"--scheduler {args.scheduler}: {problem}", EXIT_USAGE)
     try:
         if is_suite(read_yaml(args.study)):
             return _cmd_suite(args)
@@ -81,6 +85,22 @@ def cmd_study(args: argparse.Namespace) -> int:
     if failed:
         print(f"delta_sim: {failed} runs failed (see the error column)", file=sys.stderr)
     return EXIT_DIVERGED if failed else EXIT_OK
+
+
+def _bad_scheduler(address: str) -> str | None:
+    """Why address is no Dask scheduler address (None if it looks like one), before any
+    connection is tried."""
+    try:
+        from distributed.comm.addressing import parse_address, parse_host_port
+    except ImportError:
+        return "a Dask cluster needs the `cluster` extra (pip install 'delta_sim[cluster]')"
+    try:
+        scheme, location = parse_address(address)
+        if scheme in ("tcp", "tls"):
+            parse_host_port(location)
+    except (ValueError, TypeError) as exc:
+        return f"not a scheduler address such as tcp://HOST:8786 ({exc})"
+    return None
 
 
 def _cmd_suite(args: argparse.Namespace) -> int:
