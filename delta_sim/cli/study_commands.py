@@ -37,6 +37,10 @@ def cmd_study(args: argparse.Namespace) -> int:
         return error(f"--record takes best, worst, median; got {', '.join(bad)}", EXIT_USAGE)
     if args.workers is not None and args.workers < 1:
         return error("--workers must be at least 1", EXIT_USAGE)
+    if args.scheduler is not None:
+        problem = _bad_scheduler(args.scheduler)
+        if problem:
+            return error(f"--scheduler {args.scheduler}: {problem}", EXIT_USAGE)
     try:
         if is_suite(read_yaml(args.study)):
             return _cmd_suite(args)
@@ -58,6 +62,7 @@ def cmd_study(args: argparse.Namespace) -> int:
                 executor,
                 None if not args.no_progress else False,
                 args.runs_per_task,
+                restart=args.restart,
             )
             paths = record_runs(study, outcome.rows, which, args.out) if which else []
         except Interrupted as exc:
@@ -70,6 +75,8 @@ def cmd_study(args: argparse.Namespace) -> int:
             )
         except OutputError as exc:
             return error(str(exc), EXIT_OUTPUT)
+        except ScenarioError as exc:  # a journal that cannot be resumed (StudyError)
+            return error(str(exc), EXIT_SCENARIO)
     print(format_summary(outcome.summary))
     print(f"wrote {outcome.parquet_path} and {outcome.summary_path}")
     for path in paths:
@@ -80,9 +87,26 @@ def cmd_study(args: argparse.Namespace) -> int:
     return EXIT_DIVERGED if failed else EXIT_OK
 
 
+def _bad_scheduler(address: str) -> str | None:
+    """Why address is no Dask scheduler address (None if it looks like one), before any
+    connection is tried."""
+    try:
+        from distributed.comm.addressing import parse_address, parse_host_port
+    except ImportError:
+        return "a Dask cluster needs the `cluster` extra (pip install 'delta_sim[cluster]')"
+    try:
+        scheme, location = parse_address(address)
+        if scheme in ("tcp", "tls"):
+            parse_host_port(location)
+    except (ValueError, TypeError) as exc:
+        return f"not a scheduler address such as tcp://HOST:8786 ({exc})"
+    return None
+
+
 def _cmd_suite(args: argparse.Namespace) -> int:
     """`study` on a suite file: its studies in turn, then its report (delta_sim.study.suite)."""
     from delta_sim.experiment.runner import OutputError
+    from delta_sim.experiment.scenario import ScenarioError
     from delta_sim.study.executors import make_executor
     from delta_sim.study.spec import load_suite
     from delta_sim.study.suite import format_suite, run_suite
@@ -98,13 +122,16 @@ def _cmd_suite(args: argparse.Namespace) -> int:
             lambda: make_executor(args.scheduler, args.workers),
             None if not args.no_progress else False,
             args.runs_per_task,
+            restart=args.restart,
         )
+    except OutputError as exc:
+        return error(str(exc), EXIT_OUTPUT)
+    except ScenarioError as exc:  # a journal that cannot be resumed (StudyError)
+        return error(str(exc), EXIT_SCENARIO)
     except (OSError, TimeoutError, ImportError) as exc:
         return error(f"cannot run the suite: {exc}", EXIT_USAGE)
     except Interrupted as exc:
         return error(str(exc), 130)
-    except OutputError as exc:
-        return error(str(exc), EXIT_OUTPUT)
     print(format_suite(outcome))
     for o in outcome.outcomes:
         print(f"wrote {o.parquet_path} and {o.summary_path}")
