@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from delta_sim.compiled import kernels
 from delta_sim.model import kinematics
 from delta_sim.model.params import PAPER_PARAMS, RobotParams
 
@@ -52,6 +53,23 @@ def _no_mujoco_log_left_behind() -> Iterator[None]:
     yield
     if not existed:
         log.unlink(missing_ok=True)
+
+
+COMPILED_AVAILABLE = kernels.ENABLED
+"""Whether this interpreter runs the compiled kernels at all (numba imports and
+DELTA_SIM_KERNELS does not force numpy); read once, before any test switches them."""
+
+
+@pytest.fixture(params=["compiled", "numpy"])
+def kernel_path(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
+    """Run the test once with the compiled kernels and once on the pure numpy path (what runs
+    without numba, with DELTA_SIM_KERNELS=numpy, and for a batch of several fuzzy systems).
+    kernels.ENABLED is read at call time, so switching it switches every path at once. The
+    compiled run is skipped where the kernels are not available."""
+    if request.param == "compiled" and not COMPILED_AVAILABLE:
+        pytest.skip("compiled kernels disabled")
+    monkeypatch.setattr(kernels, "ENABLED", request.param == "compiled")
+    return str(request.param)
 
 
 @pytest.fixture(scope="session")

@@ -7,12 +7,16 @@ import mujoco.batch
 import numpy as np
 import pytest
 
-from delta_sim.control.computed_torque import ComputedTorque, Gains
+from delta_sim.control.computed_torque import ComputedTorque, ControlOutput, Gains
 from delta_sim.model import dynamics, trajectory
+from delta_sim.model.params import PAPER_PARAMS
 from delta_sim.plant.disturbance import Disturbance, Profile, total_disturbance
 from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.sim.closed_loop import simulate
 from delta_sim.sim.config import ActuatorLoss, PayloadChange, RunConfig, SensorNoise
+
+# Every test runs with the compiled kernels and on the pure numpy path (tests/conftest.py).
+pytestmark = pytest.mark.usefixtures("kernel_path")
 
 HOLD = trajectory.Hold(point=(0.0, 0.02, -0.3))
 SIGNALS = ("t", "q", "qdot", "qddot", "q_d", "tau", "tau_command", "gains", "p", "loop_closure")
@@ -36,6 +40,58 @@ def test_same_seed_same_numbers_other_seed_other_noise(plant, params) -> None:
     for name in SIGNALS:
         np.testing.assert_array_equal(getattr(runs[0], name), getattr(runs[1], name))
     assert not np.array_equal(runs[0].q, runs[2].q)
+
+
+class Sensed:
+    """A user controller (the Controller protocol) that records what it is given: the measured
+    q (rad) and qdot (rad/s), as signals; PD plus the model's gravity keeps the robot still."""
+
+    kind = "sensed"
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, q, qdot, ref, dt: float) -> ControlOutput:
+        tau = 50.0 * (ref.q - q) + 5.0 * (ref.qdot - qdot) + dynamics.gravity(q, PAPER_PARAMS)
+        return ControlOutput(tau=tau, signals={"q_measured": q, "qdot_measured": qdot})
+
+
+@pytest.mark.parametrize(
+    "noise",
+    [
+        SensorNoise(q_std=2e-3),
+        SensorNoise(qdot_std=3e-2),
+        SensorNoise(q_std=1e-3, qdot_std=4e-2, q_bias=(0.002, -0.001, 0.0),
+                    qdot_bias=(0.0, 0.01, -0.02)),
+    ],
+    ids=["q_only", "qdot_only", "both_with_biases"],
+)  # fmt: skip
+def test_each_sensor_channel_carries_its_own_noise_std_and_bias(plant, noise) -> None:
+    """Measured minus true (the recorded q, qdot are the true ones), per channel: mean the bias
+    and standard deviation the std set for THAT channel, independent of the other channel's;
+    a channel whose std and bias are zero is measured exactly."""
+    steps = 2000
+    result = simulate(plant, Sensed(), HOLD, RunConfig(steps * 1e-3, noise=noise, seed=3))
+    assert result.complete
+    n = len(result.t)  # the instants 0, T, ..., duration
+    channels = {
+        "q": (result.signals["q_measured"] - result.q, noise.q_std, noise.q_bias),
+        "qdot": (result.signals["qdot_measured"] - result.qdot, noise.qdot_std, noise.qdot_bias),
+    }
+    for name, (error, std, bias) in channels.items():
+        assert error.shape == (n, 3)
+        if std == 0.0 and not any(bias):
+            assert np.all(error == 0.0), name
+            continue
+        # n = 2000 normal samples per joint: the sample mean is within 4 std / sqrt(n) of the
+        # bias and the sample std within 10 % of std (its relative error is 1 / sqrt(2 n) ~ 1.6 %).
+        np.testing.assert_allclose(error.mean(axis=0), bias, atol=4 * std / np.sqrt(n) + 1e-15)
+        np.testing.assert_allclose(error.std(axis=0, ddof=1), std, rtol=0.1)
+    if noise.q_std and noise.qdot_std:
+        # Independent draws: the q and qdot noises of a joint are uncorrelated.
+        q_error, qdot_error = channels["q"][0], channels["qdot"][0]
+        for j in range(3):
+            assert abs(np.corrcoef(q_error[:, j], qdot_error[:, j])[0, 1]) < 4 / np.sqrt(n)
 
 
 def test_sensor_bias_shifts_the_true_position_by_minus_the_bias(plant, params) -> None:

@@ -18,6 +18,9 @@ from delta_sim.sim.config import RunConfig
 from delta_sim.sim.initial import InitialCondition
 from tests.skfuzzy_oracle import SkfuzzyOracle
 
+# Every test runs with the compiled kernels and on the pure numpy path (tests/conftest.py).
+pytestmark = pytest.mark.usefixtures("kernel_path")
+
 HOLD = trajectory.Hold(point=(0.01, -0.02, -0.3))
 
 

@@ -21,10 +21,14 @@ from hypothesis import strategies as st
 from delta_sim.control.fuzzy import PAPER_RULES, TERMS, FuzzyEngine, FuzzySystem
 from tests.skfuzzy_oracle import SkfuzzyOracle, skfuzzy_evaluate, to_skfuzzy
 
-# skfuzzy 0.5.0 calls np.maximum(a, b, out) with `out` positional, deprecated in numpy 2.4.
-pytestmark = pytest.mark.filterwarnings(
-    "ignore:Passing more than 2 positional arguments:DeprecationWarning"
-)
+pytestmark = [
+    # Every test runs with the compiled kernels and on the pure numpy path (tests/conftest.py).
+    pytest.mark.usefixtures("kernel_path"),
+    # skfuzzy 0.5.0 calls np.maximum(a, b, out) with `out` positional, deprecated in numpy 2.4.
+    pytest.mark.filterwarnings(
+        "ignore:Passing more than 2 positional arguments:DeprecationWarning"
+    ),
+]
 
 TOL = 1e-9
 

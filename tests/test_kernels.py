@@ -9,6 +9,7 @@ import pytest
 
 from delta_sim.compiled import kernels
 from delta_sim.control.fuzzy import FuzzyEngine, FuzzySystem
+from delta_sim.experiment.scenario import load_scenario, parse_scenario
 from delta_sim.model import kinematics
 from delta_sim.model.fastmodel import FastModel
 from delta_sim.model.params import PAPER_PARAMS, Geometry, Masses, RobotParams
@@ -85,13 +86,38 @@ def test_fuzzy_kernel_repeated_inputs_give_each_evaluation_alone_bit_for_bit() -
     np.testing.assert_allclose(ours, engine.evaluate_numpy(e, edot), rtol=0, atol=1e-14)
 
 
-@pytest.mark.parametrize("name", ["disturbance", "faults", "model_mismatch"])
+def _saturating_jobs():
+    """disturbance.yaml's four controllers (PD, PID, Fuzzy-PD, Fuzzy-PID) on actuators of 2 N.m,
+    with sensor noise, 0.3 kg more payload from 0.3 s and joint 2 lost at 1.2 s: the torque
+    saturates on about a third of the steps, the integrators' anti-windup acts, and the PD
+    and PID runs diverge after the loss (so a stop is compared too)."""
+    from tests.test_batch import ROOT
+
+    data = load_scenario(ROOT / "scenarios" / "disturbance.yaml").model_dump(mode="json")
+    data["duration"] = 1.5
+    data["plant"]["torque_limit"] = SATURATING_LIMIT
+    data["noise"] = {"q_std": 2e-4, "qdot_std": 5e-3}
+    data["faults"] = {
+        "payload_changes": [{"time": 0.3, "extra_kg": 0.3}],
+        "actuator_losses": [{"time": 1.2, "joint": 2}],
+    }
+    return parse_scenario(data, "saturating").jobs()
+
+
+SATURATING_LIMIT = 2.0
+
+
+@pytest.mark.parametrize("name", ["disturbance", "faults", "model_mismatch", "saturating"])
 def test_the_closed_loop_with_kernels_equals_the_pure_numpy_loop(name, monkeypatch) -> None:
-    """Every controller kind, noise, faults and a wrong model: the same runs with the compiled
-    kernels and with DELTA_SIM_KERNELS=numpy's path agree to rounding (1e-11 relative)."""
+    """Every controller kind, noise, faults and a wrong model, and runs that saturate, lose an
+    actuator and change payload: the same runs with the compiled kernels and with
+    DELTA_SIM_KERNELS=numpy's path agree to rounding (1e-11 relative)."""
     from tests.test_batch import ROOT, shortened
 
-    jobs = shortened(ROOT / "scenarios" / f"{name}.yaml", 1.5).jobs()
+    if name == "saturating":
+        jobs = _saturating_jobs()
+    else:
+        jobs = shortened(ROOT / "scenarios" / f"{name}.yaml", 1.5).jobs()
     compiled = simulate_batch(jobs, nthread=2)
     monkeypatch.setattr(kernels, "ENABLED", False)
     plain = simulate_batch(jobs, nthread=2)
@@ -104,6 +130,14 @@ def test_the_closed_loop_with_kernels_equals_the_pure_numpy_loop(name, monkeypat
         # qacc goes through the stiff loop-closure constraints (solref 2 ms): rounding-level
         # differences of the state (1e-16 m) move it by ~1e-9 rad/s^2 of ~50.
         np.testing.assert_allclose(a.qddot, b.qddot, rtol=1e-7, atol=1e-9)
+        if name == "saturating":
+            # The comparison covers saturated steps (the anti-windup branch), the lost joint's
+            # zero torque and the heavier platform: without them it proves nothing about them.
+            saturated = np.mean(np.any(np.abs(b.tau_command) > SATURATING_LIMIT, axis=1))
+            assert saturated > 0.1, (b.controller, saturated)
+            assert b.t[-1] > 1.25
+            lost = b.t > 1.2 + 1e-9
+            assert np.all(b.tau[lost, 1] == 0.0) and np.any(b.tau_command[lost, 1] != 0.0)
         ma, mb = metrics_of(a).to_dict(), metrics_of(b).to_dict()
         for key, value in ma.items():
             if isinstance(value, float):
