@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import functools
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -185,6 +186,36 @@ def test_reference_near_a_singularity_is_rejected_with_time_and_point() -> None:
         ScenarioError, match=r"near an inverse \(B\) singularity at t = \d+\.\d{3} s"
     ):
         parse_scenario(data, "x.yaml")
+
+
+def test_reference_near_a_direct_singularity_is_rejected_with_its_measure() -> None:
+    """Straight up from (0, 0, -0.3) m towards the base: the direct measure (A's smallest
+    singular value over b) falls below the scenario's margin (0.1) near z = -0.135 m while the
+    inverse one stays above twice the margin, so only the direct check can reject it."""
+    goal = (0.0, 0.0, -0.12)
+    data = mutated(
+        trajectory={"kind": "quintic", "start": [0.0, 0.0, -0.3], "goal": list(goal),
+                    "duration": 2.0, "t_start": 0.5},
+    )  # fmt: skip
+    margin = parse_scenario(mutated(), "base.yaml").singularity_margin
+    # The premise, from the kinematics alone: along the path the inverse measure stays well
+    # clear, and the direct one drops below the margin before the goal.
+    z = np.linspace(-0.3, goal[2], 200)
+    path = np.stack([np.zeros_like(z), np.zeros_like(z), z], axis=1)
+    geometry = PAPER_PARAMS.geometry
+    measure = kinematics.singularity(kinematics.actuated_angles(path, geometry), path, geometry)
+    assert np.all(measure.inverse > 2 * margin)
+    assert measure.direct.min() < margin
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(data, "x.yaml")
+    message = str(info.value)
+    assert re.search(r"near a direct \(A\) singularity at t = \d+\.\d+ s", message), message
+    point = np.array(re.search(r"p = \(([^)]*)\) m", message).group(1).split(", "), float)
+    found = kinematics.singularity(kinematics.actuated_angles(point, geometry), point, geometry)
+    # The point named is where the direct measure first falls below the margin (4 decimals).
+    assert float(found.direct) < margin + 1e-3 and float(found.inverse) > 2 * margin
+    reported = float(re.search(r"measure ([0-9.e-]+) <", message).group(1))
+    assert reported == pytest.approx(float(found.direct), abs=2e-3)
 
 
 def test_file_level_errors(tmp_path) -> None:

@@ -104,6 +104,54 @@ def test_condition_number_and_gci_are_numpys_on_the_jacobian(small) -> None:
     assert result.gci[0] == pytest.approx(gci, rel=1e-12)
 
 
+class _PointwiseMask:
+    """Stands in for measures.Maps: usable_pointwise gives a fixed mask whatever the margin."""
+
+    def __init__(self, mask: np.ndarray) -> None:
+        self.mask = mask
+
+    def usable_pointwise(self, margin: float) -> np.ndarray:
+        return self.mask.copy()
+
+
+def _two_blocks(small_first: bool) -> tuple[Grid, np.ndarray, np.ndarray, np.ndarray]:
+    """A 10 x 6 x 4 grid (x from 0 to 9 m) with two usable blocks that share no face, split by
+    the unusable plane x = 4: 2 x 6 x 4 points on one side, 5 x 6 x 4 on the other (the small
+    one at low x when small_first, so it is labelled first)."""
+    grid = Grid(np.arange(10.0), np.arange(6.0), np.arange(4.0))
+    small, large = np.zeros((10, 6, 4), bool), np.zeros((10, 6, 4), bool)
+    if small_first:
+        small[1:3], large[5:10] = True, True
+    else:
+        large[0:4, :, :] = True
+        large[0, :, :] = False  # 3 x 6 x 4 = 72 points
+        small[6:8] = True  # 48 points
+    return grid, small | large, small, large
+
+
+@pytest.mark.parametrize("small_first", [True, False])
+def test_usable_region_falls_back_to_the_largest_part_when_home_is_not_usable(small_first) -> None:
+    grid, mask, small, large = _two_blocks(small_first)
+    assert small.sum() < large.sum() and not (small & large).any()
+    maps = _PointwiseMask(mask)
+    # Home on the unusable plane x = 4: the larger part, whichever label it has.
+    home = (4.0, 2.0, 1.0)
+    assert not mask[4, 2, 1]
+    np.testing.assert_array_equal(usable_region(grid, maps, 0.1, home), large)
+    # Home inside either part: that part, large or not.
+    inside_small = tuple(float(c) for c in np.argwhere(small)[0])
+    np.testing.assert_array_equal(usable_region(grid, maps, 0.1, inside_small), small)
+    inside_large = tuple(float(c) for c in np.argwhere(large)[-1])
+    np.testing.assert_array_equal(usable_region(grid, maps, 0.1, inside_large), large)
+
+
+def test_usable_region_of_one_part_is_the_pointwise_mask_wherever_home_is() -> None:
+    grid, mask, _, large = _two_blocks(True)
+    np.testing.assert_array_equal(usable_region(grid, _PointwiseMask(large), 0.1, (0, 0, 0)), large)
+    empty = np.zeros_like(mask)
+    assert not usable_region(grid, _PointwiseMask(empty), 0.1, (4, 2, 1)).any()
+
+
 def test_usable_points_respect_margin_joint_limits_and_assembly_mode(small) -> None:
     grid, maps, _ = small["paper"]
     limited = WorkspaceSpec(joint_limits=(-1.2, 0.3), margin=0.2)

@@ -107,9 +107,9 @@ def _first_problem(
     bad = np.flatnonzero(~(worst >= scenario.singularity_margin))
     if bad.size:
         k = int(bad[0])
-        kind = "inverse (B)" if s.inverse[k] < s.direct[k] else "direct (A)"
+        kind = "an inverse (B)" if s.inverse[k] < s.direct[k] else "a direct (A)"
         return k, (
-            f"{what} comes near an {kind} singularity at t = {_time(times[k])} s, "
+            f"{what} comes near {kind} singularity at t = {_time(times[k])} s, "
             f"p = {_point(points[k])} m (measure {worst[k]:.3g} < singularity_margin "
             f"{scenario.singularity_margin})"
         )

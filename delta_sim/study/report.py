@@ -3,7 +3,9 @@
 Statistics are over the runs that completed (a diverged run's IAE stops when it stopped, so
 it is counted, not averaged). The Monte Carlo comparison is paired: controllers a and b on the
 same samples (same plant, same noise seed), the mean of IAE_b - IAE_a over the samples where
-both completed, with a percentile bootstrap confidence interval resampling samples.
+both completed, with a percentile bootstrap confidence interval resampling samples. Each
+entry of a summary's "paired" list says so: {"a": ..., "b": ..., "diff": "b - a", "mean_diff":
+...}, so a negative mean_diff means b (the later controller of the scenario) has the lower IAE.
 """
 
 from __future__ import annotations
@@ -123,7 +125,7 @@ def _paired(rows: Sequence[Row], seed: int) -> list[dict[str, Any]]:
     for a, b in combinations(_controllers(rows), 2):
         shared = sorted(set(by.get(a, {})) & set(by.get(b, {})))
         stats = paired_bootstrap([by[a][k] for k in shared], [by[b][k] for k in shared], seed=seed)
-        out.append({"a": a, "b": b, **stats})
+        out.append({"a": a, "b": b, "diff": "b - a", **stats})
     return out
 
 
