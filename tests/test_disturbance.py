@@ -45,3 +45,27 @@ def test_bad_profiles_are_named() -> None:
         Disturbance(target="joint_torque", magnitude=(1.0, 0.0))  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="start"):
         Profile(start=-1.0)
+
+
+def test_profile_edges_and_the_sinusoid_phase_origin() -> None:
+    # A pulse is active on [start, start + duration): off at its end (exact binary fractions).
+    pulse = Profile(kind="pulse", start=0.5, duration=0.25)
+    assert pulse(0.5) == 1.0 and pulse(0.7499) == 1.0 and pulse(0.75) == 0.0
+    # The sinusoid's phase counts from its start, not from t = 0 (1.3 Hz: no whole number of
+    # periods in the start time hides which).
+    sine = Profile(kind="sinusoid", start=0.7, frequency=1.3, phase=-0.4)
+    for t in (0.7, 0.9, 1.45, 3.0):
+        assert sine(t) == pytest.approx(math.sin(2 * math.pi * 1.3 * (t - 0.7) - 0.4), abs=1e-12)
+    slow = Profile(kind="sinusoid", frequency=0.25)  # any positive frequency, below 1 Hz too
+    assert slow(1.0) == pytest.approx(1.0, abs=1e-12)
+    assert Disturbance("joint_torque", (2.0, -1.0, 0.5), sine)(0.9) == pytest.approx(
+        np.array([2.0, -1.0, 0.5]) * math.sin(2 * math.pi * 1.3 * 0.2 - 0.4), abs=1e-12
+    )
+
+
+def test_bad_sinusoid_and_empty_window_are_named() -> None:
+    with pytest.raises(ValueError, match=r"sinusoid needs a positive frequency \(Hz\), got 0.0"):
+        Profile(kind="sinusoid", start=1.0)
+    with pytest.raises(ValueError, match=r"profile end \(1.0 s\) must come after start \(1.0 s\)"):
+        Profile(start=1.0, end=1.0)
+    assert Profile(start=1.0, end=1.5)(1.25) == 1.0
