@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import statistics
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -105,3 +106,149 @@ def test_paired_bootstrap_takes_b_minus_a_on_unequal_skewed_samples() -> None:
     assert r["mean_diff"] == pytest.approx(0.125, abs=1e-15)
     assert r["b_better"] == 0.25
     assert -1.0 <= r["ci_low"] <= 0.125 <= r["ci_high"] <= 1.0
+
+
+def _grid_rows() -> list[dict]:
+    """Two grid points of disturbance_sweep.yaml's path, PD and PID: PID diverges at the
+    second one after 0.42 s."""
+    path = "disturbances[0].magnitude[*]"
+    rows = []
+    for variant, value in ((0, 0.5), (1, 2.0)):
+        for position, name in enumerate(("pd", "pid")):
+            diverged = (variant, name) == (1, "pid")
+            rows.append({
+                "variant": variant, "controller": name, "position": position, path: value,
+                "status": "diverged" if diverged else "complete",
+                "iae_total_rad": 0.1 * (variant + 1) + 0.01 * position,
+                "duration_s": 0.42 if diverged else 4.0,
+                "peak_torque_nm": [1.0 + variant, -3.5 * position, 0.25],
+                "time_saturated_s": 0.002 * position,
+            })  # fmt: skip
+    return rows
+
+
+def test_the_grid_summary_lists_every_point_with_each_controllers_run() -> None:
+    study = load_study(ROOT / "studies" / "disturbance_sweep.yaml")
+    rows = _grid_rows()
+    summary = summarize(study, rows[::-1])  # row order does not matter
+    assert "paired" not in summary and "tuning" not in summary
+    assert summary["runs"] == 4
+    assert summary["status"] == {"complete": 3, "diverged": 1, "failed": 0}
+    assert summary["per_controller"]["pid"]["diverged"] == 1
+    assert summary["per_controller"]["pid"]["iae_total_rad"]["n"] == 1
+    path = "disturbances[0].magnitude[*]"
+    assert summary["grid"] == [
+        {"values": {path: 0.5}, "runs": {
+            "pd": {"status": "complete", "iae_total_rad": 0.1, "duration_s": 4.0,
+                   "peak_torque_nm": 1.0, "time_saturated_s": 0.0},
+            "pid": {"status": "complete", "iae_total_rad": 0.11, "duration_s": 4.0,
+                    "peak_torque_nm": 1.0, "time_saturated_s": 0.002}}},
+        {"values": {path: 2.0}, "runs": {
+            "pd": {"status": "complete", "iae_total_rad": 0.2, "duration_s": 4.0,
+                   "peak_torque_nm": 2.0, "time_saturated_s": 0.0},
+            "pid": {"status": "diverged", "iae_total_rad": 0.21000000000000002,
+                    "duration_s": 0.42, "peak_torque_nm": 2.0, "time_saturated_s": 0.002}}},
+    ]  # fmt: skip
+    text = format_summary(summary)
+    expected = "\n".join([
+        "study disturbance_sweep (grid): 4 runs, 3 complete, 1 diverged, 0 failed",
+        "",
+        "IAE sum over the three joints (Eq. 36, rad s), complete runs:",
+        "controller  runs  diverged  failed    mean     std      p5     p50     p95",
+        "----------  ----  --------  ------  ------  ------  ------  ------  ------",
+        "pd             2         0       0  0.1500  0.0707  0.1050  0.1500  0.1950",
+        "pid            2         1       0  0.1100  0.0000  0.1100  0.1100  0.1100",
+        "",
+        "IAE sum per grid point (rad s; a diverged run shows when it stopped):",
+        "disturbances[0].magnitude[*]      pd                 pid",
+        "----------------------------  ------  ------------------",
+        "0.5                           0.1000              0.1100",
+        "2                             0.2000  diverged at 0.42 s",
+        "",
+        "peak applied torque (N.m) / time a command exceeded the torque limit (s):",
+        "disturbances[0].magnitude[*]            pd           pid",
+        "----------------------------  ------------  ------------",
+        "0.5                           1.00 / 0.000  1.00 / 0.002",
+        "2                             2.00 / 0.000  2.00 / 0.002",
+    ])  # fmt: skip
+    assert text == expected, text
+
+
+def test_the_tuning_summary_sets_tuned_beside_hand_values_and_orders_worst_first() -> None:
+    study = load_study(ROOT / "studies" / "tune_paper.yaml")
+    baseline = [
+        {"group": "baseline", "controller": c, "condition": cond, "position": i,
+         "variant": 0, "status": "complete", "iae_total_rad": iae}
+        for i, (c, cond, iae) in enumerate([
+            ("pd", "undisturbed", 0.3), ("pd", "disturbed", 0.5),
+            ("pid", "undisturbed", 0.2), ("pid", "disturbed", 0.4),
+        ])
+    ]  # fmt: skip
+    best_rows = [
+        {"controller": "pd", "condition": "undisturbed", "iae_total_rad": 0.05},
+        {"controller": "pd", "condition": "disturbed", "iae_total_rad": 0.15},
+    ]
+    result = SimpleNamespace(
+        group=SimpleNamespace(name="pd", controllers=("pd",)), trials=64, best_trial=17,
+        best_value=0.2, best_params={"controllers[*].gains.kp": 900.0}, best_rows=best_rows,
+    )  # fmt: skip
+    trial = {"group": "pd", "controller": "pd", "position": 0, "variant": 1,
+             "status": "complete", "iae_total_rad": 0.2}  # fmt: skip
+    summary = summarize(study, [*baseline, trial], [result])
+    # per controller: the trials only (the baseline is the hand-gain reference)
+    assert list(summary["per_controller"]) == ["pd"]
+    assert summary["per_controller"]["pd"]["runs"] == 1
+    tuning = summary["tuning"]
+    assert tuning["iae_sum_hand"] == {"pd": pytest.approx(0.8), "pid": pytest.approx(0.6)}
+    assert tuning["iae_sum_tuned"] == {"pd": pytest.approx(0.2), "pid": pytest.approx(0.6)}
+    assert tuning["ordering_hand"] == ["pd", "pid"]  # worst (largest IAE) first
+    assert tuning["ordering_tuned"] == ["pid", "pd"]
+    hand_kp = study.base_data["controllers"][0]["gains"]["kp"]
+    assert tuning["groups"]["pd"] == {
+        "controllers": ["pd"], "trials": 64, "best_trial": 17, "best_value": 0.2,
+        "best_params": {"controllers[*].gains.kp": 900.0},
+        "hand_params": {"controllers[*].gains.kp": hand_kp},
+        "best_iae_total_rad": {"pd@undisturbed": 0.05, "pd@disturbed": 0.15},
+        "hand_iae_total_rad": {"pd@undisturbed": 0.3, "pd@disturbed": 0.5},
+    }  # fmt: skip
+    text = format_summary(summary)
+    assert (
+        "\n\ntuned pd (64 trials, best trial 17, objective 0.2000):\n"
+        "parameter                   hand     tuned\n"
+        "-----------------------  -------  --------\n"
+        f"controllers[*].gains.kp  {hand_kp:.4f}  900.0000\n"
+        "run@condition   IAE hand  IAE tuned\n"
+        "--------------  --------  ---------\n"
+        "pd@undisturbed    0.3000     0.0500\n"
+        "pd@disturbed      0.5000     0.1500\n"
+        "\n"
+        "IAE sum over the condition set per controller:\n"
+        "controller    hand   tuned\n"
+        "----------  ------  ------\n"
+        "pd          0.8000  0.2000\n"
+        "pid         0.6000  0.6000\n"
+        "ordering (worst first), hand gains:  pd > pid\n"
+        "ordering (worst first), tuned gains: pid > pd"
+    ) in text, text
+
+
+def test_parquet_holds_one_row_per_run_without_private_keys(tmp_path) -> None:
+    import pyarrow.parquet as pq
+
+    from delta_sim.study.report import write_parquet
+
+    rows = [
+        {"run_id": "0/pd", "iae_rad": [0.1, 0.2, 0.3], "status": "complete", "_private": 1},
+        {"run_id": "0/pid", "iae_rad": [0.4, 0.5, 0.6], "status": "diverged", "extra": 2.5},
+    ]
+    path = write_parquet(rows, tmp_path / "s.parquet")
+    assert path == tmp_path / "s.parquet"
+    table = pq.read_table(path)
+    assert table.column_names == ["run_id", "iae_rad", "status", "extra"]
+    assert table.to_pylist() == [
+        {"run_id": "0/pd", "iae_rad": [0.1, 0.2, 0.3], "status": "complete", "extra": None},
+        {"run_id": "0/pid", "iae_rad": [0.4, 0.5, 0.6], "status": "diverged", "extra": 2.5},
+    ]
+    assert [p.name for p in tmp_path.iterdir()] == ["s.parquet"]  # no temporary file left
+    empty = pq.read_table(write_parquet([], tmp_path / "empty.parquet"))
+    assert empty.num_rows == 0 and empty.column_names == ["run_id"]
