@@ -117,3 +117,5 @@ def test_metrics_of_reads_every_signal_of_a_recorded_run() -> None:
     assert m.disturbed and not m.complete and m.message == "why"
     assert m.duration_s == pytest.approx(0.5, rel=1e-12)
     np.testing.assert_allclose(m.iae_rad, [0.005, 0.01, 0.0], rtol=1e-12, atol=1e-15)
+    calm = SimpleNamespace(controller="pd", status="complete", message="", **_signals(51))
+    assert not metrics_of(calm).disturbed

@@ -9,6 +9,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+import pyarrow as pa
 import pytest
 
 from delta_sim.study.report import describe, format_summary, paired_bootstrap, summarize
@@ -181,7 +182,7 @@ def test_the_tuning_summary_sets_tuned_beside_hand_values_and_orders_worst_first
          "variant": 0, "status": "complete", "iae_total_rad": iae}
         for i, (c, cond, iae) in enumerate([
             ("pd", "undisturbed", 0.3), ("pd", "disturbed", 0.5),
-            ("pid", "undisturbed", 0.2), ("pid", "disturbed", 0.4),
+            ("pid", "undisturbed", 0.5), ("pid", "disturbed", 0.4),
         ])
     ]  # fmt: skip
     best_rows = [
@@ -192,17 +193,35 @@ def test_the_tuning_summary_sets_tuned_beside_hand_values_and_orders_worst_first
         group=SimpleNamespace(name="pd", controllers=("pd",)), trials=64, best_trial=17,
         best_value=0.2, best_params={"controllers[*].gains.kp": 900.0}, best_rows=best_rows,
     )  # fmt: skip
+    pid_result = SimpleNamespace(
+        group=SimpleNamespace(name="pid", controllers=("pid",)), trials=8, best_trial=3,
+        best_value=0.7, best_rows=[
+            {"controller": "pid", "condition": "undisturbed", "iae_total_rad": 0.3},
+            {"controller": "pid", "condition": "disturbed", "iae_total_rad": 0.4},
+        ],
+        # the hand values: pid's own ki (pd has none), the first magnitude of the disturbance
+        best_params={"controllers[*].gains.ki": 20.0, "disturbances[0].magnitude[*]": 0.5},
+    )  # fmt: skip
     trial = {"group": "pd", "controller": "pd", "position": 0, "variant": 1,
              "status": "complete", "iae_total_rad": 0.2}  # fmt: skip
-    summary = summarize(study, [*baseline, trial], [result])
+    summary = summarize(study, [*baseline, trial], [result, pid_result])
     # per controller: the trials only (the baseline is the hand-gain reference)
     assert list(summary["per_controller"]) == ["pd"]
     assert summary["per_controller"]["pd"]["runs"] == 1
     tuning = summary["tuning"]
-    assert tuning["iae_sum_hand"] == {"pd": pytest.approx(0.8), "pid": pytest.approx(0.6)}
-    assert tuning["iae_sum_tuned"] == {"pd": pytest.approx(0.2), "pid": pytest.approx(0.6)}
-    assert tuning["ordering_hand"] == ["pd", "pid"]  # worst (largest IAE) first
+    assert tuning["iae_sum_hand"] == {"pd": pytest.approx(0.8), "pid": pytest.approx(0.9)}
+    assert tuning["iae_sum_tuned"] == {"pd": pytest.approx(0.2), "pid": pytest.approx(0.7)}
+    # worst (largest IAE) first, not by name
+    assert tuning["ordering_hand"] == ["pid", "pd"]
     assert tuning["ordering_tuned"] == ["pid", "pd"]
+    base = study.base_data
+    pid_hand = tuning["groups"]["pid"]["hand_params"]
+    assert pid_hand == {
+        "controllers[*].gains.ki": base["controllers"][1]["gains"]["ki"],
+        "disturbances[0].magnitude[*]": base["disturbances"][0]["magnitude"][0],
+    }
+    assert pid_hand["controllers[*].gains.ki"] is not None
+    assert pid_hand["disturbances[0].magnitude[*]"] is not None
     hand_kp = study.base_data["controllers"][0]["gains"]["kp"]
     assert tuning["groups"]["pd"] == {
         "controllers": ["pd"], "trials": 64, "best_trial": 17, "best_value": 0.2,
@@ -221,13 +240,14 @@ def test_the_tuning_summary_sets_tuned_beside_hand_values_and_orders_worst_first
         "--------------  --------  ---------\n"
         "pd@undisturbed    0.3000     0.0500\n"
         "pd@disturbed      0.5000     0.1500\n"
-        "\n"
-        "IAE sum over the condition set per controller:\n"
+    ) in text, text
+    assert (
+        "\n\nIAE sum over the condition set per controller:\n"
         "controller    hand   tuned\n"
         "----------  ------  ------\n"
         "pd          0.8000  0.2000\n"
-        "pid         0.6000  0.6000\n"
-        "ordering (worst first), hand gains:  pd > pid\n"
+        "pid         0.9000  0.7000\n"
+        "ordering (worst first), hand gains:  pid > pd\n"
         "ordering (worst first), tuned gains: pid > pd"
     ) in text, text
 
@@ -252,3 +272,67 @@ def test_parquet_holds_one_row_per_run_without_private_keys(tmp_path) -> None:
     assert [p.name for p in tmp_path.iterdir()] == ["s.parquet"]  # no temporary file left
     empty = pq.read_table(write_parquet([], tmp_path / "empty.parquet"))
     assert empty.num_rows == 0 and empty.column_names == ["run_id"]
+    assert empty.schema.field("run_id").type == pa.string()
+
+
+def test_parquet_is_written_beside_its_path_with_the_umask_and_replaced_whole(
+    tmp_path, monkeypatch
+) -> None:
+    """Written to a hidden temporary file in the same folder (so the rename is atomic and no
+    *.parquet glob sees a partial file), with the mode a new file gets under the umask; a
+    failed write leaves the earlier file and no temporary."""
+    import os
+
+    import pyarrow.parquet as pq
+
+    from delta_sim.study import report
+
+    path = tmp_path / "s.parquet"
+    report.write_parquet([{"run_id": "a"}], path)
+    written: list[str] = []
+    real = pq.write_table
+
+    def spy(table, where):
+        written.append(where)
+        real(table, where)
+
+    monkeypatch.setattr(report.pq, "write_table", spy)
+    old = os.umask(0o027)
+    try:
+        report.write_parquet([{"run_id": "b"}], path)
+    finally:
+        os.umask(old)
+    (tmp,) = written
+    assert Path(tmp).parent == tmp_path
+    assert Path(tmp).name.startswith(".s.parquet.") and Path(tmp).name.endswith(".tmp")
+    assert (path.stat().st_mode & 0o777) == 0o640
+    assert pq.read_table(path).column("run_id").to_pylist() == ["b"]
+
+    def broken(table, where):
+        Path(where).write_bytes(b"partial")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(report.pq, "write_table", broken)
+    with pytest.raises(OSError, match="No space"):
+        report.write_parquet([{"run_id": "c"}], path)
+    assert [p.name for p in tmp_path.iterdir()] == ["s.parquet"]
+    assert pq.read_table(path).column("run_id").to_pylist() == ["b"]
+
+
+def test_a_controller_without_a_complete_run_pairs_with_no_samples_and_lists_show_whole() -> None:
+    study = load_study(ROOT / "studies" / "robustness.yaml")
+    rows = [
+        {"variant": k, "controller": name, "position": i, "iae_total_rad": 1.0 + k,
+         "status": "diverged" if name == "bad" else "complete"}
+        for k in range(3) for i, name in enumerate(("good", "bad"))
+    ]  # fmt: skip
+    (pair,) = summarize(study, rows)["paired"]
+    assert (pair["a"], pair["b"], pair["n"]) == ("good", "bad", 0)
+    assert math.isnan(pair["mean_diff"]) and math.isnan(pair["ci_low"])
+    (pair,) = summarize(study, rows[::-1])["paired"]  # the other has none: same, either way
+    assert (pair["a"], pair["b"], pair["n"]) == ("good", "bad", 0)
+    # A grid point's list and integer values print whole, floats to 4 significant digits.
+    grid = load_study(ROOT / "studies" / "disturbance_sweep.yaml")
+    path = "disturbances[0].magnitude[*]"
+    summary = summarize(grid, [{**r, path: [0.123456, 2], "variant": 0} for r in rows[:2]])
+    assert "\n[0.1235, 2]  " in format_summary(summary)
