@@ -135,7 +135,10 @@ def test_the_grid_summary_lists_every_point_with_each_controllers_run() -> None:
     assert "paired" not in summary and "tuning" not in summary
     assert summary["runs"] == 4
     assert summary["status"] == {"complete": 3, "diverged": 1, "failed": 0}
-    assert summary["per_controller"]["pid"]["diverged"] == 1
+    counts = {name: {k: c[k] for k in ("runs", "complete", "diverged", "failed")}
+              for name, c in summary["per_controller"].items()}  # fmt: skip
+    assert counts == {"pd": {"runs": 2, "complete": 2, "diverged": 0, "failed": 0},
+                      "pid": {"runs": 2, "complete": 1, "diverged": 1, "failed": 0}}  # fmt: skip
     assert summary["per_controller"]["pid"]["iae_total_rad"]["n"] == 1
     path = "disturbances[0].magnitude[*]"
     assert summary["grid"] == [
@@ -323,9 +326,12 @@ def test_a_controller_without_a_complete_run_pairs_with_no_samples_and_lists_sho
     study = load_study(ROOT / "studies" / "robustness.yaml")
     rows = [
         {"variant": k, "controller": name, "position": i, "iae_total_rad": 1.0 + k,
-         "status": "diverged" if name == "bad" else "complete"}
+         "status": ("failed" if k == 2 else "diverged") if name == "bad" else "complete"}
         for k in range(3) for i, name in enumerate(("good", "bad"))
     ]  # fmt: skip
+    bad = summarize(study, rows)["per_controller"]["bad"]
+    assert (bad["runs"], bad["complete"], bad["diverged"], bad["failed"]) == (3, 0, 2, 1)
+    assert bad["iae_total_rad"]["n"] == 0
     (pair,) = summarize(study, rows)["paired"]
     assert (pair["a"], pair["b"], pair["n"]) == ("good", "bad", 0)
     assert math.isnan(pair["mean_diff"]) and math.isnan(pair["ci_low"])
