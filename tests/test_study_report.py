@@ -4,6 +4,7 @@ normal theory on synthetic samples."""
 from __future__ import annotations
 
 import math
+import re
 import statistics
 from pathlib import Path
 from types import SimpleNamespace
@@ -342,3 +343,76 @@ def test_a_controller_without_a_complete_run_pairs_with_no_samples_and_lists_sho
     path = "disturbances[0].magnitude[*]"
     summary = summarize(grid, [{**r, path: [0.123456, 2], "variant": 0} for r in rows[:2]])
     assert "\n[0.1235, 2]  " in format_summary(summary)
+
+
+def test_paired_bootstrap_is_the_percentile_bootstrap_written_out() -> None:
+    """Up to 1000 resamples are one draw: B x n indices uniform on the n samples from
+    default_rng(seed), each row's mean of b - a, and the (1 - level)/2 and (1 + level)/2
+    percentiles of those B means; the defaults are 10,000 resamples, seed 0, level 0.95."""
+    rng = np.random.default_rng(12)
+    a, b = rng.exponential(1.0, 25), rng.exponential(1.2, 25)
+    d = b - a
+    for level in (0.95, 0.5):
+        idx = np.random.default_rng(7).integers(0, 25, size=(1000, 25))
+        means = d[idx].mean(axis=1)
+        low, high = np.percentile(means, [50 * (1 - level), 50 * (1 + level)])
+        r = paired_bootstrap(a, b, resamples=1000, seed=7, level=level)
+        assert r["ci_low"] == pytest.approx(low, rel=1e-12)
+        assert r["ci_high"] == pytest.approx(high, rel=1e-12)
+    assert paired_bootstrap(a, b) == paired_bootstrap(a, b, resamples=10_000, seed=0, level=0.95)
+    assert paired_bootstrap(a, b, seed=3) == paired_bootstrap(a, b, seed=3)  # seeded
+
+
+def test_every_resample_of_a_constant_difference_has_that_mean() -> None:
+    # level 1: the interval is the smallest and largest of all 2500 resample means (three
+    # blocks of up to 1000), each of which must be 0.3.
+    a = np.linspace(0.0, 1.0, 9)
+    r = paired_bootstrap(a, a + 0.3, resamples=2500, seed=1, level=1.0)
+    assert r["ci_low"] == pytest.approx(0.3, abs=1e-12)
+    assert r["ci_high"] == pytest.approx(0.3, abs=1e-12)
+    # Two samples, differences 1 and 0: every sample is drawn, so some resample is all 1s
+    # (probability 1/4 each) and some all 0s.
+    r = paired_bootstrap([0.0, 0.0], [1.0, 0.0], resamples=2000, seed=2, level=1.0)
+    assert (r["ci_low"], r["ci_high"]) == (0.0, 1.0)
+    assert r["mean_diff"] == 0.5 and r["b_better"] == 0.0
+
+
+def test_paired_bootstrap_of_one_and_of_no_sample() -> None:
+    r = paired_bootstrap([1.0], [0.75], resamples=100)
+    assert r == {"n": 1, "mean_diff": -0.25, "ci_low": -0.25, "ci_high": -0.25, "b_better": 1.0}
+    r = paired_bootstrap([], [])
+    assert list(r) == ["n", "mean_diff", "ci_low", "ci_high", "b_better"]
+    assert r["n"] == 0 and all(math.isnan(r[k]) for k in list(r)[1:])
+
+
+def test_the_summary_header_and_its_printed_numbers() -> None:
+    from delta_sim.study.report import _f
+
+    study = load_study(ROOT / "studies" / "robustness.yaml")
+    rng = np.random.default_rng(5)
+    rows = [
+        {"variant": k, "controller": name, "position": i, "status": "complete",
+         "iae_total_rad": float(rng.uniform(0.5, 1.5)) + 0.2 * i}
+        for k in range(20) for i, name in enumerate(("pd", "pid"))
+    ]  # fmt: skip
+    summary = summarize(study, rows)
+    assert summary["study"] == "robustness" and summary["kind"] == "random"
+    assert summary["description"] == study.spec.description.strip()
+    assert summary["source"] == study.source
+    # The paired comparison uses the study's seed: the same rows give the same interval.
+    (pair,) = summary["paired"]
+    again = paired_bootstrap(
+        [r["iae_total_rad"] for r in rows if r["controller"] == "pd"],
+        [r["iae_total_rad"] for r in rows if r["controller"] == "pid"],
+        seed=study.spec.random.seed,
+    )
+    assert {k: pair[k] for k in again} == again
+    line = (
+        rf"pid - pd\s+20\s+{pair['mean_diff']:.4f}\s+\[{pair['ci_low']:.4f}, "
+        rf"{pair['ci_high']:.4f}\]\s+{pair['b_better']:.3f}"
+    )
+    assert re.search(line, format_summary(summary)), format_summary(summary)
+    # No rows: empty tables still print their header.
+    empty = format_summary(summarize(study, []))
+    assert "controller  runs  diverged  failed  mean  std  p5  p50  p95" in empty
+    assert (_f(None), _f(math.nan), _f(3), _f(0.5), _f(0.5, 2)) == ("-", "-", "3", "0.5000", "0.50")
