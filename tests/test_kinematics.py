@@ -210,3 +210,58 @@ def test_geometry_change_moves_everything(params) -> None:
     q = kinematics.actuated_angles(p, wide.geometry)
     np.testing.assert_allclose(kinematics.forward_kinematics(q, wide.geometry), p, atol=1e-12)
     assert np.all(q != kinematics.actuated_angles(p, params.geometry))
+
+
+def test_joint_motion_matches_finite_differences_of_the_ik_along_a_path(params) -> None:
+    """q(t) = IK(p(t)) along a smooth platform path: qdot and qddot are its central first and
+    second differences (h = 1e-4 s), for both branches and a mixed one."""
+    g = params.geometry
+
+    def path(t):
+        t = np.asarray(t, float)[..., None]
+        w = np.array([2.0, 3.0, 1.5])
+        return np.array([0.02, -0.01, -0.3]) + 0.04 * np.sin(w * t + [0.0, 0.5, 1.0])
+
+    def rate(t):
+        w = np.array([2.0, 3.0, 1.5])
+        return 0.04 * w * np.cos(w * np.asarray(t, float)[..., None] + [0.0, 0.5, 1.0])
+
+    def accel(t):
+        w = np.array([2.0, 3.0, 1.5])
+        return -0.04 * w**2 * np.sin(w * np.asarray(t, float)[..., None] + [0.0, 0.5, 1.0])
+
+    t, h = np.linspace(0.0, 2.0, 9), 1e-4
+    for branch in ("out", "in", ("out", "in", "out")):
+        m = kinematics.joint_motion(path(t), rate(t), accel(t), g, branch)
+        q = [kinematics.actuated_angles(path(t + s * h), g, branch) for s in (-1, 0, 1)]
+        np.testing.assert_allclose(m.q, q[1], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(m.qdot, (q[2] - q[0]) / (2 * h), rtol=0, atol=1e-7)
+        np.testing.assert_allclose(m.qddot, (q[2] - 2 * q[1] + q[0]) / h**2, rtol=0, atol=2e-4)
+        assert np.max(np.abs(m.qddot)) > 0.05 and np.max(np.abs(m.qdot)) > 0.05
+    default = kinematics.joint_motion(path(t), rate(t), accel(t), g)  # branch "out"
+    np.testing.assert_array_equal(default.q, kinematics.actuated_angles(path(t), g, "out"))
+
+
+def test_unreachable_samples_name_their_full_index_and_point(params) -> None:
+    g = params.geometry
+    good, bad = [0.0, 0.0, -0.3], [0.0, 0.0, -0.6]
+    with pytest.raises(kinematics.UnreachableError) as info:
+        kinematics.actuated_angles([[good, good], [good, bad]], g)
+    assert "p = [ 0.   0.  -0.6] m (sample (1, 1)), limb 1" in str(info.value)
+    with pytest.raises(kinematics.UnreachableError) as info:
+        kinematics.actuated_angles([0.1234567, 0.0, -0.6], g)
+    assert "p = [ 0.123457  0.       -0.6     ] m, limb 1" in str(info.value)
+
+
+def test_fk_gives_both_assemblies_mirrored_in_the_plane_of_the_sphere_centres(params) -> None:
+    g = params.geometry
+    p = np.array([0.03, -0.02, -0.28])
+    q = kinematics.actuated_angles(p, g)
+    below = kinematics.forward_kinematics(q, g, "below")
+    above = kinematics.forward_kinematics(q, g, "above")
+    np.testing.assert_allclose(below, p, atol=1e-12)
+    assert above[2] > below[2] + 0.1
+    # Both are at rod length b from each sphere centre S_i = B_i - h x_i.
+    centres = kinematics.elbow_points(q, g) - g.h * kinematics.limb_rotations(g)[:, :, 0]
+    for point in (below, above):
+        np.testing.assert_allclose(np.linalg.norm(centres - point, axis=-1), g.b, rtol=1e-12)
