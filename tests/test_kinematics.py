@@ -265,3 +265,27 @@ def test_fk_gives_both_assemblies_mirrored_in_the_plane_of_the_sphere_centres(pa
     centres = kinematics.elbow_points(q, g) - g.h * kinematics.limb_rotations(g)[:, :, 0]
     for point in (below, above):
         np.testing.assert_allclose(np.linalg.norm(centres - point, axis=-1), g.b, rtol=1e-12)
+
+
+def test_sample_workspace_gives_n_seeded_points_clear_of_both_singularities_on_both_branches(
+    params,
+) -> None:
+    g = params.geometry
+    points = kinematics.sample_workspace(g, 40, seed=9)  # default margin 0.05
+    assert points.shape == (40, 3)
+    np.testing.assert_array_equal(points, kinematics.sample_workspace(g, 40, 9, margin=0.05))
+    assert not np.array_equal(points, kinematics.sample_workspace(g, 40, seed=10))
+    low, high = np.array([-0.18, -0.15, -0.36]), np.array([0.18, 0.22, -0.16])
+    assert np.all((points >= low) & (points <= high))
+    for branch in ("out", "in"):
+        q = kinematics.actuated_angles(points, g, branch)
+        s = kinematics.singularity(q, points, g)
+        assert np.all(np.minimum(s.inverse, s.direct) >= 0.05), branch
+    # The batch measure is the per-point one (the smallest over limbs of each point, not of all).
+    q = kinematics.actuated_angles(points, g)
+    batch = kinematics.singularity(q, points, g)
+    for i in (0, 17, 39):
+        one = kinematics.singularity(q[i], points[i], g)
+        assert batch.inverse[i] == pytest.approx(float(one.inverse), rel=1e-12)
+        assert batch.direct[i] == pytest.approx(float(one.direct), rel=1e-12)
+    assert np.ptp(batch.inverse) > 0.01
