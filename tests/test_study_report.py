@@ -301,7 +301,7 @@ def test_parquet_is_written_beside_its_path_with_the_umask_and_replaced_whole(
         real(table, where)
 
     monkeypatch.setattr(report.pq, "write_table", spy)
-    old = os.umask(0o027)
+    old = os.umask(0o022)
     try:
         report.write_parquet([{"run_id": "b"}], path)
     finally:
@@ -309,7 +309,7 @@ def test_parquet_is_written_beside_its_path_with_the_umask_and_replaced_whole(
     (tmp,) = written
     assert Path(tmp).parent == tmp_path
     assert Path(tmp).name.startswith(".s.parquet.") and Path(tmp).name.endswith(".tmp")
-    assert (path.stat().st_mode & 0o777) == 0o640
+    assert (path.stat().st_mode & 0o777) == 0o644
     assert pq.read_table(path).column("run_id").to_pylist() == ["b"]
 
     def broken(table, where):
@@ -336,8 +336,9 @@ def test_a_controller_without_a_complete_run_pairs_with_no_samples_and_lists_sho
     (pair,) = summarize(study, rows)["paired"]
     assert (pair["a"], pair["b"], pair["n"]) == ("good", "bad", 0)
     assert math.isnan(pair["mean_diff"]) and math.isnan(pair["ci_low"])
-    (pair,) = summarize(study, rows[::-1])["paired"]  # the other has none: same, either way
-    assert (pair["a"], pair["b"], pair["n"]) == ("good", "bad", 0)
+    first_bad = [{**r, "position": 1 - r["position"]} for r in rows]  # the first has none
+    (pair,) = summarize(study, first_bad)["paired"]
+    assert (pair["a"], pair["b"], pair["n"]) == ("bad", "good", 0)
     # A grid point's list and integer values print whole, floats to 4 significant digits.
     grid = load_study(ROOT / "studies" / "disturbance_sweep.yaml")
     path = "disturbances[0].magnitude[*]"
@@ -409,10 +410,28 @@ def test_the_summary_header_and_its_printed_numbers() -> None:
     assert {k: pair[k] for k in again} == again
     line = (
         rf"pid - pd\s+20\s+{pair['mean_diff']:.4f}\s+\[{pair['ci_low']:.4f}, "
-        rf"{pair['ci_high']:.4f}\]\s+{pair['b_better']:.3f}"
+        rf"{pair['ci_high']:.4f}\]\s+{pair['b_better']:.3f}$"
     )
-    assert re.search(line, format_summary(summary)), format_summary(summary)
+    text = format_summary(summary)
+    assert re.search(line, text, re.M), text
+    assert (
+        "\n\npaired on the same samples: IAE sum difference, 95 % bootstrap CI "
+        "(negative: the first is better)\n"
+        "difference   n    mean            95 % CI  frac. first better\n"
+        "----------  --  ------  -----------------  ------------------\n"
+    ) in text, text
     # No rows: empty tables still print their header.
     empty = format_summary(summarize(study, []))
     assert "controller  runs  diverged  failed  mean  std  p5  p50  p95" in empty
     assert (_f(None), _f(math.nan), _f(3), _f(0.5), _f(0.5, 2)) == ("-", "-", "3", "0.5000", "0.50")
+
+
+def test_a_grid_point_without_a_controllers_run_shows_a_dash_and_no_rows_no_points() -> None:
+    study = load_study(ROOT / "studies" / "disturbance_sweep.yaml")
+    rows = [r for r in _grid_rows() if (r["variant"], r["controller"]) != (1, "pid")]
+    text = format_summary(summarize(study, rows))
+    assert re.search(r"^2 +0\.2000 +-$", text, re.M), text
+    assert re.search(r"^2 +2\.00 / 0\.000 +- / -$", text, re.M), text
+    empty = summarize(study, [])
+    assert empty["grid"] == []
+    assert "IAE sum per grid point" in format_summary(empty)
