@@ -289,3 +289,24 @@ def test_sample_workspace_gives_n_seeded_points_clear_of_both_singularities_on_b
         assert batch.inverse[i] == pytest.approx(float(one.inverse), rel=1e-12)
         assert batch.direct[i] == pytest.approx(float(one.direct), rel=1e-12)
     assert np.ptp(batch.inverse) > 0.01
+
+
+def test_limb_frames_branches_and_the_reason_a_point_is_unreachable(params) -> None:
+    g = params.geometry
+    rot = kinematics.limb_rotations(g)
+    assert rot.shape == (3, 3, 3)
+    for i, phi in enumerate(g.phi):
+        expected = [[np.cos(phi), -np.sin(phi), 0.0], [np.sin(phi), np.cos(phi), 0.0], [0, 0, 1]]
+        np.testing.assert_allclose(rot[i], expected, atol=1e-15)
+    np.testing.assert_array_equal(kinematics.branch_signs(("out", "in", "out")), [-1, 1, -1])
+    for bad in ("up", ("out", "in"), ("out", "in", "sideways")):
+        with pytest.raises(ValueError, match=r"branch must be 'out', 'in' or three of them, got"):
+            kinematics.branch_signs(bad)
+    p = [0.02, -0.01, -0.3]
+    default = kinematics.inverse_kinematics(p, g)  # branch "out"
+    np.testing.assert_array_equal(default.q2, kinematics.inverse_kinematics(p, g, "out").q2)
+    assert np.all(default.q2 < 0)
+    with pytest.raises(kinematics.UnreachableError, match=r"rod parallel to its joint axis"):
+        kinematics.inverse_kinematics([-0.22543, 0.10237, -0.19112], g)
+    with pytest.raises(kinematics.UnreachableError, match=r"limb cannot stretch or fold to it"):
+        kinematics.inverse_kinematics([0.0, 0.0, -0.6], g)
