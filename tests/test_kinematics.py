@@ -210,3 +210,103 @@ def test_geometry_change_moves_everything(params) -> None:
     q = kinematics.actuated_angles(p, wide.geometry)
     np.testing.assert_allclose(kinematics.forward_kinematics(q, wide.geometry), p, atol=1e-12)
     assert np.all(q != kinematics.actuated_angles(p, params.geometry))
+
+
+def test_joint_motion_matches_finite_differences_of_the_ik_along_a_path(params) -> None:
+    """q(t) = IK(p(t)) along a smooth platform path: qdot and qddot are its central first and
+    second differences (h = 1e-4 s), for both branches and a mixed one."""
+    g = params.geometry
+
+    def path(t):
+        t = np.asarray(t, float)[..., None]
+        w = np.array([2.0, 3.0, 1.5])
+        return np.array([0.02, -0.01, -0.3]) + 0.04 * np.sin(w * t + [0.0, 0.5, 1.0])
+
+    def rate(t):
+        w = np.array([2.0, 3.0, 1.5])
+        return 0.04 * w * np.cos(w * np.asarray(t, float)[..., None] + [0.0, 0.5, 1.0])
+
+    def accel(t):
+        w = np.array([2.0, 3.0, 1.5])
+        return -0.04 * w**2 * np.sin(w * np.asarray(t, float)[..., None] + [0.0, 0.5, 1.0])
+
+    t, h = np.linspace(0.0, 2.0, 9), 1e-4
+    for branch in ("out", "in", ("out", "in", "out")):
+        m = kinematics.joint_motion(path(t), rate(t), accel(t), g, branch)
+        q = [kinematics.actuated_angles(path(t + s * h), g, branch) for s in (-1, 0, 1)]
+        np.testing.assert_allclose(m.q, q[1], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(m.qdot, (q[2] - q[0]) / (2 * h), rtol=0, atol=1e-7)
+        np.testing.assert_allclose(m.qddot, (q[2] - 2 * q[1] + q[0]) / h**2, rtol=0, atol=2e-4)
+        assert np.max(np.abs(m.qddot)) > 0.05 and np.max(np.abs(m.qdot)) > 0.05
+    default = kinematics.joint_motion(path(t), rate(t), accel(t), g)  # branch "out"
+    np.testing.assert_array_equal(default.q, kinematics.actuated_angles(path(t), g, "out"))
+
+
+def test_unreachable_samples_name_their_full_index_and_point(params) -> None:
+    g = params.geometry
+    good, bad = [0.0, 0.0, -0.3], [0.0, 0.0, -0.6]
+    with pytest.raises(kinematics.UnreachableError) as info:
+        kinematics.actuated_angles([[good, good], [good, bad]], g)
+    assert "p = [ 0.   0.  -0.6] m (sample (1, 1)), limb 1" in str(info.value)
+    with pytest.raises(kinematics.UnreachableError) as info:
+        kinematics.actuated_angles([0.1234567, 0.0, -0.6], g)
+    assert "p = [ 0.123457  0.       -0.6     ] m, limb 1" in str(info.value)
+
+
+def test_fk_gives_both_assemblies_mirrored_in_the_plane_of_the_sphere_centres(params) -> None:
+    g = params.geometry
+    p = np.array([0.03, -0.02, -0.28])
+    q = kinematics.actuated_angles(p, g)
+    below = kinematics.forward_kinematics(q, g, "below")
+    above = kinematics.forward_kinematics(q, g, "above")
+    np.testing.assert_allclose(below, p, atol=1e-12)
+    assert above[2] > below[2] + 0.1
+    # Both are at rod length b from each sphere centre S_i = B_i - h x_i.
+    centres = kinematics.elbow_points(q, g) - g.h * kinematics.limb_rotations(g)[:, :, 0]
+    for point in (below, above):
+        np.testing.assert_allclose(np.linalg.norm(centres - point, axis=-1), g.b, rtol=1e-12)
+
+
+def test_sample_workspace_gives_n_seeded_points_clear_of_both_singularities_on_both_branches(
+    params,
+) -> None:
+    g = params.geometry
+    points = kinematics.sample_workspace(g, 40, seed=9)  # default margin 0.05
+    assert points.shape == (40, 3)
+    np.testing.assert_array_equal(points, kinematics.sample_workspace(g, 40, 9, margin=0.05))
+    assert not np.array_equal(points, kinematics.sample_workspace(g, 40, seed=10))
+    low, high = np.array([-0.18, -0.15, -0.36]), np.array([0.18, 0.22, -0.16])
+    assert np.all((points >= low) & (points <= high))
+    for branch in ("out", "in"):
+        q = kinematics.actuated_angles(points, g, branch)
+        s = kinematics.singularity(q, points, g)
+        assert np.all(np.minimum(s.inverse, s.direct) >= 0.05), branch
+    # The batch measure is the per-point one (the smallest over limbs of each point, not of all).
+    q = kinematics.actuated_angles(points, g)
+    batch = kinematics.singularity(q, points, g)
+    for i in (0, 17, 39):
+        one = kinematics.singularity(q[i], points[i], g)
+        assert batch.inverse[i] == pytest.approx(float(one.inverse), rel=1e-12)
+        assert batch.direct[i] == pytest.approx(float(one.direct), rel=1e-12)
+    assert np.ptp(batch.inverse) > 0.01
+
+
+def test_limb_frames_branches_and_the_reason_a_point_is_unreachable(params) -> None:
+    g = params.geometry
+    rot = kinematics.limb_rotations(g)
+    assert rot.shape == (3, 3, 3)
+    for i, phi in enumerate(g.phi):
+        expected = [[np.cos(phi), -np.sin(phi), 0.0], [np.sin(phi), np.cos(phi), 0.0], [0, 0, 1]]
+        np.testing.assert_allclose(rot[i], expected, atol=1e-15)
+    np.testing.assert_array_equal(kinematics.branch_signs(("out", "in", "out")), [-1, 1, -1])
+    for bad in ("up", ("out", "in"), ("out", "in", "sideways")):
+        with pytest.raises(ValueError, match=r"branch must be 'out', 'in' or three of them, got"):
+            kinematics.branch_signs(bad)
+    p = [0.02, -0.01, -0.3]
+    default = kinematics.inverse_kinematics(p, g)  # branch "out"
+    np.testing.assert_array_equal(default.q2, kinematics.inverse_kinematics(p, g, "out").q2)
+    assert np.all(default.q2 < 0)
+    with pytest.raises(kinematics.UnreachableError, match=r"rod parallel to its joint axis"):
+        kinematics.inverse_kinematics([-0.22543, 0.10237, -0.19112], g)
+    with pytest.raises(kinematics.UnreachableError, match=r"limb cannot stretch or fold to it"):
+        kinematics.inverse_kinematics([0.0, 0.0, -0.6], g)
