@@ -61,6 +61,8 @@ EXIT_BY_CLASS = {
     "delta_sim.experiment.scenario.ScenarioError": EXIT_SCENARIO,
     "delta_sim.model.kinematics.UnreachableError": EXIT_SCENARIO,
     "delta_sim.recording.reader.RecordingError": EXIT_RECORDING,
+    # no display, or a viewer that cannot start: README exit code 2, "use view --web or plot"
+    "delta_sim.recording.viewer.ViewerError": EXIT_USAGE,
     "builtins.KeyboardInterrupt": 130,
 }
 # Errors the system gives only when writing: a full disk, a quota, a read-only file system.
