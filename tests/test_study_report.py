@@ -308,7 +308,8 @@ def test_parquet_is_written_beside_its_path_with_the_umask_and_replaced_whole(
         os.umask(old)
     (tmp,) = written
     assert Path(tmp).parent == tmp_path
-    assert Path(tmp).name.startswith(".s.parquet.") and Path(tmp).name.endswith(".tmp")
+    # hidden, and not matched by a *.parquet glob (runtime.atomic's staging names)
+    assert Path(tmp).name.startswith(".s.parquet.") and not Path(tmp).name.endswith(".parquet")
     assert (path.stat().st_mode & 0o777) == 0o644
     assert pq.read_table(path).column("run_id").to_pylist() == ["b"]
 
