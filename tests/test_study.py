@@ -224,3 +224,27 @@ def test_set_then_get_returns_the_value_and_touches_nothing_else(path: str, valu
     for other in NUMERIC_PATHS:
         if other != path and not other.startswith(path) and not path.startswith(other):
             assert get_path(data, other) == get_path(BASE_DATA, other)
+
+
+@pytest.mark.parametrize(
+    ("kind", "runs"),
+    [
+        ({"grid": {"plant.payload": [0.001 * i for i in range(100_000)]}}, 400_000),
+        ({"grid": {"plant.payload": [0.0, 0.1] * 50, "seed": list(range(1000))}}, 400_000),
+        ({"random": {"samples": 1_000_000, "seed": 1,
+                     "parameters": {"plant.payload": {"dist": "uniform", "low": 0.0,
+                                                      "high": 0.1}}}}, 4_000_000),
+        ({"tune": {"trials": 100_000, "controllers": ["pd", "pid"], "parameters": {
+            "controllers[*].gains.kp": {"low": 20.0, "high": 400.0}}}}, 200_004),
+    ],
+    ids=["grid", "grid product", "monte carlo", "tune"],
+)  # fmt: skip
+def test_a_study_too_large_to_summarise_is_refused_before_anything_runs(kind, runs) -> None:
+    import time
+
+    start = time.monotonic()
+    with pytest.raises(StudyError) as exc:
+        parse_study(study(**kind))
+    message = str(exc.value)
+    assert f"{runs} runs" in message and "GB" in message and "at most" in message, message
+    assert time.monotonic() - start < 20  # refused before each value is checked

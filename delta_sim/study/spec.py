@@ -152,6 +152,17 @@ class Study:
         scenario = parse_scenario(data, where)
         return Variant(key, index, dict(values), scenario.resolved(), dict(columns or {}))
 
+    def runs(self) -> int:
+        """Runs of the whole study: variants x controllers; for a tune study the baseline
+        (every controller on the condition set) plus every trial of every group on it."""
+        tune = self.spec.tune
+        if tune is None:
+            return self.count() * len(self.base.controllers)
+        mc = tune.conditions_random
+        conditions = len(tune.conditions) * (1 if mc is None else mc.samples)
+        trials = sum(tune.trials * len(g.controllers) for g in self.tuning_groups())
+        return conditions * (len(self.base.controllers) + trials)
+
     def count(self) -> int:
         """Variants of a grid or Monte Carlo study."""
         if self.spec.grid is not None:
@@ -196,6 +207,28 @@ def _check_values(
         raise
     except ScenarioError as exc:
         raise StudyError(str(exc).replace(": variant check", f": {where}", 1)) from None
+
+
+# Every row of a study is in memory when its Parquet and summary are written (and, for a tune
+# study, all along): about 6 kB per run measured (3.7 kB a row as read back from the journal),
+# so a study is bounded like a scenario's signals, before anything runs.
+STUDY_MEMORY_BUDGET = 1.5e9  # bytes
+BYTES_PER_ROW = 8000
+MAX_STUDY_RUNS = int(STUDY_MEMORY_BUDGET // BYTES_PER_ROW)
+
+
+def _check_size(study: Study) -> None:
+    """StudyError (the runs, the memory they need and the budget) for a study too large to
+    summarise; checked before each value is, which costs a scenario check per value."""
+    runs = study.runs()
+    if runs <= MAX_STUDY_RUNS:
+        return
+    raise StudyError(
+        f"{study.source}: {runs} runs need about {runs * BYTES_PER_ROW / 1e9:.3g} GB to "
+        f"summarise ({BYTES_PER_ROW} B per run); the memory budget is "
+        f"{STUDY_MEMORY_BUDGET / 1e9:.1f} GB, at most {MAX_STUDY_RUNS} runs per study: split it "
+        "into several studies (a suite runs them one after another)"
+    )
 
 
 def _check(study: Study) -> None:
@@ -276,6 +309,7 @@ def parse_study(data: Any, source: str = "<study>", folder: Path | None = None) 
         raise StudyError(f"{source}: invalid study:\n  " + "\n  ".join(lines)) from None
     base = _base_scenario(spec, source, folder or Path.cwd())
     study = Study(spec, base, source)
+    _check_size(study)
     _check(study)
     return study
 

@@ -237,9 +237,6 @@ def tune(
 
 
 def total_runs(study: Study) -> int:
-    """Runs of a whole tune study: baseline plus every trial of every group."""
-    spec = study.spec.tune
-    assert spec is not None
-    n = len(condition_set(study))
-    base = n * len(study.base.controllers)
-    return base + sum(spec.trials * n * len(g.controllers) for g in study.tuning_groups())
+    """Runs of a whole tune study: baseline plus every trial of every group (Study.runs)."""
+    assert study.spec.tune is not None
+    return study.runs()
