@@ -152,10 +152,15 @@ def _mark(storage: Any, study_name: str, number: int, key: str, value: Any) -> N
     storage.set_trial_user_attr(trial_id, key, value)
 
 
-def _trial(ostudy: optuna.Study, storage: Any, study_name: str, number: int) -> optuna.Trial:
-    """The live trial `number` (asked in this process or before a restart)."""
+def _constrain(
+    ostudy: optuna.Study, storage: Any, study_name: str, number: int, diverged: int
+) -> None:
+    """Set trial `number`'s constraint to its count of runs that did not complete, unless a run
+    killed between this and its tell already did (Optuna warns on a second set)."""
     study_id = storage.get_study_id_from_name(study_name)
-    return optuna.Trial(ostudy, storage.get_trial_id_from_study_id_trial_number(study_id, number))
+    trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, number)
+    if DIVERGED not in storage.get_trial(trial_id).constraints:
+        optuna.Trial(ostudy, trial_id).set_constraint(DIVERGED, diverged)
 
 
 def _discard(storage: Any, study_name: str, numbers: list[int]) -> None:
@@ -242,7 +247,7 @@ def tune(
                 _mark(storage, name, number, DIVERGED, diverged)
                 if spec.sampler == "tpe":  # the sampler that reads constraints (CMA-ES warns)
                     # infeasible for the sampler and the dashboard, not merely a large value
-                    _trial(ostudy, storage, name, number).set_constraint(DIVERGED, diverged)
+                    _constrain(ostudy, storage, name, number, diverged)
                 if any(r["status"] == "failed" for r in rows):
                     ostudy.tell(number, state=TrialState.FAIL)
                 else:
