@@ -110,7 +110,10 @@ class SerialExecutor:
 
 
 def _ignore_sigint() -> None:
+    """A worker leaves Ctrl-C to the parent, and dies quietly on SIGTERM: the fork inherited the
+    parent's handler, which raises KeyboardInterrupt and printed a traceback from the worker."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 class LocalExecutor:
