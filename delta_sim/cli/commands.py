@@ -39,6 +39,11 @@ __all__ = [
     "cmd_view",
 ]
 
+NO_FOOTER = (
+    "delta_sim: warning: the recording has no footer (cut short or its writer never closed); "
+    "every run was recovered"
+)
+
 
 def _references(scenario_dict: dict[str, Any]) -> dict[str, list[float]]:
     return {
@@ -160,11 +165,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     if damage is not None:
         return error(damage, EXIT_RECORDING)
     if not contents.complete:
-        print(
-            "delta_sim: warning: the recording has no footer (cut short or its writer never "
-            "closed); every run was recovered",
-            file=sys.stderr,
-        )
+        print(NO_FOOTER, file=sys.stderr)
     return EXIT_OK
 
 
@@ -217,11 +218,7 @@ def _plot(
     if damage is not None:  # the figures show the recovered runs only
         print(f"delta_sim: warning: {damage}", file=sys.stderr)
     elif not contents.complete:
-        print(
-            "delta_sim: warning: the recording has no footer (cut short or its writer never "
-            "closed); every run was recovered",
-            file=sys.stderr,
-        )
+        print(NO_FOOTER, file=sys.stderr)
     return EXIT_OK
 
 

@@ -57,7 +57,9 @@ def _cached() -> bool:
     """Whether numba's cache holds this module's kernels (their index files, *.nbi)."""
     if folder := os.environ.get("NUMBA_CACHE_DIR"):
         return any(Path(folder).rglob(f"{Path(__file__).stem}.*.nbi"))
-    return any((Path(__file__).resolve().parent / "__pycache__").glob("kernels.*.nbi"))
+    return any(
+        (Path(__file__).resolve().parent / "__pycache__").glob(f"{Path(__file__).stem}.*.nbi")
+    )
 
 
 def _load() -> Any:

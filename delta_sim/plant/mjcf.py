@@ -25,6 +25,7 @@ from dataclasses import field
 from pathlib import Path
 from typing import Annotated, Literal
 
+import mujoco
 import numpy as np
 from pydantic import Field
 from pydantic.dataclasses import dataclass as checked_dataclass
@@ -119,21 +120,15 @@ def _disk_inertia(i: float) -> str:
     return text if a + b >= c else " ".join(repr(float(x)) for x in (i, i, 2 * i))
 
 
-def _quat_axis(axis: tuple[float, float, float], angle: float) -> Array:
-    """Unit quaternion (w, x, y, z) of a rotation by angle (rad) about a unit axis."""
-    return np.array([math.cos(angle / 2), *(math.sin(angle / 2) * np.asarray(axis))])
-
-
-def _quat_mul(a: Array, b: Array) -> Array:
-    """Hamilton product a b (w, x, y, z): rotation b in the frame of rotation a."""
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    ])  # fmt: skip
+def _rotations(*turns: tuple[tuple[float, float, float], float]) -> Array:
+    """Unit quaternion (w, x, y, z) of rotations (axis, angle in rad) applied one after the
+    other, each in the frame the previous ones left (MuJoCo's own quaternion routines)."""
+    total = np.array([1.0, 0.0, 0.0, 0.0])
+    turn = np.empty(4)
+    for axis, angle in turns:
+        mujoco.mju_axisAngle2Quat(turn, np.array(axis), angle)
+        mujoco.mju_mulQuat(total, total.copy(), turn)
+    return total
 
 
 def _home_angles(spec: PlantSpec) -> list[tuple[float, float, float]]:
@@ -159,8 +154,8 @@ def _limb_xml(spec: PlantSpec, i: int) -> list[str]:
         rod_perp, rod_spin = m.m_b * b**2 / 4, 1e-7 * m.m_b * b**2 / 4
     else:
         rod_perp, rod_spin = m.m_b * b**2 / 12, m.m_b * ROD_RADIUS**2 / 2
-    upper_quat = _quat_mul(_quat_axis((0.0, 0.0, 1.0), phi), _quat_axis((0.0, -1.0, 0.0), q0))
-    rod_quat = _quat_mul(_quat_axis((0.0, 1.0, 0.0), swing0), _quat_axis((1.0, 0.0, 0.0), tilt0))
+    upper_quat = _rotations(((0.0, 0.0, 1.0), phi), ((0.0, -1.0, 0.0), q0))
+    rod_quat = _rotations(((0.0, 1.0, 0.0), swing0), ((1.0, 0.0, 0.0), tilt0))
     swing_axis = (0.0, math.cos(tilt0), -math.sin(tilt0))
     lines = [
         f'      <body name="upper_{n}" pos="{_f(g.r * math.cos(phi), g.r * math.sin(phi), 0)}" '

@@ -146,10 +146,14 @@ def trial_variants(
 INTERRUPTED = "interrupted_while_asked"
 
 
-def _mark(storage: Any, study_name: str, number: int, key: str, value: Any) -> None:
+def _trial_id(storage: Any, study_name: str, number: int) -> int:
+    """The storage's id of trial `number` of the Optuna study `study_name`."""
     study_id = storage.get_study_id_from_name(study_name)
-    trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, number)
-    storage.set_trial_user_attr(trial_id, key, value)
+    return int(storage.get_trial_id_from_study_id_trial_number(study_id, number))
+
+
+def _mark(storage: Any, study_name: str, number: int, key: str, value: Any) -> None:
+    storage.set_trial_user_attr(_trial_id(storage, study_name, number), key, value)
 
 
 def _constrain(
@@ -157,8 +161,7 @@ def _constrain(
 ) -> None:
     """Set trial `number`'s constraint to its count of runs that did not complete, unless a run
     killed between this and its tell already did (Optuna warns on a second set)."""
-    study_id = storage.get_study_id_from_name(study_name)
-    trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, number)
+    trial_id = _trial_id(storage, study_name, number)
     if DIVERGED not in storage.get_trial(trial_id).constraints:
         optuna.Trial(ostudy, trial_id).set_constraint(DIVERGED, diverged)
 
@@ -167,9 +170,8 @@ def _discard(storage: Any, study_name: str, numbers: list[int]) -> None:
     """Fail the trials of a batch whose asking was cut by a kill (some have only part of their
     parameters) and mark them, so they neither count nor shift the sampler's seed: the batch is
     asked again from the same history and seed, which proposes the same trials."""
-    study_id = storage.get_study_id_from_name(study_name)
     for number in numbers:
-        trial_id = storage.get_trial_id_from_study_id_trial_number(study_id, number)
+        trial_id = _trial_id(storage, study_name, number)
         storage.set_trial_user_attr(trial_id, INTERRUPTED, True)
         storage.set_trial_state_values(trial_id, TrialState.FAIL)
 
