@@ -76,3 +76,29 @@ def test_a_non_finite_point_is_refused_naming_it(point, tmp_path, capsys) -> Non
     line = _one_error(capsys.readouterr().err)
     assert code == 2 and f"--point {' '.join(point)}" in line, line
     assert not (tmp_path / "ws").exists()
+
+
+@pytest.mark.parametrize(
+    ("flags", "named"),
+    [
+        (["--torque-limit", "1e308"], "torque_limit"),
+        (["--payload", "1e308"], "payload"),
+        (["--phi", "1e308", "0", "0"], "phi"),
+        (["--b", "1e3"], "reaches no point"),
+    ],
+)
+def test_absurd_robot_or_conditions_are_exit_3_naming_them(flags, named, tmp_path, capsys) -> None:
+    code = main(["workspace", "--grid", "6", "6", "4", *flags, "--no-recording", "--no-progress",
+                 "--out", str(tmp_path / "ws")])  # fmt: skip
+    line = _one_error(capsys.readouterr().err)
+    assert code == 3 and "bad robot or conditions" in line and named in line, line
+
+
+def test_a_degenerate_robot_is_analysed_not_an_internal_error(tmp_path, capsys) -> None:
+    """phi = 0, 0, 0 puts the three limbs on one another: every Jacobian is singular, which
+    made numpy's batched inverse raise LinAlgError for the whole grid."""
+    code = main(["workspace", "--grid", "6", "6", "4", "--phi", "0", "0", "0", "--no-recording",
+                 "--no-progress", "--out", str(tmp_path / "ws")])  # fmt: skip
+    out, err = capsys.readouterr()
+    assert code == 0 and "Traceback" not in err and "internal error" not in err, err
+    assert "usable 0.000 L" in out

@@ -103,8 +103,11 @@ def cmd_workspace(args: argparse.Namespace) -> int:
             leave=False,
             total=args.grid[0],
         )
-        with bar:
-            analysis = analyse(spec, args.grid, progress=partial(_ticking, bar=bar))
+        try:
+            with bar:
+                analysis = analyse(spec, args.grid, progress=partial(_ticking, bar=bar))
+        except ValueError as exc:  # the robot (e.g. it reaches nothing below its base plane)
+            return error(f"bad robot or conditions: {spec.name}: {exc}", EXIT_SCENARIO)
         analysis, warning = with_reference(analysis, source.reference, times)
         if warning:
             print(

@@ -37,6 +37,12 @@ class Geometry:
                 raise ValueError(f"Geometry.{name} must be a positive length in m, got {value!r}")
         if len(self.phi) != 3:
             raise ValueError(f"Geometry.phi must hold 3 angles (rad), got {self.phi!r}")
+        if not all(math.isfinite(v) and abs(v) <= 2 * math.pi for v in self.phi):
+            # beyond a turn an angle only loses precision (cos(1e308) is any value)
+            angles = ", ".join(f"{v:g}" for v in self.phi)
+            raise ValueError(
+                f"Geometry.phi must be 3 angles between -2 pi and 2 pi (rad), got {angles}"
+            )
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ evaluate, and evaluate_grid one x-slab of a grid at a time.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -79,6 +80,20 @@ def home_sign(spec: WorkspaceSpec) -> float:
     return float(np.sign(np.linalg.det(a_mat)))
 
 
+def _inverses(jac: Array) -> Array:
+    """The inverse of each Jacobian (..., 3, 3); NaN where one is exactly singular (a point
+    on a singularity, or a degenerate robot such as phi = 0, 0, 0), which would otherwise make
+    the whole batch raise LinAlgError."""
+    try:
+        return np.asarray(np.linalg.inv(jac), dtype=float)
+    except np.linalg.LinAlgError:
+        out = np.full(jac.shape, np.nan)
+        for i in np.ndindex(jac.shape[:-2]):
+            with contextlib.suppress(np.linalg.LinAlgError):
+                out[i] = np.linalg.inv(jac[i])
+        return out
+
+
 def capability(q: ArrayLike, p: ArrayLike, spec: WorkspaceSpec) -> tuple[Array, Array]:
     """Force (N) and acceleration (m/s^2) capability at (q, p).
 
@@ -91,7 +106,7 @@ def capability(q: ArrayLike, p: ArrayLike, spec: WorkspaceSpec) -> tuple[Array, 
     q, p = np.asarray(q, float), np.asarray(p, float)
     params = spec.loaded
     jac = kinematics.jacobian(q, p, params.geometry)
-    j_inv = np.asarray(np.linalg.inv(jac), dtype=float)
+    j_inv = _inverses(jac)
     grav = dynamics._gravity(q, j_inv, params)
     mass = dynamics._mass(j_inv, params)
     headroom = np.clip(spec.torque_limit - np.abs(grav), 0.0, None)

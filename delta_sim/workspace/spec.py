@@ -24,9 +24,15 @@ from delta_sim.model.params import RobotParams
 from delta_sim.plant.mjcf import HOME_POSITION
 from delta_sim.workspace.grid import reachable
 
-__all__ = ["SYMMETRIC_PHI", "WorkspaceSpec", "symmetric"]
+__all__ = ["MAX_PAYLOAD", "MAX_TORQUE", "SYMMETRIC_PHI", "WorkspaceSpec", "symmetric"]
 
 SYMMETRIC_PHI = (0.0, 2.0 * math.pi / 3.0, 4.0 * math.pi / 3.0)
+
+
+# Beyond these the capabilities overflow to inf (and the figures' scales with them); both are
+# far beyond any robot of this size (the paper's: 10 N.m, 0.4 kg platform).
+MAX_TORQUE = 1e6  # N.m
+MAX_PAYLOAD = 1e4  # kg
 
 
 @dataclass(frozen=True)
@@ -48,10 +54,16 @@ class WorkspaceSpec:
 
     def __post_init__(self) -> None:
         kinematics.branch_signs(self.branch)
-        if not (math.isfinite(self.torque_limit) and self.torque_limit > 0):
-            raise ValueError(f"torque_limit must be positive (N.m), got {self.torque_limit!r}")
-        if not (math.isfinite(self.payload) and self.payload >= 0):
-            raise ValueError(f"payload must be a non-negative mass (kg), got {self.payload!r}")
+        if not (math.isfinite(self.torque_limit) and 0 < self.torque_limit <= MAX_TORQUE):
+            raise ValueError(
+                f"torque_limit must be positive and at most {MAX_TORQUE:g} N.m, "
+                f"got {self.torque_limit!r}"
+            )
+        if not (math.isfinite(self.payload) and 0 <= self.payload <= MAX_PAYLOAD):
+            raise ValueError(
+                f"payload must be a non-negative mass of at most {MAX_PAYLOAD:g} kg, "
+                f"got {self.payload!r}"
+            )
         if not (0.0 <= self.margin < 1.0):
             raise ValueError(f"margin must be in [0, 1), got {self.margin!r}")
         if self.joint_limits is not None and not self.joint_limits[0] < self.joint_limits[1]:
