@@ -9,4 +9,6 @@ import sys  # noqa: E402
 
 from delta_sim.cli.main import main  # noqa: E402
 
-sys.exit(main())
+code = main()
+interrupts.finished()  # the work is done: a signal during the shutdown must not undo the code
+sys.exit(code)

@@ -47,7 +47,9 @@ def script() -> int:
     from delta_sim.runtime import interrupts
 
     interrupts.install()
-    return main()
+    code = main()
+    interrupts.finished()  # the work is done: a signal during the shutdown must not undo it
+    return code
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -10,8 +10,9 @@ temporary file, leaves the earlier files byte-identical and raises OutputError n
 and the cause.
 
 The temporary files that exist at any moment are listed in ``_LIVE`` so an interrupt handler
-(delta_sim.runtime.interrupts) can remove them before the process ends: that list is the one piece
-of process-wide state here, and it is what a signal handler needs.
+(delta_sim.runtime.interrupts) can remove them before the process ends, and the files renamed
+into place in ``_COMMITTED`` so that it can say whether results were already replaced: those
+lists are the process-wide state here, and they are what a signal handler needs.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ __all__ = [
     "OutputError",
     "StagedFile",
     "commit",
+    "committed",
     "discard_live",
     "stage",
     "stage_bytes",
@@ -40,8 +42,10 @@ __all__ = [
     "write_bytes_atomic",
 ]
 
-# Temporary files currently staged by this process (see the module docstring).
+# Temporary files currently staged by this process (see the module docstring), and the files
+# it has renamed into place (so an interrupt can say that results were replaced).
 _LIVE: set[Path] = set()
+_COMMITTED: list[Path] = []
 _SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
@@ -65,6 +69,11 @@ def _unlink(tmp: Path) -> None:
     with suppress(OSError):
         tmp.unlink(missing_ok=True)
     _LIVE.discard(tmp)
+
+
+def committed() -> list[Path]:
+    """The files this process has renamed into place so far, in order."""
+    return list(_COMMITTED)
 
 
 def discard_live() -> None:
@@ -277,6 +286,7 @@ def commit(files: Sequence[StagedFile]) -> None:
             for f in files:
                 os.replace(f.tmp, f.path)
                 _LIVE.discard(f.tmp)
+                _COMMITTED.append(f.path)
                 done += 1
         for folder in dict.fromkeys(f.path.parent for f in files):
             _fsync_dir(folder)

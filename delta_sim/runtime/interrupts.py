@@ -27,7 +27,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from types import FrameType
 
-__all__ = ["EXIT_SIGINT", "EXIT_SIGTERM", "Caught", "install", "raising"]
+__all__ = ["EXIT_SIGINT", "EXIT_SIGTERM", "Caught", "finished", "install", "raising"]
 
 EXIT_SIGINT = 128 + signal.SIGINT  # 130
 EXIT_SIGTERM = 128 + signal.SIGTERM  # 143
@@ -35,13 +35,34 @@ EXIT_SIGTERM = 128 + signal.SIGTERM  # 143
 
 def _handler(signum: int, frame: FrameType | None) -> None:
     atomic = sys.modules.get("delta_sim.runtime.atomic")
+    written = []
     if atomic is not None:
         atomic.discard_live()
+        written = atomic.committed()
     name = "SIGTERM" if signum == signal.SIGTERM else "SIGINT"
+    if written:  # results replaced already (each file whole: old or new, never a mix)
+        what = (
+            f"interrupted ({name}) after writing {len(written)} new files (the last "
+            f"{written[-1]}); the others are unchanged"
+        )
+    else:
+        what = f"interrupted ({name}); earlier results are unchanged"
     try:
-        os.write(2, f"delta_sim: interrupted ({name}); earlier results are unchanged\n".encode())
+        os.write(2, f"delta_sim: {what}\n".encode())
     finally:
         os._exit(128 + signum)
+
+
+def finished() -> None:
+    """The command has done its work: SIGINT and SIGTERM are ignored from now on.
+
+    Python puts the default disposition back for its own handlers while the interpreter shuts
+    down, so a signal in that last instant killed a command whose files were all written (exit
+    -15 and no message); an ignored signal is left ignored, and the command's exit code
+    stands."""
+    if threading.current_thread() is threading.main_thread():
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, signal.SIG_IGN)
 
 
 def install() -> None:
