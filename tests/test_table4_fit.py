@@ -152,3 +152,32 @@ def test_reference_margin_equals_the_workspace_measure_along_eq37(suite_run) -> 
     along = float(np.min(np.fmin(maps.inverse, maps.direct)))
     assert fit["reference_margin"] == pytest.approx(along, rel=1e-3)
     assert 0 < fit["min_margin"] <= 1
+
+
+def test_a_cut_or_damaged_best_run_cache_is_repaired_or_refused(suite_run, tmp_path, capsys):
+    """suite.best.jsonl is a journal like a study's (delta_sim.study.journal): its cut last
+    line is dropped with one warning and redone; a damaged first line is refused, exit 3."""
+    import shutil
+
+    _, _, out = suite_run
+    mine = tmp_path / "out"
+    shutil.copytree(out, mine)
+    suite = out.parent / "suite.yaml"
+    cache = mine / "suite.best.jsonl"
+    data = cache.read_bytes()
+    lines = data.splitlines(keepends=True)
+    assert len(lines) == 2
+    cache.write_bytes(data[: len(lines[0]) + len(lines[1]) // 2])
+    args = ["study", str(suite), "--out", str(mine), "--workers", "1", "--no-progress"]
+    capsys.readouterr()
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    notes = [line for line in err.splitlines() if "suite.best.jsonl" in line]
+    assert len(notes) == 1 and notes[0].startswith("delta_sim: warning: "), err
+    assert [json.loads(line)["key"] for line in cache.read_text().splitlines()] == [
+        json.loads(line)["key"] for line in lines
+    ]
+    cache.write_bytes(b"{oops\n" + lines[1])
+    assert main(args) == 3
+    err = capsys.readouterr().err
+    assert f"{cache} line 1 is damaged" in err and "Traceback" not in err, err
