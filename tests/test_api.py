@@ -197,6 +197,18 @@ def test_check_output_takes_a_batch_of_torques_when_asked() -> None:
     assert check_output(delta_sim.ControlOutput(tau=np.ones((2, 3)), gains=gains), 2).gains.shape
 
 
+def test_a_user_controller_whose_reset_raises_stops_only_its_run(short) -> None:
+    class NoReset(_Hold):
+        def reset(self) -> None:
+            raise RuntimeError("cannot reset")
+
+    results = delta_sim.run(short, {"stuck": NoReset()})
+    by_name = {m.controller: m for m in results.metrics}
+    assert by_name["stuck"].status == "diverged", by_name["stuck"]
+    assert "reset() raised RuntimeError: cannot reset" in by_name["stuck"].message
+    assert all(m.status == "complete" for n, m in by_name.items() if n != "stuck")
+
+
 def test_a_non_finite_user_torque_marks_only_its_run_diverged(short) -> None:
     results = delta_sim.run(short, {"nan": _Returns(np.array([np.nan, 0.0, 0.0]))})
     by_name = {m.controller: m for m in results.metrics}

@@ -28,9 +28,12 @@ class Group(ControlStep):
     from their set-up (GroupState) to their results (run)."""
 
     def run(self, progress: Callable[[int], None]) -> list[RunResult]:
-        self._reset()
+        not_reset = self._reset()
         N, n_sub = self.N, self.n_sub
         live = np.ones(N, dtype=bool)
+        for i, why in not_reset.items():
+            self._stop(i, why, 0.0)
+            live[i] = False
         closure = self._check(np.arange(N), self.q0, self.ref_q0)[0]
         noise = np.zeros((N, CHUNK, 6))
         dist = np.zeros((len(self.dist_sets), CHUNK * n_sub, 9))
@@ -38,8 +41,8 @@ class Group(ControlStep):
         sim_time = 0.0
         done = 0
         n_max = int(self.n.max())
-        rows = np.arange(N)
-        changed = False
+        rows = np.flatnonzero(live)
+        changed = bool(not_reset)
         # The compiled path checks a step at the start of the next one, in the same call as
         # the controllers (fewer calls between two physics steps: the batch's threads wait
         # for work only ~20 us before they sleep). pending: step `last` of rows is unchecked.

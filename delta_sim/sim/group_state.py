@@ -266,17 +266,23 @@ class GroupState:
         self.status = ["complete"] * N
         self.message = [""] * N
 
-    def _reset(self) -> None:
+    def _reset(self) -> dict[int, str]:
         """Every run at its initial state (assembled by Plant.reset in __init__), controllers
-        reset."""
+        reset. Returns, per run whose user controller's reset() raised, why: that run stops
+        at t = 0 (the others go on, as for a controller that raises during the run)."""
         b = self.batch
         b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
         for i, (qpos, qvel, time) in enumerate(self.start):
             self.qpos[i], self.qvel[i], self.time[i] = qpos, qvel, time
-        for ctrl in self.user.values():
-            ctrl.reset()
+        failed = {}
+        for i, ctrl in self.user.items():
+            try:
+                ctrl.reset()
+            except Exception as exc:  # a user's controller: keep the other runs going
+                failed[i] = f"the controller's reset() raised {type(exc).__name__}: {exc}"
         self.ct.reset()
         b.forward()
+        return failed
 
     def _next_fault(self) -> float:
         """Time (s) of the next pending payload change or actuator loss of any run."""
