@@ -178,9 +178,11 @@ class RowJournal:
                 os.ftruncate(self._fd, 0)
                 journal.note(f"--restart: emptied {path}, the study starts afresh")
             self._load()
-            self._size = os.fstat(self._fd).st_size
-            if not self._size:
+            if not os.fstat(self._fd).st_size:
                 self._write([self._header])
+        except OutputError:  # another process holds the journal (journal.lock)
+            os.close(self._fd)
+            raise
         except OSError as exc:
             os.close(self._fd)
             raise OutputError(f"cannot write the journal {path}: {exc.strerror or exc}") from None
@@ -258,7 +260,6 @@ class RowJournal:
             with contextlib.suppress(OSError):
                 os.ftruncate(self._fd, size)
             raise
-        self._size = size + len(data)
 
     def append(self, rows: Sequence[Row]) -> None:
         """Append the rows of a finished task; OutputError (rows kept so far) if it fails."""
