@@ -35,6 +35,7 @@ __all__ = [
     "computed_torque",
     "fused_step",
     "fuzzy_evaluate",
+    "measure",
     "model_terms",
 ]
 
@@ -542,14 +543,16 @@ def check_runs(
 def _fused_step(
     check: bool, rows: Array, pos: Array, k: int, c: int, qpos: Array, qvel: Array,
     qadr: Array, dadr: Array, padr: int, noisy: Array, q_bias: Array, qdot_bias: Array,
-    q_std: Array, qdot_std: Array, noise: Array, ref_id: Array, ref_q: Array,
-    ref_qdot: Array, ref_qddot: Array, hold_id: Array, hold_stack: Array, dt: float,
-    consts: Array, base: Array, low: Array, span: Array, e_scale: Array, edot_scale: Array,
+    q_std: Array, qdot_std: Array, noise: Array, sensed: Array, q_in: Array, qdot_in: Array,
+    ref_id: Array, ref_q: Array, ref_qdot: Array, ref_qddot: Array, hold_id: Array,
+    hold_stack: Array, dt: float, consts: Array, base: Array, low: Array, span: Array,
+    e_scale: Array, edot_scale: Array,
     fuzzy: Array, integral: Array, anti_windup: Array, limit: Array, int_e: Array,
     saturated: Array, grid: Array, mf: Array, slope: Array, rule_e: Array, rule_d: Array,
     rule_k: Array, sel: Array, grid_mf: Array, levels: Array, positions: Array, lo: Array,
     hi: Array, offsets: Array, weights: Array, output_limit: float, alive: Array,
-    plant_limit: Array, ctrl: Array, closure: Array, q_buf: Array, qdot_buf: Array,
+    plant_limit: Array, ctrl_scale: Array, ctrl: Array, closure: Array, q_buf: Array,
+    qdot_buf: Array,
     tau_buf: Array, cmd_ring: Array, p_buf: Array, closure_buf: Array, gain_slot: Array,
     gain_buf: Array, count: Array, site_xpos: Array, warning: Array, loop_sites: Array,
     closure_limit: Array, joint_limit: Array, now: Array, error: Array, code: Array,
@@ -587,7 +590,10 @@ def _fused_step(
         for j in range(3):
             q[r, j] = qpos[i, qadr[j]]
             qdot[r, j] = qvel[i, dadr[j]]
-            if noisy[i]:
+            if sensed[i]:
+                q_m[r, j] = q_in[i, j]
+                qdot_m[r, j] = qdot_in[i, j]
+            elif noisy[i]:
                 q_m[r, j] = q[r, j] + q_bias[i, j] + q_std[i] * noise[i, c, j]
                 qdot_m[r, j] = qdot[r, j] + qdot_bias[i, j] + qdot_std[i] * noise[i, c, 3 + j]
             else:
@@ -613,7 +619,7 @@ def _fused_step(
         lim = plant_limit[i]
         for j in range(3):
             applied = tau[r, j] * alive[i, j]
-            ctrl[i, j] = min(max(applied, -lim), lim)
+            ctrl[i, j] = min(max(applied, -lim), lim) * ctrl_scale[i]
             q_buf[i, k, j] = q[r, j]
             qdot_buf[i, k, j] = qdot[r, j]
             tau_buf[i, k, j] = applied
@@ -638,11 +644,13 @@ def fused_step(*args: Any) -> None:
     check_runs does (closure, error and code, per row, into now, error, code; the loop
     closure also into closure), and a row with a nonzero code goes no further. Then, for the
     others, the step k before the physics: read q, qdot, p from the batch state, add each
-    run's noise, the computed-torque law (as computed_torque), apply actuator losses and the
-    plant's range to ctrl, write the step's signals into the buffers (the command into its
-    ring at c) and count = k + 1. ok (last argument) is True for the rows that did all of it;
-    False for a checked-out row (code nonzero) or one whose model state is degenerate
-    (nothing of it written: the caller finishes it). See sim.control_step."""
+    run's noise (or, for a row with sensed True, take q_in, qdot_in: its measurement, see
+    measure), the computed-torque law (as computed_torque), apply actuator losses and the
+    plant's range to ctrl (times the row's ctrl_scale: MuJoCo ctrl per N.m), write the step's
+    signals into the buffers (the command into its ring at c) and count = k + 1. ok (last
+    argument) is True for the rows that did all of it; False for a checked-out row (code
+    nonzero) or one whose model state is degenerate (nothing of it written: the caller
+    finishes it). See sim.control_step."""
     _fused_step(*args)
 
 
@@ -667,3 +675,55 @@ def apply_disturbances(
     N.m, platform force N and torque N.m) into the batch's qfrc_applied at the actuated dofs
     dadr and xfrc_applied of the platform body, as Plant.set_disturbance does for one run."""
     _apply_disturbances(rows, slots, dist, col, dadr, platform, qfrc, xfrc)
+
+
+@_jit
+def _measure(
+    rows: IndexArray, active: Array, k: int, c: int, qpos: Array, qvel: Array,
+    qadr: IndexArray, dadr: IndexArray, delay: IndexArray, ring_q: Array, ring_qd: Array,
+    noisy: Array, q_bias: Array, qdot_bias: Array, q_std: Array, qdot_std: Array,
+    noise: Array, res: Array, est: IndexArray, period: float, q_prev: Array, b: Array,
+    a: Array, z: Array, slot: IndexArray, q_in: Array, qdot_in: Array, q_buf: Array,
+    qdot_buf: Array,
+) -> None:  # fmt: skip
+    L = ring_q.shape[1]
+    at = k % L
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        if not active[i]:
+            continue
+        src = (k - delay[i]) % L
+        s = slot[i]
+        for j in range(3):
+            ring_q[i, at, j] = qpos[i, qadr[j]]
+            ring_qd[i, at, j] = qvel[i, dadr[j]]
+        for j in range(3):
+            qs = ring_q[i, src, j]
+            qds = ring_qd[i, src, j]
+            if noisy[i]:
+                qs = qs + q_bias[i, j] + q_std[i] * noise[i, c, j]
+                qds = qds + qdot_bias[i, j] + qdot_std[i] * noise[i, c, 3 + j]
+            if res[i] > 0:
+                qs = math.floor(qs / res[i] + 0.5) * res[i]
+            if est[i] > 0:
+                x = (qs - q_prev[i, j]) / period
+                if est[i] == 2:
+                    y = b[i, 0] * x + z[i, j, 0]
+                    z[i, j, 0] = b[i, 1] * x - a[i, 1] * y + z[i, j, 1]
+                    z[i, j, 1] = b[i, 2] * x - a[i, 2] * y
+                    qds = y
+                else:
+                    qds = x
+            q_prev[i, j] = qs
+            q_in[i, j] = qs
+            qdot_in[i, j] = qds
+            q_buf[s, k, j] = qs
+            qdot_buf[s, k, j] = qds
+
+
+def measure(*args: Any) -> None:
+    """The joint sensors of the rows (of rows) whose active flag is set, at step k: the
+    arithmetic of sim.measurement.Measurement.measure, operation for operation, reading the
+    true state from the batch's qpos, qvel and writing q_in, qdot_in (N, 3) and the recorded
+    q_buf, qdot_buf at each row's slot. See sim.measurement."""
+    _measure(*args)

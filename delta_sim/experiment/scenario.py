@@ -41,6 +41,7 @@ from delta_sim.experiment.messages import MAX_ERRORS, depth_problem, error_lines
 from delta_sim.experiment.schema import (
     MAX_ITEMS,
     RUN_NAME,
+    ActuationSection,
     ControllerSpec,
     Eq37Trajectory,
     FaultsSection,
@@ -48,6 +49,7 @@ from delta_sim.experiment.schema import (
     ModelSection,
     PlantSection,
     QuinticTrajectory,
+    SensingSection,
     SinusoidTrajectory,
     Strict,
     TrajectorySection,
@@ -57,6 +59,7 @@ from delta_sim.model.params import Masses, RobotParams
 from delta_sim.plant.disturbance import Disturbance
 from delta_sim.plant.mjcf import PlantOptions
 from delta_sim.plant.plant import PlantSpec
+from delta_sim.plant.sensing import delay_steps
 from delta_sim.sim.config import (
     DivergenceLimits,
     RunConfig,
@@ -107,6 +110,8 @@ class Scenario(Strict):
         "joint_torque", "platform_torque", "platform_force", "none"
     ] = "none"
     noise: SensorNoise = SensorNoise()
+    sensing: SensingSection = SensingSection()
+    actuation: ActuationSection = ActuationSection()
     faults: FaultsSection = FaultsSection()
     limits: DivergenceLimits = DivergenceLimits()
 
@@ -151,6 +156,15 @@ class Scenario(Strict):
                 f"{exc}; allowed: {rate:g} Hz divided by a whole number "
                 f"({', '.join(f'{rate / k:g}' for k in (1, 2, 4, 5, 10))}, ... Hz)"
             ) from None
+        if self.noise.active and self.sensing.noise.active:
+            raise ValueError(
+                "noise and sensing.noise are the same thing: give the sensor noise once, as "
+                "sensing.noise (the top-level noise section is its older name)"
+            )
+        self.sensing.sensing().check(1.0 / self.control_rate)
+        delay_steps(self.actuation.delay, 1.0 / self.control_rate, "actuation.delay",
+                    "control period")  # fmt: skip
+        self.plant_spec()  # the drives' delay and time constants against the timestep
         targets = {d.target for d in self.disturbances}
         reading = self.paper_disturbance_reading
         if reading != "none" and reading not in targets:
@@ -190,8 +204,9 @@ class Scenario(Strict):
     def plant_spec(self) -> PlantSpec:
         options = {f.name: getattr(self.plant, f.name) for f in fields(PlantOptions)}
         return PlantSpec(
-            params=self.plant.robot.apply(RobotParams()), timestep=self.timestep, **options
-        )
+            params=self.plant.robot.apply(RobotParams()), timestep=self.timestep,
+            actuation=self.actuation.actuation(), **options,
+        )  # fmt: skip
 
     def model_params(self) -> RobotParams:
         base = self.model.robot.apply(RobotParams())
@@ -239,7 +254,8 @@ class Scenario(Strict):
             display_rate=self.display_rate,
             initial=self.initial.condition(),
             disturbances=tuple(self.disturbances) if disturbed else (),
-            noise=self.noise,
+            noise=self.sensing.noise if self.sensing.noise.active else self.noise,
+            sensing=self.sensing.sensing(),
             seed=self.seed,
             branch=self.branch,
             hold_compensation=self.hold_compensation,

@@ -12,6 +12,7 @@ All quantities are SI: m, rad, s, kg, N, N.m; gains in 1/s^2 (kp), 1/s^3 (ki), 1
 
 from __future__ import annotations
 
+from dataclasses import fields as _dataclass_fields
 from dataclasses import replace
 from typing import Annotated, Any, Literal
 
@@ -31,13 +32,18 @@ from delta_sim._types import PARAMETERS, FiniteFloat, NonNegativeFloat, Positive
 from delta_sim._types import Vector3 as _Vector3
 from delta_sim.control.computed_torque import Gains, SupervisorScaling
 from delta_sim.model.params import RobotParams
+from delta_sim.plant import actuation as _actuation
+from delta_sim.plant import sensing as _sensing
+from delta_sim.plant.actuation import Actuation, DCMotor, Friction
 from delta_sim.plant.mjcf import PlantOptions
+from delta_sim.plant.sensing import Sensing, SensorNoise
 from delta_sim.sim.config import ActuatorLoss, PayloadChange
 from delta_sim.sim.initial import InitialCondition
 
 __all__ = [
     "MAX_ITEMS",
     "RUN_NAME",
+    "ActuationSection",
     "ControllerSpec",
     "Eq37Trajectory",
     "FaultsSection",
@@ -48,10 +54,12 @@ __all__ = [
     "InitialSection",
     "MassOverrides",
     "ModelSection",
+    "MotorSection",
     "PerJoint",
     "PlantSection",
     "QuinticTrajectory",
     "RobotOverrides",
+    "SensingSection",
     "SinusoidTrajectory",
     "Strict",
     "TrajectorySection",
@@ -261,3 +269,103 @@ class FaultsSection(Strict):
 
     payload_changes: Annotated[list[PayloadChange], Field(max_length=MAX_ITEMS)] = []
     actuator_losses: Annotated[list[ActuatorLoss], Field(max_length=MAX_ITEMS)] = []
+
+
+def _with_preset(data: Any, presets: dict[str, dict[str, object]], section: str) -> Any:
+    """A section's mapping with its named preset's values under the fields it does not give
+    (one level deep: a sub-mapping given beside the preset replaces the preset's keys one by
+    one). Unknown preset names are an error naming the allowed ones."""
+    if not isinstance(data, dict) or data.get("preset") is None:
+        return data
+    name = data["preset"]
+    if name not in presets:
+        allowed = ", ".join(repr(k) for k in presets)
+        raise ValueError(f"{section}.preset {name!r} is not a preset; allowed: {allowed}")
+    merged: dict[str, Any] = {}
+    for key, value in presets[name].items():
+        merged[key] = dict(value) if isinstance(value, dict) else value
+    for key, value in data.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = {**merged[key], **value}
+        else:
+            merged[key] = value
+    return merged
+
+
+class SensingSection(Strict):
+    """The joint sensors (plant.sensing): encoders, velocity estimate, delay (s) and noise,
+    starting from a named preset (plant.sensing.PRESETS) if given. Absent: the controller
+    reads the plant's exact state (today's behaviour, bit for bit)."""
+
+    preset: Literal["ideal", "industrial"] | None = None
+    encoder_counts: Annotated[int, Field(ge=4, le=2**40)] | None = None
+    velocity: _sensing.VelocityEstimate = _sensing.VelocityEstimate()
+    delay: Annotated[float, Field(ge=0, le=1.0, allow_inf_nan=False)] = 0.0
+    noise: SensorNoise = SensorNoise()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _preset(cls, data: Any) -> Any:
+        return _with_preset(data, _sensing.PRESETS, "sensing")
+
+    def sensing(self) -> Sensing:
+        return Sensing(encoder_counts=self.encoder_counts, velocity=self.velocity, delay=self.delay)
+
+
+_DEFAULT_MOTOR = DCMotor()
+
+
+@checked_dataclass(frozen=True, config=PARAMETERS)
+class MotorSection(DCMotor):
+    """The drives' motor: model ideal (the torque command acts at once and exactly) or dcmotor
+    (plant.actuation.DCMotor: its fields, with documented defaults)."""
+
+    model: Literal["ideal", "dcmotor"] = "dcmotor"
+
+    def __post_init__(self) -> None:
+        if self.model == "ideal":
+            given = [
+                f.name for f in _dataclass_fields(DCMotor)
+                if getattr(self, f.name) != getattr(_DEFAULT_MOTOR, f.name)
+            ]  # fmt: skip
+            if given:
+                raise ValueError(
+                    f"motor model 'ideal' takes no motor constants (given: {', '.join(given)});"
+                    " set model: dcmotor"
+                )
+
+    def motor(self) -> DCMotor | None:
+        if self.model == "ideal":
+            return None
+        return DCMotor(**{f.name: getattr(self, f.name) for f in _dataclass_fields(DCMotor)})
+
+
+class ActuationSection(Strict):
+    """The drives (plant.actuation): command delay (s), motor, friction, torque noise (N.m),
+    starting from a named preset (plant.actuation.PRESETS) if given. Absent: the torque command
+    acts at once and exactly (today's behaviour, bit for bit)."""
+
+    preset: Literal["ideal", "industrial"] | None = None
+    delay: Annotated[float, Field(ge=0, le=1.0, allow_inf_nan=False)] = 0.0
+    motor: MotorSection = MotorSection(model="ideal")
+    friction: Friction = Friction()
+    torque_noise: NonNegativeFloat = 0.0
+
+    @model_validator(mode="before")
+    @classmethod
+    def _preset(cls, data: Any) -> Any:
+        return _with_preset(data, _actuation.PRESETS, "actuation")
+
+    @model_validator(mode="after")
+    def _buildable(self) -> ActuationSection:
+        try:
+            self.actuation()
+        except ValidationError as exc:  # Actuation's own check, without pydantic's echo
+            raise ValueError("; ".join(str(e["ctx"]["error"]) for e in exc.errors())) from None
+        return self
+
+    def actuation(self) -> Actuation:
+        return Actuation(
+            delay=self.delay, motor=self.motor.motor(), friction=self.friction,
+            torque_noise=self.torque_noise,
+        )  # fmt: skip

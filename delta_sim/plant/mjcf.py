@@ -34,6 +34,7 @@ from delta_sim._types import PARAMETERS, Array, NonNegativeFloat, PositiveFloat
 from delta_sim.model import kinematics
 from delta_sim.model.kinematics import Branch
 from delta_sim.model.params import RobotParams
+from delta_sim.plant.actuation import Actuation, actuator_xml, check_timestep, joint_friction
 
 __all__ = [
     "HOME_POSITION",
@@ -93,11 +94,17 @@ class PlantOptions:
 
 @checked_dataclass(frozen=True, config=PARAMETERS)
 class PlantSpec(PlantOptions):
-    """Everything that decides the MJCF: the robot, the fidelity and extras (PlantOptions) and
-    the physics timestep (s)."""
+    """Everything that decides the MJCF: the robot, the fidelity and extras (PlantOptions), the
+    physics timestep (s) and the drives (plant.actuation.Actuation: a scenario's
+    ``actuation:``; its command delay is the loop's, checked against the control period)."""
 
     params: RobotParams = field(default_factory=RobotParams)
     timestep: Timestep = 0.001
+    actuation: Actuation = field(default_factory=Actuation)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_timestep(self.actuation, self.timestep)
 
 
 def _f(*values: float) -> str:
@@ -190,6 +197,9 @@ def robot_xml(spec: PlantSpec) -> str:
     home = _f_stable(*assembly_qpos(spec.params, HOME_POSITION))
     platform_mass = m.m_p + spec.payload
     plat_inertia = platform_mass * g.h**2 / 4
+    friction_loss, damping = joint_friction(spec.actuation)
+    friction_loss += spec.friction_loss
+    damping += spec.damping
     lines = [
         f'<mujoco model="delta_3rrpar_{spec.fidelity}">',
         '  <compiler angle="radian" autolimits="true"/>',
@@ -203,8 +213,8 @@ def robot_xml(spec: PlantSpec) -> str:
         '      <site group="4" size="0.003"/>',
         f'      <equality solref="{_f(*SOLREF)}" solimp="{_f(*SOLIMP)}"/>',
         '      <default class="actuated">',
-        f'        <joint type="hinge" axis="0 -1 0" damping="{_f(spec.damping)}" '
-        f'frictionloss="{_f(spec.friction_loss)}" armature="{_f(spec.armature)}"/>',
+        f'        <joint type="hinge" axis="0 -1 0" damping="{_f(damping)}" '
+        f'frictionloss="{_f(friction_loss)}" armature="{_f(spec.armature)}"/>',
         "      </default>",
         '      <default class="rod_joint">',
         '        <joint type="hinge"/>',
@@ -265,11 +275,10 @@ def robot_xml(spec: PlantSpec) -> str:
                 f'site1="rod_{n}{side}_end" site2="platform_{n}{side}"/>'
             )
     lines += ["  </equality>", "", "  <actuator>"]
-    for n in (1, 2, 3):
-        lines.append(
-            f'    <motor name="tau_{n}" joint="q1{n}" gear="1" '
-            f'ctrlrange="{_f(-spec.torque_limit, spec.torque_limit)}"/>'
-        )
+    lines += [
+        actuator_xml(f"tau_{n}", f"q1{n}", spec.actuation, spec.torque_limit, spec.timestep)
+        for n in (1, 2, 3)
+    ]
     lines += ["  </actuator>", "", "  <sensor>"]
     lines += [f'    <jointpos name="q1{n}_pos" joint="q1{n}"/>' for n in (1, 2, 3)]
     lines += [f'    <jointvel name="q1{n}_vel" joint="q1{n}"/>' for n in (1, 2, 3)]
@@ -279,6 +288,8 @@ def robot_xml(spec: PlantSpec) -> str:
     lines += [
         f'    <frameangacc name="q1{n}_acc" objtype="body" objname="upper_{n}"/>' for n in (1, 2, 3)
     ]
+    if not spec.actuation.ideal:  # the torque the drives produce at the joints (N.m)
+        lines += [f'    <jointactuatorfrc name="q1{n}_torque" joint="q1{n}"/>' for n in (1, 2, 3)]
     lines += [
         '    <framepos name="platform_pos" objtype="site" objname="platform_center"/>',
         '    <framelinvel name="platform_vel" objtype="site" objname="platform_center"/>',

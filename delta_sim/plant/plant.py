@@ -66,11 +66,22 @@ def _acc_readout(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[IndexArray
     return np.array(cols, dtype=np.intp), np.array(divisors)
 
 
+def _torque_readout(model: mujoco.MjModel) -> IndexArray | None:
+    """sensordata columns of the torque the drives produce at the actuated joints (sensors
+    q1n_torque, N.m; computed, as q1n_acc, at the start of a step), or None (ideal drives)."""
+    try:
+        return np.array([int(model.sensor(f"q1{n}_torque").adr[0]) for n in (1, 2, 3)])
+    except KeyError:
+        return None
+
+
 class Plant:
     """A MuJoCo simulation of the 3-RRPaR robot.
 
     acc_readout: (sensordata columns, divisors) whose quotient is the actuated joints' qddot
-    at the start of the last step (see _acc_readout), or None."""
+    at the start of the last step (see _acc_readout), or None. ctrl_scale: MuJoCo ctrl per
+    N.m of joint torque command (Actuation.ctrl_scale). torque_readout: sensordata columns of
+    the torque produced at the actuated joints (N.m), None for ideal drives."""
 
     def __init__(self, spec: PlantSpec | None = None) -> None:
         self.spec = spec or PlantSpec()
@@ -93,6 +104,8 @@ class Plant:
         self._mass = np.zeros((m.nv, m.nv))
         self.reset(HOME_POSITION)
         self.acc_readout = _acc_readout(m, self.data)
+        self.ctrl_scale = self.spec.actuation.ctrl_scale()
+        self.torque_readout = _torque_readout(m)
 
     @property
     def time(self) -> float:
@@ -135,7 +148,7 @@ class Plant:
         Returns the torques actually applied.
         """
         applied = np.clip(np.asarray(tau, dtype=float), -self.torque_limit, self.torque_limit)
-        self.data.ctrl[:] = applied
+        self.data.ctrl[:] = applied * self.ctrl_scale
         mujoco.mj_step(self.model, self.data, n_steps)
         return applied
 

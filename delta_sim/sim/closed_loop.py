@@ -96,7 +96,10 @@ def _simulate(
         m = plant.model
         dt = float(m.opt.timestep)
         n_sub = physics_substeps(job.config.control_period, dt)
-        layout = (m.nq, m.nv, m.nu, m.na, m.nbody, m.njnt, m.ngeom, m.nsite, m.neq)
+        layout = (
+            m.nq, m.nv, m.nu, m.na, m.nbody, m.njnt, m.ngeom, m.nsite, m.neq, m.nsensordata,
+            m.nhistory,
+        )  # fmt: skip
         key = (layout, int(m.opt.integrator), dt, n_sub, job.config.control_period)
         groups.setdefault(key, []).append(i)
     results: list[RunResult | None] = [None] * len(jobs)

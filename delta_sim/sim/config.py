@@ -3,10 +3,11 @@ controller and reference.
 
 RunConfig: duration and control period T (s; a whole number of physics timesteps,
 physics_substeps, the one place this rule lives), display rate (Hz), initial condition,
-disturbances, sensor noise (rad, rad/s; SensorNoise), seed, kinematic branch, hold
-compensation, divergence limits (m, rad; DivergenceLimits) and the faults: payload changes
-(kg) and actuator losses, from a time (s) on. The pydantic-checked ones are those a scenario
-file gives field by field (their bounds are the file's). RunJob: one run for
+disturbances, sensor noise (rad, rad/s; plant.sensing.SensorNoise, re-exported here), the
+joint sensors (plant.sensing.Sensing: encoders, velocity estimate, delay), seed, kinematic
+branch, hold compensation, divergence limits (m, rad; DivergenceLimits) and the faults:
+payload changes (kg) and actuator losses, from a time (s) on. The pydantic-checked ones are
+those a scenario file gives field by field (their bounds are the file's). RunJob: one run for
 closed_loop.simulate_batch, here rather than beside it because the batch group reads jobs and
 closed_loop imports the group: this module sits below both.
 """
@@ -20,12 +21,13 @@ from typing import Annotated
 from pydantic import Field
 from pydantic.dataclasses import dataclass as checked_dataclass
 
-from delta_sim._types import PARAMETERS, NonNegativeFloat, PositiveFloat, Vector3
+from delta_sim._types import PARAMETERS, NonNegativeFloat, PositiveFloat
 from delta_sim.control.computed_torque import Controller
 from delta_sim.model.kinematics import Branch
 from delta_sim.model.trajectory import Trajectory
 from delta_sim.plant.disturbance import Disturbance
 from delta_sim.plant.plant import PlantSpec
+from delta_sim.plant.sensing import Sensing, SensorNoise
 from delta_sim.sim.initial import InitialCondition
 
 __all__ = [
@@ -37,21 +39,6 @@ __all__ = [
     "SensorNoise",
     "physics_substeps",
 ]
-
-
-@checked_dataclass(frozen=True, config=PARAMETERS)
-class SensorNoise:
-    """Gaussian noise (standard deviations) and constant biases on the measured joint angles
-    (rad) and rates (rad/s); drawn from a generator seeded by the run's seed."""
-
-    q_std: NonNegativeFloat = 0.0
-    qdot_std: NonNegativeFloat = 0.0
-    q_bias: Vector3 = (0.0, 0.0, 0.0)
-    qdot_bias: Vector3 = (0.0, 0.0, 0.0)
-
-    @property
-    def active(self) -> bool:
-        return bool(self.q_std or self.qdot_std or any(self.q_bias) or any(self.qdot_bias))
 
 
 @checked_dataclass(frozen=True, config=PARAMETERS)
@@ -83,7 +70,11 @@ class DivergenceLimits:
 @dataclass(frozen=True)
 class RunConfig:
     """Timing and conditions of one run. control_period must be a whole number of physics
-    timesteps; poses for 3D display are kept at display_rate (Hz)."""
+    timesteps and sensing.delay of control periods; poses for 3D display are kept at
+    display_rate (Hz)."""
+
+    def __post_init__(self) -> None:
+        self.sensing.check(self.control_period)
 
     duration: float
     control_period: float = 0.001
@@ -91,6 +82,7 @@ class RunConfig:
     initial: InitialCondition = field(default_factory=InitialCondition)
     disturbances: tuple[Disturbance, ...] = ()
     noise: SensorNoise = field(default_factory=SensorNoise)
+    sensing: Sensing = field(default_factory=Sensing)
     seed: int = 0
     branch: Branch = "out"
     hold_compensation: bool = True

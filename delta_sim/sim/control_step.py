@@ -93,11 +93,15 @@ class ControlStep(PlantStep):
         ok = np.empty(R, dtype=np.bool_)
         now, error, code = np.empty(R), np.empty(R), np.zeros(R, dtype=np.intp)
         state, (tables, output_limit) = self.ct.compiled_state()
+        sensors = self.sensors
+        if sensors.any:
+            sensors.measure_compiled(k, c, rows, self.qpos, self.qvel, self.qadr, self.dadr, noise)
         kernels.fused_step(
             check, rows, self.ct_pos[rows], k, c, self.qpos, self.qvel, self.qadr, self.dadr,
             self.padr, self.noisy, self.q_bias, self.qdot_bias, self.q_std, self.qdot_std,
-            noise, self.ref_id, *self.ref_stack, self.hold_id, self.hold_stack, self.period,
-            *state, *tables, output_limit, self.alive, self.plant_limit, self.ctrl, closure,
+            noise, sensors.active, sensors.q_in, sensors.qdot_in, self.ref_id, *self.ref_stack,
+            self.hold_id, self.hold_stack, self.period, *state, *tables, output_limit,
+            self.alive, self.plant_limit, self.ctrl_scale, self.ctrl, closure,
             self.q_buf, self.qdot_buf, self.tau_buf, self.cmd_ring, self.p_buf,
             self.closure_buf, self.gain_slot, self.gain_buf, self.count, self.site_xpos,
             self.warning, self.loop_sites, self.closure_limit, self.joint_limit, now, error,
@@ -122,7 +126,9 @@ class ControlStep(PlantStep):
             i = int(rows[r])
             q = self.qpos[i, self.qadr] + 0.0
             qdot = self.qvel[i, self.dadr] + 0.0
-            if self.noisy[i]:
+            if self.sensors.active[i]:
+                q, qdot = self.sensors.q_in[i].copy(), self.sensors.qdot_in[i].copy()
+            elif self.noisy[i]:
                 q = q + self.q_bias[i] + self.q_std[i] * noise[i, c, :3]
                 qdot = qdot + self.qdot_bias[i] + self.qdot_std[i] * noise[i, c, 3:]
             model = self.ct.models[self.ct_pos[i]]
@@ -155,6 +161,14 @@ class ControlStep(PlantStep):
                 qdot_meas[noisy] = (
                     qdot[noisy] + self.qdot_bias[r] + self.qdot_std[r, None] * noise[r, c, 3:]
                 )
+        if self.sensors.any:
+            sensed = self.sensors.active[rows]
+            if sensed.any():
+                q_s, qdot_s = self.sensors.measure(
+                    k, c, rows[sensed], q[sensed], qdot[sensed], noise
+                )
+                q_meas, qdot_meas = q_meas.copy(), qdot_meas.copy()
+                q_meas[sensed], qdot_meas[sensed] = q_s, qdot_s
         tau, command, gains, failed = self._control(k, rows, q_meas, qdot_meas)
         t_k = self.period * k
         if failed:
@@ -170,8 +184,8 @@ class ControlStep(PlantStep):
         if t_k + 1e-12 >= self.next_fault:
             self._faults(rows, t_k)
         limit = self.limit[rows]
-        applied = np.clip(tau * self.alive[rows], -limit, limit)  # what the actuators give
-        self.ctrl[rows] = applied
+        applied = np.clip(tau * self.alive[rows], -limit, limit)  # what the actuators are told
+        self.ctrl[rows] = applied * self.ctrl_scale[rows, None]
         qddot = self._step(rows, c, dist, dist_slot)
         # Record step k: every signal at t_k.
         self.q_buf[rows, k], self.qdot_buf[rows, k], self.qddot_buf[rows, k] = q, qdot, qddot

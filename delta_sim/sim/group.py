@@ -60,6 +60,7 @@ class Group(ControlStep):
                 if not len(rows):
                     break
             c = k % CHUNK
+            self.k_now = k
             if c == 0:
                 if k:
                     self._commands(k - CHUNK, CHUNK)
@@ -67,6 +68,10 @@ class Group(ControlStep):
                 for i in np.flatnonzero(self.noisy & live).tolist():
                     m = min(CHUNK, int(self.n[i]) - k)
                     noise[i, :m] = self.rngs[i].standard_normal((m, 6))
+                for i, rng in self.tn_rngs.items():
+                    if live[i]:
+                        m = min(CHUNK, int(self.n[i]) - k)
+                        self.tnoise[i, :m] = rng.standard_normal((m, 3))
                 if len(self.dist_rows):
                     m = min(CHUNK, n_max - k) * n_sub
                     times = np.empty(m)
@@ -151,6 +156,9 @@ class Group(ControlStep):
         m = (n - 1) // every + 1 if n else 0
         pose = self.pose_buf[i, :m]
         ref = self.ref[i]
+        q_meas, qdot_meas = self.sensors.result(i, n)
+        p_slot = int(self.prod_slot[i])
+        produced = self.prod_buf[p_slot, :n] if p_slot >= 0 else None
         return RunResult(
             controller=self.jobs[i].name,
             t=self.t[i][:n],
@@ -175,6 +183,9 @@ class Group(ControlStep):
             status=self.status[i],  # type: ignore[arg-type]
             message=self.message[i],
             signals={name: v[:n] for name, v in self.signals.get(i, {}).items()},
+            q_meas=q_meas,
+            qdot_meas=qdot_meas,
+            tau_produced=produced,
         )
 
 

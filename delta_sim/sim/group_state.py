@@ -35,8 +35,10 @@ from delta_sim.control.computed_torque import ComputedTorque, ComputedTorqueBatc
 from delta_sim.model.kinematics import JointMotion
 from delta_sim.model.trajectory import joint_reference
 from delta_sim.plant.plant import Plant
+from delta_sim.plant.sensing import delay_steps
 from delta_sim.sim.config import RunJob, physics_substeps
 from delta_sim.sim.initial import initial_state
+from delta_sim.sim.measurement import Measurement
 
 __all__ = ["CHUNK", "GroupState", "hashable"]
 
@@ -255,6 +257,32 @@ class GroupState:
         self.joint_limit = np.array([j.config.limits.joint_error for j in jobs])
         self.closure_limit = np.array([j.config.limits.loop_closure for j in jobs])
 
+        # Sensing and actuation beyond the ideal (plant.sensing, plant.actuation): the sensors,
+        # ctrl per N.m of command, the drives' torque noise (N.m, its own generator per run so
+        # that the sensor noise's draws stay as they were) and produced torque (N.m).
+        self.sensors = Measurement(
+            jobs, self.period, n_max, self.noisy, self.q_bias, self.qdot_bias, self.q_std,
+            self.qdot_std,
+        )  # fmt: skip
+        self.ctrl_scale = np.array([p.ctrl_scale for p in plants])
+        self.tn_std = np.array([p.spec.actuation.torque_noise for p in plants])
+        self.tn_rows = np.flatnonzero(self.tn_std > 0)
+        self.tn_rngs = {
+            i: np.random.default_rng([jobs[i].config.seed, 1]) for i in self.tn_rows.tolist()
+        }
+        self.tnoise = np.zeros((N, CHUNK, 3))
+        readouts = {None if p.torque_readout is None else tuple(p.torque_readout) for p in plants}
+        produced = [i for i, p in enumerate(plants) if p.torque_readout is not None]
+        self.torque_cols = (
+            plants[produced[0]].torque_readout if produced and len(readouts) == 1 else None
+        )
+        self.prod_slot = np.full(N, -1, dtype=np.intp)
+        self.prod_slot[produced] = np.arange(len(produced))
+        self.prod_rows = np.array(produced, dtype=np.intp)
+        self.prod_buf = np.full((len(produced), n_max if produced else 0, 3), np.nan)
+        self.delayed = self._command_delay()
+        self.k_now = 0  # the control step being taken (the loop sets it)
+
         # Indices of the live rows for the physics step, cached per set of live rows (_step).
         self._step_rows: IndexArray | None = None
         self._step_slots: IndexArray | None = None
@@ -281,8 +309,26 @@ class GroupState:
             except Exception as exc:  # a user's controller: keep the other runs going
                 failed[i] = f"the controller's reset() raised {type(exc).__name__}: {exc}"
         self.ct.reset()
+        if self.sensors.any:
+            self.sensors.reset(
+                np.array([q[self.qadr] for q, _, _ in self.start]),
+                np.array([v[self.dadr] for _, v, _ in self.start]),
+            )
         b.forward()
         return failed
+
+    def _command_delay(self) -> tuple[IndexArray, IndexArray, Array] | None:
+        """(rows, delay in control periods, ring (rows, max delay + 1, 3) of past ctrl) of the
+        runs whose drives delay the command, or None (see plant_step._delay_commands)."""
+        steps = [
+            delay_steps(p.spec.actuation.delay, self.period, "actuation.delay", "control period")
+            for p in self.plants
+        ]
+        rows = [i for i, d in enumerate(steps) if d > 0]
+        if not rows:
+            return None
+        delay = np.array([steps[i] for i in rows], dtype=np.intp)
+        return np.array(rows, dtype=np.intp), delay, np.zeros((len(rows), delay.max() + 1, 3))
 
     def _next_fault(self) -> float:
         """Time (s) of the next pending payload change or actuator loss of any run."""

@@ -93,51 +93,109 @@ class PlantStep(GroupState):
                 self._d_rows = self._d_slots = self.dist_rows
         ids, d_rows, d_slots = self._step_ids, self._d_rows, self._d_slots
         n_sub = self.n_sub
+        if self.delayed is not None:
+            self._delay_commands(rows)
+        noise = self._torque_noise(rows, c) if len(self.tn_rows) else None
         if len(d_rows):
-            self._disturb(d_rows, d_slots, dist, c * n_sub)
+            self._disturb(d_rows, d_slots, dist, c * n_sub, noise)
         qddot = None
         if self.rk4 and self.acc_readout is None:
             # RK4 leaves a later stage's acceleration in qacc: take it at t_k first
             self.batch.forward(ids)
             qddot = self.qacc[rows[:, None], self.dadr]
+            self._produced(rows, c, noise)
         if len(d_rows) and n_sub > 1:  # the disturbance may change within the period
             for j in range(n_sub):
                 if j:
-                    self._disturb(d_rows, d_slots, dist, c * n_sub + j)
+                    self._disturb(d_rows, d_slots, dist, c * n_sub + j, noise)
                 self._advance(ids, 1)
                 if qddot is None:
-                    qddot = self._first_qddot(rows)
+                    qddot = self._first_qddot(rows, c, noise)
         elif qddot is None and n_sub > 1:
             self._advance(ids, 1)
-            qddot = self._first_qddot(rows)
+            qddot = self._first_qddot(rows, c, noise)
             self._advance(ids, n_sub - 1)
         else:
             self._advance(ids, n_sub)
             if qddot is None:
-                qddot = self._first_qddot(rows)
+                qddot = self._first_qddot(rows, c, noise)
         assert qddot is not None  # every branch reads it after the first substep at the latest
         return qddot
 
-    def _first_qddot(self, rows: IndexArray) -> Array:
+    def _delay_commands(self, rows: IndexArray) -> None:
+        """The drives' command delay of d control periods: each delayed live row's ctrl (just
+        set from its command at t_k) goes into its ring and ctrl becomes the one of t_{k-d};
+        before t = 0 the drives held the first command."""
+        assert self.delayed is not None
+        delayed, delay, ring = self.delayed
+        at = np.flatnonzero(np.isin(delayed, rows))
+        if not len(at):
+            return
+        i, k, size = delayed[at], self.k_now, ring.shape[1]
+        if k == 0:
+            ring[at] = self.ctrl[i][:, None, :]
+        ring[at, k % size] = self.ctrl[i]
+        self.ctrl[i] = ring[at, (k - delay[at]) % size]
+
+    def _torque_noise(self, rows: IndexArray, c: int) -> tuple[IndexArray, Array] | None:
+        """(rows, torque N.m) of this period's drive torque noise of the live rows that have
+        it, written into qfrc_applied at the actuated joints (rows with a disturbance get it
+        added at each substep's write, _disturb)."""
+        at = self.tn_rows[np.isin(self.tn_rows, rows)]
+        if not len(at):
+            return None
+        torque = self.tn_std[at, None] * self.tnoise[at, c]
+        self.qfrc[at[:, None], self.dadr] = torque
+        return at, torque
+
+    def _produced(self, rows: IndexArray, c: int, noise: tuple[IndexArray, Array] | None) -> None:
+        """Record the torque the drives produce at t_k (N.m; sensors q1n_torque, computed at
+        the start of a step) plus the torque noise, for the rows that have drives beyond the
+        ideal."""
+        if self.torque_cols is None:
+            return
+        at = self.prod_rows[np.isin(self.prod_rows, rows)]
+        if not len(at):
+            return
+        torque = self.sensordata[at[:, None], self.torque_cols]
+        if noise is not None:
+            noisy, values = noise
+            where = np.searchsorted(at, noisy)
+            torque[where] += values
+        self.prod_buf[self.prod_slot[at], self.k_now] = torque
+
+    def _first_qddot(
+        self, rows: IndexArray, c: int, noise: tuple[IndexArray, Array] | None
+    ) -> Array:
         """qddot (rad/s^2) at the start of the substep just taken: from the acceleration
-        sensors with RK4 (Plant.acc_readout), from qacc with the other integrators."""
+        sensors with RK4 (Plant.acc_readout), from qacc with the other integrators. Records
+        the produced torque of the same instant (_produced)."""
+        self._produced(rows, c, noise)
         if self.acc_readout is not None:
             cols, divisors = self.acc_readout
             return self.sensordata[rows[:, None], cols] / divisors
         return self.qacc[rows[:, None], self.dadr]
 
-    def _disturb(self, d_rows: IndexArray, d_slots: IndexArray, dist: Array, col: int) -> None:
+    def _disturb(
+        self, d_rows: IndexArray, d_slots: IndexArray, dist: Array, col: int,
+        noise: tuple[IndexArray, Array] | None = None,
+    ) -> None:  # fmt: skip
         """Apply substep col of each disturbed row's set (dist (sets, substeps, 9)), as
-        Plant.set_disturbance."""
+        Plant.set_disturbance, plus the period's drive torque noise of the rows that have it."""
         if kernels.ENABLED:
             kernels.apply_disturbances(
                 d_rows, d_slots, dist, col, self.dadr, self.platform, self.qfrc, self.xfrc
             )
-            return
-        d = dist[d_slots, col]
-        self.qfrc[d_rows[:, None], self.dadr] = d[:, :3]
-        self.xfrc[d_rows, self.platform, :3] = d[:, 3:6]
-        self.xfrc[d_rows, self.platform, 3:] = d[:, 6:]
+        else:
+            d = dist[d_slots, col]
+            self.qfrc[d_rows[:, None], self.dadr] = d[:, :3]
+            self.xfrc[d_rows, self.platform, :3] = d[:, 3:6]
+            self.xfrc[d_rows, self.platform, 3:] = d[:, 6:]
+        if noise is not None:
+            noisy, values = noise
+            both = np.isin(noisy, d_rows)
+            if both.any():
+                self.qfrc[noisy[both][:, None], self.dadr] += values[both]
 
     def _advance(self, ids: NDArray[np.int32] | None, nstep: int) -> None:
         try:

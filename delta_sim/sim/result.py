@@ -27,7 +27,10 @@ class RunResult(Signals):
     """Every signal of one run (Signals), sampled at the control instants; the first n are
     valid. Poses: body positions
     (m) and quaternions (w, x, y, z) at pose_t (float32: for display). signals: a user
-    controller's own named signals (ControlOutput.signals), (n, ...) each. Arrays that are
+    controller's own named signals (ControlOutput.signals), (n, ...) each. q_meas, qdot_meas:
+    what the controller was told (rad, rad/s; the same instants as q; None where the sensing
+    is ideal: the controller read q, qdot plus the run's noise); tau_produced: the torque the
+    drives produced at the joints (N.m, None for ideal drives, where it is tau). Arrays that are
     the same for every step or every run (t and the reference of runs that share them,
     constant gains, an absent
     disturbance) may be shared read-only views; copy before writing into them.
@@ -41,6 +44,9 @@ class RunResult(Signals):
     status: Literal["complete", "diverged"] = "complete"
     message: str = ""
     signals: dict[str, Array] = field(default_factory=dict)
+    q_meas: Array | None = None
+    qdot_meas: Array | None = None
+    tau_produced: Array | None = None
 
     @property
     def complete(self) -> bool:
@@ -67,5 +73,8 @@ class RunResult(Signals):
             status=self.status,
             message=self.message,
             signals={k: v[:n] for k, v in self.signals.items()},
+            q_meas=None if self.q_meas is None else self.q_meas[:n],
+            qdot_meas=None if self.qdot_meas is None else self.qdot_meas[:n],
+            tau_produced=None if self.tau_produced is None else self.tau_produced[:n],
             **fields,
         )
