@@ -248,3 +248,27 @@ def test_a_study_too_large_to_summarise_is_refused_before_anything_runs(kind, ru
     message = str(exc.value)
     assert f"{runs} runs" in message and "GB" in message and "at most" in message, message
     assert time.monotonic() - start < 20  # refused before each value is checked
+
+
+def test_a_disturbance_swept_past_the_end_of_the_runs_is_warned_about() -> None:
+    """Grid points whose disturbance starts at or after the end of the 0.2 s runs give the
+    same results as no disturbance: the study says so, naming the field, value and duration."""
+    late = parse_study(study(grid={"disturbances[0].profile.start": [0.05, 0.2, 0.5]}))
+    (message,) = late.warnings
+    assert "grid.disturbances[0].profile.start = 0.2, 0.5" in message
+    assert "disturbances[0] starts at 0.2 s" in message and "duration 0.2 s" in message
+    assert "0.05" not in message
+    # A swept magnitude of a disturbance that starts after the end: every point is the same.
+    magnitude = study(grid={"disturbances[0].magnitude[*]": [0.5, 1.0]})
+    magnitude["set"] = {"duration": 0.2, "disturbances[0].profile.start": 1.0}
+    (message,) = parse_study(magnitude).warnings
+    assert "grid.disturbances[0].magnitude[*] = 0.5, 1.0" in message
+    assert "starts at 1 s" in message and "duration 0.2 s" in message
+    # A Monte Carlo start whose upper end is past the end of the runs.
+    mc = study(random={"samples": 2, "seed": 1, "parameters": {
+        "disturbances[0].profile.start": {"dist": "uniform", "low": 0.05, "high": 0.3}}})  # fmt: skip
+    (message,) = parse_study(mc).warnings
+    assert "random.disturbances[0].profile.start = 0.3" in message and "samples" in message
+    # Within the runs, or a field that does not move the disturbance: no warning.
+    assert parse_study(study(grid={"disturbances[0].profile.start": [0.05, 0.1]})).warnings == ()
+    assert parse_study(study(grid={"plant.payload": [0.0, 0.1]})).warnings == ()

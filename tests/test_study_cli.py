@@ -136,3 +136,17 @@ def test_sigterm_during_a_study_keeps_finished_rows_and_exits_143(tmp_path) -> N
     kept = journal.read_text().splitlines()[1:]
     assert 4 <= len(kept) < 24 and all(line.endswith("}") for line in kept)
     assert not (out / "term.parquet").exists()
+
+
+def test_validate_and_study_print_the_warning_of_a_disturbance_past_the_end(tmp_path, capsys):
+    data = yaml.safe_load(write_study(tmp_path).read_text())
+    data["grid"] = {"disturbances[0].profile.start": [0.05, 0.3]}
+    path = tmp_path / "late.yaml"
+    path.write_text(yaml.safe_dump(data))
+    assert main(["validate", str(path)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err == [
+        f"delta_sim: warning: {path}: grid.disturbances[0].profile.start = 0.3: "
+        "disturbances[0] starts at 0.3 s, at or after the end of the runs (duration 0.2 s), so "
+        "those grid points run without it and give the same results as if it were absent"
+    ]

@@ -24,6 +24,7 @@ from delta_sim.cli.exits import (
     EXIT_SCENARIO,
     EXIT_USAGE,
     error,
+    warn,
 )
 
 if TYPE_CHECKING:
@@ -285,6 +286,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
             if is_suite(data := read_yaml(path)):
                 suite = load_suite(path)
                 print(f"{path}: ok (suite {suite.name}, {len(suite.studies)} studies)")
+                for message in (m for s in suite.studies for m in s.warnings):
+                    warn(message)
                 continue
             if is_study(data):
                 study = load_study(path)
@@ -295,6 +298,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
                     else f"{spec.tune.trials} trials per group"
                 )
                 print(f"{path}: ok (study {study.name}, {spec.kind}, {size})")
+                for message in study.warnings:
+                    warn(message)
                 continue
             scenario = load_scenario(path)
             print(f"{path}: ok ({scenario.name}, {len(scenario.controllers)} runs)")

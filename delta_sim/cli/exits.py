@@ -30,6 +30,7 @@ __all__ = [
     "error",
     "exit_code_for",
     "report",
+    "warn",
 ]
 
 EXIT_OK, EXIT_DIVERGED, EXIT_USAGE, EXIT_SCENARIO, EXIT_OUTPUT, EXIT_RECORDING = 0, 1, 2, 3, 4, 5
@@ -51,6 +52,11 @@ def error(message: str, code: int) -> int:
     """Print message as the one-line error of delta_sim on stderr; return code."""
     print(f"delta_sim: error: {message}", file=sys.stderr)
     return code
+
+
+def warn(message: str) -> None:
+    """Print message as a one-line warning of delta_sim on stderr (the command goes on)."""
+    print(f"delta_sim: warning: {message}", file=sys.stderr)
 
 
 # Exception class (module.qualname) -> exit code; the first class along an exception's MRO

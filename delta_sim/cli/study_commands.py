@@ -17,6 +17,7 @@ from delta_sim.cli.exits import (
     EXIT_SCENARIO,
     EXIT_USAGE,
     error,
+    warn,
 )
 
 __all__ = ["cmd_study"]
@@ -47,6 +48,8 @@ def cmd_study(args: argparse.Namespace) -> int:
         study = load_study(args.study)
     except ScenarioError as exc:
         return error(str(exc), EXIT_SCENARIO)
+    for message in study.warnings:
+        warn(message)
     try:
         executor = make_executor(args.scheduler, args.workers)
     except (OSError, TimeoutError, ImportError) as exc:
@@ -115,6 +118,9 @@ def _cmd_suite(args: argparse.Namespace) -> int:
     if args.record:
         return error("--record is for a single study, not a suite", EXIT_USAGE)
     suite = load_suite(args.study)
+    for study in suite.studies:
+        for message in study.warnings:
+            warn(message)
     try:
         outcome = run_suite(
             suite,

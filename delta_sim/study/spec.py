@@ -23,6 +23,7 @@ Parquet column each) and the seed of its sensor noise.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 import hashlib
 import itertools
@@ -106,6 +107,9 @@ class Study:
     spec: StudyFile
     base: Scenario
     source: str
+    warnings: tuple[str, ...] = ()
+    """What the study's checks found suspect but runnable (a swept disturbance that starts at
+    or after the end of the runs), one message each, for the command line to print."""
 
     @property
     def name(self) -> str:
@@ -197,16 +201,59 @@ def _show(values: Mapping[str, Any]) -> str:
 
 def _check_values(
     study: Study, where: str, values: Mapping[str, Any], controllers: Sequence[str] | None = None
-) -> None:
+) -> Variant:
     """Apply values to the base and validate, so a bad path or value fails at load time."""
     try:
-        study.variant("check", 0, values, controllers=controllers)
+        return study.variant("check", 0, values, controllers=controllers)
     except KeyError as exc:
         raise StudyError(f"{study.source}: {where}: {exc.args[0]}") from None
     except StudyError:
         raise
     except ScenarioError as exc:
         raise StudyError(str(exc).replace(": variant check", f": {where}", 1)) from None
+
+
+def _late_disturbances(data: Mapping[str, Any]) -> list[tuple[int, float]]:
+    """(index, start in s) of each disturbance of scenario data that starts at or after the
+    end of its runs (duration, s): the runs never see it."""
+    duration = float(data["duration"])
+    return [
+        (i, float(d["profile"]["start"]))
+        for i, d in enumerate(data.get("disturbances") or [])
+        if float(d["profile"]["start"]) >= duration
+    ]
+
+
+def _varies_disturbances(path: str) -> bool:
+    """Whether a varied field path can move a disturbance relative to the runs' end."""
+    return path == "duration" or path.startswith("disturbances")
+
+
+class _LateDisturbances:
+    """Per varied field, the values with which a disturbance starts at or after the end of
+    the runs, collected while the study's values are checked, then one warning per field."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+        self.found: dict[str, list[tuple[Any, list[tuple[int, float]], float]]] = {}
+
+    def check(self, where: str, path: str, value: Any, variant: Variant) -> None:
+        late = _late_disturbances(variant.data)
+        if _varies_disturbances(path) and late:
+            self.found.setdefault(where, []).append((value, late, float(variant.data["duration"])))
+
+    def warnings(self, what: str) -> list[str]:
+        out = []
+        for where, hits in self.found.items():
+            values = ", ".join(f"{v!r}" for v, _, _ in hits)
+            _, late, duration = hits[0]
+            starts = "; ".join(f"disturbances[{i}] starts at {t:g} s" for i, t in late)
+            out.append(
+                f"{self.source}: {where} = {values}: {starts}, at or after the end of the "
+                f"runs (duration {duration:g} s), so those {what} run without it and give "
+                "the same results as if it were absent"
+            )
+        return out
 
 
 # Every row of a study is in memory when its Parquet and summary are written (and, for a tune
@@ -231,17 +278,26 @@ def _check_size(study: Study) -> None:
     )
 
 
-def _check(study: Study) -> None:
+def _check(study: Study) -> list[str]:
+    """StudyError for a path or value that cannot run; the warnings of what can but is
+    suspect (a disturbance the varied values move past the end of the runs)."""
     spec = study.spec
     names = [c.name for c in study.base.controllers]
+    warnings: list[str] = []
     if spec.grid is not None:
+        late = _LateDisturbances(study.source)
         for path, values in spec.grid.items():
             for value in values:
-                _check_values(study, f"grid.{path}", {path: value})
+                variant = _check_values(study, f"grid.{path}", {path: value})
+                late.check(f"grid.{path}", path, value, variant)
+        warnings += late.warnings("grid points")
     if spec.random is not None:
+        late = _LateDisturbances(study.source)
         for path, dist in spec.random.parameters.items():
             for value in dist.extremes():
-                _check_values(study, f"random.{path}", {path: value})
+                variant = _check_values(study, f"random.{path}", {path: value})
+                late.check(f"random.{path}", path, value, variant)
+        warnings += late.warnings("samples")
     tune = spec.tune
     if tune is not None:
         from delta_sim.study.objectives import check_objective
@@ -271,6 +327,7 @@ def _check(study: Study) -> None:
             for path, dist in tune.conditions_random.parameters.items():
                 for value in dist.extremes():
                     _check_values(study, f"tune.conditions_random.{path}", {path: value})
+    return warnings
 
 
 def _base_scenario(spec: StudyFile, source: str, folder: Path) -> Scenario:
@@ -310,8 +367,7 @@ def parse_study(data: Any, source: str = "<study>", folder: Path | None = None) 
     base = _base_scenario(spec, source, folder or Path.cwd())
     study = Study(spec, base, source)
     _check_size(study)
-    _check(study)
-    return study
+    return dataclasses.replace(study, warnings=tuple(_check(study)))
 
 
 def is_study(data: Any) -> bool:
