@@ -265,8 +265,10 @@ def test_a_disturbance_swept_past_the_end_of_the_runs_is_warned_about() -> None:
     assert "grid.disturbances[0].magnitude[*] = 0.5, 1.0" in message
     assert "starts at 1 s" in message and "duration 0.2 s" in message
     # A Monte Carlo start whose upper end is past the end of the runs.
-    mc = study(random={"samples": 2, "seed": 1, "parameters": {
-        "disturbances[0].profile.start": {"dist": "uniform", "low": 0.05, "high": 0.3}}})  # fmt: skip
+    start = {"dist": "uniform", "low": 0.05, "high": 0.3}
+    mc = study(
+        random={"samples": 2, "seed": 1, "parameters": {"disturbances[0].profile.start": start}}
+    )
     (message,) = parse_study(mc).warnings
     assert "random.disturbances[0].profile.start = 0.3" in message and "samples" in message
     # Within the runs, or a field that does not move the disturbance: no warning.

@@ -5,11 +5,13 @@ and recordings of chosen runs reproduce their rows."""
 from __future__ import annotations
 
 import json
+import time
 from importlib import metadata
 from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
+import yaml
 
 from delta_sim.experiment.scenario import parse_scenario
 from delta_sim.plant.plant import Plant
@@ -17,6 +19,7 @@ from delta_sim.recording import read_recording
 from delta_sim.sim.closed_loop import simulate
 from delta_sim.sim.metrics import metrics_of
 from delta_sim.study.executors import SerialExecutor
+from delta_sim.study.report import format_summary
 from delta_sim.study.runner import record_runs, run_study
 from delta_sim.study.schema import StudyError
 from delta_sim.study.spec import parse_study
@@ -211,3 +214,32 @@ def test_recordings_of_chosen_runs_reproduce_their_rows(tmp_path) -> None:
     (run,) = read_recording(best).metrics["runs"]
     assert run["iae_total_rad"] == pd_rows[0]["iae_total_rad"]
     assert run["iae_rad"] == pd_rows[0]["iae_rad"]
+
+
+def test_table4_figures_stay_only_on_rows_of_runs_as_long_as_the_tables(tmp_path) -> None:
+    """reference_iae_rad holds the paper's figures of 4 s runs: the Parquet row of a 0.1 s run
+    leaves it empty, the row of a 4 s run carries the scenario file's figures."""
+    s = grid_study(name="ref", controllers=["pd"], grid={"duration": [0.1, 4.0]})
+    outcome = run_study(s, tmp_path, SerialExecutor(), show_progress=False)
+    rows = {r["duration"]: r for r in pq.read_table(outcome.parquet_path).to_pylist()}
+    paper = yaml.safe_load(Path(BASE).read_text())["controllers"][0]
+    assert paper["name"] == "pd"
+    assert rows[4.0]["reference_iae_rad"] == paper["reference_iae_rad"]
+    assert rows[0.1]["reference_iae_rad"] is None
+
+
+def test_the_summary_says_how_long_the_study_took_and_at_what_rate(tmp_path) -> None:
+    before = time.perf_counter()
+    outcome = run_study(grid_study(), tmp_path, SerialExecutor(), show_progress=False)
+    elapsed = time.perf_counter() - before
+    timing = json.loads(outcome.summary_path.read_text())["timing"]
+    assert timing["runs_simulated"] == timing["runs"] == 4
+    assert 0 < timing["wall_s"] <= elapsed
+    assert timing["runs_per_s"] * timing["wall_s"] == pytest.approx(4, rel=1e-9)
+    assert format_summary(outcome.summary).splitlines()[-1] == (
+        f"simulated 4 runs in {timing['wall_s']:.1f} s ({timing['runs_per_s']:.2f} runs/s)"
+    )
+    # Resumed with every run finished: nothing simulated, and the footer says so.
+    again = run_study(grid_study(), tmp_path, SerialExecutor(), show_progress=False)
+    assert again.summary["timing"]["runs_simulated"] == 0
+    assert format_summary(again.summary).splitlines()[-1].startswith("simulated no run in ")

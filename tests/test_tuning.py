@@ -161,7 +161,11 @@ def test_cmaes_and_a_condition_set(tmp_path) -> None:
     calm = [r for r in trial_rows if r["condition"] == "calm"]
     assert all(not r["disturbed"] for r in calm)
     again = run_study(s, tmp_path, SerialExecutor(), False)
-    assert again.simulated == 0 and again.summary == outcome.summary
+    assert again.simulated == 0 and again.summary["timing"]["runs_simulated"] == 0
+    # Everything but this invocation's timing is the same.
+    assert {k: v for k, v in again.summary.items() if k != "timing"} == {
+        k: v for k, v in outcome.summary.items() if k != "timing"
+    }
 
 
 def _trials(out: Path) -> list[tuple[str, dict, float | None]]:
@@ -263,3 +267,32 @@ def test_a_batch_cut_while_being_asked_is_asked_again_identically(tmp_path) -> N
     assert resumed[0].state.name == "FAIL" and resumed[0].user_attrs
     kept = [(t.params, t.value) for t in resumed[1:]]
     assert kept == [(t.params, t.value) for t in whole]
+
+
+def test_baseline_rows_carry_the_hand_gains_they_ran(tmp_path) -> None:
+    """The Parquet's tuned-parameter columns of the baseline rows hold the scenario file's own
+    gains (they were empty), and stay empty where the parameter is not the run's."""
+    data = tune_data(
+        controllers=["pd", "pid"],
+        mode="joint",
+        trials=2,
+        batch=2,
+        parameters={
+            "controllers[*].gains.kp": {"low": 20.0, "high": 400.0, "log": True},
+            "controllers[pid].gains.ki": {"low": 1.0, "high": 40.0},
+        },
+    )
+    data["set"]["duration"] = 0.05
+    outcome = run_study(parse_study(data), tmp_path, SerialExecutor(), False)
+    import pyarrow.parquet as pq
+
+    rows = pq.read_table(outcome.parquet_path).to_pylist()
+    hand = {c["name"]: c["gains"] for c in yaml.safe_load(Path(BASE).read_text())["controllers"]}
+    baseline = {r["controller"]: r for r in rows if r["group"] == "baseline"}
+    assert set(baseline) == {"pd", "pid"}
+    assert baseline["pd"]["controllers[*].gains.kp"] == hand["pd"]["kp"]
+    assert baseline["pid"]["controllers[*].gains.kp"] == hand["pid"]["kp"]
+    assert baseline["pid"]["controllers[pid].gains.ki"] == hand["pid"]["ki"]
+    assert baseline["pd"]["controllers[pid].gains.ki"] is None  # PD runs no K_I
+    trials = [r for r in rows if r["group"] == "joint"]
+    assert len(trials) == 4 and all(r["controllers[*].gains.kp"] is not None for r in trials)

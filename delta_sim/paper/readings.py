@@ -5,8 +5,10 @@ PAPER_TABLE4 holds the table (IAE per joint; the paper labels it rad, it is rad 
 the run names of scenarios/paper_table4.yaml; DISTURBANCE_START is when the paper's step
 disturbance begins (Section V). j2_ratio is the table's joint pattern (joint 2 over the mean of
 joints 1 and 3), which both the claims (delta_sim.paper.claims) and the reference match
-(delta_sim.paper.reference) compare. Numbers only, no computation: the figures that every
-other module of delta_sim.paper checks against live in one place.
+(delta_sim.paper.reference) compare. TABLE4_DURATION is how long each of the table's runs
+lasts (Eq. 37 over 4 s): its figures describe runs of that length only. Numbers only, no
+computation: the figures that every other module of delta_sim.paper checks against live in one
+place.
 """
 
 from __future__ import annotations
@@ -15,9 +17,17 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["DISTURBANCE_START", "PAPER_TABLE4", "PaperRun", "j2_ratio", "per_joint"]
+__all__ = [
+    "DISTURBANCE_START",
+    "PAPER_TABLE4",
+    "TABLE4_DURATION",
+    "PaperRun",
+    "j2_ratio",
+    "per_joint",
+]
 
 DISTURBANCE_START = 1.15  # s, "exerted ... at t = 1.15 sec" (Section V)
+TABLE4_DURATION = 4.0  # s, each run of Table IV: Eq. 37 over 4 s (Section V, Fig. 7)
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ from typing import Any
 
 __all__ = [
     "apply_values",
+    "get_all",
     "get_path",
     "parse_path",
     "set_path",
@@ -116,6 +117,30 @@ def get_path(data: Mapping[str, Any], path: str) -> Any:
         (child,) = _children(node, step, path, data)
         node = node[child]
     return node
+
+
+def get_all(data: Mapping[str, Any], path: str) -> list[Any]:
+    """Every value a path selects, wildcards included (`controllers[*].gains.kp[*]`), in
+    document order; a per-joint value given as one number counts once per joint selected
+    (KeyError naming the closest valid path)."""
+    steps = parse_path(path)
+    found: list[Any] = []
+
+    def visit(node: Any, i: int) -> None:
+        if i == len(steps):
+            found.append(node)
+            return
+        step = steps[i]
+        scalar = isinstance(node, (int, float)) and not isinstance(node, bool)
+        if scalar and (step == "*" or (isinstance(step, int) and 0 <= step < 3)):
+            for _ in range(3 if step == "*" else 1):
+                visit(node, i + 1)
+            return
+        for child in _children(node, step, path, data):
+            visit(node[child], i + 1)
+
+    visit(data, 0)
+    return found
 
 
 def set_path(data: dict[str, Any], path: str, value: Any) -> None:

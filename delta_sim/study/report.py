@@ -13,6 +13,7 @@ from __future__ import annotations
 import errno
 import json
 import math
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from itertools import combinations
 from pathlib import Path
@@ -30,9 +31,12 @@ __all__ = [
     "describe",
     "format_summary",
     "paired_bootstrap",
+    "parquet_rows",
+    "ran_value",
     "stage_parquet",
     "study_metadata",
     "summarize",
+    "timing",
     "write_pair",
     "write_parquet",
 ]
@@ -231,6 +235,31 @@ def summarize(
     return summary
 
 
+def timing(wall_s: float, simulated: int, runs: int) -> dict[str, Any]:
+    """How long one invocation of a study took, for its summary's `timing`: wall_s (s, from
+    its start to its rows being read back, the files not included), runs_simulated (what it
+    ran: a resumed study skips the finished runs), runs (every row of the study) and
+    runs_per_s = runs_simulated / wall_s."""
+    return {
+        "wall_s": float(wall_s),
+        "runs_simulated": int(simulated),
+        "runs": int(runs),
+        "runs_per_s": float(simulated / wall_s) if wall_s > 0 else math.nan,
+    }
+
+
+def _timing_line(t: Mapping[str, Any]) -> str:
+    """The summary's footer: what this invocation ran, in how long, at what rate."""
+    if not t["runs_simulated"]:
+        return f"simulated no run in {t['wall_s']:.1f} s (every run was finished before)"
+    resumed = t["runs_simulated"] < t["runs"]
+    return (
+        f"simulated {t['runs_simulated']} runs in {t['wall_s']:.1f} s "
+        f"({t['runs_per_s']:.2f} runs/s)"
+        + (f"; the other {t['runs'] - t['runs_simulated']} were finished before" if resumed else "")
+    )
+
+
 def _f(x: Any, digits: int = 4) -> str:
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return "-"
@@ -346,6 +375,8 @@ def format_summary(summary: Mapping[str, Any]) -> str:
             "ordering (worst first), hand gains:  " + " > ".join(t["ordering_hand"]),
             "ordering (worst first), tuned gains: " + " > ".join(t["ordering_tuned"]),
         ]
+    if "timing" in summary:
+        out += ["", _timing_line(summary["timing"])]
     return "\n".join(out)
 
 
@@ -386,6 +417,60 @@ def study_metadata(study: Study) -> dict[str, Any]:
         "versions": package_versions(),
         "units": UNITS,
     }
+
+
+def ran_value(study: Study, values: Mapping[str, Any], path: str, controller: str) -> Any:
+    """The one number a run of `controller` had at field path `path` (a tuned parameter) on
+    the base scenario with `values` set; None where the path selects no entry of that
+    controller (`controllers[pid].gains.ki` on pd's run) or several different numbers (per-joint
+    gains that differ, under `gains.kp[*]` or a tuned `gains.kp` set as one number)."""
+    from delta_sim.study.paths import apply_values, get_all, parse_path
+
+    data = apply_values(study.base_data, values)
+    names = [c["name"] for c in data["controllers"]]
+    steps = parse_path(path)
+    if steps[0] == "controllers" and len(steps) > 1 and isinstance(steps[1], int):
+        if not -len(names) <= steps[1] < len(names) or names[steps[1]] != controller:
+            return None
+        path = re.sub(r"^controllers(\[\s*-?\d+\s*\]|\.\d+)", "controllers[*]", path)
+    data["controllers"] = [c for c in data["controllers"] if c["name"] == controller]
+    try:
+        found = get_all(data, path)
+    except KeyError:
+        return None
+    numbers = [v for v in found if isinstance(v, int | float) and not isinstance(v, bool)]
+    if not found or len(numbers) < len(found) or len(set(numbers)) != 1:
+        return None
+    return float(numbers[0])
+
+
+def parquet_rows(study: Study, rows: Sequence[Row]) -> list[dict[str, Any]]:
+    """The rows as the study's Parquet holds them (copies; the journal keeps what ran):
+
+    - reference_iae_rad, the paper's Table IV figures of 4 s runs
+      (delta_sim.paper.readings.TABLE4_DURATION), only on rows whose scenario lasted that long
+      (a diverged run of such a scenario keeps them); None on the others, whose IAE is not
+      comparable with them;
+    - the baseline rows of a tune study carry the value of each tuned parameter they ran
+      (ran_value: the hand gains), where a trial's rows carry the trial's.
+    """
+    from delta_sim.paper.readings import TABLE4_DURATION
+
+    base_duration = float(study.base_data["duration"])
+    tuned = list(study.spec.tune.parameters) if study.spec.tune is not None else []
+    out = []
+    for r in rows:
+        row = dict(r)
+        values = json.loads(row["values_json"]) if row.get("values_json") else {}
+        duration = float(values.get("duration", base_duration))
+        if not math.isclose(duration, TABLE4_DURATION, rel_tol=1e-9):
+            row["reference_iae_rad"] = None
+        if row.get("group") == "baseline":
+            for path in tuned:
+                if row.get(path) is None:
+                    row[path] = ran_value(study, values, path, row["controller"])
+        out.append(row)
+    return out
 
 
 def stage_parquet(

@@ -4,7 +4,8 @@ Files in the output folder, for study NAME:
 - NAME.rows.jsonl: the journal of finished rows, written as tasks finish (resume reads it);
 - NAME.optuna.journal: the Optuna study of a tune study (JournalStorage);
 - NAME.parquet: one row per run, written atomically once every run is done;
-- NAME.summary.json: the printed summary's numbers.
+- NAME.summary.json: the printed summary's numbers, and how long this invocation took
+  (`timing`: wall seconds, the runs it simulated and their rate).
 Rerunning the same command with the same folder resumes; after a finished study it only
 rewrites the Parquet and summary from the journal.
 """
@@ -12,6 +13,7 @@ rewrites the Parquet and summary from the journal.
 from __future__ import annotations
 
 import contextlib
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,7 +23,7 @@ from delta_sim.experiment.runner import OutputError, _writable_dir, run_scenario
 from delta_sim.experiment.scenario import parse_scenario
 from delta_sim.study import journal as study_journal
 from delta_sim.study.executors import Executor
-from delta_sim.study.report import study_metadata, summarize, write_pair
+from delta_sim.study.report import parquet_rows, study_metadata, summarize, timing, write_pair
 from delta_sim.study.schema import StudyError
 from delta_sim.study.spec import Study
 from delta_sim.study.tasks import (
@@ -69,6 +71,7 @@ def run_study(
     and start afresh. Raises StudyError for a journal that cannot be resumed (damaged before
     its last line, of another version of the study, trials without their rows) and
     OutputError when a file cannot be written."""
+    started = time.perf_counter()
     _writable_dir(out_dir)
     tuning = study.spec.tune is not None
     journal = RowJournal(
@@ -109,9 +112,12 @@ def run_study(
             executor.close()
         rows = sorted(journal.read(), key=_sort_key)
     summary = summarize(study, rows, tune_results)
+    summary["timing"] = timing(time.perf_counter() - started, simulated, len(rows))
     parquet_path = out_dir / f"{study.name}.parquet"
     summary_path = out_dir / f"{study.name}.summary.json"
-    write_pair(rows, parquet_path, summary, summary_path, study_metadata(study))
+    write_pair(
+        parquet_rows(study, rows), parquet_path, summary, summary_path, study_metadata(study)
+    )
     return StudyOutcome(study, rows, summary, parquet_path, summary_path, simulated)
 
 
