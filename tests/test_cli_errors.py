@@ -31,6 +31,7 @@ EXPECTED = {
     "delta_sim.study.schema.StudyError": 3,
     "delta_sim.model.kinematics.UnreachableError": 3,
     "delta_sim.recording.reader.RecordingError": 5,
+    "delta_sim.study.figures.StudyOutputError": 5,  # README: plot of a study's output
     "delta_sim.recording.viewer.ViewerError": 2,  # README: no display, viewer cannot start
     "delta_sim.study.tasks.Interrupted": 130,
 }

@@ -1,5 +1,5 @@
-"""The commands on one scenario or recording: `run`, `inspect`, `compare`, `plot`, `view`,
-`validate` and `schema`.
+"""The commands on one scenario or recording: `run`, `inspect`, `compare`, `plot` (also of a
+study's output), `view`, `validate` and `schema`.
 
 Each is a function of the parsed arguments that returns its exit code (delta_sim.cli.exits) and
 imports what it uses when it runs, so that `--help` stays fast. `run --plot` and `plot` share
@@ -223,13 +223,59 @@ def _plot(
     return EXIT_OK
 
 
-def cmd_plot(args: argparse.Namespace) -> int:
-    out = (
-        args.out
-        if args.out is not None
-        else args.recording.with_name(f"{args.recording.stem}_figures")
+def _plot_study(
+    path: Path, out: Path | None, fmt: str, only: Sequence[str] | None, dpi: float | None
+) -> int:
+    """The figures of a study's Parquet (into OUT, default <study>_figures/ beside it), or of
+    every study in a folder (each into <OUT or the folder>/<study>_figures/)."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # Optuna's figures are pyplot's: never a window, also on a desktop
+    from delta_sim.runtime.atomic import OutputError
+    from delta_sim.study.figures import (
+        StudyOutputError,
+        find_study_outputs,
+        read_study_output,
+        render_study,
     )
-    return _plot(args.recording, out, args.format, args.only, args.dpi)
+
+    try:
+        outputs = [
+            read_study_output(p) for p in (find_study_outputs(path) if path.is_dir() else [path])
+        ]
+    except StudyOutputError as exc:
+        return error(str(exc), EXIT_RECORDING)
+    for study in outputs:
+        if path.is_dir():
+            folder = (out if out is not None else path) / f"{study.name}_figures"
+        else:
+            folder = out if out is not None else path.with_name(f"{path.stem}_figures")
+        try:
+            paths = render_study(study, folder, fmt, only, dpi)
+        except ValueError as exc:
+            return error(str(exc), EXIT_USAGE)
+        except StudyOutputError as exc:
+            return error(str(exc), EXIT_RECORDING)
+        except OutputError as exc:  # a figure (named); the earlier figures are unchanged
+            return error(str(exc), EXIT_OUTPUT)
+        except OSError as exc:  # the folder itself
+            return error(
+                f"cannot write the figures to {folder}: {exc.strerror or exc}", EXIT_OUTPUT
+            )
+        print(
+            f"wrote {len(paths)} figures of study {study.name} to {folder}: "
+            f"{', '.join(p.name for p in paths)}"
+        )
+    return EXIT_OK
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    """A recording's figures (the paper's), or a study's (its Parquet or a folder of them)."""
+    path: Path = args.recording
+    if path.is_dir() or path.suffix.lower() == ".parquet":
+        return _plot_study(path, args.out, args.format, args.only, args.dpi)
+    out = args.out if args.out is not None else path.with_name(f"{path.stem}_figures")
+    return _plot(path, out, args.format, args.only, args.dpi)
 
 
 def cmd_view(args: argparse.Namespace) -> int:

@@ -41,7 +41,7 @@ EXIT_CODES = {
     EXIT_USAGE: "bad command line",
     EXIT_SCENARIO: "scenario or study error (missing file, bad YAML, schema, bad reference)",
     EXIT_OUTPUT: "output folder or file cannot be written",
-    EXIT_RECORDING: "recording cannot be read or is damaged",
+    EXIT_RECORDING: "recording (or a study's output, for plot) cannot be read or is damaged",
     EXIT_INTERNAL: "internal error (a bug of delta_sim: please report it) or out of memory",
     130: "interrupted (SIGINT)",
     143: "terminated (SIGTERM)",
@@ -67,6 +67,7 @@ EXIT_BY_CLASS = {
     "delta_sim.experiment.scenario.ScenarioError": EXIT_SCENARIO,
     "delta_sim.model.kinematics.UnreachableError": EXIT_SCENARIO,
     "delta_sim.recording.reader.RecordingError": EXIT_RECORDING,
+    "delta_sim.study.figures.StudyOutputError": EXIT_RECORDING,  # plot: a study's output
     # no display, or a viewer that cannot start: README exit code 2, "use view --web or plot"
     "delta_sim.recording.viewer.ViewerError": EXIT_USAGE,
     "builtins.KeyboardInterrupt": 130,

@@ -149,18 +149,30 @@ def build_parser() -> argparse.ArgumentParser:
     compare = sub.add_parser("compare", help="print the runs of several recordings side by side")
     compare.add_argument("recordings", type=Path, nargs="+")
     plot = sub.add_parser(
-        "plot", help="render the paper's figures from a recording (matplotlib, headless)"
+        "plot",
+        help="render the paper's figures from a recording, or a study's figures from its "
+        "Parquet or output folder (matplotlib, headless)",
     )
-    plot.add_argument("recording", type=Path)
     plot.add_argument(
-        "--out", type=Path, help="output folder (default: <recording>_figures/ beside the file)"
+        "recording",
+        type=Path,
+        metavar="PATH",
+        help="a recording (.rrd), a study's <study>.parquet (its summary beside it) or a folder "
+        "of study outputs",
+    )
+    plot.add_argument(
+        "--out",
+        type=Path,
+        help="output folder (default: <recording or study>_figures/ beside the file; for a "
+        "folder, <study>_figures/ in it for each study)",
     )
     plot.add_argument("--format", choices=("png", "pdf", "svg"), default="png")
     plot.add_argument(
         "--only",
         nargs="+",
         metavar="FIGURE",
-        help="fig7 fig8 fig9 fig9_all_joints path3d iae (default: all)",
+        help="of a recording: fig7 fig8 fig9 fig9_all_joints path3d iae; of a study: "
+        "iae_distribution iae_sweep tuning_history tuning_importances (default: all)",
     )
     plot.add_argument(
         "--dpi", type=_dpi, help=f"resolution of png files ({DPI_MIN} to {DPI_MAX}, default 150)"

@@ -3,8 +3,8 @@
 Each figure is a function of what :func:`delta_sim.recording.read_recording` returns and gives
 back a :class:`matplotlib.figure.Figure` (built without pyplot, so it works headless and keeps
 no global state); :data:`RECORDING_FIGURES` names them and :func:`render_recording` writes
-them. A study's figures (IAE distributions, tuning history) are one more such function of a
-study's results, registered the same way.
+them. A study's figures (IAE distributions, sweeps, tuning history) are drawn from its output
+files by delta_sim.study.figures, in the same style (STYLE_RC) and written the same way.
 
 - ``fig7``: joint motion along the reference (Eq. 37): q, qdot, qddot with the desired
   signals, and the applied torque tau of one run (the paper's Fig. 7 (a)-(d));
@@ -46,6 +46,7 @@ if TYPE_CHECKING:  # RcKeyType is not in matplotlib 3.9 or 3.10.0 (the lower bou
 __all__ = [
     "FORMATS",
     "RECORDING_FIGURES",
+    "STYLE_RC",
     "RecordingFigure",
     "disturbance_onset",
     "fig7",
@@ -68,7 +69,7 @@ _DESIRED = hex_color(DESIRED_RGB)
 _DISTURBANCE_COLOR = "#555555"
 _GAINS = (("K_P", "1/s²"), ("K_I", "1/s³"), ("K_D", "1/s"))
 _TEX = {"K_P": "$K_P$", "K_I": "$K_I$", "K_D": "$K_D$"}
-_RC: dict[RcKeyType, Any] = {
+STYLE_RC: dict[RcKeyType, Any] = {
     "font.size": 9,
     "axes.titlesize": 9,
     "axes.labelsize": 9,
@@ -83,6 +84,7 @@ _RC: dict[RcKeyType, Any] = {
     "axes.spines.right": False,
     "savefig.dpi": 150,
 }
+"""matplotlib settings of every figure delta_sim draws (a recording's and a study's)."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -473,7 +475,7 @@ def render_recording(
     out_dir.mkdir(parents=True, exist_ok=True)
     staged: list[atomic.StagedFile] = []
     try:
-        with rc_context(_RC):
+        with rc_context(STYLE_RC):
             for name in names:
                 fig = RECORDING_FIGURES[name](contents)
                 staged.append(stage_figure(fig, out_dir / f"{name}.{fmt}", dpi))

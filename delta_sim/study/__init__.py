@@ -10,13 +10,15 @@
 - `objectives` and `tuning`: gain tuning with Optuna on named objectives;
 - `runner` and `suite`: running and resuming a study or a suite of studies;
 - `report`: the summary and the Parquet table;
-- `reading_fit`: the fit of Table IV's readings (the fit_table4 suite).
+- `reading_fit`: the fit of Table IV's readings (the fit_table4 suite);
+- `figures`: a study's figures, drawn from its output files.
 
 May import: `delta_sim._types`, `delta_sim.model`, `delta_sim.sim`, `delta_sim.experiment`,
-`delta_sim.runtime` and `delta_sim.paper` (the Table IV reference an objective matches).
+`delta_sim.runtime`, `delta_sim.paper` (the Table IV reference an objective matches) and
+`delta_sim.recording` (the figures' style and colours, and how figures are written).
 """
 
 __all__ = [
-    "executors", "groups", "journal", "objectives", "paths", "reading_fit", "report", "runner",
-    "schema", "spec", "suite", "tasks", "tuning",
+    "executors", "figures", "groups", "journal", "objectives", "paths", "reading_fit", "report",
+    "runner", "schema", "spec", "suite", "tasks", "tuning",
 ]  # fmt: skip
