@@ -178,7 +178,7 @@ def iae_distribution(out: StudyOutput) -> Figure:
     styles = out.styles()
     names = [n for n in out.controllers() if _complete_iae(out, n)]
     paired = [p for p in out.summary.get("paired", []) if p.get("n")]
-    fig = Figure(figsize=(9.0, max(3.4, 0.5 * len(paired) + 1.6)), layout="constrained")
+    fig = Figure(figsize=(10.0, max(3.4, 0.5 * len(paired) + 1.6)), layout="constrained")
     box_ax, pair_ax = fig.subplots(1, 2, width_ratios=(1.0, 1.15))
     data = [_complete_iae(out, n) for n in names]
     boxes = box_ax.boxplot(
@@ -195,13 +195,10 @@ def iae_distribution(out: StudyOutput) -> Figure:
     counts = {n: sum(r["controller"] == n for r in out.rows) for n in names}
     box_ax.set_xticks(
         range(1, len(names) + 1),
-        [
-            f"{styles[n].label}\n{len(d)} of {counts[n]} runs"
-            for n, d in zip(names, data, strict=True)
-        ],
+        [f"{styles[n].label}\n{len(d)}/{counts[n]}" for n, d in zip(names, data, strict=True)],
     )
     box_ax.set_ylabel("IAE sum over the joints (rad s)")
-    box_ax.set_title("(a) IAE sum, complete runs", loc="left")
+    box_ax.set_title("(a) IAE sum of the complete runs (complete/all)", loc="left")
     box_ax.grid(axis="x", visible=False)
     y = np.arange(len(paired))[::-1]
     for k, p in zip(y, paired, strict=True):
@@ -221,7 +218,7 @@ def iae_distribution(out: StudyOutput) -> Figure:
     pair_ax.axvline(0.0, color="#555555", linewidth=0.9, linestyle=":")
     labels = [f"{_label(styles, p['b'])} - {_label(styles, p['a'])}" for p in paired]
     pair_ax.set_yticks(y, labels)
-    pair_ax.set_xlabel("mean IAE sum difference B - A (rad s); negative: B has the lower IAE")
+    pair_ax.set_xlabel("mean difference B - A (rad s); negative: B has the lower IAE")
     pair_ax.set_title("(b) B - A on the same samples, 95 % bootstrap interval", loc="left")
     pair_ax.grid(axis="y", visible=False)
     samples = len({r.get("variant") for r in out.rows})
@@ -277,13 +274,13 @@ def iae_sweep(out: StudyOutput) -> Figure:
     panels = list(dict.fromkeys(_key([r.get(p) for p in others]) for r in out.rows))
     ncols = min(3, len(panels))
     nrows = math.ceil(len(panels) / ncols)
-    fig = Figure(figsize=(3.6 * ncols + 1.4, 3.2 * nrows + 0.8), layout="constrained")
+    fig = Figure(figsize=(max(7.2, 3.6 * ncols + 1.4), 3.6 * nrows + 1.0), layout="constrained")
     grid = fig.subplots(nrows, ncols, squeeze=False, sharey=True)
     for i, panel in enumerate(panels):
         ax: Axes = grid[i // ncols, i % ncols]
         fixed = json.loads(panel)
         mine = [r for r in out.rows if _key([r.get(p) for p in others]) == panel]
-        for name in out.controllers():
+        for index, name in enumerate(out.controllers()):
             runs = sorted(
                 (r for r in mine if r["controller"] == name),
                 key=lambda r: position[_key(r.get(x_path))],
@@ -309,7 +306,7 @@ def iae_sweep(out: StudyOutput) -> Figure:
                     ax.annotate(
                         f"{r['duration_s']:.2f} s",
                         (x, yv),
-                        xytext=(4, 3),
+                        xytext=(5, 9 * index - 4),  # one line per controller, in order
                         textcoords="offset points",
                         fontsize=7,
                         color=styles[name].color,
@@ -342,7 +339,7 @@ def iae_sweep(out: StudyOutput) -> Figure:
             )
         )
     fig.legend(
-        handles=handles, loc="outside lower center", ncols=min(len(handles), 5), frameon=False
+        handles=handles, loc="outside lower center", ncols=min(len(handles), 3), frameon=False
     )
     fig.suptitle(f"study {out.name}: IAE sum against {x_path}")
     return fig
