@@ -30,6 +30,7 @@ __all__ = [
     "error",
     "exit_code_for",
     "report",
+    "warn",
 ]
 
 EXIT_OK, EXIT_DIVERGED, EXIT_USAGE, EXIT_SCENARIO, EXIT_OUTPUT, EXIT_RECORDING = 0, 1, 2, 3, 4, 5
@@ -40,7 +41,7 @@ EXIT_CODES = {
     EXIT_USAGE: "bad command line",
     EXIT_SCENARIO: "scenario or study error (missing file, bad YAML, schema, bad reference)",
     EXIT_OUTPUT: "output folder or file cannot be written",
-    EXIT_RECORDING: "recording cannot be read or is damaged",
+    EXIT_RECORDING: "recording (or a study's output, for plot) cannot be read or is damaged",
     EXIT_INTERNAL: "internal error (a bug of delta_sim: please report it) or out of memory",
     130: "interrupted (SIGINT)",
     143: "terminated (SIGTERM)",
@@ -53,6 +54,11 @@ def error(message: str, code: int) -> int:
     return code
 
 
+def warn(message: str) -> None:
+    """Print message as a one-line warning of delta_sim on stderr (the command goes on)."""
+    print(f"delta_sim: warning: {message}", file=sys.stderr)
+
+
 # Exception class (module.qualname) -> exit code; the first class along an exception's MRO
 # found here decides (StudyError is a ScenarioError). tests/test_cli_errors.py holds every
 # exception class delta_sim defines to a decided code.
@@ -61,6 +67,7 @@ EXIT_BY_CLASS = {
     "delta_sim.experiment.scenario.ScenarioError": EXIT_SCENARIO,
     "delta_sim.model.kinematics.UnreachableError": EXIT_SCENARIO,
     "delta_sim.recording.reader.RecordingError": EXIT_RECORDING,
+    "delta_sim.study.figures.StudyOutputError": EXIT_RECORDING,  # plot: a study's output
     # no display, or a viewer that cannot start: README exit code 2, "use view --web or plot"
     "delta_sim.recording.viewer.ViewerError": EXIT_USAGE,
     "builtins.KeyboardInterrupt": 130,
