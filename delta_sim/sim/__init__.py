@@ -1,7 +1,8 @@
 """The closed loop: one or many runs of plant + controller stepped together (`closed_loop`, the
 entry points), what a run is (`config`: its timing, conditions and faults, and the job that
 names its plant, controller and reference), its result (`result`, `signals`), the initial
-state it starts from (`initial`), the joint sensors' state and arithmetic (`measurement`), the size limits that bound their memory and time (`limits`)
+state it starts from (`initial`), the joint sensors' state and arithmetic (`measurement`),
+the size limits that bound their memory and time (`limits`)
 and the metrics of a finished run (`metrics`, Eq. 36's IAE and the rest).
 
 The runs of one timing and MuJoCo layout are stepped as one mujoco.batch.Batch by a group,
