@@ -204,6 +204,7 @@ def test_a_killed_tuning_study_resumes_to_the_uninterrupted_trials(tmp_path) -> 
     proc.communicate()
     assert proc.returncode == -signal.SIGKILL, "the study finished before it could be killed"
     before = _trials(cut)
+    before_ids = {json.loads(line)["run_id"] for line in rows.read_text().splitlines()[1:]}
     done_before = [t for t in before if t[0] == "COMPLETE"]
     assert 2 <= len(done_before) < 12
 
@@ -216,8 +217,12 @@ def test_a_killed_tuning_study_resumes_to_the_uninterrupted_trials(tmp_path) -> 
     ids = [json.loads(line)["run_id"] for line in rows.read_text().splitlines()[1:]]
     assert len(ids) == len(set(ids)) == 14  # every run simulated once: 2 baseline + 12 trials
     # the same summary, but for the best trial's number (a discarded trial shifts the numbers)
+    # and its last line, this invocation's timing: the resumed one ran only what was left
     printed = [re.sub(r"best trial \d+", "", p.stdout.split("wrote")[0]) for p in (resumed, whole)]
-    assert printed[0] == printed[1]
+    assert printed[0].rstrip().rsplit("\n", 1)[0] == printed[1].rstrip().rsplit("\n", 1)[0]
+    left = 14 - len(before_ids)
+    assert printed[0].rstrip().endswith(f"the other {14 - left} were finished before")
+    assert printed[1].rstrip().rsplit("\n", 1)[1].startswith("simulated 14 runs in ")
 
 
 def test_a_trial_whose_values_no_scenario_accepts_fails_and_the_study_goes_on(tmp_path) -> None:
@@ -296,3 +301,37 @@ def test_baseline_rows_carry_the_hand_gains_they_ran(tmp_path) -> None:
     assert baseline["pd"]["controllers[pid].gains.ki"] is None  # PD runs no K_I
     trials = [r for r in rows if r["group"] == "joint"]
     assert len(trials) == 4 and all(r["controllers[*].gains.kp"] is not None for r in trials)
+
+
+def test_a_batch_cut_between_two_asks_is_asked_again_whole(tmp_path, monkeypatch) -> None:
+    """A kill after the first trial of a batch was asked (all its parameters set) and before
+    the second: the resumed study must not evaluate the lone trial and ask the other with
+    another history and seed, but ask the batch again, so its trials are the uninterrupted
+    study's (TPE with a constant liar reads the running trials)."""
+    from delta_sim.study.tasks import Interrupted
+
+    study = parse_study(tune_data(trials=6, batch=2, n_startup_trials=2))
+    whole = run_study(study, tmp_path / "whole", SerialExecutor(), False)
+    assert whole.summary["tuning"]["groups"]["pd"]["trials"] == 6
+    original = optuna.Study.ask
+    calls = {"n": 0}
+
+    def ask_then_die(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 4:  # trials 0, 1 (batch 1) and 2 asked; killed before asking trial 3
+            raise KeyboardInterrupt
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(optuna.Study, "ask", ask_then_die)
+    with pytest.raises(Interrupted):
+        run_study(study, tmp_path / "cut", SerialExecutor(), False)
+    monkeypatch.setattr(optuna.Study, "ask", original)
+    run_study(study, tmp_path / "cut", SerialExecutor(), False)
+
+    def kept(out: Path) -> list[tuple[str, dict, float | None]]:
+        trials = _trials_of(out / "tn.optuna.journal", "tn.pd")
+        return [
+            (t.state.name, t.params, t.value) for t in trials if INTERRUPTED not in t.user_attrs
+        ]
+
+    assert kept(tmp_path / "cut") == kept(tmp_path / "whole")

@@ -35,6 +35,7 @@ from delta_sim.study.spec import Study, Variant, sample_values, variant_seed
 from delta_sim.study.tasks import Row, RowJournal, RunTask, evaluate, run_task
 
 __all__ = [
+    "ASKED",
     "DIVERGED",
     "ConditionPoint",
     "TuneResult",
@@ -144,6 +145,10 @@ def trial_variants(
 
 
 INTERRUPTED = "interrupted_while_asked"
+ASKED = "batch_asked"
+"""Trial user attribute, set on every trial of a batch once the whole batch is asked (its
+size): a running trial without it was asked by a process killed before the batch was whole,
+even if each trial it had asked has all its parameters."""
 
 
 def _trial_id(storage: Any, study_name: str, number: int) -> int:
@@ -168,8 +173,10 @@ def _constrain(
 
 def _discard(storage: Any, study_name: str, numbers: list[int]) -> None:
     """Fail the trials of a batch whose asking was cut by a kill (some have only part of their
-    parameters) and mark them, so they neither count nor shift the sampler's seed: the batch is
-    asked again from the same history and seed, which proposes the same trials."""
+    parameters, or the batch lacks trials: ASKED) and mark them, so they neither count nor
+    shift the sampler's seed: the batch is asked again from the same history and seed, which
+    proposes the same trials (evaluating the part that was asked, then asking the rest with
+    another seed and history, would not)."""
     for number in numbers:
         trial_id = _trial_id(storage, study_name, number)
         storage.set_trial_user_attr(trial_id, INTERRUPTED, True)
@@ -219,10 +226,13 @@ def tune(
                 t for t in ostudy.get_trials(deepcopy=False) if INTERRUPTED not in t.user_attrs
             ]
             finished = sum(t.state.is_finished() for t in trials)
-            running = [(t.number, t.params) for t in trials if t.state == TrialState.RUNNING]
-            if any(len(params) < len(distributions) for _, params in running):
-                _discard(storage, name, [n for n, _ in running])  # killed while asking
+            open_trials = [t for t in trials if t.state == TrialState.RUNNING]
+            if any(
+                len(t.params) < len(distributions) or ASKED not in t.user_attrs for t in open_trials
+            ):
+                _discard(storage, name, [t.number for t in open_trials])  # killed while asking
                 continue
+            running = [(t.number, t.params) for t in open_trials]
             if not running and finished >= spec.trials:
                 break
             if not running:
@@ -232,6 +242,8 @@ def tune(
                     ostudy.ask(distributions)
                     for _ in range(min(spec.batch, spec.trials - finished))
                 ]
+                for t in asked:  # the batch is whole
+                    _mark(storage, name, t.number, ASKED, len(asked))
                 running = [(t.number, dict(t.params)) for t in asked]
             batch = {}
             for number, params in running:
