@@ -13,8 +13,14 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from delta_sim.study.report import describe, format_summary, paired_bootstrap, summarize
-from delta_sim.study.spec import load_study
+from delta_sim.study.report import (
+    describe,
+    format_summary,
+    paired_bootstrap,
+    ran_value,
+    summarize,
+)
+from delta_sim.study.spec import load_study, parse_study
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -436,3 +442,37 @@ def test_a_grid_point_without_a_controllers_run_shows_a_dash_and_no_rows_no_poin
     empty = summarize(study, [])
     assert empty["grid"] == []
     assert "IAE sum per grid point" in format_summary(empty)
+
+
+def test_ran_value_is_the_one_number_a_run_had_at_a_tuned_path() -> None:
+    """Against the scenario file's own gains: `[*]` read at the run's controller, an index or a
+    name only for that controller, the values set first, and no single number -> None."""
+    import yaml
+
+    base = Path(__file__).parent.parent / "scenarios" / "disturbance.yaml"
+    hand = {c["name"]: c["gains"] for c in yaml.safe_load(base.read_text())["controllers"]}
+    study = parse_study(
+        {
+            "name": "rv",
+            "scenario": str(base),
+            "set": {"duration": 0.1},
+            "controllers": ["pd", "pid"],
+            "grid": {"plant.payload": [0.0]},
+        },
+        "<rv>",
+    )
+    assert ran_value(study, {}, "controllers[*].gains.kp", "pd") == hand["pd"]["kp"]
+    assert ran_value(study, {}, "controllers[*].gains.kd", "pid") == hand["pid"]["kd"]
+    assert ran_value(study, {}, "controllers[pid].gains.ki", "pid") == hand["pid"]["ki"]
+    assert ran_value(study, {}, "controllers.1.gains.ki", "pid") == hand["pid"]["ki"]
+    assert ran_value(study, {}, "controllers[1].gains.ki", "pd") is None  # not pd's entry
+    assert ran_value(study, {}, "controllers[pid].gains.ki", "pd") is None
+    assert ran_value(study, {}, "controllers[*].gains.ki", "pd") == 0.0  # a PD's K_I, as resolved
+    assert (
+        ran_value(study, {"controllers[*].gains.kd": 7.0}, "controllers[*].gains.kd", "pd") == 7.0
+    )
+    # One joint's gain changed: the run had no single K_P.
+    changed = {"controllers[pd].gains.kp[1]": 90.0}
+    assert ran_value(study, changed, "controllers[*].gains.kp", "pd") is None
+    assert ran_value(study, changed, "controllers[*].gains.kp[0]", "pd") == hand["pd"]["kp"]
+    assert ran_value(study, {}, "plant.payload", "pd") == 0.0
