@@ -11,6 +11,9 @@ batched-loop issue:
 (2) a batch of 256 Fuzzy-PID runs with different payloads (each run's own payload, 0-0.2 kg,
     from t = 0) on this machine's cores: <= 1.0x raw per run-step;
 (3) a single Fuzzy-PID run (a batch of one): <= 3x raw;
+(4) the batch of (2) with every realism feature on (encoders, filtered velocity, measurement
+    and command delays, DC motors, friction, torque noise): at most 0.15x raw more per
+    run-step than (2) (the realism issue's target);
 
 plus, for reference, PD and Fuzzy-PID alone, and the nine fuzzy evaluations of one step (the
 compiled kernel and the numpy engine) beside scikit-fuzzy's. Every loop figure is the median
@@ -23,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import os
 import platform
 import statistics
@@ -43,7 +47,9 @@ from delta_sim.control.fuzzy import FuzzyEngine, FuzzySystem
 from delta_sim.experiment import runner as experiment
 from delta_sim.experiment.scenario import load_scenario
 from delta_sim.model import dynamics, trajectory
+from delta_sim.plant.actuation import Actuation, DCMotor, Friction
 from delta_sim.plant.plant import Plant, PlantSpec
+from delta_sim.plant.sensing import Sensing, VelocityEstimate
 from delta_sim.sim.closed_loop import simulate_batch
 from delta_sim.sim.config import PayloadChange, RunConfig, RunJob
 
@@ -132,6 +138,28 @@ def payload_jobs(n: int, duration: float) -> list[RunJob]:
     ]
 
 
+def realistic(jobs: list[RunJob]) -> list[RunJob]:
+    """The jobs with every sensing and actuation feature the loop has on (LuGre aside: its
+    bristles need a far shorter timestep, plant.actuation.check_timestep)."""
+    sensing = Sensing(
+        encoder_counts=10 * 2**20,
+        velocity=VelocityEstimate(estimator="filtered", cutoff_hz=150.0),
+        delay=0.001,
+    )
+    actuation = Actuation(
+        delay=0.001, motor=DCMotor(), friction=Friction(coulomb=0.2, viscous=0.05),
+        torque_noise=0.1,
+    )  # fmt: skip
+    return [
+        dataclasses.replace(
+            j,
+            plant=dataclasses.replace(j.plant, actuation=actuation),
+            config=dataclasses.replace(j.config, sensing=sensing),
+        )
+        for j in jobs
+    ]
+
+
 def fuzzy_nine(repeats: int) -> tuple[float, float, float, float, float]:
     """(kernel us, kernel us with shared scalings, numpy us, skfuzzy us, max |engine -
     skfuzzy|) for the nine of one step. With the shipped supervisors the three gains of a joint
@@ -189,6 +217,9 @@ def main(argv: list[str] | None = None) -> int:
         ("(3) one Fuzzy-PID run (a batch of one)",
          *paired(plant, batch_work(one(fuzzy_pid()), 1), repeats)),
         ("    one PD run (a batch of one)", *paired(plant, batch_work(one(pd), 1), repeats)),
+        ("(4) the runs of (2), every realism feature on",
+         *paired(plant, batch_work(realistic(payload_jobs(256, duration / 4)), args.nthread),
+                 repeats)),
     ]  # fmt: skip
     kernel_us, shared_us, numpy_us, sk_us, diff = fuzzy_nine(2000)
     rows += [
@@ -206,6 +237,10 @@ def main(argv: list[str] | None = None) -> int:
     for (name, _, ratio), limit in targets:
         verdict = "MET" if ratio <= limit else "NOT MET"
         print(f"target {name.split(')')[0]}): {ratio:.2f}x <= {limit}x raw -> {verdict}")
+    extra = rows[5][2] - rows[2][2]
+    verdict = "MET" if extra <= 0.15 else "NOT MET"
+    with_, without = rows[5][2], rows[2][2]
+    print(f"target (4): {with_:.2f}x - {without:.2f}x = {extra:+.2f}x <= +0.15x -> {verdict}")
     return 0
 
 

@@ -66,14 +66,23 @@ COMMANDS = ["run", "run --plot", "plot", "study", "study --record", "workspace"]
 
 
 def _files(folder: Path) -> dict[str, bytes]:
-    """Every file under folder (names relative to it) with its bytes."""
+    """Every file under folder (names relative to it) with its bytes; a study summary without
+    its `timing` block, which describes the invocation that wrote it (wall time, runs it
+    simulated) rather than the results: a failed attempt whose results equal those on disk may
+    leave the summary rewritten with its own timing, and that is not a mix of results."""
     if not folder.is_dir():
         return {}
-    return {
-        str(p.relative_to(folder)): p.read_bytes()
-        for p in sorted(folder.rglob("*"))
-        if p.is_file() and p.name != "filler"
-    }
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        if not p.is_file() or p.name == "filler":
+            continue
+        data = p.read_bytes()
+        if p.name.endswith(".summary.json"):
+            summary = json.loads(data)
+            summary.pop("timing", None)
+            data = json.dumps(summary, sort_keys=True).encode()
+        out[str(p.relative_to(folder))] = data
+    return out
 
 
 def _one_error(err: str) -> str:

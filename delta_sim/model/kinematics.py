@@ -196,10 +196,14 @@ def forward_kinematics(
     e2 = centres[..., 2, :] - s1
     n = np.cross(e1, e2)
     n2 = np.sum(n * n, axis=-1, keepdims=True)
-    offset = np.cross(
-        np.sum(e1 * e1, axis=-1, keepdims=True) * e2 - np.sum(e2 * e2, axis=-1, keepdims=True) * e1,
-        n,
-    ) / (2.0 * n2)
+    # Collinear sphere centres (n2 = 0, a degenerate robot) give NaN here: no assembly, and
+    # reported as such just below rather than as numpy's divide warning.
+    with np.errstate(invalid="ignore", divide="ignore"):
+        offset = np.cross(
+            np.sum(e1 * e1, axis=-1, keepdims=True) * e2
+            - np.sum(e2 * e2, axis=-1, keepdims=True) * e1,
+            n,
+        ) / (2.0 * n2)
     depth2 = geometry.b**2 - np.sum(offset * offset, axis=-1)
     if np.any(~(depth2 >= 0.0)):
         index = np.argwhere(~(depth2 >= 0.0))[0]
