@@ -7,8 +7,10 @@ Format version 2 stores each vector signal as one entity with one scalar per joi
 the reference (t, q_d, qdot_d, qddot_d, p_d) once under ``reference/`` when every run follows
 it, and a series that is constant over the run (the gains of a PD or PID, an all-zero
 disturbance) not as a series but as its value in the ``delta_sim`` property; ``tau_command`` is
-stored only where saturation made it differ from ``tau``. Version 1 files (one entity per
-scalar, everything per run) are still read.
+stored only where saturation made it differ from ``tau``; what the controller was told
+(``measured``) and the torque the drives produced (``tau_produced``) only for the runs that have
+them (OPTIONAL_GROUPS). Version 1 files (one entity per scalar, everything per run) are still
+read.
 """
 
 from __future__ import annotations
@@ -28,9 +30,11 @@ __all__ = [
     "FORMAT",
     "FORMAT_VERSION",
     "GROUPS",
+    "OPTIONAL_GROUPS",
     "REFERENCE",
     "TIMELINE",
     "RunPlan",
+    "optional_groups",
     "plan_runs",
     "run_entity",
 ]
@@ -60,11 +64,21 @@ GROUPS: dict[str, tuple[str, ...]] = {
     "disturbance/platform_force": tuple(f"platform_force {a}" for a in ("x", "y", "z")),
     "disturbance/platform_torque": tuple(f"platform_torque {a}" for a in ("x", "y", "z")),
     "cartesian": ("p x", "p y", "p z", "error_norm_mm", "loop_closure", "loop_closure_um"),
+    "measured": tuple(f"{s} {j}" for s in ("q_meas", "qdot_meas", "q_meas_error") for j in _J),
+    "tau_produced": tuple(f"tau_produced {j}" for j in _J),
 }  # fmt: skip
 """Entity suffix -> the names of its scalars, in order. Units: t s; q, e rad; qdot rad/s; qddot
 rad/s^2; tau, tau_command, joint_torque, platform_torque N.m; platform_force N; p, p_d m;
 error_norm_mm |p_d - p| in mm and loop_closure_um the loop closure in um (display copies);
-loop_closure m; gains in the controller's units (1/s^2, 1/s^3, 1/s)."""
+loop_closure m; gains in the controller's units (1/s^2, 1/s^3, 1/s); q_meas rad, qdot_meas
+rad/s (what the controller was told), q_meas_error = q_meas - q rad (a display copy: the
+encoder's and the delay's error is far below what a plot of q shows); tau_produced N.m (the
+torque the drives produced at the joints)."""
+OPTIONAL_GROUPS = ("measured", "tau_produced")
+"""Groups stored only for a run whose RunResult has them (q_meas and qdot_meas: sensing that is
+not ideal; tau_produced: drives that are not), named in the run's ``optional`` header entry.
+A run of ideal sensing and drives stores neither and its header has no such entry, so its
+recording holds exactly the entities and header it held before they existed."""
 CONSTANT_CANDIDATES = (
     "gains", "disturbance/joint_torque", "disturbance/platform_force",
     "disturbance/platform_torque",
@@ -133,7 +147,26 @@ def group_values(result: RunResult, group: str, rows: slice = slice(None)) -> Ar
         p, closure = r.p[rows], r.loop_closure[rows]
         error = np.linalg.norm(r.p_d[rows] - p, axis=1)
         return np.column_stack([p, 1e3 * error, closure, 1e6 * closure])
+    if group == "measured":
+        if r.q_meas is None or r.qdot_meas is None:
+            raise KeyError(f"{group}: run {r.controller!r} has ideal sensing (no q_meas)")
+        q_meas = r.q_meas[rows]
+        return np.column_stack([q_meas, r.qdot_meas[rows], q_meas - r.q[rows]])
+    if group == "tau_produced":
+        if r.tau_produced is None:
+            raise KeyError(f"{group}: run {r.controller!r} has ideal drives (no tau_produced)")
+        return np.asarray(r.tau_produced[rows], dtype=np.float64)
     raise KeyError(group)
+
+
+def optional_groups(result: RunResult) -> tuple[str, ...]:
+    """The OPTIONAL_GROUPS the run has (in that order): ``measured`` when it has q_meas and
+    qdot_meas, ``tau_produced`` when it has tau_produced."""
+    present = {
+        "measured": result.q_meas is not None and result.qdot_meas is not None,
+        "tau_produced": result.tau_produced is not None,
+    }
+    return tuple(g for g in OPTIONAL_GROUPS if present[g])
 
 
 CHUNK_ROWS = 16_384
@@ -175,7 +208,7 @@ class RunPlan:
     at a time with group_values); constant: group -> the row
     every sample repeats (not logged); shared_reference: the run's t and reference are the
     first n rows of ``reference/signals``; tau_command_is_tau: tau_command is not logged because
-    it equals tau.
+    it equals tau; optional: the OPTIONAL_GROUPS the run has (logged as series when n > 0).
     """
 
     controller: str
@@ -185,6 +218,7 @@ class RunPlan:
     series: dict[str, Array] = field(default_factory=dict)
     constant: dict[str, list[float]] = field(default_factory=dict)
     tau_command_is_tau: bool = False
+    optional: tuple[str, ...] = ()
 
     @property
     def entity(self) -> str:
@@ -196,11 +230,14 @@ class RunPlan:
 
     def header(self) -> dict[str, object]:
         """The run's part of the ``delta_sim`` property beyond name, status and sizes."""
-        return {
+        header: dict[str, object] = {
             "reference": "shared" if self.shared_reference else "own",
             "constant": self.constant,
             "tau_command": "tau" if self.tau_command_is_tau else "own",
         }
+        if self.optional:  # absent for ideal sensing and drives: their header is unchanged
+            header["optional"] = list(self.optional)
+        return header
 
 
 def _bits(values: Array) -> NDArray[np.uint64]:
@@ -236,6 +273,7 @@ def plan_runs(results: Sequence[RunResult]) -> tuple[RunResult | None, list[RunP
     for r in results:
         n = len(r.t)
         plan = RunPlan(r.controller, parts[r.controller], n, shared is not None and n > 0)
+        plan.optional = optional_groups(r)
         if n:
             preview = slice(None, None, preview_step(n))
             if not plan.shared_reference:
@@ -252,5 +290,7 @@ def plan_runs(results: Sequence[RunResult]) -> tuple[RunResult | None, list[RunP
                 else:
                     plan.constant[group] = row
             plan.series["cartesian"] = group_values(r, "cartesian", preview)
+            for group in plan.optional:
+                plan.series[group] = group_values(r, group, preview)
         plans.append(plan)
     return shared, plans

@@ -40,6 +40,7 @@ from delta_sim.recording.layout import (
     FORMAT_VERSION,
     GAIN_NAMES,
     GROUPS,
+    OPTIONAL_GROUPS,
     READABLE_VERSIONS,
     REFERENCE,
     SHARED_REFERENCE,
@@ -79,10 +80,19 @@ class RecordingError(ValueError):
 
 @dataclass
 class RunSignals(Signals):
-    """One run read back from a recording: its Signals as float64 arrays, and its status."""
+    """One run read back from a recording: its Signals as float64 arrays, and its status.
+
+    q_meas, qdot_meas (n, 3): what the controller was told (encoder-quantized, delayed,
+    estimated velocity; rad, rad/s; at the instants t), and tau_produced (n, 3): the torque the
+    drives produced at the joints (N.m); each bit-equal to the RunResult's, None where the run's
+    sensing (or drives) were ideal, and in files written before they were recorded.
+    """
 
     status: Literal["complete", "diverged"] = "complete"
     message: str = ""
+    q_meas: Array | None = None
+    qdot_meas: Array | None = None
+    tau_produced: Array | None = None
 
     @property
     def n(self) -> int:
@@ -349,9 +359,12 @@ def _samples_found(collected: _Collected, run: dict[str, Any]) -> int:
     base = run_entity(str(run["entity"]))
     if "constant" in run:
         constant = run.get("constant") or {}
+        absent = set(OPTIONAL_GROUPS) - set(run.get("optional") or ())
         counts = []
         for group in GROUPS:
             if group in constant or (group == "tau_command" and run.get("tau_command") == "tau"):
+                continue
+            if group in absent:
                 continue
             if group == "reference" and run.get("reference") == "shared":
                 counts.append(min(rows(SHARED_REFERENCE), n))
@@ -438,6 +451,11 @@ def _run_signals_v2(collected: _Collected, run: dict[str, Any]) -> RunSignals | 
     n = int(run["n"])
     shared = run.get("reference") == "shared"
     constant = run.get("constant") or {}
+    # The optional groups the run stores (absent: none); a name this reader does not know
+    # (a later writer's) is skipped, the run's other signals are still read.
+    optional = run.get("optional") or []
+    if not isinstance(optional, list):
+        raise RecordingError(f"run {run.get('controller')!r}: optional is not a list: {optional!r}")
 
     def get(group: str) -> Array | None:
         k = len(GROUPS[group])
@@ -456,6 +474,8 @@ def _run_signals_v2(collected: _Collected, run: dict[str, Any]) -> RunSignals | 
     for group in GROUPS:
         if group == "tau_command" and run.get("tau_command") == "tau":
             continue
+        if group in OPTIONAL_GROUPS and group not in optional:
+            continue
         values = get(group)
         if values is None:
             return None
@@ -467,6 +487,10 @@ def _run_signals_v2(collected: _Collected, run: dict[str, Any]) -> RunSignals | 
         "tau": joints[:, 12:15],
     }  # fmt: skip
     arrays["tau_command"] = got.get("tau_command", arrays["tau"])
+    if "measured" in got:
+        arrays["q_meas"], arrays["qdot_meas"] = got["measured"][:, 0:3], got["measured"][:, 3:6]
+    if "tau_produced" in got:
+        arrays["tau_produced"] = got["tau_produced"]
     arrays = {k: np.ascontiguousarray(v) for k, v in arrays.items()}
     gains = np.ascontiguousarray(got["gains"].reshape(n, 3, 3).transpose(0, 2, 1))
     disturbance = np.concatenate([got[g] for g in GROUPS if g.startswith("disturbance/")], axis=1)

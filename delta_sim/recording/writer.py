@@ -90,6 +90,14 @@ def _check_result(result: RunResult) -> int:
         "p_d": (n, 3),
         "loop_closure": (n,),
     }
+    if (result.q_meas is None) != (result.qdot_meas is None):
+        raise ValueError(
+            f"run {result.controller!r}: q_meas and qdot_meas come together (both None for "
+            "ideal sensing)"
+        )
+    for name in ("q_meas", "qdot_meas", "tau_produced"):
+        if getattr(result, name) is not None:
+            shapes[name] = (n, 3)
     for name, shape in shapes.items():
         got = np.shape(getattr(result, name))
         if got != shape:
@@ -294,6 +302,12 @@ def _status_markdown(style: RunStyle, result: RunResult, plan: RunPlan) -> str:
         + ", ".join(f"{name} = {value:g}" for name, value in zip(GROUPS[group], row, strict=True))
         for group, row in plan.constant.items()
     ]
+    stored = {
+        "measured": "what the controller was told: q_meas, qdot_meas (sensing not ideal)",
+        "tau_produced": "the torque the drives produced: tau_produced (drives not ideal)",
+    }
+    if plan.optional:
+        lines.append("Also stored:\n\n" + "\n".join(f"- {stored[g]}" for g in plan.optional))
     if plan.tau_command_is_tau:
         constant.append("- tau_command = tau (never saturated)")
     if constant:
