@@ -4,7 +4,10 @@ Tabs: "Summary" (status and IAE of every run), "Fig. 7 joint motion" (q, qdot, q
 reference, tau; one view per quantity and joint, every run), "Fig. 8 tracking" (per run: q
 against q_d, and the error), "Fig. 9 gains" (scheduled K_P, K_I, K_D per joint), "3D" (robot
 and paths per run), "Cartesian and loop closure", "Disturbance and saturation" (disturbance,
-tau against tau_command and the actuator limit). "Fig. 8 tracking" is open at start.
+tau against tau_command and the actuator limit), and, only in a recording with runs whose
+sensing or drives are not ideal, "Sensing and actuation" (q, qdot against what the controller
+was told, the measurement error, tau against the torque produced). "Fig. 8 tracking" is open at
+start.
 
 Styling is done per view with overrides (Rerun 0.41 ``overrides=`` of a view), so one entity
 can be drawn in the colour of its controller kind where runs are compared and in per-joint
@@ -17,8 +20,9 @@ corner where the plotted data leave the most room (computed from the data when g
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import rerun as rr
@@ -446,6 +450,8 @@ def make_blueprint(
         rows.insert(0, rrb.Horizontal(*_status_views(order, titles, "no disturbance: ")))
     disturbance = rrb.Vertical(*rows, name="Disturbance and saturation")
 
+    sensing = _sensing_tab(shown, run_entry, styles, series)
+
     summary = rrb.Horizontal(
         rrb.TextDocumentView(origin="/summary", name="runs, status and IAE"),
         rrb.Vertical(*_status_views(order, titles, "")),
@@ -453,11 +459,106 @@ def make_blueprint(
         name="Summary",
     )
     return rrb.Blueprint(
-        rrb.Tabs(summary, fig7, fig8, fig9, spatial, cartesian, disturbance, active_tab=2),
+        rrb.Tabs(
+            summary,
+            fig7,
+            fig8,
+            fig9,
+            spatial,
+            cartesian,
+            disturbance,
+            *([sensing] if sensing is not None else []),
+            active_tab=2,
+        ),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
     )
+
+
+class _RunEntry(Protocol):
+    """make_blueprint's run_entry: scalars of a run's group, named and coloured."""
+
+    def __call__(
+        self,
+        p: RunPlan,
+        group: str,
+        columns: Sequence[str],
+        names: Sequence[str] | None = ...,
+        colors: Sequence[_RGB] | None = ...,
+        width: float = ...,
+    ) -> _Entry: ...
+
+
+def _sensing_tab(
+    shown: Sequence[RunPlan],
+    run_entry: _RunEntry,
+    styles: Mapping[str, RunStyle],
+    series: Mapping[str, tuple[Array, Array]],
+) -> rrb.Container | None:
+    """The "Sensing and actuation" tab: what the controller was told against the truth, and
+    the torque the drives produced against the one commanded; one view per quantity and joint,
+    every run that has them (true or commanded light and wide beneath, measured or produced in
+    the run's colour). Rows: q and q_meas (rad), q_meas - q (rad: the encoder's and the delay's
+    error, too small to see beside q), qdot and qdot_meas (rad/s), tau and tau_produced (N·m).
+    None when no run has any (ideal sensing and drives: the blueprint is as before)."""
+    measured = [p for p in shown if "measured" in p.series]
+    produced = [p for p in shown if "tau_produced" in p.series]
+    if not measured and not produced:
+        return None
+    joints = (1, 2, 3)
+
+    def against(
+        runs: Sequence[RunPlan], true: tuple[str, str], told: tuple[str, str], j: int
+    ) -> list[_Entry]:
+        """Per run: the true signal (group, name) light and wide, the told one over it."""
+        out = []
+        for p in runs:
+            style = styles[p.controller]
+            (t_group, t_name), (m_group, m_name) = true, told
+            out.append(run_entry(p, t_group, [f"{t_name} {j}"], [f"{style.legend} {t_name}"],
+                                 [tint(style.rgb, 0.55)], _DESIRED_WIDTH))  # fmt: skip
+            out.append(run_entry(p, m_group, [f"{m_name} {j}"], [f"{style.legend} {m_name}"]))
+        return out
+
+    rows: list[rrb.Container] = []
+
+    def row(title: str, entries_of: Callable[[int], list[_Entry]], legend: bool = True) -> None:
+        """One view per joint; the legend (if any) on joint 3's."""
+        rows.append(
+            rrb.Horizontal(
+                *(
+                    _series_view(title.format(j=j), entries_of(j), series, legend and j == 3)
+                    for j in joints
+                )
+            )
+        )
+
+    # Two entries per run: past a quarter's worth of rows the legend would hide the data, and
+    # the error row's legend (one entry per run, the same colours) says which run is which.
+    fits = 2 * len(measured) <= _LEGEND_ROWS_IN_A_QUARTER
+    if measured:
+        row(
+            "q {j} true (wide, light) and measured (rad)",
+            lambda j: against(measured, ("joints", "q"), ("measured", "q_meas"), j),
+            fits,
+        )
+        row(
+            "q_meas {j} - q {j}: measurement error (rad)",
+            lambda j: [run_entry(p, "measured", [f"q_meas_error {j}"]) for p in measured],
+        )
+        row(
+            "qdot {j} true (wide, light) and measured (rad/s)",
+            lambda j: against(measured, ("joints", "qdot"), ("measured", "qdot_meas"), j),
+            fits,
+        )
+    if produced:
+        row(
+            "τ {j} commanded (wide, light) and produced by the drive (N·m)",
+            lambda j: against(produced, ("joints", "tau"), ("tau_produced", "tau_produced"), j),
+            2 * len(produced) <= _LEGEND_ROWS_IN_A_QUARTER or not measured,
+        )
+    return rrb.Vertical(*rows, name="Sensing and actuation")
 
 
 def _status_views(
