@@ -171,8 +171,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--only",
         nargs="+",
         metavar="FIGURE",
-        help="of a recording: fig7 fig8 fig9 fig9_all_joints path3d iae; of a study: "
-        "iae_distribution iae_sweep tuning_history tuning_importances (default: all)",
+        help="of a recording: fig7 fig8 fig9 fig9_all_joints path3d iae, and measured (what "
+        "the controller was told against the truth; only where sensing or drives are not "
+        "ideal); of a study: iae_distribution iae_sweep tuning_history tuning_importances "
+        "(default: all that apply)",
     )
     plot.add_argument(
         "--dpi", type=_dpi, help=f"resolution of png files ({DPI_MIN} to {DPI_MAX}, default 150)"

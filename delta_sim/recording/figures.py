@@ -13,7 +13,11 @@ files by delta_sim.study.figures, in the same style (STYLE_RC) and written the s
   ``fig9_all_joints`` the same for every joint;
 - ``path3d``: the platform's path, desired and actual (m);
 - ``iae``: IAE (Eq. 36) per controller and joint, beside the paper's Table IV figures when the
-  scenario carries ``reference_iae_rad``.
+  scenario carries ``reference_iae_rad``;
+- ``measured`` (:func:`measured_vs_true`, only for a recording with a run whose sensing or
+  drives are not ideal, :data:`OPTIONAL_FIGURES`): what the controller was told against the
+  truth (q_meas - q, qdot_meas against qdot) and the torque the drives produced against the
+  one commanded, per joint.
 
 The disturbance instant (the first sample at which any run's recorded disturbance is nonzero)
 is marked on every time axis. Runs keep the scenario's order; colours and labels come from
@@ -23,6 +27,7 @@ is marked on every time axis. Runs keep the scenario's order; colours and labels
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -45,6 +50,7 @@ if TYPE_CHECKING:  # RcKeyType is not in matplotlib 3.9 or 3.10.0 (the lower bou
 
 __all__ = [
     "FORMATS",
+    "OPTIONAL_FIGURES",
     "RECORDING_FIGURES",
     "STYLE_RC",
     "RecordingFigure",
@@ -52,7 +58,10 @@ __all__ = [
     "fig7",
     "fig8",
     "fig9",
+    "figure_names",
+    "has_measured",
     "iae_chart",
+    "measured_vs_true",
     "path3d",
     "plot_recording",
     "render_recording",
@@ -164,10 +173,14 @@ def _legend_below(fig: Figure, handles: Sequence[Any], ncols: int | None = None)
     )
 
 
-def _default_run(contents: RecordingContents, styles: Mapping[str, RunStyle]) -> str:
+def _default_run(
+    contents: RecordingContents,
+    styles: Mapping[str, RunStyle],
+    names: Sequence[str] | None = None,
+) -> str:
     """The run Fig. 7 shows: the first complete undisturbed one, else the first complete one,
-    else the first."""
-    names = list(contents.runs)
+    else the first (of names, default every run)."""
+    names = list(contents.runs) if names is None else list(names)
     complete = [n for n in names if contents.runs[n].status == "complete"]
     undisturbed = [n for n in complete if styles[n].disturbed is False]
     return (undisturbed or complete or names)[0]
@@ -400,6 +413,102 @@ def iae_chart(contents: RecordingContents) -> Figure:
     return fig
 
 
+@dataclass(frozen=True)
+class _Row:
+    """One row of measured_vs_true: the told (measured, produced) signal, (n, 3), drawn thin
+    over the true one (wide, light) where there is one."""
+
+    title: str
+    signal: str
+    values: Array
+    ylabel: str
+    true: str | None = None
+    true_values: Array | None = None
+
+
+def has_measured(contents: RecordingContents) -> bool:
+    """Whether a run of the recording has measured signals (q_meas, qdot_meas) or the torque
+    its drives produced (tau_produced): sensing or drives that are not ideal."""
+    return any(
+        run.q_meas is not None or run.tau_produced is not None for run in contents.runs.values()
+    )
+
+
+def measured_vs_true(contents: RecordingContents, run: str | None = None) -> Figure:
+    """What the controller was told against the truth, and the torque produced against the
+    one commanded, for one run (default: of the runs that have both, else either, the one
+    _default_run picks), one column per joint, the rows the run has:
+
+    (a) q_meas - q (rad): the encoder's quantization, the delay and the noise (far below what a
+    plot of q shows); (b) qdot (wide, light) and qdot_meas (rad/s): the velocity estimate;
+    (c) tau, the command applied (wide, light), and tau_produced (N·m), the drives' torque.
+
+    Raises ValueError when the run (or, by default, every run) has neither q_meas nor
+    tau_produced: ideal sensing and drives tell the controller the truth.
+    """
+    styles = _styles(contents)
+    if run is None:
+        both = [
+            n
+            for n, r in contents.runs.items()
+            if r.q_meas is not None and r.tau_produced is not None
+        ]
+        either = [
+            n
+            for n, r in contents.runs.items()
+            if r.q_meas is not None or r.tau_produced is not None
+        ]
+        if not either:
+            raise ValueError(
+                f"{contents.path}: no run has measured signals or produced torque "
+                "(ideal sensing and drives): no measured vs true figure"
+            )
+        run = _default_run(contents, styles, both or either)
+    signals = contents.runs[run]
+    rows: list[_Row] = []
+    if signals.q_meas is not None and signals.qdot_meas is not None:
+        rows.append(_Row("position error", "q_meas_error", signals.q_meas - signals.q,
+                         r"$q_{meas} - q$ (rad)"))  # fmt: skip
+        rows.append(_Row("velocity", "qdot_meas", signals.qdot_meas,
+                         r"$\dot q$, $\dot q_{meas}$ (rad/s)", "qdot", signals.qdot))  # fmt: skip
+    if signals.tau_produced is not None:
+        rows.append(_Row("torque", "tau_produced", signals.tau_produced,
+                         r"$\tau$, $\tau_{produced}$ (N·m)", "tau", signals.tau))  # fmt: skip
+    if not rows:
+        raise ValueError(
+            f"{contents.path}: run {run!r} has no measured signals or produced torque "
+            "(ideal sensing and drives)"
+        )
+    fig = Figure(figsize=(7.2, 1.9 * len(rows) + 1.0), layout="constrained")
+    grid = fig.subplots(len(rows), 3, sharex=True, squeeze=False)
+    for r, row in enumerate(rows):
+        for j in range(3):
+            ax = grid[r, j]
+            c = _JOINT_COLORS[j]
+            if row.true is not None and row.true_values is not None:
+                _plot(ax, signals.t, row.true_values[:, j], f"{run}:{row.true}:{j + 1}", color=c,
+                      linewidth=2.6, alpha=0.35, zorder=2)  # fmt: skip
+            _plot(ax, signals.t, row.values[:, j], f"{run}:{row.signal}:{j + 1}", color=c,
+                  linewidth=0.8, zorder=3)  # fmt: skip
+            ax.set_title(f"({chr(ord('a') + r)}) {row.title}, joint {j + 1}", loc="left")
+            if j == 0:
+                ax.set_ylabel(row.ylabel)
+            if r == len(rows) - 1:
+                ax.set_xlabel("t (s)")
+    handles = [
+        Line2D([], [], color="#777777", linewidth=2.6, alpha=0.35, label="true / commanded"),
+        Line2D([], [], color="#777777", linewidth=0.8, label="measured / produced"),
+        *_joint_handles(None),
+        *_mark_disturbance(grid.ravel(), disturbance_onset(contents)),
+    ]
+    fig.suptitle(
+        "Measured vs true: what the controller was told and what the drives produced, "
+        f"{_title(styles[run], signals)}"
+    )
+    _legend_below(fig, handles, ncols=3)
+    return fig
+
+
 RECORDING_FIGURES: dict[str, RecordingFigure] = {
     "fig7": fig7,
     "fig8": fig8,
@@ -408,7 +517,23 @@ RECORDING_FIGURES: dict[str, RecordingFigure] = {
     "path3d": path3d,
     "iae": iae_chart,
 }
-"""File stem -> figure of a recording, in the order they are written."""
+"""File stem -> figure of a recording, in the order they are written (every recording)."""
+
+OPTIONAL_FIGURES: dict[str, tuple[RecordingFigure, Callable[[RecordingContents], bool]]] = {
+    "measured": (measured_vs_true, has_measured),
+}
+"""File stem -> (figure, whether the recording has what it shows): written after
+RECORDING_FIGURES, and only for the recordings it applies to (``measured``: not for a
+recording of ideal sensing and drives, which would show the truth against itself)."""
+
+
+def figure_names(contents: RecordingContents) -> list[str]:
+    """The figures render_recording writes for contents by default, in order: every one of
+    RECORDING_FIGURES, then those of OPTIONAL_FIGURES that apply to it."""
+    return [
+        *RECORDING_FIGURES,
+        *(name for name, (_, applies) in OPTIONAL_FIGURES.items() if applies(contents)),
+    ]
 
 
 # --------------------------------------------------------------------------------------------
@@ -458,26 +583,36 @@ def render_recording(
 ) -> list[Path]:
     """Write the figures of a recording to out_dir as <name>.<fmt>; returns their paths.
 
-    only: names from RECORDING_FIGURES (default all); dpi: for png (default 150). Every
-    figure is staged before any replaces an earlier one, so a failure leaves the earlier set
-    whole. Raises ValueError for an unknown name or format, OSError (atomic.OutputError for a
-    figure) when out_dir cannot be written.
+    only: names from RECORDING_FIGURES and OPTIONAL_FIGURES (default: figure_names(contents),
+    every figure that applies); dpi: for png (default 150). Every figure is staged before any
+    replaces an earlier one, so a failure leaves the earlier set whole. Raises ValueError for
+    an unknown name or format or an optional figure the recording has nothing for (``measured``
+    of ideal sensing and drives), OSError (atomic.OutputError for a figure) when out_dir cannot
+    be written.
     """
     if fmt not in FORMATS:
         raise ValueError(f"figure format {fmt!r}: expected one of {', '.join(FORMATS)}")
-    names = list(RECORDING_FIGURES) if only is None else list(only)
-    unknown = [n for n in names if n not in RECORDING_FIGURES]
+    names = figure_names(contents) if only is None else list(only)
+    known = [*RECORDING_FIGURES, *OPTIONAL_FIGURES]
+    unknown = [n for n in names if n not in known]
     if unknown:
+        raise ValueError(f"unknown figure {', '.join(unknown)}: expected one of {', '.join(known)}")
+    inapplicable = [
+        n for n in names if n in OPTIONAL_FIGURES and not OPTIONAL_FIGURES[n][1](contents)
+    ]
+    if inapplicable:
         raise ValueError(
-            f"unknown figure {', '.join(unknown)}: expected one of {', '.join(RECORDING_FIGURES)}"
+            f"figure {', '.join(inapplicable)}: {contents.path} has no run with measured signals "
+            "or produced torque (ideal sensing and drives)"
         )
+    figures = {**RECORDING_FIGURES, **{n: f for n, (f, _) in OPTIONAL_FIGURES.items()}}
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     staged: list[atomic.StagedFile] = []
     try:
         with rc_context(STYLE_RC):
             for name in names:
-                fig = RECORDING_FIGURES[name](contents)
+                fig = figures[name](contents)
                 staged.append(stage_figure(fig, out_dir / f"{name}.{fmt}", dpi))
         atomic.commit(staged)  # every figure staged: the set is replaced at once
     except BaseException:
