@@ -773,3 +773,250 @@ def test_verification_accepts_a_whole_file_and_rejects_every_cut_or_patched_one(
         bad.write_bytes(content)
         with pytest.raises(RecordingError):
             reader.verify_complete(bad)
+
+
+# --------------------------------------------------------------------------------------------
+# What the controller saw: measured signals and the torque produced (sensing, actuation)
+
+ROOT = Path(__file__).parent.parent
+MEASURED = ("q_meas", "qdot_meas", "tau_produced")
+SENSING_TAB = "Sensing and actuation"
+BASE_COMMIT = "4aab6df"
+"""main's commit before measured signals were recorded (this branch's base)."""
+
+
+@pytest.fixture(scope="module")
+def sensed(tmp_path_factory) -> tuple[list[RunResult], Path, mujoco.MjModel]:
+    """Real runs (PD and Fuzzy-PID of disturbance.yaml, 0.3 s) with a real robot's sensors and
+    drives (the industrial presets): every run has q_meas, qdot_meas and tau_produced; their
+    recording, and the plant's model."""
+    import delta_sim
+
+    scenario = delta_sim.load_scenario(ROOT / "scenarios" / "disturbance.yaml")
+    controllers = [c for c in scenario.model_dump()["controllers"]
+                   if c["name"] in ("pd", "fuzzy_pid")]  # fmt: skip
+    scenario = scenario.replace(duration=0.3, controllers=controllers,
+                                sensing={"preset": "industrial"},
+                                actuation={"preset": "industrial"})  # fmt: skip
+    ran = delta_sim.run(scenario)
+    rrd, _ = delta_sim.write_results(ran, tmp_path_factory.mktemp("sensed"))
+    return ran.results, rrd, ran.model
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
+
+
+def _assert_measured(signals: recording.RunSignals, result: RunResult) -> None:
+    """q_meas, qdot_meas, tau_produced as the RunResult has them: None, or bit for bit."""
+    for name in MEASURED:
+        got, want = getattr(signals, name), getattr(result, name)
+        if want is None:
+            assert got is None, name
+        else:
+            assert got is not None and got.dtype == np.float64, name
+            assert got.shape == want.shape == (len(result.t), 3), name
+            np.testing.assert_array_equal(_bits(got), _bits(want), err_msg=name)
+
+
+def test_measured_signals_round_trip_bit_for_bit(sensed) -> None:
+    results, rrd, _ = sensed
+    contents = read_recording(rrd)
+    assert contents.complete and list(contents.runs) == ["pd", "fuzzy_pid"]
+    for result in results:
+        for name in MEASURED:  # the presets make every one differ from the truth
+            assert getattr(result, name) is not None, name
+        assert not np.array_equal(result.q_meas, result.q)
+        assert not np.array_equal(result.tau_produced, result.tau)
+        signals = contents.runs[result.controller]
+        _assert_same_signals(signals, result)
+        _assert_measured(signals, result)
+    header = _header(rrd)
+    assert [r.get("optional") for r in header["runs"]] == [["measured", "tau_produced"]] * 2
+    by_path = {c.entity_path: c for c in _chunks(rrd) if not c.is_static}
+    r = results[1]
+    measured = _scalars(by_path["/runs/2_fuzzy_pid/measured"])
+    np.testing.assert_array_equal(measured[:, 0:3], r.q_meas)
+    np.testing.assert_array_equal(measured[:, 3:6], r.qdot_meas)
+    np.testing.assert_array_equal(measured[:, 6:9], r.q_meas - r.q)  # the display copy
+    np.testing.assert_array_equal(_scalars(by_path["/runs/2_fuzzy_pid/tau_produced"]),
+                                  r.tau_produced)  # fmt: skip
+
+
+def test_ideal_runs_store_no_measured_entities_and_read_back_none(written, results) -> None:
+    """Ideal sensing and drives: the RunResult has none, the file none of the new entities
+    nor header entries (its content is what it was before they existed), the reader None."""
+    for result in results:
+        assert all(getattr(result, name) is None for name in MEASURED)
+    paths = {c.entity_path for c in _chunks(written)}
+    assert not any(p.endswith(("/measured", "/tau_produced")) for p in paths)
+    assert all("optional" not in run for run in _header(written)["runs"])
+    for signals in read_recording(written).runs.values():
+        assert all(getattr(signals, name) is None for name in MEASURED)
+
+
+def test_measured_and_produced_are_stored_independently(tmp_path, sensed) -> None:
+    """Sensing and drives are ideal or not each on its own: a run with both, one with the
+    produced torque only, one with the measured signals only, one with neither; each stores
+    and reads back exactly what it has."""
+    from dataclasses import replace
+
+    results, _, model = sensed
+    real = results[0]
+    runs = [
+        replace(real, controller="both"),
+        replace(real, controller="drives", q_meas=None, qdot_meas=None),
+        replace(real, controller="sensors", tau_produced=None),
+        replace(real, controller="ideal", q_meas=None, qdot_meas=None, tau_produced=None),
+    ]
+    path = write_recording(tmp_path / "mixed.rrd", "mixed", {}, {}, runs, model)
+    contents = read_recording(path)
+    assert contents.complete
+    for run in runs:
+        _assert_same_signals(contents.runs[run.controller], run)
+        _assert_measured(contents.runs[run.controller], run)
+    header = _header(path)
+    assert [r.get("optional") for r in header["runs"]] == [
+        ["measured", "tau_produced"], ["tau_produced"], ["measured"], None,
+    ]  # fmt: skip
+    paths = {c.entity_path for c in _chunks(path) if not c.is_static}
+    assert {p for p in paths if p.endswith(("/measured", "/tau_produced"))} == {
+        "/runs/1_both/measured", "/runs/1_both/tau_produced", "/runs/2_drives/tau_produced",
+        "/runs/3_sensors/measured",
+    }  # fmt: skip
+    with pytest.raises(ValueError, match="come together"):
+        write_recording(tmp_path / "bad.rrd", "bad", {}, {}, [replace(real, qdot_meas=None)], model)
+    with pytest.raises(ValueError, match="tau_produced has shape"):
+        write_recording(tmp_path / "bad.rrd", "bad", {}, {},
+                        [replace(real, tau_produced=real.tau_produced[:-1])], model)  # fmt: skip
+
+
+@pytest.mark.filterwarnings("ignore:RRD file has no footer")
+def test_a_cut_file_does_not_return_a_run_without_its_measured_signals(tmp_path, sensed) -> None:
+    """The measured series are part of a whole run: a file cut after a run's other series but
+    before its measured ones names that run missing (never returns it with None for them)."""
+    results, rrd, _ = sensed
+    data = rrd.read_bytes()
+    by_name = {r.controller: r for r in results}
+    base = "/runs/2_fuzzy_pid"
+    checked = 0
+    for k, end in enumerate(_message_ends(data)):
+        cut = tmp_path / f"cut_{k}.rrd"
+        cut.write_bytes(data[:end])
+        try:
+            paths = {c.entity_path for c in rr.chunk.RrdReader(cut).stream()}
+        except ValueError:  # the blueprint's messages only
+            continue
+        if {f"{base}/joints", f"{base}/cartesian"} <= paths and f"{base}/measured" not in paths:
+            contents = read_recording(cut)
+            assert "fuzzy_pid" in contents.missing and "fuzzy_pid" not in contents.runs
+            assert contents.found["fuzzy_pid"] == (0, len(by_name["fuzzy_pid"].t))
+            _assert_measured(contents.runs["pd"], by_name["pd"])
+            checked += 1
+    assert checked
+
+
+def test_files_written_before_measured_signals_still_read(tmp_path, sensed) -> None:
+    """A version-2 file written by the writer before measured signals were recorded (main's
+    code at BASE_COMMIT, from git, in a subprocess on its own tree) of the same sensed runs:
+    it has no measured entities, and reads back as it did, q_meas etc. None."""
+    import pickle
+
+    results, _, _ = sensed
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", BASE_COMMIT, "delta_sim"],
+                             capture_output=True)  # fmt: skip
+    if archive.returncode != 0:
+        pytest.skip(f"{BASE_COMMIT} is not in this checkout's history: {archive.stderr!r}")
+    tree = tmp_path / "old"
+    tree.mkdir()
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive.stdout, check=True)
+    assert "measured" not in (tree / "delta_sim/recording/layout.py").read_text()
+    runs = tmp_path / "runs.pkl"
+    runs.write_bytes(pickle.dumps(results))
+    path = tmp_path / "old.rrd"
+    script = textwrap.dedent(
+        """
+        import pickle, sys
+        from pathlib import Path
+        from delta_sim.plant.plant import Plant, PlantSpec
+        from delta_sim.recording.writer import write_recording
+        runs = pickle.loads(Path(sys.argv[1]).read_bytes())
+        write_recording(Path(sys.argv[2]), "old", {}, {}, runs, Plant(PlantSpec()).model)
+        """
+    )
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    subprocess.run([sys.executable, "-c", script, str(runs), str(path)],
+                   check=True, timeout=300, env=env, cwd=tmp_path)  # fmt: skip
+    assert all("optional" not in run for run in _header(path)["runs"])
+    assert not any(c.entity_path.endswith(("/measured", "/tau_produced")) for c in _chunks(path))
+    contents = read_recording(path)
+    assert contents.complete
+    for result in results:
+        signals = contents.runs[result.controller]
+        _assert_same_signals(signals, result)
+        assert all(getattr(signals, name) is None for name in MEASURED)
+
+
+def _tab(blueprint: rrb.Blueprint, name: str):
+    """The blueprint's tab of that name, or None."""
+    found = [c for c in blueprint.root_container.contents if c.name == name]
+    return found[0] if found else None
+
+
+def _views(container) -> list:
+    if isinstance(container, rrb.TimeSeriesView):
+        return [container]
+    return [v for c in container.contents for v in _views(c)]
+
+
+def _blueprint_of(results: list[RunResult], model: mujoco.MjModel) -> rrb.Blueprint:
+    from delta_sim.recording import writer
+    from delta_sim.recording.layout import plan_runs
+
+    reference, plans = plan_runs(results)
+    data = writer._view_data(results, reference, plans, None, model)
+    return make_blueprint([r.controller for r in results], data=data)
+
+
+def test_sensing_tab_shows_measured_against_true_where_there_are_any(
+    sensed, results, plant
+) -> None:
+    """A recording of sensed runs has the "Sensing and actuation" tab: per joint, q against
+    q_meas, q_meas - q, qdot against qdot_meas, tau against tau_produced, every run, each
+    view's entities stored in the file with the scalars it shows; an ideal recording has
+    no such tab (its tabs are the seven it had)."""
+    sensed_results, rrd, model = sensed
+    tab = _tab(_blueprint_of(sensed_results, model), SENSING_TAB)
+    assert tab is not None
+    views = _views(tab)
+    assert [v.name for v in views[:4:3]] == [
+        "q 1 true (wide, light) and measured (rad)",
+        "q_meas 1 - q 1: measurement error (rad)",
+    ]
+    assert len(views) == 12
+    stored = {c.entity_path for c in _chunks(rrd) if not c.is_static}
+    wanted = {
+        0: {"/runs/{}/joints", "/runs/{}/measured"},
+        3: {"/runs/{}/measured"},
+        6: {"/runs/{}/joints", "/runs/{}/measured"},
+        9: {"/runs/{}/joints", "/runs/{}/tau_produced"},
+    }
+    for first, paths in wanted.items():
+        for view in views[first : first + 3]:
+            contents = {c.removeprefix("+ ") for c in view.contents}
+            assert contents == {p.format(part) for p in paths for part in ("1_pd", "2_fuzzy_pid")}
+            assert contents <= stored, view.name
+    ideal = _blueprint_of(results, plant.model)
+    assert _tab(ideal, SENSING_TAB) is None
+    assert [c.name for c in ideal.root_container.contents] == [
+        "Summary", "Fig. 7 joint motion", "Fig. 8 tracking", "Fig. 9 gains", "3D",
+        "Cartesian and loop closure", "Disturbance and saturation",
+    ]  # fmt: skip
+    # Drives only: the torque row alone.
+    from dataclasses import replace
+
+    drives = [replace(r, q_meas=None, qdot_meas=None) for r in sensed_results]
+    only = _views(_tab(_blueprint_of(drives, model), SENSING_TAB))
+    assert [v.name for v in only] == [
+        f"τ {j} commanded (wide, light) and produced by the drive (N·m)" for j in (1, 2, 3)
+    ]
