@@ -17,7 +17,16 @@ from matplotlib.lines import Line2D
 
 from delta_sim.cli.main import main
 from delta_sim.recording import RecordingContents, read_recording
-from delta_sim.recording.figures import RECORDING_FIGURES, fig7, fig8, fig9, iae_chart, path3d
+from delta_sim.recording.figures import (
+    RECORDING_FIGURES,
+    fig7,
+    fig8,
+    fig9,
+    figure_names,
+    iae_chart,
+    measured_vs_true,
+    path3d,
+)
 
 ROOT = Path(__file__).parent.parent
 SCENARIO = ROOT / "scenarios" / "disturbance.yaml"
@@ -227,3 +236,78 @@ def test_plot_works_on_every_shipped_scenario(scenario, tmp_path) -> None:
     assert sorted(f.name for f in figures.iterdir()) == sorted(
         f"{n}.png" for n in RECORDING_FIGURES
     )
+
+
+# --------------------------------------------------------------------------------------------
+# Measured vs true (sensing and actuation that are not ideal)
+
+
+@pytest.fixture(scope="module")
+def sensed_recorded(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """disturbance.yaml with a real robot's sensors and drives (the industrial presets), run
+    by the command line for 0.3 s."""
+    out = tmp_path_factory.mktemp("sensed")
+    data = yaml.safe_load(SCENARIO.read_text())
+    data["sensing"] = {"preset": "industrial"}
+    data["actuation"] = {"preset": "industrial"}
+    scenario = out / "sensed.yaml"
+    scenario.write_text(yaml.safe_dump(data))
+    args = ["run", str(scenario), "--out", str(out), "--duration", "0.3", "--no-progress"]
+    assert main(args) == 0
+    return out / "disturbance.rrd"
+
+
+def test_measured_figure_lines_are_the_measured_and_true_signals(sensed_recorded) -> None:
+    """Per joint: q_meas - q, qdot under qdot_meas, tau under tau_produced, of the run it
+    names (default: the first, every run of the file being disturbed), each line holding
+    the recorded arrays."""
+    contents = read_recording(sensed_recorded)
+    for name in ("pd", "fuzzy_pid"):
+        run = contents.runs[name]
+        assert run.q_meas is not None and run.qdot_meas is not None
+        assert run.tau_produced is not None
+        fig = measured_vs_true(contents) if name == "pd" else measured_vs_true(contents, name)
+        lines = _lines(fig)
+        signals = ("q_meas_error", "qdot", "qdot_meas", "tau", "tau_produced")
+        assert set(lines) == {f"{name}:{s}:{j}" for s in signals for j in (1, 2, 3)}
+        for j in (1, 2, 3):
+            k = j - 1
+            _assert_line(lines[f"{name}:q_meas_error:{j}"], run.t, run.q_meas[:, k] - run.q[:, k])
+            _assert_line(lines[f"{name}:qdot:{j}"], run.t, run.qdot[:, k])
+            _assert_line(lines[f"{name}:qdot_meas:{j}"], run.t, run.qdot_meas[:, k])
+            _assert_line(lines[f"{name}:tau:{j}"], run.t, run.tau[:, k])
+            _assert_line(lines[f"{name}:tau_produced:{j}"], run.t, run.tau_produced[:, k])
+        assert not np.array_equal(run.q_meas, run.q)  # the figure shows a real difference
+
+
+def test_measured_figure_shows_the_rows_a_run_has(sensed_recorded) -> None:
+    """Drives only (no q_meas): the torque row alone; neither: no figure (ValueError)."""
+    from dataclasses import replace
+
+    contents = read_recording(sensed_recorded)
+    drives = replace(contents, runs={n: replace(r, q_meas=None, qdot_meas=None)
+                                     for n, r in contents.runs.items()})  # fmt: skip
+    assert set(_lines(measured_vs_true(drives))) == {
+        f"pd:{s}:{j}" for s in ("tau", "tau_produced") for j in (1, 2, 3)
+    }
+    ideal = replace(drives, runs={n: replace(r, tau_produced=None) for n, r in drives.runs.items()})
+    with pytest.raises(ValueError, match="no run has measured signals"):
+        measured_vs_true(ideal)
+    assert "measured" in figure_names(drives) and "measured" not in figure_names(ideal)
+
+
+def test_plot_draws_the_measured_figure_only_where_there_are_measured_signals(
+    sensed_recorded, recorded, tmp_path, capsys
+) -> None:
+    out = tmp_path / "sensed"
+    assert main(["plot", str(sensed_recorded), "--out", str(out)]) == 0
+    assert "wrote 7 figures" in capsys.readouterr().out
+    assert sorted(f.name for f in out.iterdir()) == sorted(
+        f"{n}.png" for n in [*RECORDING_FIGURES, "measured"]
+    )
+    ideal = tmp_path / "ideal"
+    assert main(["plot", str(recorded), "--out", str(ideal)]) == 0
+    assert "measured.png" not in {f.name for f in ideal.iterdir()}
+    assert main(["plot", str(recorded), "--out", str(tmp_path / "x"), "--only", "measured"]) == 2
+    assert "no run with measured signals" in capsys.readouterr().err
+    assert not (tmp_path / "x" / "measured.png").exists()
