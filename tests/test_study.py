@@ -274,3 +274,44 @@ def test_a_disturbance_swept_past_the_end_of_the_runs_is_warned_about() -> None:
     # Within the runs, or a field that does not move the disturbance: no warning.
     assert parse_study(study(grid={"disturbances[0].profile.start": [0.05, 0.1]})).warnings == ()
     assert parse_study(study(grid={"plant.payload": [0.0, 0.1]})).warnings == ()
+
+
+def test_a_preset_set_by_a_study_fills_the_fields_the_base_left_at_their_defaults() -> None:
+    """The base scenario is a dump with every default filled in; a preset set on it by `set:`
+    or a grid must still give its values (a dump's defaults are not "given beside the preset"),
+    while a field the study sets beside it wins. Compared with the preset written in a file."""
+    from delta_sim.experiment.scenario import parse_scenario
+
+    base = load_scenario(BASE).replace(duration=0.2)
+    by_file = parse_scenario(
+        {**base.resolved(), "sensing": {"preset": "industrial"},
+         "actuation": {"preset": "industrial"}}
+    )  # fmt: skip
+    s = parse_study(
+        {
+            **study(grid={"seed": [1]}),
+            "set": {
+                "duration": 0.2,
+                "sensing.preset": "industrial",
+                "actuation.preset": "industrial",
+            },
+        }
+    )
+    assert s.base.sensing == by_file.sensing
+    assert s.base.plant_spec().actuation == by_file.plant_spec().actuation
+    kept = parse_study(
+        {
+            **study(grid={"seed": [1]}),
+            "set": {
+                "duration": 0.2,
+                "sensing.preset": "industrial",
+                "sensing.encoder_counts": 4096,
+            },
+        }
+    )
+    assert kept.base.sensing.encoder_counts == 4096
+    assert kept.base.sensing.velocity.estimator == "filtered"
+    swept = parse_study(study(grid={"actuation.preset": ["ideal", "industrial"]}))
+    ideal, industrial = (v.data["actuation"] for v in swept.variants())
+    assert ideal["delay"] == 0.0 and industrial["delay"] == 0.001
+    assert industrial["torque_noise"] == 0.1

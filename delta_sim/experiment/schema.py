@@ -12,6 +12,8 @@ All quantities are SI: m, rad, s, kg, N, N.m; gains in 1/s^2 (kp), 1/s^3 (ki), 1
 
 from __future__ import annotations
 
+import copy
+from collections.abc import Iterable
 from dataclasses import fields as _dataclass_fields
 from dataclasses import replace
 from typing import Annotated, Any, Literal
@@ -64,6 +66,7 @@ __all__ = [
     "Strict",
     "TrajectorySection",
     "Vector3",
+    "fill_preset",
 ]
 
 
@@ -369,3 +372,25 @@ class ActuationSection(Strict):
             delay=self.delay, motor=self.motor.motor(), friction=self.friction,
             torque_noise=self.torque_noise,
         )  # fmt: skip
+
+
+def fill_preset(data: dict[str, Any], keep: Iterable[str]) -> None:
+    """In scenario data (a resolved dump with every default filled in), let a `sensing` or
+    `actuation` preset set afterwards (a study's `set:` or grid) take effect: each field the
+    preset gives and that still holds its default takes the preset's value, unless one of the
+    paths in keep sets it. Without this, the dump's defaults would count as given beside the
+    preset and win over it. In place."""
+    sections = {"sensing": (_sensing.PRESETS, SensingSection), "actuation":
+                (_actuation.PRESETS, ActuationSection)}  # fmt: skip
+    kept = list(keep)
+    for name, (presets, section) in sections.items():
+        block = data.get(name)
+        if not isinstance(block, dict) or block.get("preset") not in presets:
+            continue
+        default = section().model_dump()
+        for key, value in presets[block["preset"]].items():
+            field = f"{name}.{key}"
+            if any(p == field or p.startswith((f"{field}.", f"{field}[")) for p in kept):
+                continue
+            if block.get(key) == default.get(key):
+                block[key] = copy.deepcopy(value)

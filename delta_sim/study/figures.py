@@ -25,13 +25,15 @@ A workspace analysis writes its own figures (delta_sim.workspace.plots), and a s
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
+import textwrap
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from matplotlib import rc_context
@@ -250,15 +252,25 @@ def _key(value: Any) -> str:
 
 
 def _short(value: Any) -> str:
+    """A swept value as a panel title or tick shows it: 4 significant digits, a mapping as
+    its values only (``filtered 150 2``), a list compactly."""
     if isinstance(value, float):
         return f"{value:.4g}"
-    return json.dumps(value) if isinstance(value, list | dict) else str(value)
+    if isinstance(value, dict):  # the values set (a section's unset fields are None)
+        return ", ".join(f"{k} {_short(v)}" for k, v in value.items() if v is not None)
+    return json.dumps(value) if isinstance(value, list) else str(value)
+
+
+_DASHES: tuple[Literal["-", "--", ":", "-."], ...] = ("-", "--", ":", "-.")
+"""Line styles of a sweep's further swept fields (iae_sweep)."""
 
 
 def iae_sweep(out: StudyOutput) -> Figure:
     """The IAE sum (rad s) against the first swept field, per controller: complete runs joined
     by a line, diverged runs a cross at the IAE they had when they stopped, labelled with the
-    time (s); one panel per combination of the other swept fields."""
+    time (s); one panel per value of the second swept field and, with three or more, the
+    further fields as line styles where they make at most four combinations (else panels
+    too)."""
     styles = out.styles()
     paths = _grid_paths(out)
     if not paths:
@@ -271,6 +283,12 @@ def iae_sweep(out: StudyOutput) -> Figure:
         k: float(v) if numeric else float(i)
         for i, (k, v) in enumerate(zip(xs, x_values, strict=True))
     }
+    dashed = others[1:]
+    kinds = list(dict.fromkeys(_key([r.get(p) for p in dashed]) for r in out.rows))
+    if not dashed or len(kinds) > len(_DASHES):
+        dashed, kinds = [], [_key([])]
+    others = others[: len(others) - len(dashed)]
+    dash = {k: _DASHES[i] for i, k in enumerate(kinds)}
     panels = list(dict.fromkeys(_key([r.get(p) for p in others]) for r in out.rows))
     ncols = min(3, len(panels))
     nrows = math.ceil(len(panels) / ncols)
@@ -280,11 +298,14 @@ def iae_sweep(out: StudyOutput) -> Figure:
         ax: Axes = grid[i // ncols, i % ncols]
         fixed = json.loads(panel)
         mine = [r for r in out.rows if _key([r.get(p) for p in others]) == panel]
-        for index, name in enumerate(out.controllers()):
+        for (index, name), kind in itertools.product(enumerate(out.controllers()), kinds):
             runs = sorted(
-                (r for r in mine if r["controller"] == name),
+                (
+                    r for r in mine
+                    if r["controller"] == name and _key([r.get(p) for p in dashed]) == kind
+                ),
                 key=lambda r: position[_key(r.get(x_path))],
-            )
+            )  # fmt: skip
             complete = [r for r in runs if r["status"] == "complete"]
             (line,) = ax.plot(
                 [position[_key(r.get(x_path))] for r in complete],
@@ -292,8 +313,9 @@ def iae_sweep(out: StudyOutput) -> Figure:
                 marker="o",
                 markersize=3.5,
                 color=styles[name].color,
+                linestyle=dash[kind],
             )
-            line.set_gid(f"{name}:complete")
+            line.set_gid(f"{name}:complete" if not dashed else f"{name}:{kind}:complete")
             diverged = [r for r in runs if r["status"] == "diverged"]
             if diverged:
                 dx = [position[_key(r.get(x_path))] for r in diverged]
@@ -316,17 +338,25 @@ def iae_sweep(out: StudyOutput) -> Figure:
         ax.set_xlabel(x_path)
         if i % ncols == 0:
             ax.set_ylabel("IAE sum over the joints (rad s)")
-        if others:
-            ax.set_title(
-                ", ".join(f"{p} = {_short(v)}" for p, v in zip(others, fixed, strict=True)),
-                loc="left",
+        if others:  # the last part of each path: the panels are narrow
+            title = ", ".join(
+                f"{p.rsplit('.', 1)[-1]} = {_short(v)}" for p, v in zip(others, fixed, strict=True)
             )
+            ax.set_title("\n".join(textwrap.wrap(title, 48)), loc="left", fontsize=8)
     for k in range(len(panels), nrows * ncols):
         grid[k // ncols, k % ncols].set_visible(False)
     handles = [
         Line2D([], [], color=styles[n].color, marker="o", label=styles[n].label)
         for n in out.controllers()
     ]
+    if dashed:
+        handles += [
+            Line2D([], [], color="#555555", linestyle=dash[k], label=", ".join(
+                f"{p.rsplit('.', 1)[-1]} = {_short(v)}"
+                for p, v in zip(dashed, json.loads(k), strict=True)
+            ))
+            for k in kinds
+        ]  # fmt: skip
     if any(r["status"] == "diverged" for r in out.rows):
         handles.append(
             Line2D(

@@ -40,6 +40,7 @@ from pydantic import ValidationError
 
 from delta_sim.experiment.messages import describe
 from delta_sim.experiment.scenario import Scenario, ScenarioError, parse_scenario
+from delta_sim.experiment.schema import fill_preset
 from delta_sim.study.groups import Group, tuning_groups
 from delta_sim.study.paths import apply_values
 from delta_sim.study.schema import (
@@ -149,6 +150,7 @@ class Study:
         if controllers is not None:
             data["controllers"] = [c for c in data["controllers"] if c["name"] in controllers]
         data = apply_values(data, values)
+        fill_preset(data, values)
         if seed is not None:
             data["seed"] = seed
         data["name"] = f"{self.name}-{key}".replace("/", "-")
@@ -343,6 +345,7 @@ def _base_scenario(spec: StudyFile, source: str, folder: Path) -> Scenario:
         data = apply_values(data, spec.set)
     except KeyError as exc:
         raise StudyError(f"{source}: set: {exc.args[0]}") from None
+    fill_preset(data, spec.set)
     if spec.controllers is not None:
         names = [c["name"] for c in data["controllers"]]
         missing = [n for n in spec.controllers if n not in names]
