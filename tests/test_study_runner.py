@@ -243,3 +243,23 @@ def test_the_summary_says_how_long_the_study_took_and_at_what_rate(tmp_path) -> 
     again = run_study(grid_study(), tmp_path, SerialExecutor(), show_progress=False)
     assert again.summary["timing"]["runs_simulated"] == 0
     assert format_summary(again.summary).splitlines()[-1].startswith("simulated no run in ")
+
+
+def test_the_summary_names_the_integrator_each_run_ran_on(tmp_path) -> None:
+    """A study that sweeps the physics integrator (or sets the fast one) says in its summary
+    and its printed footer how many runs each integrator ran; the rows differ between them."""
+    s = grid_study("integ", grid={"plant.integrator": ["RK4", "implicitfast"]})
+    outcome = run_study(s, tmp_path, SerialExecutor(), show_progress=False)
+    assert outcome.summary["integrators"] == {"RK4": 2, "implicitfast": 2}
+    assert "physics integrator: RK4 (2 runs), implicitfast (2 runs)" in format_summary(
+        outcome.summary
+    )
+    iae = {r["run_id"]: r["iae_total_rad"] for r in outcome.rows}
+    assert len(set(iae.values())) == 4
+    fast_set = parse_study(
+        {**{"name": "fast", "scenario": BASE, "controllers": ["pd"], "grid": {"seed": [1]}},
+         "set": {"duration": 0.1, "plant.integrator": "Euler"}},
+        "<fast>",
+    )  # fmt: skip
+    done = run_study(fast_set, tmp_path / "f", SerialExecutor(), show_progress=False)
+    assert done.summary["integrators"] == {"Euler": 1}

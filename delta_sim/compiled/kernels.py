@@ -542,7 +542,8 @@ def check_runs(
 @_jit
 def _fused_step(
     check: bool, rows: Array, pos: Array, k: int, c: int, qpos: Array, qvel: Array,
-    qadr: Array, dadr: Array, padr: int, noisy: Array, q_bias: Array, qdot_bias: Array,
+    qadr: Array, dadr: Array, padr: int, pdadr: int, half: float, noisy: Array,
+    q_bias: Array, qdot_bias: Array,
     q_std: Array, qdot_std: Array, noise: Array, sensed: Array, q_in: Array, qdot_in: Array,
     ref_id: Array, ref_q: Array, ref_qdot: Array, ref_qddot: Array, hold_id: Array,
     hold_stack: Array, dt: float, consts: Array, base: Array, low: Array, span: Array,
@@ -590,6 +591,8 @@ def _fused_step(
         for j in range(3):
             q[r, j] = qpos[i, qadr[j]]
             qdot[r, j] = qvel[i, dadr[j]]
+            if half != 0.0:  # the Euler family's positions are half a step ahead
+                q[r, j] = q[r, j] - half * qdot[r, j]
             if sensed[i]:
                 q_m[r, j] = q_in[i, j]
                 qdot_m[r, j] = qdot_in[i, j]
@@ -625,6 +628,8 @@ def _fused_step(
             tau_buf[i, k, j] = applied
             cmd_ring[i, c, j] = command[r, j]
             p_buf[i, k, j] = qpos[i, padr + j]
+            if half != 0.0:
+                p_buf[i, k, j] = p_buf[i, k, j] - half * qvel[i, pdadr + j]
         closure_buf[i, k] = closure[i]
         count[i] = k + 1
         s = gain_slot[i]
@@ -643,7 +648,9 @@ def fused_step(*args: Any) -> None:
     call. When check (first argument) is True it first checks step k - 1 of the same rows as
     check_runs does (closure, error and code, per row, into now, error, code; the loop
     closure also into closure), and a row with a nonzero code goes no further. Then, for the
-    others, the step k before the physics: read q, qdot, p from the batch state, add each
+    others, the step k before the physics: read q, qdot, p from the batch state (q, p minus
+    half times their rates: half is dt/2 for the Euler family, whose positions are half a step
+    ahead, else 0), add each
     run's noise (or, for a row with sensed True, take q_in, qdot_in: its measurement, see
     measure), the computed-torque law (as computed_torque), apply actuator losses and the
     plant's range to ctrl (times the row's ctrl_scale: MuJoCo ctrl per N.m), write the step's
@@ -680,8 +687,8 @@ def apply_disturbances(
 @_jit
 def _measure(
     rows: IndexArray, active: Array, k: int, c: int, qpos: Array, qvel: Array,
-    qadr: IndexArray, dadr: IndexArray, delay: IndexArray, ring_q: Array, ring_qd: Array,
-    noisy: Array, q_bias: Array, qdot_bias: Array, q_std: Array, qdot_std: Array,
+    qadr: IndexArray, dadr: IndexArray, half: float, delay: IndexArray, ring_q: Array,
+    ring_qd: Array, noisy: Array, q_bias: Array, qdot_bias: Array, q_std: Array, qdot_std: Array,
     noise: Array, res: Array, est: IndexArray, period: float, q_prev: Array, b: Array,
     a: Array, z: Array, slot: IndexArray, q_in: Array, qdot_in: Array, q_buf: Array,
     qdot_buf: Array,
@@ -697,6 +704,8 @@ def _measure(
         for j in range(3):
             ring_q[i, at, j] = qpos[i, qadr[j]]
             ring_qd[i, at, j] = qvel[i, dadr[j]]
+            if half != 0.0:
+                ring_q[i, at, j] = ring_q[i, at, j] - half * ring_qd[i, at, j]
         for j in range(3):
             qs = ring_q[i, src, j]
             qds = ring_qd[i, src, j]

@@ -71,9 +71,9 @@ class PlantOptions:
     damping (N.m.s/rad), friction_loss (N.m) and armature (kg m^2) act on the actuated joints
     and need the realistic fidelity (the ideal plant is the paper's frictionless hypotheses);
     payload (kg) is a point mass at the platform centre; torque_limit (N.m) is the actuators'
-    range. RK4 is the default integrator: implicitfast's staggered velocity update adds a
-    first-order tracking error of about 5e-4 rad at 1 ms under computed torque, RK4 does not
-    (docs/model.md).
+    range. RK4 is the default integrator; implicitfast and Euler cost about a quarter of its
+    time per step and, read out half a step back by the loop, track it within 1e-4 rad on
+    every shipped scenario (docs/model.md).
     """
 
     fidelity: Fidelity = "ideal"

@@ -95,12 +95,15 @@ class ControlStep(PlantStep):
         state, (tables, output_limit) = self.ct.compiled_state()
         sensors = self.sensors
         if sensors.any:
-            sensors.measure_compiled(k, c, rows, self.qpos, self.qvel, self.qadr, self.dadr, noise)
+            sensors.measure_compiled(
+                k, c, rows, self.qpos, self.qvel, self.qadr, self.dadr, noise, self.half
+            )
         kernels.fused_step(
             check, rows, self.ct_pos[rows], k, c, self.qpos, self.qvel, self.qadr, self.dadr,
-            self.padr, self.noisy, self.q_bias, self.qdot_bias, self.q_std, self.qdot_std,
-            noise, sensors.active, sensors.q_in, sensors.qdot_in, self.ref_id, *self.ref_stack,
-            self.hold_id, self.hold_stack, self.period, *state, *tables, output_limit,
+            self.padr, self.pdadr, self.half, self.noisy, self.q_bias, self.qdot_bias,
+            self.q_std, self.qdot_std, noise, sensors.active, sensors.q_in, sensors.qdot_in,
+            self.ref_id, *self.ref_stack, self.hold_id, self.hold_stack, self.period, *state,
+            *tables, output_limit,
             self.alive, self.plant_limit, self.ctrl_scale, self.ctrl, closure,
             self.q_buf, self.qdot_buf, self.tau_buf, self.cmd_ring, self.p_buf,
             self.closure_buf, self.gain_slot, self.gain_buf, self.count, self.site_xpos,
@@ -126,6 +129,8 @@ class ControlStep(PlantStep):
             i = int(rows[r])
             q = self.qpos[i, self.qadr] + 0.0
             qdot = self.qvel[i, self.dadr] + 0.0
+            if self.half:
+                q = q - self.half * qdot
             if self.sensors.active[i]:
                 q, qdot = self.sensors.q_in[i].copy(), self.sensors.qdot_in[i].copy()
             elif self.noisy[i]:
@@ -146,10 +151,13 @@ class ControlStep(PlantStep):
         """Step k of the live rows with numpy and per-run calls of user controllers: sense,
         control, faults, physics, record. Marks rows whose controller failed as not live;
         returns the number of run-steps done."""
-        qpos = self.qpos[rows]
+        qpos, qvel = self.qpos[rows], self.qvel[rows]
         q = qpos[:, self.qadr]
-        qdot = self.qvel[rows][:, self.dadr]
+        qdot = qvel[:, self.dadr]
         p = qpos[:, self.padr : self.padr + 3]
+        if self.half:  # the Euler family's positions are half a step ahead (GroupState.half)
+            q = q - self.half * qdot
+            p = p - self.half * qvel[:, self.pdadr : self.pdadr + 3]
         self._poses(k, rows)
         q_meas, qdot_meas = q, qdot
         if self.any_noise:

@@ -80,6 +80,12 @@ class GroupState:
         n_max = int(self.n.max())
         self.qadr, self.dadr = plant0._qadr, plant0._dadr
         self.padr = plant0._platform_qadr
+        self.pdadr = int(plant0._platform_dadr)
+        # The Euler-family integrators update the velocity first, then the positions with it:
+        # their positions are the Stormer-Verlet ones half a step ahead. The loop reads
+        # q = qpos - (dt/2) qvel (and p likewise) and starts every run half a step ahead,
+        # which makes them second order (docs/model.md); RK4 reads qpos as it is.
+        self.half = 0.0 if self.rk4 else 0.5 * self.dt
         self.platform = plant0._platform_body
         self.loop_sites = plant0._loop_sites
         self.names = tuple(model0.body(i).name for i in range(1, model0.nbody))
@@ -92,7 +98,10 @@ class GroupState:
             geometry = plant.spec.params.geometry
             p0, pdot0 = initial_state(c.initial, job.trajectory, geometry, c.branch)
             plant.reset(p0, pdot0, branch=c.branch)
-            start.append((plant.data.qpos.copy(), plant.data.qvel.copy(), float(plant.data.time)))
+            qpos = plant.data.qpos.copy()
+            if self.half:
+                mujoco.mj_integratePos(plant.model, qpos, plant.data.qvel, self.half)
+            start.append((qpos, plant.data.qvel.copy(), float(plant.data.time)))
         self.start = start
         # One model per distinct plant (set_models when they differ). A run whose payload
         # changes gets its own platform mass: a per-simulation field of the batch when all
@@ -311,7 +320,7 @@ class GroupState:
         self.ct.reset()
         if self.sensors.any:
             self.sensors.reset(
-                np.array([q[self.qadr] for q, _, _ in self.start]),
+                np.array([q[self.qadr] - self.half * v[self.dadr] for q, v, _ in self.start]),
                 np.array([v[self.dadr] for _, v, _ in self.start]),
             )
         b.forward()

@@ -139,12 +139,13 @@ class Measurement:
 
     def measure_compiled(
         self, k: int, c: int, rows: IndexArray, qpos: Array, qvel: Array, qadr: IndexArray,
-        dadr: IndexArray, noise: Array,
+        dadr: IndexArray, noise: Array, half: float = 0.0,
     ) -> None:  # fmt: skip
         """As measure, for the sensed rows among rows, with the compiled kernel: reads the true
-        state from the batch's qpos, qvel and writes q_in, qdot_in (N, 3) at those rows."""
+        state from the batch's qpos, qvel (the positions minus half times the rates, as the
+        control step reads them) and writes q_in, qdot_in (N, 3) at those rows."""
         kernels.measure(
-            rows, self.active, k, c, qpos, qvel, qadr, dadr, self.delay, self.ring_q,
+            rows, self.active, k, c, qpos, qvel, qadr, dadr, half, self.delay, self.ring_q,
             self.ring_qd, self.noisy, self.q_bias, self.qdot_bias, self.q_std, self.qdot_std,
             noise, self.res, self.est, self.period, self.q_prev, self.b, self.a, self.z,
             self.slot, self.q_in, self.qdot_in, self.q_buf, self.qdot_buf,

@@ -225,6 +225,7 @@ def summarize(
             s: sum(r["status"] == s for r in rows) for s in ("complete", "diverged", "failed")
         },
         "per_controller": _per_controller(trial_rows if study.spec.tune else rows),
+        "integrators": _integrators(study, rows),
     }
     if study.spec.random is not None:
         summary["paired"] = _paired(rows, study.spec.random.seed)
@@ -233,6 +234,20 @@ def summarize(
     if study.spec.tune is not None:
         summary["tuning"] = _tuning(study, rows, tune_results or [])
     return summary
+
+
+def _integrators(study: Study, rows: Sequence[Mapping[str, Any]]) -> dict[str, int]:
+    """Runs per physics integrator that ran them: the base scenario's plant.integrator, or the
+    value a variant set (a sweep over integrators, a study that sets the fast one)."""
+    base = str(study.base_data["plant"]["integrator"])
+    counts: dict[str, int] = {}
+    for row in rows:
+        values = row.get("values_json") or {}
+        if isinstance(values, str):
+            values = json.loads(values)
+        name = str(values.get("plant.integrator", base))
+        counts[name] = counts.get(name, 0) + 1
+    return dict(sorted(counts.items()))
 
 
 def timing(wall_s: float, simulated: int, runs: int) -> dict[str, Any]:
@@ -375,6 +390,9 @@ def format_summary(summary: Mapping[str, Any]) -> str:
             "ordering (worst first), hand gains:  " + " > ".join(t["ordering_hand"]),
             "ordering (worst first), tuned gains: " + " > ".join(t["ordering_tuned"]),
         ]
+    if "integrators" in summary:
+        ran = ", ".join(f"{name} ({n} runs)" for name, n in summary["integrators"].items())
+        out += ["", f"physics integrator: {ran}"]
     if "timing" in summary:
         out += ["", _timing_line(summary["timing"])]
     return "\n".join(out)
