@@ -315,3 +315,21 @@ def test_a_preset_set_by_a_study_fills_the_fields_the_base_left_at_their_default
     ideal, industrial = (v.data["actuation"] for v in swept.variants())
     assert ideal["delay"] == 0.0 and industrial["delay"] == 0.001
     assert industrial["torque_noise"] == 0.1
+
+
+def test_each_distinct_reference_and_plant_is_checked_once_and_none_is_skipped() -> None:
+    """Variants that share a reference and a plant (a gain sweep) are checked once (the
+    study's memo); a variant whose reference differs is checked on its own, so an
+    unreachable one still fails, naming it, after reachable ones were checked."""
+    gains = parse_study(study(grid={"controllers[pd].gains.kp": [40.0, 50.0, 60.0, 70.0]}))
+    list(gains.variants())
+    kinds = [key[0] for key in gains.checked]
+    assert kinds.count("reference") == 1 and kinds.count("plant") == 1
+    hold = {"kind": "hold", "point": [0.0, 0.0, -0.29]}
+    with pytest.raises(StudyError, match=r"trajectory.point\[2\].*-0\.9") as info:
+        s = parse_study(study(
+            set={"duration": 0.2, "trajectory": hold},
+            grid={"trajectory.point[2]": [-0.29, -0.3, -0.9]},
+        ))  # fmt: skip
+        list(s.variants())
+    assert "reference" in str(info.value) or "reach" in str(info.value)

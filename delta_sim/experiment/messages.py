@@ -87,11 +87,14 @@ def _allowed(error: Mapping[str, Any]) -> str:
     return msg.replace("Input should be", "must be")[:400]
 
 
-def _shown(value: Any) -> str:
+def _shown(value: Any, limit: int = 160) -> str:
+    """value as a message shows it: reprlib's abbreviation, and at most limit characters
+    (reprlib bounds each level, not the whole: a list of mappings of long keys ran to 240)."""
     try:
-        return _SHOW.repr(value)
+        text = _SHOW.repr(value)
     except Exception:  # a repr that fails or recurses: never worse than the type
         return f"a {type(value).__name__}"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def describe(error: Mapping[str, Any]) -> str:

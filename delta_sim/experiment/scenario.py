@@ -14,8 +14,9 @@ All quantities are SI: m, rad, s, kg, N, N.m; gains in 1/s^2 (kp), 1/s^3 (ki), 1
 
 from __future__ import annotations
 
+import json
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Hashable, Mapping
 from dataclasses import fields
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -25,6 +26,7 @@ from pydantic import (
     Field,
     ModelWrapValidatorHandler,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -174,17 +176,39 @@ class Scenario(Strict):
         return self
 
     @model_validator(mode="after")
-    def _runnable(self) -> Scenario:
+    def _runnable(self, info: ValidationInfo) -> Scenario:
         """Within the limits (delta_sim.sim.limits) and every reference point the run evaluates
-        reachable and away from singularities: the same checks for a file and for Python."""
+        reachable and away from singularities: the same checks for a file and for Python.
+
+        A parse_scenario context may carry memo, a dict in which the reference's and the
+        plant's verdicts are kept by what decides them (a study checks each distinct reference
+        and plant once), or trusted, for data this process already validated with these same
+        checks (a study variant on its worker, validated when the study made it): then they are not
+        run again."""
+        context = info.context or {}
+        if context.get("trusted"):
+            return self
         check_size(
             self.duration, self.timestep, self.control_rate, self.display_rate,
             len(self.controllers),
         )  # fmt: skip
-        problem = reference_problem(self) or plant_problem(self)
+        memo = context.get("memo")
+        problem = _memoized(memo, ("reference", self._reference_key()), reference_problem, self)
+        if problem is None:
+            key = ("plant", self.plant_spec(), self.initial, self._reference_key())
+            problem = _memoized(memo, key, plant_problem, self)
         if problem is not None:
             raise ValueError(problem)
         return self
+
+    def _reference_key(self) -> str:
+        """What decides the reference check's verdict, as one string: the trajectory, the
+        instants it is evaluated at, the geometry and branch, the margin and hold points."""
+        fields = ("trajectory", "duration", "control_rate", "branch", "singularity_margin",
+                  "hold_compensation")  # fmt: skip
+        data = self.model_dump(include=set(fields))
+        data["geometry"] = self.plant.robot.geometry.model_dump()
+        return json.dumps(data, sort_keys=True, default=str)
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with top-level fields changed, validated as a file is (ScenarioError).
@@ -349,8 +373,26 @@ def _checked_user_controllers(
     return dict(controllers)
 
 
-def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
-    """Validate already-parsed YAML data; raises ScenarioError naming source and fields."""
+def _memoized(
+    memo: dict[Hashable, str | None] | None,
+    key: Hashable,
+    check: Callable[[Scenario], str | None],
+    scenario: Scenario,
+) -> str | None:
+    """check(scenario), or its verdict kept in memo under key."""
+    if memo is None:
+        return check(scenario)
+    if key not in memo:
+        memo[key] = check(scenario)
+    return memo[key]
+
+
+def parse_scenario(
+    data: Any, source: str = "<scenario>", context: dict[str, Any] | None = None
+) -> Scenario:
+    """Validate already-parsed YAML data; raises ScenarioError naming source and fields.
+    context: see Scenario._runnable (memo: verdicts kept across calls; trusted: data this
+    process validated already)."""
     if not isinstance(data, dict):
         raise ScenarioError(
             f"{source}: a scenario must be a mapping of keys to values, got {type(data).__name__}"
@@ -359,7 +401,7 @@ def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
     if problem is not None:
         raise ScenarioError(f"{source}: {problem}")
     try:
-        return Scenario.model_validate(data)
+        return Scenario.model_validate(data, context=context)
     except ValidationError as exc:
         lines = error_lines(exc)
     except RecursionError:

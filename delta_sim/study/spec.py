@@ -29,8 +29,9 @@ import hashlib
 import itertools
 import json
 import math
-from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Hashable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -111,14 +112,22 @@ class Study:
     warnings: tuple[str, ...] = ()
     """What the study's checks found suspect but runnable (a swept disturbance that starts at
     or after the end of the runs), one message each, for the command line to print."""
+    checked: dict[Hashable, str | None] = field(default_factory=dict, compare=False, repr=False)
+    """The reference and plant checks' verdicts by what decides them, so that variants which
+    share a reference or a plant are checked once (Scenario._runnable's memo)."""
 
     @property
     def name(self) -> str:
         return self.spec.name
 
+    @cached_property
+    def _resolved(self) -> dict[str, Any]:
+        return self.base.resolved()
+
     @property
     def base_data(self) -> dict[str, Any]:
-        return self.base.resolved()
+        """The base scenario with every default filled in (a copy: change it freely)."""
+        return copy.deepcopy(self._resolved)
 
     def tuning_groups(self) -> list[Group]:
         """The tuning groups of a tune study (delta_sim.study.groups)."""
@@ -155,7 +164,7 @@ class Study:
             data["seed"] = seed
         data["name"] = f"{self.name}-{key}".replace("/", "-")
         where = f"{self.source}: variant {key} ({_show(values)})"
-        scenario = parse_scenario(data, where)
+        scenario = parse_scenario(data, where, {"memo": self.checked})
         return Variant(key, index, dict(values), scenario.resolved(), dict(columns or {}))
 
     def runs(self) -> int:

@@ -95,7 +95,10 @@ def run_task(task: RunTask) -> list[Row]:
     """Simulate every run of the task (one batch) and return one row per run: metrics only."""
     jobs, meta = [], []
     for variant in task.variants:
-        scenario = parse_scenario(variant.data, f"{task.study}: variant {variant.key}")
+        # Validated with every check when the study made the variant (Study.variant).
+        scenario = parse_scenario(
+            variant.data, f"{task.study}: variant {variant.key}", {"trusted": True}
+        )
         for controller, job in zip(variant.data["controllers"], scenario.jobs(), strict=True):
             jobs.append(job)
             meta.append((variant, controller, scenario))
