@@ -32,7 +32,6 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field
 from pydantic.dataclasses import dataclass as checked_dataclass
-from scipy import signal
 
 from delta_sim._types import PARAMETERS, Array, NonNegativeFloat, Vector3
 
@@ -167,7 +166,10 @@ def quantize(q: Array, resolution: float) -> Array:
 def lowpass(order: int, cutoff_hz: float, period: float) -> tuple[Array, Array]:
     """(b, a), three coefficients each (a[0] = 1; order 1 has b[2] = a[2] = 0), of the digital
     Butterworth low-pass of the given order whose -3 dB point is cutoff_hz at sampling period
-    period (s): scipy.signal.butter, bilinear transform prewarped at the cutoff."""
+    period (s): scipy.signal.butter, bilinear transform prewarped at the cutoff. (scipy.signal
+    is imported here, not with the module: it costs 0.5-1.5 s, which every command would pay.)"""
+    from scipy import signal
+
     b, a = signal.butter(order, cutoff_hz, btype="low", fs=1.0 / period)
     return np.pad(b, (0, 3 - len(b))), np.pad(a, (0, 3 - len(a)))
 

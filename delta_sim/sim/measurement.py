@@ -25,7 +25,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import signal
 
 from delta_sim._types import Array, BoolArray, IndexArray
 from delta_sim.compiled import kernels
@@ -65,6 +64,8 @@ class Measurement:
         for i, s in enumerate(sensing):
             v = s.velocity
             if v.estimator == "filtered":
+                from scipy import signal  # only where a filter is used: see sensing.lowpass
+
                 assert v.cutoff_hz is not None
                 self.b[i], self.a[i] = lowpass(v.order, v.cutoff_hz, period)
                 zi = signal.lfilter_zi(self.b[i, : v.order + 1], self.a[i, : v.order + 1])
