@@ -181,6 +181,8 @@ def test_the_grid_summary_lists_every_point_with_each_controllers_run() -> None:
         "----------------------------  ------------  ------------",
         "0.5                           1.00 / 0.000  1.00 / 0.002",
         "2                             2.00 / 0.000  2.00 / 0.002",
+        "",
+        "physics integrator: RK4 (4 runs)",
     ])  # fmt: skip
     assert text == expected, text
 
