@@ -23,6 +23,7 @@ import pytest
 from delta_sim.cli.main import main
 from delta_sim.study.executors import SerialExecutor
 from delta_sim.study.figures import (
+    feasible_limits,
     iae_distribution,
     iae_sweep,
     read_study_output,
@@ -203,3 +204,14 @@ def test_plot_errors_name_what_is_wrong(outputs, tmp_path, capsys):
     shutil.copy(outputs / "mc.summary.json", tmp_path / "broken.summary.json")
     assert main(["plot", str(broken)]) == 5
     assert "not a readable Parquet file" in capsys.readouterr().err
+
+
+def test_a_tuning_history_leaves_the_diverged_trials_penalties_above_its_axis() -> None:
+    """Limits from the trials without diverged runs alone, with 8 % margins (worked out by
+    hand); nothing to change when no trial diverged or every one did."""
+    scored = [(0.30, False), (101.0, True), (0.10, False), (0.20, False), (100.5, True)]
+    lo, hi = feasible_limits(scored)
+    assert lo == pytest.approx(0.10 - 0.016) and hi == pytest.approx(0.30 + 0.016)
+    assert feasible_limits([(0.3, False), (0.1, False)]) is None
+    assert feasible_limits([(100.0, True)]) is None
+    assert feasible_limits([(2.0, False), (100.0, True)]) == pytest.approx((1.84, 2.16))

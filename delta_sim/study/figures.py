@@ -48,6 +48,7 @@ __all__ = [
     "STUDY_FIGURES",
     "StudyOutput",
     "StudyOutputError",
+    "feasible_limits",
     "find_study_outputs",
     "iae_distribution",
     "iae_sweep",
@@ -415,6 +416,19 @@ def _laid_out(ax: Axes, title: str, size: tuple[float, float]) -> Figure:
     return fig
 
 
+def feasible_limits(scored: Sequence[tuple[float, bool]]) -> tuple[float, float] | None:
+    """y limits of a tuning history that show the trials without diverged runs: their range
+    with 8 % margins, or None when there is nothing to leave out (scored: (objective,
+    diverged) per trial). A diverged trial's objective is a penalty (about 100 rad s) that
+    would squeeze every other trial onto the axis."""
+    feasible = [v for v, bad in scored if not bad]
+    if not feasible or len(feasible) == len(scored):
+        return None
+    lo, hi = min(feasible), max(feasible)
+    pad = 0.08 * (hi - lo) if hi > lo else 0.08 * max(abs(hi), 1e-12)
+    return lo - pad, hi + pad
+
+
 def tuning_figures(out: StudyOutput) -> list[tuple[str, Figure]]:
     """Per tuning group: Optuna's optimisation history (each finished trial's objective and
     the best so far) and its parameter importances (fANOVA; needs two complete trials, else
@@ -422,6 +436,8 @@ def tuning_figures(out: StudyOutput) -> list[tuple[str, Figure]]:
     pyplot): save them, then close them (render_study does both)."""
     import optuna
     from optuna.visualization import matplotlib as vis
+
+    from delta_sim.study.tuning import diverged_constraint  # imports optuna: only here
 
     figures = []
     with warnings.catch_warnings():
@@ -431,6 +447,16 @@ def tuning_figures(out: StudyOutput) -> list[tuple[str, Figure]]:
             ax = vis.plot_optimization_history(ostudy, target_name=label)
             ax.set_xlabel("trial")
             ax.legend(loc="best")
+            trials = ostudy.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+            scored = [(float(t.value), diverged_constraint(t) > 0) for t in trials]
+            limits = feasible_limits(scored)
+            if limits is not None:  # the penalties of diverged trials would flatten the rest
+                ax.set_ylim(*limits)
+                off = sum(bad for _, bad in scored)
+                ax.text(
+                    0.01, 0.98, f"{off} trial(s) with diverged runs: penalty values above the axis",
+                    transform=ax.transAxes, va="top", fontsize=8,
+                )  # fmt: skip
             title = f"tuning {group}: optimisation history"
             figures.append((f"tuning_history_{group}", _laid_out(ax, title, (7.2, 4.2))))
             complete = ostudy.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
