@@ -201,3 +201,31 @@ def _scenario(**sections):
         "controllers": [{"name": "pd", "kind": "pd", "gains": {"kp": 400.0, "kd": 40.0}}],
         **sections,
     }  # fmt: skip
+
+
+def test_drive_runs_are_the_same_alone_and_in_a_batch() -> None:
+    """DC motors (with their current and LuGre-free friction states), a command delay and
+    torque noise in mujoco.batch: each run's numbers do not depend on its batch mates."""
+    from dataclasses import replace
+
+    from delta_sim.sim.closed_loop import simulate_batch
+    from delta_sim.sim.config import RunJob
+
+    drives = Actuation(delay=2e-3, motor=DCMotor(), friction=Friction(coulomb=0.1, viscous=0.02),
+                       torque_noise=0.05)  # fmt: skip
+    spec = PlantSpec(actuation=drives)
+    base = RunConfig(0.3, seed=3)
+    jobs = [
+        RunJob(spec, pd(), SINE, base, "a"),
+        RunJob(spec, pd(), SINE, replace(base, seed=4), "b"),
+        RunJob(PlantSpec(actuation=replace(drives, delay=1e-3)), pd(), SINE, base, "c"),
+        RunJob(PlantSpec(), pd(), SINE, base, "ideal"),
+    ]
+    together = simulate_batch(jobs)
+    for job, r in zip(jobs, together, strict=True):
+        (alone,) = simulate_batch([job])
+        for name in ("q", "qdot", "tau"):
+            np.testing.assert_array_equal(getattr(alone, name), getattr(r, name))
+        if r.tau_produced is not None:
+            np.testing.assert_array_equal(alone.tau_produced, r.tau_produced)
+    assert not np.array_equal(together[0].q, together[1].q)  # other noise seed, other run
