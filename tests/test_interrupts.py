@@ -116,3 +116,23 @@ def test_a_signal_while_a_result_is_written_removes_the_temporary_and_keeps_the_
         assert "not interrupted" not in proc.stdout
         assert target.read_bytes() == b"earlier result"
         assert [p.name for p in tmp_path.iterdir()] == ["result.rrd"]
+
+
+def test_a_signal_while_the_atomic_module_is_half_imported_is_still_an_interrupt() -> None:
+    """The handler reads delta_sim.runtime.atomic from sys.modules: a signal that comes while
+    that module is being imported finds it without its functions. Still exit 143 and the
+    one-line message (it was an AttributeError, reported as an internal error, exit 70)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import os, signal, sys, types\n"
+        "from delta_sim.runtime import interrupts\n"
+        "sys.modules['delta_sim.runtime.atomic'] = types.ModuleType('delta_sim.runtime.atomic')\n"
+        "interrupts.install()\n"
+        "os.kill(os.getpid(), signal.SIGTERM)\n"
+        "import time; time.sleep(5)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 143, done.stderr
+    assert done.stderr == "delta_sim: interrupted (SIGTERM); earlier results are unchanged\n"

@@ -34,11 +34,16 @@ EXIT_SIGTERM = 128 + signal.SIGTERM  # 143
 
 
 def _handler(signum: int, frame: FrameType | None) -> None:
+    # getattr: the signal may come while atomic itself is being imported (in sys.modules,
+    # its functions not yet defined); an AttributeError here ended a command as an internal
+    # error (exit 70) instead of an interrupt.
     atomic = sys.modules.get("delta_sim.runtime.atomic")
+    discard = getattr(atomic, "discard_live", None)
+    committed = getattr(atomic, "committed", None)
     written = []
-    if atomic is not None:
-        atomic.discard_live()
-        written = atomic.committed()
+    if discard is not None and committed is not None:
+        discard()
+        written = committed()
     name = "SIGTERM" if signum == signal.SIGTERM else "SIGINT"
     if written:  # results replaced already (each file whole: old or new, never a mix)
         what = (
