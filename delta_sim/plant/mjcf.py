@@ -20,6 +20,7 @@ proves they are equal.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import field
 from pathlib import Path
@@ -33,7 +34,7 @@ from pydantic.dataclasses import dataclass as checked_dataclass
 from delta_sim._types import PARAMETERS, Array, NonNegativeFloat, PositiveFloat
 from delta_sim.model import kinematics
 from delta_sim.model.kinematics import Branch
-from delta_sim.model.params import RobotParams
+from delta_sim.model.params import Geometry, RobotParams
 from delta_sim.plant.actuation import Actuation, actuator_xml, check_timestep, joint_friction
 
 __all__ = [
@@ -357,8 +358,21 @@ def assembly_qpos(
     platform's free joint (position p, identity orientation). Both rods of a parallelogram are
     parallel to b_i = C_i - B_i.
     """
-    g = params.geometry
-    p = np.asarray(p, dtype=float)
+    point = np.asarray(p, dtype=float)
+    if point.shape != (3,) or not np.isfinite(point).all():
+        return _assembly_qpos(params.geometry, point, branch)
+    return _cached_assembly(params.geometry, tuple(point.tolist()), branch).copy()
+
+
+@functools.lru_cache(maxsize=256)
+def _cached_assembly(g: Geometry, p: tuple[float, float, float], branch: Branch) -> Array:
+    """assembly_qpos by geometry, point and branch: a study builds each of its plants (whose
+    masses, friction or payload differ, not their geometry) at the same home pose and initial
+    point, and the IK is a third of a plant's build. Callers get a copy."""
+    return _assembly_qpos(g, np.array(p), branch)
+
+
+def _assembly_qpos(g: Geometry, p: Array, branch: Branch) -> Array:
     q = kinematics.actuated_angles(p, g, branch)
     rods = kinematics.platform_points(p, g) - kinematics.elbow_points(q, g)
     rot = kinematics.limb_rotations(g)
