@@ -18,7 +18,7 @@ import skfuzzy
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from delta_sim.control.fuzzy import PAPER_RULES, TERMS, FuzzyEngine, FuzzySystem
+from delta_sim.control.fuzzy import PAPER_RULES, TERMS, FuzzyEngine, FuzzySystem, engine_for
 from tests.skfuzzy_oracle import SkfuzzyOracle, skfuzzy_evaluate, to_skfuzzy
 
 pytestmark = [
@@ -193,6 +193,19 @@ def test_engine_equals_skfuzzy_for_other_rule_tables() -> None:
         e, edot = rng.uniform(-1.1, 1.1, size=(2, 12))
         diff = _compare(FuzzyEngine(system), SkfuzzyOracle(system), e, edot)
         assert diff <= TOL, f"max |engine - skfuzzy| = {diff:.3e} for {rules}"
+
+
+def test_shared_engines_are_one_per_system_and_follow_its_rules() -> None:
+    # engine_for shares an engine between equal systems; another table is another engine, and
+    # each still matches skfuzzy on its own system (a cache keyed on too little would not).
+    zo = FuzzySystem(n_points=61, rules=tuple(("ZO",) * 7 for _ in range(7)))
+    paper = FuzzySystem(n_points=61)
+    assert engine_for(FuzzySystem(n_points=61)) is engine_for(paper)
+    assert engine_for(zo) is not engine_for(paper)
+    e, edot = np.random.default_rng(8).uniform(-1.1, 1.1, size=(2, 12))
+    for system in (paper, zo):
+        diff = _compare(engine_for(system), SkfuzzyOracle(system), e, edot)
+        assert diff <= TOL, f"max |engine - skfuzzy| = {diff:.3e} for {system.rules}"
 
 
 def test_one_shot_skfuzzy_evaluate_equals_the_oracle(oracle: SkfuzzyOracle) -> None:

@@ -33,7 +33,7 @@ from pydantic.dataclasses import dataclass as checked_dataclass
 
 from delta_sim._types import PARAMETERS, Array, IndexArray, PositiveFloat
 from delta_sim.compiled import kernels
-from delta_sim.control.fuzzy import FuzzyEngine, FuzzySystem
+from delta_sim.control.fuzzy import FuzzyEngine, FuzzySystem, engine_for
 from delta_sim.model import dynamics
 from delta_sim.model.fastmodel import FastModel, evaluate_many
 from delta_sim.model.kinematics import JointMotion
@@ -129,7 +129,7 @@ class FuzzySupervisor:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "engine", FuzzyEngine(self.system))
+        set_(self, "engine", engine_for(self.system))
         set_(self, "_e_scale", np.asarray(self.scaling.e, dtype=float))
         set_(self, "_edot_scale", np.asarray(self.scaling.edot, dtype=float))
         set_(self, "_low", self.bounds.low.as_matrix())
@@ -342,15 +342,13 @@ class ComputedTorqueBatch:
         self.saturated = np.zeros((n, 3))
         self._state: tuple[Array, ...] | None = None
         self._tables: tuple[tuple[Array, ...], float] = ((), 1.0)
-        groups: dict[FuzzySystem, list[int]] = {}
+        groups: dict[FuzzySystem, tuple[FuzzyEngine, list[int]]] = {}
         for i, c in enumerate(controllers):
             if c.supervisor is not None:
-                groups.setdefault(c.supervisor.system, []).append(i)
+                groups.setdefault(c.supervisor.system, (c.supervisor.engine, []))[1].append(i)
         self.fuzzy = np.zeros(n, dtype=bool)
-        self.fuzzy[[i for rows in groups.values() for i in rows]] = True
-        self._groups = [
-            (FuzzyEngine(system), np.array(rows, dtype=np.intp)) for system, rows in groups.items()
-        ]
+        self.fuzzy[[i for _, rows in groups.values() for i in rows]] = True
+        self._groups = [(engine, np.array(rows, dtype=np.intp)) for engine, rows in groups.values()]
         sup = [c.supervisor for c in controllers]
         one, zero = np.ones(3), np.zeros((3, 3))
         self.e_scale = np.array([one if s is None else s._e_scale for s in sup]).reshape(n, 3)
@@ -445,7 +443,7 @@ class ComputedTorqueBatch:
                 self.integral, self.anti_windup[:, 0].copy(), self.limit[:, 0].copy(),
                 self.int_e, self.saturated,
             )  # fmt: skip
-            engine = self._groups[0][0] if self._groups else FuzzyEngine()
+            engine = self._groups[0][0] if self._groups else engine_for(FuzzySystem())
             self._tables = (engine.kernel_tables, engine.output_limit)
         return self._state, self._tables
 

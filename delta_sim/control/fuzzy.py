@@ -38,6 +38,7 @@ points, which keeps that discretisation error small.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -52,6 +53,7 @@ __all__ = [
     "TERM_ABC",
     "FuzzyEngine",
     "FuzzySystem",
+    "engine_for",
 ]
 
 TERMS: tuple[str, ...] = ("NB", "NM", "NS", "ZO", "PS", "PM", "PB")
@@ -436,3 +438,12 @@ class FuzzyEngine:
         moment = sums[:, 1] + b.sum(axis=0) / 6.0
         out = moment / np.fmax(area, np.finfo(float).eps)
         return out.reshape(shape)
+
+
+@functools.lru_cache(maxsize=64)
+def engine_for(system: FuzzySystem) -> FuzzyEngine:
+    """The engine of a system, built once per process and shared. An engine is immutable (its
+    tables are read-only arrays), so sharing cannot couple two controllers; building one costs
+    about 9 ms, which a study's variants (all on the paper's system) would otherwise pay per
+    controller."""
+    return FuzzyEngine(system)
