@@ -123,18 +123,38 @@ def test_unreachable_q_raises_like_the_reference() -> None:
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
 def test_non_finite_angles_raise_like_the_reference(bad: float) -> None:
     q = np.array([-0.5, bad, -0.6])
-    with pytest.raises(kinematics.UnreachableError):
+    with pytest.raises(kinematics.UnreachableError) as ref_error:
         dynamics.dynamics_terms(q, np.zeros(3), PAPER_PARAMS)
-    with pytest.raises(kinematics.UnreachableError):
+    with pytest.raises(kinematics.UnreachableError) as fast_error:
         fast_dynamics_terms(q, np.zeros(3), PAPER_PARAMS)
+    assert str(fast_error.value) == str(ref_error.value)  # the reference saw the same q
 
 
 @pytest.mark.parametrize("shape", [(2,), (4,), (1, 3), (5, 3)])
 def test_only_one_state(shape: tuple[int, ...]) -> None:
-    with pytest.raises(ValueError, match="one state"):
+    with pytest.raises(ValueError, match=r"one state: q of shape \(3,\), got"):
         fast_dynamics_terms(np.full(shape, -0.5), np.zeros(3), PAPER_PARAMS)
-    with pytest.raises(ValueError, match="one state"):
+    with pytest.raises(ValueError, match=r"one state: qdot of shape \(3,\), got"):
         FastModel(PAPER_PARAMS)(np.full(3, -0.5), np.zeros(shape))
+
+
+@pytest.mark.parametrize("params", [PAPER_PARAMS, OTHER_PARAMS], ids=["paper", "other"])
+def test_regular_states_never_fall_back_to_the_reference(
+    params: RobotParams, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # The reference is only for degenerate states (module doc). A fast path that wrongly
+    # hands regular states to it would still agree with it, so the test forbids the hand-off.
+    states = _states(params, 200, 11)
+    expected = [dynamics.dynamics_terms(q, qdot, params) for q, qdot, _, _ in states]
+
+    def forbidden(*args: object) -> None:
+        raise AssertionError(f"fell back to the reference at {args[:2]}")
+
+    monkeypatch.setattr(dynamics, "dynamics_terms", forbidden)
+    model = FastModel(params)
+    for (q, qdot, _, sing), ref in zip(states, expected, strict=True):
+        bound = RTOL if sing >= SING_MARGIN else 1e-14 / sing
+        assert max(_relative_errors(model(q, qdot), ref)) <= bound
 
 
 def test_model_is_an_immutable_value_shared_safely_between_threads() -> None:
@@ -216,7 +236,7 @@ def test_property_equals_reference(p: tuple[float, float, float], qdot: tuple[fl
         assert np.max(np.abs(a - b)) <= bound, (name, p, qdot, sing)
 
 
-def test_evaluate_many_equals_the_reference_row_by_row_and_flags_bad_rows() -> None:
+def test_evaluate_many_equals_the_reference_row_by_row_and_flags_bad_rows(kernel_path: str) -> None:
     """Batched model of robots with different parameters (compiled kernel or the single-state
     path), against dynamics.dynamics_terms per row; unassemblable rows get their exception."""
     states = _states(PAPER_PARAMS, 40, 3) + _states(OTHER_PARAMS, 40, 4)
