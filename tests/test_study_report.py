@@ -478,3 +478,33 @@ def test_ran_value_is_the_one_number_a_run_had_at_a_tuned_path() -> None:
     assert ran_value(study, changed, "controllers[*].gains.kp", "pd") is None
     assert ran_value(study, changed, "controllers[*].gains.kp[0]", "pd") == hand["pd"]["kp"]
     assert ran_value(study, {}, "plant.payload", "pd") == 0.0
+
+
+def test_a_grid_of_two_paths_names_both_and_prints_each_points_two_values() -> None:
+    mag = "disturbances[0].magnitude[*]"
+    study = parse_study(
+        {
+            "name": "two",
+            "scenario": str(ROOT / "scenarios" / "disturbance.yaml"),
+            "controllers": ["pd", "pid"],
+            "grid": {"plant.payload": [0.0, 0.1], mag: [0.5, 1.5]},
+        },
+        "<two paths>",
+    )
+    points = [(0.0, 0.5), (0.0, 1.5), (0.1, 0.5), (0.1, 1.5)]  # the grid's order
+    rows = [
+        {"variant": k, "controller": name, "position": i, "status": "complete",
+         "iae_total_rad": 1.0 + k + i, "plant.payload": payload, mag: m,
+         "peak_torque_nm": [2.0, 1.0], "time_saturated_s": 0.25, "duration_s": 4.0}
+        for k, (payload, m) in enumerate(points) for i, name in enumerate(("pd", "pid"))
+    ]  # fmt: skip
+    lines = format_summary(summarize(study, rows)).splitlines()
+    headers = [i for i, line in enumerate(lines) if line.startswith("plant.payload / ")]
+    assert len(headers) == 2, lines
+    for h in headers:
+        assert lines[h].split() == ["plant.payload", "/", mag, "pd", "pid"]
+    iae, torque = (lines[h + 2 : h + 6] for h in headers)
+    for k, ((payload, m), line) in enumerate(zip(points, iae, strict=True)):
+        assert line.split() == [f"{payload:g},", f"{m:g}", f"{1 + k:.4f}", f"{2 + k:.4f}"]
+    for (payload, m), line in zip(points, torque, strict=True):
+        assert line.split() == [f"{payload:g},", f"{m:g}", *["2.00", "/", "0.250"] * 2]
