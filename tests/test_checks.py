@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from numpy.typing import ArrayLike
 
+from delta_sim.experiment import checks
 from delta_sim.experiment.checks import plant_problem, reference_problem
 from delta_sim.experiment.scenario import load_scenario
 from delta_sim.experiment.schema import InitialSection
@@ -48,15 +49,18 @@ class Stand:
 
 
 class Spoiled:
-    """The nominal reference with one of p, pdot, pddot set to value from t_bad (s) on."""
+    """The nominal reference with one of p, pdot, pddot set to value from t_bad (s) on, and
+    until t_end (s) if given."""
 
-    def __init__(self, field: str, value: ArrayLike, t_bad: float = T_BAD) -> None:
-        self.field, self.value, self.t_bad = field, value, t_bad
+    def __init__(
+        self, field: str, value: ArrayLike, t_bad: float = T_BAD, t_end: float = np.inf
+    ) -> None:
+        self.field, self.value, self.t_bad, self.t_end = field, value, t_bad, t_end
 
     def __call__(self, t: ArrayLike) -> CartesianMotion:
         motion = NOMINAL.reference()(t)
         parts = {k: np.array(getattr(motion, k), dtype=float) for k in ("p", "pdot", "pddot")}
-        late = np.asarray(t) >= self.t_bad - 1e-9
+        late = (np.asarray(t) >= self.t_bad - 1e-9) & (np.asarray(t) < self.t_end)
         parts[self.field][late] = self.value
         return CartesianMotion(**parts)
 
@@ -71,6 +75,12 @@ def test_the_stand_in_scenario_passes_the_checks() -> None:
 def test_a_non_finite_reference_is_reported_at_its_first_bad_instant() -> None:
     message = reference_problem(Stand(Spoiled("p", np.nan)))
     assert message == "the reference is not finite at t = 0.010 s"
+
+
+@pytest.mark.parametrize(("t_bad", "shown"), [(1.0, "1.000"), (2.5, "2.500"), (3.999, "3.999")])
+def test_control_instants_are_shown_as_millisecond_steps(t_bad: float, shown: str) -> None:
+    message = reference_problem(Stand(Spoiled("p", np.nan, t_bad=t_bad)))
+    assert message == f"the reference is not finite at t = {shown} s"
 
 
 def test_a_half_period_point_is_written_in_full_and_named_as_such() -> None:
@@ -136,9 +146,21 @@ def test_a_joint_offset_without_assembly_is_named_with_its_value() -> None:
     assert message.startswith("initial.joint_offset [2.5, 0.0, 0.0] rad has no assembly: "), message
 
 
+def test_an_initial_point_off_the_workspace_is_named_as_the_initial_point() -> None:
+    offset = (0.0, 0.0, -0.3)
+    p0 = NOMINAL.reference()(0.0).p + np.array(offset)
+    message = reference_problem(Stand(initial=InitialSection(offset=offset)))
+    shown = ", ".join(f"{v:.4f}" for v in p0)
+    assert message is not None
+    assert message.startswith(
+        f"the initial point leaves the workspace at t = 0.000 s, p = ({shown}) m: unreachable"
+    ), message
+
+
 def test_a_joint_offset_on_a_reference_unreachable_at_the_start_reports_the_reference() -> None:
+    # Unreachable for the first 0.5 s only: the check must look at the reference at t = 0.
     initial = InitialSection(joint_offset=(2.5, 0.0, 0.0))
-    message = reference_problem(Stand(Spoiled("p", FAR, t_bad=0.0), initial=initial))
+    message = reference_problem(Stand(Spoiled("p", FAR, t_bad=0.0, t_end=0.5), initial=initial))
     assert message is not None
     assert message.startswith(
         "the reference leaves the workspace at t = 0.000 s, p = (0.0000, 0.0000, -0.6000) m: "
@@ -157,6 +179,19 @@ def test_a_plant_mujoco_cannot_build_is_reported_with_mujocos_first_line() -> No
     assert plant_problem(Stand(plant_spec=lambda: spec)) == (
         "plant: MuJoCo cannot build or assemble the robot from these parameters "
         f"(geometry, masses, payload): {first}"
+    )
+
+
+def test_a_plant_failure_without_a_message_is_named_by_its_type(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    def fails(spec: PlantSpec) -> None:
+        raise ArithmeticError()
+
+    monkeypatch.setattr(checks, "Plant", fails)
+    assert plant_problem(Stand()) == (
+        "plant: MuJoCo cannot build or assemble the robot from these parameters "
+        "(geometry, masses, payload): ArithmeticError"
     )
 
 
