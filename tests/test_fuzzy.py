@@ -18,7 +18,14 @@ import skfuzzy
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from delta_sim.control.fuzzy import PAPER_RULES, TERMS, FuzzyEngine, FuzzySystem, engine_for
+from delta_sim.control.fuzzy import (
+    PAPER_RULES,
+    TERM_ABC,
+    TERMS,
+    FuzzyEngine,
+    FuzzySystem,
+    engine_for,
+)
 from tests.skfuzzy_oracle import SkfuzzyOracle, skfuzzy_evaluate, to_skfuzzy
 
 pytestmark = [
@@ -135,6 +142,19 @@ def test_memberships_are_bit_identical_to_skfuzzy_trimf() -> None:
         u = next(v for v in ctrl.fuzzy_variables if v.label == "u")
         expected = np.stack([u.terms[name].mf for name in TERMS])
         np.testing.assert_array_equal(system.memberships(), expected)
+
+
+def test_the_seven_terms_are_the_standard_triangular_partition_of_the_universe() -> None:
+    # Written out, not taken from TERM_ABC (the skfuzzy oracle is built from TERM_ABC, so it
+    # cannot see a wrong term): seven triangles with peaks every 1/3 on [-1, 1], each reaching
+    # zero at its neighbours' peaks, the end terms halved at the universe's edges.
+    peaks = [-1.0, -2 / 3, -1 / 3, 0.0, 1 / 3, 2 / 3, 1.0]
+    expected = [(peaks[max(k - 1, 0)], peaks[k], peaks[min(k + 1, 6)]) for k in range(7)]
+    assert expected[0] == (-1.0, -1.0, -2 / 3) and expected[6] == (2 / 3, 1.0, 1.0)
+    np.testing.assert_allclose(np.array(TERM_ABC), np.array(expected), rtol=0, atol=1e-15)
+    # A partition of unity: at every point of the universe the memberships add up to one.
+    for n in (241, 61, 13):
+        np.testing.assert_allclose(FuzzySystem(n_points=n).memberships().sum(axis=0), 1.0)
 
 
 # --- engine == skfuzzy ----------------------------------------------------------------------
