@@ -164,3 +164,27 @@ def test_a_joint_reads_the_same_angle_with_frames_built_at_home(fidelity) -> Non
         mujoco.mj_forward(model, data)
         assert _worst_gap(model, data) < 1e-11
         np.testing.assert_allclose(data.site("platform_center").xpos, p, atol=1e-15)
+
+
+def test_assembly_qpos_is_the_ik_at_every_call_whatever_a_caller_did_with_the_last() -> None:
+    # assembly_qpos keeps its results by point (a study's plants share one): each call must
+    # still give the IK's angles and the point, in an array of its own.
+    from delta_sim.model import kinematics
+
+    params = mjcf.PlantSpec().params
+    p = np.array([0.03, -0.02, -0.28])
+    first = mjcf.assembly_qpos(params, p)
+    first[:] = 0.0
+    for branch in ("out", "in"):
+        again = mjcf.assembly_qpos(params, p, branch)
+        np.testing.assert_array_equal(
+            again[[0, 5, 10]], kinematics.actuated_angles(p, params.geometry, branch)
+        )
+        np.testing.assert_array_equal(again[15:18], p)
+    # -0.0 and 0.0 are kept apart: both calls equal an IK of their own point.
+    for x in (-0.0, 0.0):
+        point = np.array([x, 0.0, -0.28])
+        np.testing.assert_array_equal(
+            mjcf.assembly_qpos(params, point)[[0, 5, 10]],
+            kinematics.actuated_angles(point, params.geometry, "out"),
+        )

@@ -361,15 +361,16 @@ def assembly_qpos(
     point = np.asarray(p, dtype=float)
     if point.shape != (3,) or not np.isfinite(point).all():
         return _assembly_qpos(params.geometry, point, branch)
-    return _cached_assembly(params.geometry, tuple(point.tolist()), branch).copy()
+    return _cached_assembly(params.geometry, point.tobytes(), branch).copy()
 
 
 @functools.lru_cache(maxsize=256)
-def _cached_assembly(g: Geometry, p: tuple[float, float, float], branch: Branch) -> Array:
-    """assembly_qpos by geometry, point and branch: a study builds each of its plants (whose
-    masses, friction or payload differ, not their geometry) at the same home pose and initial
-    point, and the IK is a third of a plant's build. Callers get a copy."""
-    return _assembly_qpos(g, np.array(p), branch)
+def _cached_assembly(g: Geometry, p: bytes, branch: Branch) -> Array:
+    """assembly_qpos by geometry, point (its float64 bytes: -0.0 and 0.0 are different keys,
+    as they can be different angles through atan2) and branch: a study builds each of its
+    plants (whose masses, friction or payload differ, not their geometry) at the same home pose
+    and initial point, and the IK is a third of a plant's build. Callers get a copy."""
+    return _assembly_qpos(g, np.frombuffer(p, dtype=np.float64).copy(), branch)
 
 
 def _assembly_qpos(g: Geometry, p: Array, branch: Branch) -> Array:
