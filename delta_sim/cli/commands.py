@@ -108,11 +108,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _recomputed(path: Path) -> tuple[RecordingContents, list[dict[str, Any]]]:
+    from delta_sim.experiment.scenario import cycle_spec_of
     from delta_sim.recording import read_recording
     from delta_sim.sim.metrics import metrics_of
 
     contents = read_recording(path)
-    return contents, [metrics_of(signals).to_dict() for signals in contents.runs.values()]
+    cycle = cycle_spec_of(contents.scenario)
+    return contents, [metrics_of(s, cycle).to_dict() for s in contents.runs.values()]
 
 
 def _damaged(contents: RecordingContents) -> str | None:

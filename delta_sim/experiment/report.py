@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-__all__ = ["comparison_table", "metrics_table"]
+__all__ = ["comparison_table", "cycle_table", "metrics_table"]
 
 
 def _row(cells: Sequence[str], widths: Sequence[int]) -> str:
@@ -52,6 +52,40 @@ def metrics_table(
     units = (
         "units: IAE rad s (Eq. 36; the paper labels it rad), errors rad, cart RMS m, "
         "peak tau N.m, loop err m"
+    )
+    text = _table(header, rows) + "\n" + units
+    cycles = [m for m in runs if m.get("cycle_time_s") is not None]
+    return text + "\n\n" + cycle_table(cycles) if cycles else text
+
+
+def cycle_table(runs: Sequence[Mapping[str, Any]]) -> str:
+    """One row per pick-and-place run: its cycle metrics (delta_sim.sim.cycle_metrics), in the
+    units a datasheet uses (mm, ms)."""
+    header = [
+        "run", "cycle", "picks/min", "cycles", "path max", "path RMS", "at pick", "at place",
+        "settling", "at limit", "energy",
+    ]  # fmt: skip
+    rows = []
+    for m in runs:
+        settle = m["settling_time_s"]
+        rows.append(
+            [
+                str(m["controller"]),
+                f"{m['cycle_time_s']:.3f}",
+                f"{m['picks_per_minute']:.1f}",
+                str(m["cycles_completed"]),
+                f"{m['path_error_max_m'] * 1e3:.3f}",
+                f"{m['path_error_rms_m'] * 1e3:.3f}",
+                f"{m['pick_error_m'] * 1e3:.3f}",
+                f"{m['place_error_m'] * 1e3:.3f}",
+                "unsettled" if settle is None else f"{settle * 1e3:.0f}",
+                f"{m['torque_limit_time_s'] * 1e3:.0f}",
+                f"{m['energy_per_cycle_j']:.3f}",
+            ]
+        )
+    units = (
+        "units: cycle s; path, at pick/place mm; settling ms (within the settle_tolerance, "
+        "before the dwell ends); at limit ms (a command at the torque limit); energy J per cycle"
     )
     return _table(header, rows) + "\n" + units
 

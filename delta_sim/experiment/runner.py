@@ -214,7 +214,8 @@ def run(
             bar.update(done - bar.n)
 
         results = simulate_batch(jobs, nthread=nthread, progress=advance)
-    metrics = [metrics_of(r) for r in results]
+    cycle = scenario.cycle_spec()
+    metrics = [metrics_of(r, cycle) for r in results]
     model = Plant(scenario.plant_spec()).model
     return ScenarioResults(scenario, results, metrics, model, user, scenario_controllers, source)
 

@@ -49,6 +49,7 @@ from delta_sim.experiment.schema import (
     FaultsSection,
     InitialSection,
     ModelSection,
+    PickPlaceTrajectory,
     PlantSection,
     QuinticTrajectory,
     SensingSection,
@@ -69,12 +70,14 @@ from delta_sim.sim.config import (
     SensorNoise,
     physics_substeps,
 )
+from delta_sim.sim.cycle_metrics import CycleSpec
 from delta_sim.sim.limits import TIMESTEP_MAX, TIMESTEP_MIN, check_size
 
 __all__ = [
     "Scenario",
     "ScenarioError",
     "check_reference",
+    "cycle_spec_of",
     "load_scenario",
     "parse_scenario",
 ]
@@ -246,7 +249,17 @@ class Scenario(Strict):
             return trajectories.Sinusoid(t.centre, t.amplitude, t.omega, t.phase)
         if isinstance(t, QuinticTrajectory):
             return trajectories.QuinticMove(t.start, t.goal, t.duration, t.t_start)
+        if isinstance(t, PickPlaceTrajectory):
+            return t.motion()
         return trajectories.Hold(t.point)
+
+    def cycle_spec(self) -> CycleSpec | None:
+        """What the cycle metrics need (delta_sim.sim.cycle_metrics) for a pick_place
+        reference: its schedule, settle_tolerance and plant.torque_limit; None otherwise."""
+        t = self.trajectory
+        if not isinstance(t, PickPlaceTrajectory):
+            return None
+        return CycleSpec(t.motion().schedule, t.settle_tolerance, self.plant.torque_limit)
 
     def controller(self, spec: ControllerSpec) -> ComputedTorque:
         gains = spec.gains.gains()
@@ -466,6 +479,17 @@ def load_scenario(path: str | Path) -> Scenario:
         problem = getattr(exc, "problem", None) or str(exc)
         raise ScenarioError(f"{path}: not valid YAML{where}: {problem}") from None
     return parse_scenario(data, str(path))
+
+
+def cycle_spec_of(document: Mapping[str, Any]) -> CycleSpec | None:
+    """Scenario.cycle_spec of a scenario document (as a recording stores it) without
+    validating the whole scenario again: None unless its trajectory is a pick_place."""
+    trajectory = document.get("trajectory")
+    if not isinstance(trajectory, Mapping) or trajectory.get("kind") != "pick_place":
+        return None
+    section = PickPlaceTrajectory.model_validate(trajectory)
+    limit = document.get("plant", {}).get("torque_limit", PlantOptions.torque_limit)
+    return CycleSpec(section.motion().schedule, section.settle_tolerance, float(limit))
 
 
 def check_reference(scenario: Scenario, source: str) -> None:

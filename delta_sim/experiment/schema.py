@@ -13,6 +13,8 @@ All quantities are SI: m, rad, s, kg, N, N.m; gains in 1/s^2 (kp), 1/s^3 (ki), 1
 from __future__ import annotations
 
 import copy
+import functools
+import json
 from collections.abc import Iterable
 from dataclasses import fields as _dataclass_fields
 from dataclasses import replace
@@ -34,6 +36,7 @@ from delta_sim._types import PARAMETERS, FiniteFloat, NonNegativeFloat, Positive
 from delta_sim._types import Vector3 as _Vector3
 from delta_sim.control.computed_torque import Gains, SupervisorScaling
 from delta_sim.model.params import RobotParams
+from delta_sim.model.pick_place import MotionLimits, PickPlace
 from delta_sim.plant import actuation as _actuation
 from delta_sim.plant import sensing as _sensing
 from delta_sim.plant.actuation import Actuation, DCMotor, Friction
@@ -58,6 +61,7 @@ __all__ = [
     "ModelSection",
     "MotorSection",
     "PerJoint",
+    "PickPlaceTrajectory",
     "PlantSection",
     "QuinticTrajectory",
     "RobotOverrides",
@@ -176,6 +180,52 @@ class QuinticTrajectory(Strict):
     t_start: NonNegativeFloat = 0.0
 
 
+class PickPlaceTrajectory(Strict):
+    """The pick-and-place cycle (delta_sim.model.pick_place; docs/pick_place.md): pick and
+    place span (m) apart about centre (m) along heading (rad, in the xy plane), approach height
+    (m) above both, corners blended within blend (m), dwell (s) at each, cycles times, from
+    t_start (s). The limits are Cartesian: max_speed (m/s), max_acceleration (m/s^2), max_jerk
+    (m/s^3); scale runs the same path scale times faster (speed * scale, acceleration *
+    scale^2, jerk * scale^3). settle_tolerance (m) is the accuracy the cycle metrics ask of
+    the platform at pick and place (0.2 mm: the ISO 9283 style figure vendors quote)."""
+
+    kind: Literal["pick_place"]
+    centre: Vector3
+    span: PositiveFloat
+    height: PositiveFloat = 0.025
+    heading: FiniteFloat = 0.0
+    blend: NonNegativeFloat = 0.0
+    dwell: NonNegativeFloat = 0.0
+    cycles: Annotated[int, Field(ge=1, le=1000)] = 1
+    t_start: NonNegativeFloat = 0.0
+    max_speed: PositiveFloat
+    max_acceleration: PositiveFloat
+    max_jerk: PositiveFloat
+    scale: PositiveFloat = 1.0
+    settle_tolerance: PositiveFloat = 2e-4
+
+    @model_validator(mode="after")
+    def _blend_fits(self) -> PickPlaceTrajectory:
+        if self.blend > min(self.height, self.span / 2):
+            raise ValueError(
+                f"blend {self.blend} m must be at most the approach height {self.height} m "
+                f"and half the span {self.span / 2} m (it rounds the corners of that path)"
+            )
+        return self
+
+    def motion(self) -> PickPlace:
+        """The runtime reference (planned once per set of parameters)."""
+        return _pick_place(self.model_dump_json(exclude={"settle_tolerance"}))
+
+
+@functools.lru_cache(maxsize=64)
+def _pick_place(key: str) -> PickPlace:
+    data = json.loads(key)
+    del data["kind"]
+    limits = MotionLimits(data.pop("max_speed"), data.pop("max_acceleration"), data.pop("max_jerk"))
+    return PickPlace(centre=tuple(data.pop("centre")), limits=limits, **data)
+
+
 class HoldTrajectory(Strict):
     """Hold the platform at point (m)."""
 
@@ -184,7 +234,7 @@ class HoldTrajectory(Strict):
 
 
 TrajectorySection = Annotated[
-    Eq37Trajectory | SinusoidTrajectory | QuinticTrajectory | HoldTrajectory,
+    Eq37Trajectory | SinusoidTrajectory | QuinticTrajectory | HoldTrajectory | PickPlaceTrajectory,
     Field(discriminator="kind"),
 ]
 

@@ -3,7 +3,8 @@ entry points), what a run is (`config`: its timing, conditions and faults, and t
 names its plant, controller and reference), its result (`result`, `signals`), the initial
 state it starts from (`initial`), the joint sensors' state and arithmetic (`measurement`),
 the size limits that bound their memory and time (`limits`)
-and the metrics of a finished run (`metrics`, Eq. 36's IAE and the rest).
+and the metrics of a finished run (`metrics`, Eq. 36's IAE and the rest; `cycle_metrics`, a
+pick-and-place run's cycle time, accuracy at pick and place, settling and energy).
 
 The runs of one timing and MuJoCo layout are stepped as one mujoco.batch.Batch by a group,
 built in layers, one module each: `group_state` (the set-up: batch, references, controllers,
@@ -19,6 +20,7 @@ __all__ = [
     "closed_loop",
     "config",
     "control_step",
+    "cycle_metrics",
     "group",
     "group_state",
     "initial",

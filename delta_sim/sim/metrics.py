@@ -6,12 +6,13 @@ exactly what `run` printed.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any, Protocol
 
 import numpy as np
 
 from delta_sim._types import Array
+from delta_sim.sim.cycle_metrics import CycleMetrics, CycleSpec, cycle_metrics
 
 __all__ = ["RecordedRun", "RunMetrics", "compute_metrics", "iae", "metrics_of"]
 
@@ -52,9 +53,14 @@ class RunMetrics:
     complete: bool
     status: str
     message: str
+    cycle: CycleMetrics | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """Every metric by name; a pick-and-place run's cycle metrics (cycle_time_s, ...)
+        beside the others, none for other references."""
+        data = asdict(self)
+        cycle = data.pop("cycle")
+        return {**data, **(cycle or {})}
 
 
 def compute_metrics(
@@ -115,6 +121,10 @@ class RecordedRun(Protocol):
     @property
     def tau(self) -> Array: ...
     @property
+    def tau_command(self) -> Array: ...
+    @property
+    def qdot(self) -> Array: ...
+    @property
     def loop_closure(self) -> Array: ...
     @property
     def disturbance(self) -> Array: ...
@@ -124,7 +134,7 @@ class RecordedRun(Protocol):
     def message(self) -> str: ...
 
 
-def metrics_of(run: RecordedRun) -> RunMetrics:
+def metrics_of(run: RecordedRun, cycle: CycleSpec | None = None) -> RunMetrics:
     """Metrics of a run from its signals: the same function for `run` and for `inspect`.
 
     Parameters
@@ -132,13 +142,17 @@ def metrics_of(run: RecordedRun) -> RunMetrics:
     run : RecordedRun
         A RunResult (``delta_sim.run(...)[name]``) or a run read back from a recording
         (``delta_sim.read_recording(path).runs[name]``).
+    cycle : CycleSpec, optional
+        For a pick-and-place reference (Scenario.cycle_spec()): its schedule, accuracy and
+        torque limit; the metrics then include the cycle metrics (delta_sim.sim.cycle_metrics).
 
     Returns
     -------
     RunMetrics
         IAE per joint and their sum (Eq. 36, rad s), max and RMS joint error (rad),
         Cartesian RMS and max error (m), peak applied torque (N.m), largest loop-closure
-        error (m), whether the run was disturbed, its duration and status.
+        error (m), whether the run was disturbed, its duration and status; with cycle, the
+        cycle metrics.
 
     Examples
     --------
@@ -151,7 +165,11 @@ def metrics_of(run: RecordedRun) -> RunMetrics:
     >>> m.iae_total_rad == sum(m.iae_rad)
     True
     """
-    return compute_metrics(
+    metrics = compute_metrics(
         run.controller, run.t, run.q, run.q_d, run.p, run.p_d, run.tau, run.loop_closure,
         run.disturbance, run.status, run.message,
     )  # fmt: skip
+    if cycle is None:
+        return metrics
+    found = cycle_metrics(cycle, run.t, run.p, run.p_d, run.tau, run.tau_command, run.qdot)
+    return replace(metrics, cycle=found)

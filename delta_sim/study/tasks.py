@@ -105,7 +105,7 @@ def run_task(task: RunTask) -> list[Row]:
     results = simulate_batch(jobs, nthread=task.nthread)
     rows = []
     for (variant, controller, scenario), result in zip(meta, results, strict=True):
-        metrics = metrics_of(result).to_dict()
+        metrics = metrics_of(result, scenario.cycle_spec()).to_dict()
         del metrics["controller"]
         row = _row(task, variant, controller)
         row.update(metrics)

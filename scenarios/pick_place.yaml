@@ -1,0 +1,55 @@
+# Pick and place: the standard cycle Delta robots' datasheets quote (25 mm up, 305 mm across,
+# 25 mm down, a dwell, and back), three times, on the realistic plant with industrial sensing
+# and drives and a 0.1 kg payload the controllers know. The 305 mm span fits this robot's
+# usable workspace along x at z = -0.27 m (pick and place 31.9 mm from det B = 0, `python -m
+# delta_sim workspace scenarios/pick_place.yaml`; the largest span along x there that passes
+# the reference check is 0.370 m). Corners blended within 10 mm, 50 ms dwell (a gripper's).
+# Limits are Cartesian norms (docs/pick_place.md). Disturbance reading: none (no
+# disturbance). Gains: as disturbance.yaml (docs/control.md).
+name: pick_place
+description: Three pick-and-place cycles (25/305/25 mm), four controllers, realistic plant
+duration: 3.3
+timestep: 0.001
+control_rate: 1000
+seed: 0
+plant:
+  fidelity: realistic
+  payload: 0.1
+  torque_limit: 10.0
+model:
+  payload: 0.1
+sensing: {preset: industrial}
+actuation: {preset: industrial}
+trajectory:
+  kind: pick_place
+  centre: [0.0, 0.0, -0.27]
+  span: 0.305
+  height: 0.025
+  blend: 0.01
+  dwell: 0.05
+  cycles: 3
+  max_speed: 2.0
+  max_acceleration: 20.0
+  max_jerk: 400.0
+  settle_tolerance: 0.0002
+initial:
+  kind: on_trajectory
+controllers:
+  - name: pd
+    kind: pd
+    gains: {kp: 85.0, kd: 18.439088914585774}
+  - name: pid
+    kind: pid
+    gains: {kp: 85.0, kd: 18.439088914585774, ki: 10.0}
+  - name: fuzzy_pd
+    kind: fuzzy_pd
+    gains: {kp: 85.0, kd: 18.439088914585774}
+    fuzzy:
+      high: {kp: 170.0, kd: 36.87817782917155}
+      scaling: {e: [0.1, 0.1, 0.1], edot: [1.0, 1.0, 1.0]}
+  - name: fuzzy_pid
+    kind: fuzzy_pid
+    gains: {kp: 85.0, kd: 18.439088914585774, ki: 10.0}
+    fuzzy:
+      high: {kp: 170.0, kd: 36.87817782917155, ki: 20.0}
+      scaling: {e: [0.1, 0.1, 0.1], edot: [1.0, 1.0, 1.0]}
