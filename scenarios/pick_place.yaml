@@ -5,7 +5,9 @@
 # delta_sim workspace scenarios/pick_place.yaml`; the largest span along x there that passes
 # the reference check is 0.370 m). Corners blended within 10 mm, 50 ms dwell (a gripper's).
 # Limits are Cartesian norms (docs/pick_place.md). Disturbance reading: none (no
-# disturbance). Gains: as disturbance.yaml (docs/control.md).
+# disturbance). Gains: stiffer than disturbance.yaml's, as pick and place needs them: K_P =
+# 60^2, K_D = 2 * 60 (critically damped at 60 rad/s), K_I = 0.3 * 60^3 (PID roots stable:
+# K_D K_P > K_I); the fuzzy upper bounds twice those, scalings 0.01 rad and 0.1 rad/s.
 name: pick_place
 description: Three pick-and-place cycles (25/305/25 mm), four controllers, realistic plant
 duration: 3.3
@@ -37,19 +39,19 @@ initial:
 controllers:
   - name: pd
     kind: pd
-    gains: {kp: 85.0, kd: 18.439088914585774}
+    gains: {kp: 3600.0, kd: 120.0}
   - name: pid
     kind: pid
-    gains: {kp: 85.0, kd: 18.439088914585774, ki: 10.0}
+    gains: {kp: 3600.0, kd: 120.0, ki: 64800.0}
   - name: fuzzy_pd
     kind: fuzzy_pd
-    gains: {kp: 85.0, kd: 18.439088914585774}
+    gains: {kp: 3600.0, kd: 120.0}
     fuzzy:
-      high: {kp: 170.0, kd: 36.87817782917155}
-      scaling: {e: [0.1, 0.1, 0.1], edot: [1.0, 1.0, 1.0]}
+      high: {kp: 7200.0, kd: 240.0}
+      scaling: {e: [0.01, 0.01, 0.01], edot: [0.1, 0.1, 0.1]}
   - name: fuzzy_pid
     kind: fuzzy_pid
-    gains: {kp: 85.0, kd: 18.439088914585774, ki: 10.0}
+    gains: {kp: 3600.0, kd: 120.0, ki: 64800.0}
     fuzzy:
-      high: {kp: 170.0, kd: 36.87817782917155, ki: 20.0}
-      scaling: {e: [0.1, 0.1, 0.1], edot: [1.0, 1.0, 1.0]}
+      high: {kp: 7200.0, kd: 240.0, ki: 129600.0}
+      scaling: {e: [0.01, 0.01, 0.01], edot: [0.1, 0.1, 0.1]}

@@ -26,6 +26,7 @@ from delta_sim.recording.figures import (
     iae_chart,
     measured_vs_true,
     path3d,
+    pick_place_cycle,
 )
 
 ROOT = Path(__file__).parent.parent
@@ -311,3 +312,59 @@ def test_plot_draws_the_measured_figure_only_where_there_are_measured_signals(
     assert main(["plot", str(recorded), "--out", str(tmp_path / "x"), "--only", "measured"]) == 2
     assert "no run with measured signals" in capsys.readouterr().err
     assert not (tmp_path / "x" / "measured.png").exists()
+
+
+@pytest.fixture(scope="module")
+def pick_place_contents(tmp_path_factory: pytest.TempPathFactory) -> RecordingContents:
+    """One cycle of scenarios/pick_place.yaml on the ideal plant, PD only, recorded."""
+    import delta_sim
+    from delta_sim.experiment.scenario import parse_scenario
+
+    data = yaml.safe_load((ROOT / "scenarios" / "pick_place.yaml").read_text())
+    data["trajectory"]["cycles"] = 1
+    data.update(duration=1.1, sensing={}, actuation={})
+    data["plant"] = {"fidelity": "ideal", "payload": 0.1}
+    data["controllers"] = data["controllers"][:1]
+    results = delta_sim.run(parse_scenario(data, "pick_place one cycle"))
+    rrd, _ = delta_sim.write_results(results, tmp_path_factory.mktemp("pick_place"))
+    return read_recording(rrd)
+
+
+def test_cycle_figure_only_for_a_pick_place_recording(contents, pick_place_contents) -> None:
+    assert "cycle" not in figure_names(contents)
+    assert figure_names(pick_place_contents)[-1] == "cycle"
+    with pytest.raises(ValueError, match="not a pick_place"):
+        pick_place_cycle(contents)
+
+
+def test_cycle_figure_draws_the_recorded_cycle(pick_place_contents) -> None:
+    """The reference's speed is the finite difference of the recorded p_d and stays under the
+    limit; each arrival's error line is |p - target| from the recorded p (independent of the
+    figure's code: the targets from the scenario's centre and span)."""
+    fig = pick_place_cycle(pick_place_contents)
+    lines = _lines(fig)
+    run = pick_place_contents.runs["pd"]
+    section = pick_place_contents.scenario["trajectory"]
+    speed = np.asarray(lines["reference:speed:0"].get_ydata(), float)
+    fd = np.linalg.norm(np.gradient(run.p_d, run.t, axis=0), axis=-1)
+    np.testing.assert_allclose(speed[1:-1], fd[1:-1], atol=2e-3)
+    assert speed.max() <= section["max_speed"] * (1 + 1e-9)
+    assert {"pd:p:xyz", "reference:p_d:xyz", "pd:speed:0", "pd:acceleration:0"} <= set(lines)
+    place = np.array(section["centre"]) + np.array([section["span"] / 2, 0.0, 0.0])
+    error = lines["pd:arrival0:0"]
+    t_since = np.asarray(error.get_xdata(), float)
+    assert t_since[0] >= 0 and t_since[-1] <= 2 * section["dwell"] + 1e-9
+    mask = np.isin(np.round(run.t, 9), np.round(t_since + _arrival(pick_place_contents, 0), 9))
+    np.testing.assert_allclose(
+        np.asarray(error.get_ydata(), float),
+        np.maximum(np.linalg.norm(run.p[mask] - place, axis=-1), 1e-9),
+        rtol=1e-12,
+    )
+
+
+def _arrival(contents: RecordingContents, k: int) -> float:
+    from delta_sim.recording.figures import pick_place_of
+
+    found = pick_place_of(contents)
+    assert found is not None
+    return float(found[0].schedule.arrivals[k])

@@ -36,7 +36,7 @@ from delta_sim._types import PARAMETERS, FiniteFloat, NonNegativeFloat, Positive
 from delta_sim._types import Vector3 as _Vector3
 from delta_sim.control.computed_torque import Gains, SupervisorScaling
 from delta_sim.model.params import RobotParams
-from delta_sim.model.pick_place import MotionLimits, PickPlace
+from delta_sim.model.pick_place import PickPlace, from_section
 from delta_sim.plant import actuation as _actuation
 from delta_sim.plant import sensing as _sensing
 from delta_sim.plant.actuation import Actuation, DCMotor, Friction
@@ -220,10 +220,7 @@ class PickPlaceTrajectory(Strict):
 
 @functools.lru_cache(maxsize=64)
 def _pick_place(key: str) -> PickPlace:
-    data = json.loads(key)
-    del data["kind"]
-    limits = MotionLimits(data.pop("max_speed"), data.pop("max_acceleration"), data.pop("max_jerk"))
-    return PickPlace(centre=tuple(data.pop("centre")), limits=limits, **data)
+    return from_section(json.loads(key))
 
 
 class HoldTrajectory(Strict):

@@ -23,7 +23,9 @@ always does. Outside the overlaps each piece is Ruckig's time-optimal profile fo
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import ruckig
@@ -37,6 +39,7 @@ __all__ = [
     "MotionLimits",
     "PickPlace",
     "RestToRest",
+    "from_section",
     "rest_to_rest",
 ]
 
@@ -367,3 +370,18 @@ def _plan(spec: PickPlace) -> _Plan:
         )
     plan, _ = _schedule(spec, (_FLOOR, _FLOOR, _FLOOR))
     return plan
+
+
+def from_section(section: Mapping[str, Any]) -> PickPlace:
+    """The PickPlace a scenario's `trajectory:` section of kind pick_place describes (its keys
+    as delta_sim.experiment.schema.PickPlaceTrajectory names them; kind and settle_tolerance
+    are not the motion's and are ignored). ValueError naming a missing or bad field."""
+    data = {k: v for k, v in section.items() if k not in ("kind", "settle_tolerance")}
+    try:
+        limits = MotionLimits(
+            data.pop("max_speed"), data.pop("max_acceleration"), data.pop("max_jerk")
+        )
+        centre = tuple(data.pop("centre"))
+    except KeyError as exc:
+        raise ValueError(f"pick_place: {exc.args[0]} is missing") from None
+    return PickPlace(centre=centre, limits=limits, **data)

@@ -17,7 +17,10 @@ files by delta_sim.study.figures, in the same style (STYLE_RC) and written the s
 - ``measured`` (:func:`measured_vs_true`, only for a recording with a run whose sensing or
   drives are not ideal, :data:`OPTIONAL_FIGURES`): what the controller was told against the
   truth (q_meas - q, qdot_meas against qdot) and the torque the drives produced against the
-  one commanded, per joint.
+  one commanded, per joint;
+- ``cycle`` (:func:`pick_place_cycle`, only for a pick_place reference): the cycle's 3D path
+  with the pick and place points, the speed and acceleration profiles against their limits,
+  and the distance from the pick and place points after each arrival against the tolerance.
 
 The disturbance instant (the first sample at which any run's recorded disturbance is nonzero)
 is marked on every time axis. Runs keep the scenario's order; colours and labels come from
@@ -40,6 +43,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from delta_sim._types import Array
+from delta_sim.model.pick_place import PickPlace, from_section
 from delta_sim.recording import RecordingContents, RunSignals, read_recording
 from delta_sim.recording.style import DESIRED_RGB, JOINT_RGB, RunStyle, hex_color, run_styles
 from delta_sim.runtime import atomic
@@ -60,9 +64,12 @@ __all__ = [
     "fig9",
     "figure_names",
     "has_measured",
+    "has_pick_place",
     "iae_chart",
     "measured_vs_true",
     "path3d",
+    "pick_place_cycle",
+    "pick_place_of",
     "plot_recording",
     "render_recording",
     "save_figure",
@@ -509,6 +516,121 @@ def measured_vs_true(contents: RecordingContents, run: str | None = None) -> Fig
     return fig
 
 
+def pick_place_of(contents: RecordingContents) -> tuple[PickPlace, float] | None:
+    """The recording's pick_place reference and its settle tolerance (m), or None."""
+    section = contents.scenario.get("trajectory") if isinstance(contents.scenario, dict) else None
+    if not isinstance(section, dict) or section.get("kind") != "pick_place":
+        return None
+    try:
+        return from_section(section), float(section.get("settle_tolerance", 2e-4))
+    except (ValueError, TypeError):
+        return None
+
+
+def _speed(t: Array, p: Array) -> tuple[Array, Array]:
+    """|v| (m/s) and |a| (m/s^2) of a sampled path by central differences."""
+    if len(t) < 3:
+        return np.zeros(len(t)), np.zeros(len(t))
+    v = np.gradient(p, t, axis=0)
+    a = np.gradient(v, t, axis=0)
+    return np.linalg.norm(v, axis=-1), np.linalg.norm(a, axis=-1)
+
+
+def pick_place_cycle(contents: RecordingContents) -> Figure:
+    """A pick-and-place run's cycle: (a) the 3D path, desired dashed and each run's, the pick
+    (circle) and place (square) points; (b) speed (m/s) and (c) acceleration (m/s^2), the
+    reference's (exact, from the trajectory) and each run's (central differences of p),
+    against the limits; (d) distance (m, log scale) from the pick or place point after each
+    arrival, over the dwell and as long again, against the settle tolerance."""
+    found = pick_place_of(contents)
+    if found is None:
+        raise ValueError("the recording's reference is not a pick_place cycle")
+    cycle, tolerance = found
+    styles = _styles(contents)
+    limits = cycle.limits.scaled(cycle.scale)
+    fig = Figure(figsize=(11.0, 7.6), layout="constrained")
+    grid = fig.add_gridspec(2, 2)
+    ax3 = fig.add_subplot(grid[0, 0], projection="3d")
+    ax_v, ax_a, ax_e = (fig.add_subplot(grid[i, j]) for i, j in ((0, 1), (1, 0), (1, 1)))
+    runs = [r for r in contents.runs.values() if r.n]
+    handles: list[Any] = [Line2D([], [], color=_DESIRED, linestyle="--", label="desired")]
+    if runs:
+        t = runs[0].t
+        ref = cycle(t)
+        (line,) = ax3.plot(*ref.p.T, color=_DESIRED, linestyle="--", linewidth=1.0, zorder=5)
+        line.set_gid("reference:p_d:xyz")
+        _plot(ax_v, t, np.linalg.norm(ref.pdot, axis=-1), "reference:speed:0", color=_DESIRED,
+              linestyle="--")  # fmt: skip
+        _plot(ax_a, t, np.linalg.norm(ref.pddot, axis=-1), "reference:acceleration:0",
+              color=_DESIRED, linestyle="--")  # fmt: skip
+    ax3.scatter(*cycle.pick, color="#222222", marker="o", s=30, zorder=6)
+    ax3.scatter(*cycle.place, color="#222222", marker="s", s=30, zorder=6)
+    schedule = cycle.schedule
+    window = max(2.0 * cycle.dwell, 0.05)
+    for run in runs:
+        color = styles[run.controller].color
+        (line,) = ax3.plot(*run.p.T, color=color, linewidth=1.0)
+        line.set_gid(f"{run.controller}:p:xyz")
+        speed, acc = _speed(run.t, run.p)
+        _plot(ax_v, run.t, speed, f"{run.controller}:speed:0", color=color)
+        _plot(ax_a, run.t, acc, f"{run.controller}:acceleration:0", color=color)
+        for k, (arrive, target) in enumerate(zip(schedule.arrivals, schedule.targets,
+                                                 strict=True)):  # fmt: skip
+            near = (run.t >= arrive - 1e-9) & (run.t <= arrive + window)
+            if not near.any():
+                continue
+            error = np.maximum(np.linalg.norm(run.p[near] - target, axis=-1), 1e-9)
+            marker = "-" if schedule.is_pick[k] else ":"
+            _plot(ax_e, run.t[near] - arrive, error, f"{run.controller}:arrival{k}:0",
+                  color=color, linestyle=marker)  # fmt: skip
+        handles.append(Line2D([], [], color=color, label=_title(styles[run.controller], run)))
+    for ax, limit in ((ax_v, limits.max_speed), (ax_a, limits.max_acceleration)):
+        ax.axhline(limit, color="#aa0000", linewidth=0.8, linestyle="-.")
+        ax.set_xlabel("t (s)")
+    ax_v.set_ylabel("speed |v| (m/s)")
+    ax_a.set_ylabel("acceleration |a| (m/s²)")
+    ax_v.set_title(f"(b) speed; limit {limits.max_speed:g} m/s (dash-dot)")
+    ax_a.set_title(f"(c) acceleration; limit {limits.max_acceleration:g} m/s² (dash-dot)")
+    ax_e.axhline(tolerance, color="#aa0000", linewidth=0.8, linestyle="-.")
+    if cycle.dwell > 0:
+        ax_e.axvline(cycle.dwell, color=_DISTURBANCE_COLOR, linewidth=0.8, linestyle=":")
+    ax_e.set_yscale("log")
+    ax_e.set_xlabel("time since the reference arrived (s)")
+    ax_e.set_ylabel("distance from the point (m)")
+    ax_e.set_title(
+        f"(d) at pick (solid) and place (dotted); tolerance {tolerance * 1e3:g} mm, dwell "
+        f"{cycle.dwell * 1e3:g} ms (dotted)"
+    )
+    ax3.set_xlabel("x (m)")
+    ax3.set_ylabel("y (m)")
+    ax3.set_zlabel("z (m)")
+    _equal_axes(ax3, np.vstack([cycle.pick, cycle.place, cycle.corners]))
+    ax3.ticklabel_format(useOffset=False)
+    ax3.locator_params(nbins=4)
+    ax3.set_title("(a) path; pick (circle), place (square)")
+    fig.suptitle(
+        f"Pick and place: span {cycle.span * 1e3:g} mm, height {cycle.height * 1e3:g} mm, "
+        f"cycle {schedule.cycle_time:.3f} s ({60 / schedule.cycle_time:.1f} picks/min)"
+    )
+    _legend_below(fig, handles, ncols=min(len(handles), 5))
+    return fig
+
+
+def _equal_axes(ax: Any, points: Array) -> None:
+    """Equal scale on the three axes, centred on points (m): a flat path looks flat."""
+    centre = 0.5 * (points.min(axis=0) + points.max(axis=0))
+    half = 0.6 * float(np.ptp(points, axis=0).max())
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1.0, 1.0, 1.0), zoom=0.85)
+
+
+def has_pick_place(contents: RecordingContents) -> bool:
+    """Whether the recording's reference is a pick_place cycle."""
+    return pick_place_of(contents) is not None
+
+
 RECORDING_FIGURES: dict[str, RecordingFigure] = {
     "fig7": fig7,
     "fig8": fig8,
@@ -521,6 +643,7 @@ RECORDING_FIGURES: dict[str, RecordingFigure] = {
 
 OPTIONAL_FIGURES: dict[str, tuple[RecordingFigure, Callable[[RecordingContents], bool]]] = {
     "measured": (measured_vs_true, has_measured),
+    "cycle": (pick_place_cycle, has_pick_place),
 }
 """File stem -> (figure, whether the recording has what it shows): written after
 RECORDING_FIGURES, and only for the recordings it applies to (``measured``: not for a

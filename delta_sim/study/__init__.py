@@ -11,6 +11,7 @@
 - `runner` and `suite`: running and resuming a study or a suite of studies;
 - `report`: the summary and the Parquet table;
 - `reading_fit`: the fit of Table IV's readings (the fit_table4 suite);
+- `cycle_time`: the fastest pick-and-place cycle per controller, checked (the cycle_time suite);
 - `figures`: a study's figures, drawn from its output files.
 
 May import: `delta_sim._types`, `delta_sim.model`, `delta_sim.sim`, `delta_sim.experiment`,
@@ -19,6 +20,6 @@ May import: `delta_sim._types`, `delta_sim.model`, `delta_sim.sim`, `delta_sim.e
 """
 
 __all__ = [
-    "executors", "figures", "groups", "journal", "objectives", "paths", "reading_fit", "report",
-    "runner", "schema", "spec", "suite", "tasks", "tuning",
+    "cycle_time", "executors", "figures", "groups", "journal", "objectives", "paths",
+    "reading_fit", "report", "runner", "schema", "spec", "suite", "tasks", "tuning",
 ]  # fmt: skip

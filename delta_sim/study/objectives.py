@@ -26,7 +26,9 @@ __all__ = [
     "Objective",
     "Row",
     "check_objective",
+    "cycle_problem",
     "iae_sum",
+    "min_cycle_time",
     "reference_match",
     "register",
 ]
@@ -102,3 +104,33 @@ def reference_match(rows: Sequence[Row], spec: ObjectiveSection) -> float:
         if row["status"] != "complete":
             value += spec.diverged_penalty
     return value
+
+
+def cycle_problem(row: Row) -> str | None:
+    """The first constraint of the minimum-cycle study a pick-and-place run breaks, or None:
+    it completed (no divergence), every cycle was completed within the run, the platform
+    settled within settle_tolerance at every pick and place before the dwell ended, and no
+    joint's command reached the torque limit."""
+    if row["status"] != "complete":
+        return "diverged"
+    if row.get("cycle_time_s") is None:
+        return "not a pick_place run"
+    if row["cycles_completed"] < 1:
+        return "no cycle completed within the run"
+    if not row["settled"]:
+        return "not settled within the dwell"
+    if row["torque_limit_time_s"] > 0:
+        return "torque limit reached"
+    return None
+
+
+@register("min_cycle_time", label="cycle time if every constraint holds (s)")
+def min_cycle_time(rows: Sequence[Row], spec: ObjectiveSection) -> float:
+    """The longest cycle time (s) over the trial's runs if every run meets every constraint
+    (cycle_problem); otherwise diverged_penalty plus the picks per second of the fastest run,
+    so that among infeasible trials the slower ones (nearer feasibility) rank better. Meant
+    for a tune study over trajectory.scale: the shortest cycle each controller holds."""
+    if all(cycle_problem(row) is None for row in rows):
+        return max(float(row["cycle_time_s"]) for row in rows)
+    fastest = max(float(row.get("picks_per_minute") or 0.0) for row in rows)
+    return spec.diverged_penalty + fastest / 60.0

@@ -254,12 +254,14 @@ class StudySuite(_Strict):
     """A suite file: study files (paths relative to the suite file) run one after another into
     the same output folder, each with its own base scenario, and one combined report.
     report: `table4` adds, per study, its best trial run on all its runs and compared with the
-    reference figures (delta_sim.study.reading_fit); every study must then be a tune study."""
+    reference figures (delta_sim.study.reading_fit); every study must then be a tune study.
+    `cycle_time` checks each study's fastest cycle per controller (feasible when run again,
+    tight: 5 % faster fails) and tabulates them by payload (delta_sim.study.cycle_time)."""
 
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_\-]+$")]
     description: str = ""
     studies: Annotated[list[str], Field(min_length=1)]
-    report: Literal["table4"] | None = None
+    report: Literal["table4", "cycle_time"] | None = None
 
     @model_validator(mode="after")
     def _unique(self) -> StudySuite:

@@ -428,6 +428,10 @@ def load_suite(path: str | Path) -> Suite:
                 f"{path}: studies: {entry} is {kind}; report table4 needs tune studies in mode "
                 "joint (it reports each one's best trial on all its runs)"
             )
+        if spec.report == "cycle_time":
+            problem = _cycle_time_problem(study)
+            if problem is not None:
+                raise StudyError(f"{path}: studies: {entry} {problem}")
         studies.append(study)
     names = [s.name for s in studies]
     if len(set(names)) != len(names):
@@ -435,6 +439,24 @@ def load_suite(path: str | Path) -> Suite:
             f"{path}: studies: two studies share a name ({names}); their output files would collide"
         )
     return Suite(spec, tuple(studies), str(path))
+
+
+def _cycle_time_problem(study: Study) -> str | None:
+    """Why a study cannot answer `report: cycle_time` (delta_sim.study.cycle_time), or None:
+    it must tune trajectory.scale alone, per controller, by min_cycle_time, on a pick_place
+    scenario."""
+    tune = study.spec.tune
+    if tune is None or tune.mode != "each":
+        kind = f"a {study.spec.kind} study" if tune is None else f"tuned in mode {tune.mode}"
+        return f"is {kind}; report cycle_time needs tune studies in mode each"
+    if list(tune.parameters) != ["trajectory.scale"] or tune.objective.name != "min_cycle_time":
+        return (
+            "must tune trajectory.scale alone with objective min_cycle_time for report "
+            f"cycle_time (it tunes {list(tune.parameters)} by {tune.objective.name})"
+        )
+    if study.base_data.get("trajectory", {}).get("kind") != "pick_place":
+        return "has no pick_place trajectory; report cycle_time needs one"
+    return None
 
 
 def read_yaml(path: str | Path) -> Any:

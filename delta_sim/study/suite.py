@@ -8,7 +8,9 @@ scenario (delta_sim.study.reading_fit) and writes, for suite NAME:
 - NAME.summary.json: per study, the fit (parameters, the comparison with the reference
   figures, peak torque, singularity margins).
 The best runs are cached in NAME.best.jsonl by study and parameters, so rerunning a finished
-suite only rewrites the files.
+suite only rewrites the files. With `report: cycle_time` it checks each study's fastest cycle
+per controller (delta_sim.study.cycle_time) and writes NAME.parquet, NAME.summary.json (one
+row per controller and payload) and NAME.png (cycle time against payload).
 """
 
 from __future__ import annotations
@@ -127,6 +129,19 @@ def run_suite(
         result.parquet_path = out_dir / f"{suite.name}.parquet"
         result.summary_path = out_dir / f"{suite.name}.summary.json"
         write_pair(rows, result.parquet_path, summary, result.summary_path)
+    elif suite.spec.report == "cycle_time":
+        from delta_sim.study.cycle_time import answers, write_cycle_figure
+
+        found = [
+            a.to_dict()
+            for study, outcome in zip(suite.studies, outcomes, strict=True)
+            for a in answers(study, outcome.summary["tuning"])
+        ]
+        result.summary = {"suite": suite.name, "report": "cycle_time", "answers": found}
+        result.parquet_path = out_dir / f"{suite.name}.parquet"
+        result.summary_path = out_dir / f"{suite.name}.summary.json"
+        write_pair(found, result.parquet_path, result.summary, result.summary_path)
+        write_cycle_figure(found, out_dir / f"{suite.name}.png")
     return result
 
 
@@ -137,4 +152,8 @@ def format_suite(outcome: SuiteOutcome, with_studies: bool = True) -> str:
     parts = [format_summary(o.summary) for o in outcome.outcomes] if with_studies else []
     if outcome.summary.get("report") == "table4":
         parts.append(format_fits(outcome.summary["fits"]))
+    if outcome.summary.get("report") == "cycle_time":
+        from delta_sim.study.cycle_time import format_answers
+
+        parts.append(format_answers(outcome.summary["answers"]))
     return "\n\n".join(parts)
