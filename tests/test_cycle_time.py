@@ -75,18 +75,26 @@ def test_check_answer_reruns_the_answer_and_the_faster_cycle(monkeypatch) -> Non
     study = load_study(ROOT / "studies" / "cycle_time" / "payload_1.yaml")
     calls: list[tuple[str, float]] = []
 
+    edge = 1.0  # every scale above it breaks the settling constraint
+
     def rerun(study: Any, controller: str, scale: float, which: str) -> dict[str, Any]:
-        calls.append((controller, scale))
-        fast = which == "faster"
+        calls.append((which, scale))
         return _row(cycle_time_s=1.0 / scale, picks_per_minute=60 * scale,
-                    settled=not fast)  # fmt: skip
+                    settled=scale <= edge)  # fmt: skip
 
     monkeypatch.setattr(cycle_time, "_rerun", rerun)
     answer = cycle_time.check_answer(study, "pid", "pid", 16, 0.8)
     assert answer.feasible and answer.tight
-    assert answer.payload_kg == 1.0 and answer.problem is None
+    assert answer.payload_kg == 1.0 and answer.problem is None and answer.tuned_scale == 0.8
     assert answer.faster_problem == "not settled within the dwell"
-    assert calls[0] == ("pid", 0.8) and calls[1][1] > 0.8
+    # stepped up while the next 5 % held: the answer is the last scale <= edge on that ladder
+    assert answer.scale <= edge < answer.faster_scale
+    assert answer.steps == len(calls) - 2 >= 1
+    assert [w for w, _ in calls] == ["answer", *(f"faster{k}" for k in range(answer.steps + 1))]
+    calls.clear()
+    stuck = cycle_time.check_answer(study, "pid", "pid", 16, 1.2)  # the best trial fails again
+    assert not stuck.feasible and stuck.problem == "not settled within the dwell"
+    assert stuck.steps == 0 and len(calls) == 2
     none = cycle_time.check_answer(study, "pd", "pd", 16, None)
     assert not none.feasible and none.problem == "no feasible trial" and len(calls) == 2
 
@@ -111,7 +119,7 @@ def test_shipped_suite_loads_and_a_wrong_study_is_refused(tmp_path) -> None:
 def test_datasheet_table() -> None:
     def answer(controller: str, payload: float, scale: float | None, faster: str | None) -> dict:
         none = scale is None
-        a = CycleAnswer("s", controller, controller, payload, 16, scale,
+        a = CycleAnswer("s", controller, controller, payload, 16, scale, 0, scale,
                         None if none else 1.0 / scale, None if none else 60.0 * scale,
                         "no feasible trial" if none else None, None if none else scale * 1.05,
                         None if none else 0.95 / scale, faster)  # fmt: skip

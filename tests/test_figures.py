@@ -234,8 +234,12 @@ def test_plot_works_on_every_shipped_scenario(scenario, tmp_path) -> None:
     for name, run in contents.runs.items():
         _assert_line(lines[f"{name}:q:1"], run.t, run.q[:, 0])
     figures = tmp_path / f"{scenario.stem}_figures"
+    # the optional figures, from the file itself: real sensors or drives, a pick_place cycle
+    data = yaml.safe_load(scenario.read_text())
+    optional = ["measured"] * bool(data.get("sensing") or data.get("actuation"))
+    optional += ["cycle"] * (data["trajectory"]["kind"] == "pick_place")
     assert sorted(f.name for f in figures.iterdir()) == sorted(
-        f"{n}.png" for n in RECORDING_FIGURES
+        f"{n}.png" for n in [*RECORDING_FIGURES, *optional]
     )
 
 
@@ -322,7 +326,7 @@ def pick_place_contents(tmp_path_factory: pytest.TempPathFactory) -> RecordingCo
 
     data = yaml.safe_load((ROOT / "scenarios" / "pick_place.yaml").read_text())
     data["trajectory"]["cycles"] = 1
-    data.update(duration=1.1, sensing={}, actuation={})
+    data.update(duration=1.4, sensing={}, actuation={})
     data["plant"] = {"fidelity": "ideal", "payload": 0.1}
     data["controllers"] = data["controllers"][:1]
     results = delta_sim.run(parse_scenario(data, "pick_place one cycle"))

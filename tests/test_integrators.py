@@ -13,7 +13,15 @@ import delta_sim
 from delta_sim.compiled import kernels
 from delta_sim.experiment.scenario import Scenario, parse_scenario
 
-SCENARIOS = sorted((Path(__file__).parent.parent / "scenarios").glob("*.yaml"))
+# pick_place.yaml is left out on purpose: its 60 rad/s gains take the fast integrators 1.7e-4
+# rad from RK4, beyond the bound they are claimed for (docs/model.md says so; its study runs
+# on RK4). The premise is checked below, so the exclusion cannot outlive its reason.
+EXCLUDED = {"pick_place.yaml"}
+SCENARIOS = [
+    p
+    for p in sorted((Path(__file__).parent.parent / "scenarios").glob("*.yaml"))
+    if p.name not in EXCLUDED
+]
 Q_BOUND = 1e-4  # rad, largest |q - q_RK4| at any instant (measured at most 2.5e-5, faults.yaml)
 IAE_BOUND = 1e-4  # rad s, per run and joint sum (measured at most 1.5e-5, model_mismatch.yaml)
 
@@ -73,3 +81,17 @@ def test_the_half_step_read_out_starts_at_the_initial_state_and_both_paths_agree
                 np.testing.assert_allclose(
                     getattr(a, signal), getattr(b, signal), rtol=1e-11, atol=1e-12
                 )
+
+
+def test_the_excluded_scenario_is_beyond_the_bound() -> None:
+    """The reason pick_place.yaml is not in the bound test: implicitfast leaves Q_BOUND there
+    (if a change brings it within, it belongs back in the test)."""
+    scenario = delta_sim.load_scenario(
+        Path(__file__).parent.parent / "scenarios" / "pick_place.yaml"
+    )
+    reference = delta_sim.run(with_integrator(scenario, "RK4"))
+    fast = delta_sim.run(with_integrator(scenario, "implicitfast"))
+    worst = max(
+        np.abs(a.q - b.q).max() for a, b in zip(reference.results, fast.results, strict=True)
+    )
+    assert Q_BOUND < worst < 5 * Q_BOUND

@@ -31,7 +31,7 @@ def _document(**trajectory: Any) -> dict[str, Any]:
 def recorded() -> tuple[delta_sim.Scenario, np.ndarray, np.ndarray]:
     """One cycle of the shipped scenario on the ideal plant, PD only: (scenario, t, q_d)."""
     data = _document(cycles=1)
-    data.update(duration=1.1, sensing={}, actuation={})
+    data.update(duration=1.4, sensing={}, actuation={})
     data["plant"] = {"fidelity": "ideal", "payload": 0.1}
     data["controllers"] = data["controllers"][:1]
     scenario = parse_scenario(data, "pick_place one cycle")

@@ -4,9 +4,11 @@ A cycle-time study (studies/cycle_time/*.yaml) tunes `trajectory.scale` of a pic
 scenario per controller (mode `each`) with the objective `min_cycle_time`
 (delta_sim.study.objectives): the shortest cycle whose run completes, settles within the
 accuracy at every pick and place before the dwell ends and never commands the torque limit.
-The suite (`report: cycle_time`) then checks each answer by running it again (feasible: it
-meets every constraint) and running the cycle 5 % faster (tight: that breaks a constraint),
-and writes one row per controller and payload: the datasheet table.
+The suite (`report: cycle_time`) then checks each answer: it runs the best trial's cycle again
+(feasible: it meets every constraint), then the cycle 5 % shorter; while that one holds too it
+becomes the answer and the next 5 % is tried (at most MAX_STEPS times: a sampler's best trial
+of a few is seldom within 5 % of the edge), so the answer ends tight: a cycle 5 % shorter
+breaks a constraint, run and named. One row per controller and payload: the datasheet table.
 """
 
 from __future__ import annotations
@@ -42,22 +44,28 @@ __all__ = [
 FASTER = 0.95
 """The tightness check runs the cycle at this fraction of the answer's cycle time."""
 
+MAX_STEPS = 12
+"""At most this many 5 % steps below the best trial (0.95^12 = 0.54 of its cycle time)."""
+
 SCALE = "trajectory.scale"
 
 
 @dataclass(frozen=True)
 class CycleAnswer:
-    """One controller's answer at one payload (kg). scale: the best trial's trajectory.scale
-    (None: no trial was feasible); cycle_time_s, picks_per_minute: of that cycle; problem:
-    the constraint its rerun breaks (None: feasible); faster_scale and faster_problem: the
-    scale of a cycle FASTER times as long and the constraint it breaks (None: it does not,
-    the answer is not tight)."""
+    """One controller's answer at one payload (kg). tuned_scale: the best trial's
+    trajectory.scale (None: no trial was feasible); steps: the 5 % steps taken below it, each
+    run and holding; scale, cycle_time_s, picks_per_minute: the answer's; problem: the
+    constraint its rerun breaks (None: feasible); faster_scale and faster_problem: the scale of
+    a cycle FASTER times as long and the constraint it breaks (None: it does not after
+    MAX_STEPS steps, the answer is not tight)."""
 
     study: str
     controller: str
     kind: str
     payload_kg: float
     trials: int
+    tuned_scale: float | None
+    steps: int
     scale: float | None
     cycle_time_s: float | None
     picks_per_minute: float | None
@@ -120,20 +128,29 @@ def _rerun(study: Study, controller: str, scale: float, which: str) -> Row:
 def check_answer(
     study: Study, controller: str, kind: str, trials: int, scale: float | None
 ) -> CycleAnswer:
-    """Run the answer again and 5 % faster (FASTER), and say what each breaks."""
+    """Run the answer again, then 5 % faster (FASTER) while that holds (module docstring),
+    and say what the first cycle that fails breaks."""
     payload = payload_of(study)
     if scale is None:
-        return CycleAnswer(study.name, controller, kind, payload, trials, None, None, None,
-                           "no feasible trial", None, None, None)  # fmt: skip
+        return CycleAnswer(study.name, controller, kind, payload, trials, None, 0, None, None,
+                           None, "no feasible trial", None, None, None)  # fmt: skip
+    tuned, steps = scale, 0
     row = _rerun(study, controller, scale, "answer")
     trajectory = study.variant("trajectory", 0, {SCALE: scale}).data["trajectory"]
-    quicker = faster_scale(trajectory, scale)
-    faster = _rerun(study, controller, quicker, "faster")
+    while True:
+        quicker = faster_scale(trajectory, scale)
+        faster = _rerun(study, controller, quicker, f"faster{steps}")
+        if cycle_problem(row) is not None or cycle_problem(faster) is not None:
+            break
+        if steps == MAX_STEPS:
+            break
+        scale, row, steps = quicker, faster, steps + 1
     return CycleAnswer(
         study=study.name, controller=controller, kind=kind, payload_kg=payload, trials=trials,
-        scale=scale, cycle_time_s=row["cycle_time_s"], picks_per_minute=row["picks_per_minute"],
-        problem=cycle_problem(row), faster_scale=quicker,
-        faster_cycle_time_s=faster["cycle_time_s"], faster_problem=cycle_problem(faster),
+        tuned_scale=tuned, steps=steps, scale=scale, cycle_time_s=row["cycle_time_s"],
+        picks_per_minute=row["picks_per_minute"], problem=cycle_problem(row),
+        faster_scale=quicker, faster_cycle_time_s=faster["cycle_time_s"],
+        faster_problem=cycle_problem(faster),
     )  # fmt: skip
 
 
@@ -186,8 +203,9 @@ def format_answers(rows: Sequence[Mapping[str, Any]]) -> str:
             if r["faster_problem"]
             else f"5 % faster ({r['faster_cycle_time_s']:.3f} s) also holds: NOT tight"
         )
-        lines.append(f"{r['controller']} at {r['payload_kg']:g} kg: scale {r['scale']:.4f}, "
-                     f"{feasible}; {tight}")  # fmt: skip
+        steps = f" ({r['steps']} steps of 5 % below the best trial's)" if r["steps"] else ""
+        lines.append(f"{r['controller']} at {r['payload_kg']:g} kg: scale {r['scale']:.4f}"
+                     f"{steps}, {feasible}; {tight}")  # fmt: skip
     return "\n".join(lines)
 
 
