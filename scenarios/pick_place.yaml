@@ -11,7 +11,7 @@
 # K_D K_P > K_I); the fuzzy upper bounds twice those, scalings 0.01 rad and 0.1 rad/s.
 name: pick_place
 description: Three pick-and-place cycles (25/305/25 mm), four controllers, realistic plant
-duration: 4.2
+duration: 4.4
 timestep: 0.001
 control_rate: 1000
 seed: 0

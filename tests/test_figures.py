@@ -326,7 +326,7 @@ def pick_place_contents(tmp_path_factory: pytest.TempPathFactory) -> RecordingCo
 
     data = yaml.safe_load((ROOT / "scenarios" / "pick_place.yaml").read_text())
     data["trajectory"]["cycles"] = 1
-    data.update(duration=1.4, sensing={}, actuation={})
+    data.update(duration=1.5, sensing={}, actuation={})
     data["plant"] = {"fidelity": "ideal", "payload": 0.1}
     data["controllers"] = data["controllers"][:1]
     results = delta_sim.run(parse_scenario(data, "pick_place one cycle"))
@@ -357,7 +357,7 @@ def test_cycle_figure_draws_the_recorded_cycle(pick_place_contents) -> None:
     place = np.array(section["centre"]) + np.array([section["span"] / 2, 0.0, 0.0])
     error = lines["pd:arrival0:0"]
     t_since = np.asarray(error.get_xdata(), float)
-    assert t_since[0] >= 0 and t_since[-1] <= 2 * section["dwell"] + 1e-9
+    assert t_since[0] >= 0 and t_since[-1] <= section["dwell"] + 1e-9
     mask = np.isin(np.round(run.t, 9), np.round(t_since + _arrival(pick_place_contents, 0), 9))
     np.testing.assert_allclose(
         np.asarray(error.get_ydata(), float),

@@ -171,9 +171,13 @@ def test_limits_and_blend_of_the_shipped_cycle() -> None:
     _assert_within(pp, LIMITS)
     d = _corner_distances(pp)
     assert d.shape == (4, 2) and np.all(d <= 0.01)
-    # and the limits are used: each is reached within 2 % somewhere (a tight plan, not a slow one)
-    *_, a, j = _dense(pp)
-    assert np.linalg.norm(a, axis=-1).max() > 0.98 * LIMITS.max_acceleration
+    # and the limits are used: each piece reaches its per-axis limit / sqrt(2) (the traverse
+    # is long enough for all three), and the blends' summed jerk the full jerk limit
+    *_, v, a, j = _dense(pp)
+    share = 1 / math.sqrt(2)
+    assert pp.axis_share == (share, share, share)
+    assert np.linalg.norm(v, axis=-1).max() == pytest.approx(share * LIMITS.max_speed, rel=1e-3)
+    assert np.linalg.norm(a, axis=-1).max() > 0.99 * share * LIMITS.max_acceleration
     assert np.linalg.norm(j, axis=-1).max() > 0.98 * LIMITS.max_jerk
 
 
@@ -197,20 +201,29 @@ def test_limits_and_blend_hold_for_any_limits(v, a, j, span, height, blend_share
 # --- properties of the cycle time ------------------------------------------------------------
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(
     v=st.floats(0.2, 4.0),
     a=st.floats(2.0, 60.0),
     j=st.floats(50.0, 3000.0),
     span=st.floats(0.05, 0.3),
     longer=st.floats(0.001, 0.1),
-    blend=st.floats(0.0, 0.025),
+    blend_share=st.floats(0.0, 1.0),
 )
-def test_a_longer_span_takes_longer(v, a, j, span, longer, blend) -> None:
+def test_a_longer_span_takes_longer(v, a, j, span, longer, blend_share) -> None:
+    """Longer is never shorter; strictly longer whenever the blend is at most half the
+    height (the traverse, not the rise, then decides when the descent starts: the rise's last
+    blend / 2 <= h / 2 takes no longer than the traverse's first span - blend >= blend from
+    rest). A blend above half the height on a short span lets the vertical moves alone set
+    the cycle, which a longer span then leaves unchanged."""
     limits = MotionLimits(v, a, j)
-    short = _cycle(limits=limits, span=span, blend=blend)
-    long = _cycle(limits=limits, span=span + longer, blend=blend)
-    assert long.schedule.cycle_time > short.schedule.cycle_time
+    height = 0.025
+    blend = blend_share * height
+    short = _cycle(limits=limits, span=span, blend=blend).schedule.cycle_time
+    long = _cycle(limits=limits, span=span + longer, blend=blend).schedule.cycle_time
+    assert long >= short
+    if blend <= height / 2:
+        assert long > short
 
 
 @settings(max_examples=30, deadline=None)

@@ -31,7 +31,7 @@ def _document(**trajectory: Any) -> dict[str, Any]:
 def recorded() -> tuple[delta_sim.Scenario, np.ndarray, np.ndarray]:
     """One cycle of the shipped scenario on the ideal plant, PD only: (scenario, t, q_d)."""
     data = _document(cycles=1)
-    data.update(duration=1.4, sensing={}, actuation={})
+    data.update(duration=1.5, sensing={}, actuation={})
     data["plant"] = {"fidelity": "ideal", "payload": 0.1}
     data["controllers"] = data["controllers"][:1]
     scenario = parse_scenario(data, "pick_place one cycle")
@@ -41,7 +41,8 @@ def recorded() -> tuple[delta_sim.Scenario, np.ndarray, np.ndarray]:
 
 def test_recorded_reference_obeys_the_cartesian_limits(recorded) -> None:
     """Finite differences of FK(q_d) at the control period: |v|, |a|, |j| never above the
-    stated limits by more than 1 %; and each is reached (the profile is not merely slow)."""
+    stated limits by more than 1 %; and used: the blended cycle plans each piece at limit /
+    sqrt(2) per axis, which the 305 mm traverse reaches, and its blends sum the jerks."""
     scenario, t, q_d = recorded
     p = kinematics.forward_kinematics(q_d, scenario.plant_spec().params.geometry)
     dt = float(np.diff(t).mean())
@@ -53,7 +54,9 @@ def test_recorded_reference_obeys_the_cartesian_limits(recorded) -> None:
                           (j, section.max_jerk)):  # fmt: skip
         peak = np.linalg.norm(values, axis=-1).max()
         assert peak <= 1.01 * limit, (peak, limit)
-    assert np.linalg.norm(a, axis=-1).max() > 0.95 * section.max_acceleration
+    share = 1 / np.sqrt(2)
+    assert np.linalg.norm(v, axis=-1).max() > 0.99 * share * section.max_speed
+    assert np.linalg.norm(a, axis=-1).max() > 0.97 * share * section.max_acceleration
     assert np.linalg.norm(j, axis=-1).max() > 0.9 * section.max_jerk
 
 

@@ -14,10 +14,14 @@ an exact piecewise cubic (Ruckig's seven phases of constant jerk), so p, pdot, p
 are exact at any time, vectorised over t.
 
 The limits are Cartesian norms: |pdot| <= max_speed, |pddot| <= max_acceleration, |jerk| <=
-max_jerk. Where two pieces overlap their vectors add, so each piece is planned with per-axis
-limits k * limit, k in [1/sqrt(2), 1], the largest k (found by a few fixed-point steps on the
-exact peaks) for which the summed motion keeps every norm within its limit; k = 1/sqrt(2)
-always does. Outside the overlaps each piece is Ruckig's time-optimal profile for k * limit.
+max_jerk. Where two pieces overlap (a blend) their vectors add, and two orthogonal vectors
+each within limit / sqrt(2) sum to within the limit: so a blended cycle plans every piece with
+per-axis limits limit / sqrt(2), an unblended one (nothing overlaps) with the full limits.
+Each piece is then Ruckig's time-optimal profile for its per-axis limits, and the cycle time
+falls, never rises, with every limit and rises with the span (each trigger and piece is
+monotone in them). A search of per-axis shares between 1/sqrt(2) and 1 against the exact
+peaks was tried and dropped: it made the shipped cycle 5 % shorter, but doubling the jerk
+limit could lengthen a cycle by 4 % (the feasible shares jump), which a planner must not do.
 """
 
 from __future__ import annotations
@@ -46,7 +50,6 @@ __all__ = [
 Vector3 = tuple[float, float, float]
 
 _FLOOR = 1.0 / math.sqrt(2.0)  # per-axis share that keeps the norm of a sum of two within limit
-_ITERATIONS = 40
 
 
 @dataclass(frozen=True)
@@ -114,17 +117,28 @@ class RestToRest:
 
     def time_at(self, position: float) -> float:
         """The first time (s) at which the motion reaches position (m), 0 <= position <=
-        distance (the motion is monotone: its velocity never changes sign)."""
-        lo, hi = self.start, self.end
-        for _ in range(64):
-            mid = 0.5 * (lo + hi)
-            if float(self.evaluate(np.array([mid]))[0][0]) < position:
-                lo = mid
-            else:
-                hi = mid
-            if hi - lo < 1e-12:
-                break
-        return hi
+        distance (the motion is monotone: its velocity never changes sign): the phase that
+        crosses it, then bisection of that phase's cubic to 1e-13 s."""
+        starts = [float(x) for x in self.breaks]
+        for k in range(len(self.j)):
+            p0, v0, a0, j = (float(x[k]) for x in (self.p, self.v, self.a, self.j))
+            length = starts[k + 1] - starts[k]
+
+            def at(dt: float, p0: float = p0, v0: float = v0, a0: float = a0,
+                   j: float = j) -> float:  # fmt: skip
+                return p0 + v0 * dt + a0 * dt * dt / 2 + j * dt**3 / 6
+
+            if at(length) < position and k < len(self.j) - 1:
+                continue
+            lo, hi = 0.0, length
+            while hi - lo > 1e-13:
+                mid = 0.5 * (lo + hi)
+                if at(mid) < position:
+                    lo = mid
+                else:
+                    hi = mid
+            return starts[k] + hi
+        return self.end
 
 
 def rest_to_rest(distance: float, speed: float, acceleration: float, jerk: float) -> RestToRest:
@@ -242,7 +256,8 @@ class PickPlace:
 
     @property
     def axis_share(self) -> tuple[float, float, float]:
-        """The per-axis share k of each limit (speed, acceleration, jerk) the pieces use."""
+        """The per-axis share k of each limit (speed, acceleration, jerk) the pieces use:
+        1 without a blend, 1/sqrt(2) with one (module docstring)."""
         return self._plan.share
 
     @property
@@ -331,45 +346,12 @@ def _schedule(
     return _Plan(tuple(vertical), tuple(horizontal), schedule, share), share
 
 
-def _peaks(plan: _Plan, spec: PickPlace) -> tuple[float, float, float]:
-    """Exact peaks of |v|, |a|, |j| over one cycle (the cycles repeat): jerk is piecewise
-    constant and acceleration piecewise linear, so their norms peak on the merged breaks (and
-    at phase midpoints for jerk); speed is piecewise quadratic, sampled at 64 points a phase
-    (its norm's maximum on a phase is within (h/2)^2 max|j| / 2 of the samples, h the spacing)."""
-    pieces = [m for m, _ in plan.vertical[:4]] + [m for m, _ in plan.horizontal[:2]]
-    breaks = np.unique(np.concatenate([m.breaks for m in pieces]))
-    fine = np.linspace(0.0, 1.0, 65)
-    inner = (breaks[:-1, None] + np.diff(breaks)[:, None] * fine[None, 1:-1]).ravel()
-    # one-sided limits at the breaks: a hair inside each phase
-    eps = 1e-9
-    t = np.concatenate([breaks, breaks + eps, breaks - eps, inner])
-    _, v, a, j = _evaluate(plan, spec, t)
-    norm = np.linalg.norm
-    return (
-        float(norm(v, axis=-1).max()),
-        float(norm(a, axis=-1).max()),
-        float(norm(j, axis=-1).max()),
-    )
-
-
 def _plan(spec: PickPlace) -> _Plan:
-    """The fastest per-axis share (module docstring) whose summed motion keeps the Cartesian
-    norms within the limits."""
-    limits = spec.limits.scaled(spec.scale)
-    bound = (limits.max_speed, limits.max_acceleration, limits.max_jerk)
-    share = (1.0, 1.0, 1.0)
-    for _ in range(_ITERATIONS):
-        plan, share = _schedule(spec, share)
-        peaks = _peaks(plan, spec)
-        ratio = [p / b for p, b in zip(peaks, bound, strict=True)]
-        if all(r <= 1.0 + 1e-9 for r in ratio):
-            return plan
-        share = tuple(  # type: ignore[assignment]
-            max(_FLOOR, k / r * (1.0 - 1e-6)) if r > 1.0 else k
-            for k, r in zip(share, ratio, strict=True)
-        )
-    plan, _ = _schedule(spec, (_FLOOR, _FLOOR, _FLOOR))
-    return plan
+    """Each piece at its full limits without a blend (nothing overlaps); with one, at
+    1/sqrt(2) of each limit (module docstring: the sum of two then stays within every limit,
+    and the cycle is monotone in the limits and the span)."""
+    share = (1.0, 1.0, 1.0) if spec.blend == 0 else (_FLOOR, _FLOOR, _FLOOR)
+    return _schedule(spec, share)[0]
 
 
 def from_section(section: Mapping[str, Any]) -> PickPlace:

@@ -541,7 +541,8 @@ def pick_place_cycle(contents: RecordingContents) -> Figure:
     (circle) and place (square) points; (b) speed (m/s) and (c) acceleration (m/s^2), the
     reference's (exact, from the trajectory) and each run's (central differences of p),
     against the limits; (d) distance (m, log scale) from the pick or place point after each
-    arrival, over the dwell and as long again, against the settle tolerance."""
+    arrival until the reference leaves again (the dwell; 50 ms without one), against the
+    settle tolerance."""
     found = pick_place_of(contents)
     if found is None:
         raise ValueError("the recording's reference is not a pick_place cycle")
@@ -566,7 +567,7 @@ def pick_place_cycle(contents: RecordingContents) -> Figure:
     ax3.scatter(*cycle.pick, color="#222222", marker="o", s=30, zorder=6)
     ax3.scatter(*cycle.place, color="#222222", marker="s", s=30, zorder=6)
     schedule = cycle.schedule
-    window = max(2.0 * cycle.dwell, 0.05)
+    window = cycle.dwell if cycle.dwell > 0 else 0.05  # until the reference leaves
     for run in runs:
         color = styles[run.controller].color
         (line,) = ax3.plot(*run.p.T, color=color, linewidth=1.0)
@@ -592,14 +593,12 @@ def pick_place_cycle(contents: RecordingContents) -> Figure:
     ax_v.set_title(f"(b) speed; limit {limits.max_speed:g} m/s (dash-dot)")
     ax_a.set_title(f"(c) acceleration; limit {limits.max_acceleration:g} m/s² (dash-dot)")
     ax_e.axhline(tolerance, color="#aa0000", linewidth=0.8, linestyle="-.")
-    if cycle.dwell > 0:
-        ax_e.axvline(cycle.dwell, color=_DISTURBANCE_COLOR, linewidth=0.8, linestyle=":")
     ax_e.set_yscale("log")
     ax_e.set_xlabel("time since the reference arrived (s)")
     ax_e.set_ylabel("distance from the point (m)")
     ax_e.set_title(
-        f"(d) at pick (solid) and place (dotted); tolerance {tolerance * 1e3:g} mm, dwell "
-        f"{cycle.dwell * 1e3:g} ms (dotted)"
+        f"(d) {cycle.dwell * 1e3:g} ms dwell: pick (solid), place (dotted); "
+        f"tolerance {tolerance * 1e3:g} mm"
     )
     ax3.set_xlabel("x (m)")
     ax3.set_ylabel("y (m)")

@@ -1,11 +1,11 @@
 # The shortest pick-and-place cycle per controller at a 1.0 kg payload (studies/cycle_time.yaml).
-# One cycle (rise, traverse, descent, 200 ms dwell, and back), run for 3.7 s: long enough for the
+# One cycle (rise, traverse, descent, 200 ms dwell, and back), run for 3.95 s: long enough for the
 # slowest scale searched (0.3) to complete its cycle and dwell at the pick point.
 name: cycle_time_payload_1
 description: "Shortest cycle that holds, 1.0 kg payload"
 scenario: ../../scenarios/pick_place.yaml
 set:
-  duration: 3.7
+  duration: 3.95
   plant.payload: 1.0
   model.payload: 1.0
   trajectory.cycles: 1
