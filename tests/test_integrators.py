@@ -13,7 +13,7 @@ import delta_sim
 from delta_sim.compiled import kernels
 from delta_sim.experiment.scenario import Scenario, parse_scenario
 
-# pick_place.yaml is left out on purpose: its 60 rad/s gains take the fast integrators 1.7e-4
+# pick_place.yaml is left out on purpose: its 60 rad/s gains take the fast integrators 1.005e-4
 # rad from RK4, beyond the bound they are claimed for (docs/model.md says so; its study runs
 # on RK4). The premise is checked below, so the exclusion cannot outlive its reason.
 EXCLUDED = {"pick_place.yaml"}
