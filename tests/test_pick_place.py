@@ -57,6 +57,41 @@ def test_rest_to_rest_short_move_is_pure_jerk() -> None:
     assert move.end == pytest.approx(4 * (d / (2 * j)) ** (1 / 3), rel=1e-9)
 
 
+@pytest.mark.parametrize(
+    "d, v, a, j",
+    [
+        (0.3, 2.0, 20.0, 500.0),
+        (0.025, 1.4, 14.1, 283.0),
+        (1e-3, 10.0, 100.0, 100.0),
+        (0.3, 0.5, 50.0, 500.0),
+    ],
+)
+def test_piecewise_cubic_is_ruckigs_own_trajectory(d, v, a, j) -> None:
+    """The pieces' phases rebuilt as cubics give what Ruckig's Trajectory.at_time gives, and
+    time_at what its get_first_time_at_position gives (Ruckig's code, not ours)."""
+    import ruckig
+
+    inp = ruckig.InputParameter(1)
+    inp.current_position, inp.target_position = [0.0], [d]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v], [a], [j]
+    theirs = ruckig.Trajectory(1)
+    ruckig.Ruckig(1).calculate(inp, theirs)
+    ours = rest_to_rest(d, v, a, j)
+    assert ours.end == pytest.approx(theirs.duration, rel=1e-12)
+    t = np.linspace(0.0, theirs.duration, 257)
+    p, vel, acc, _ = ours.evaluate(t[:-1])
+    expected = np.array([[x[0] for x in theirs.at_time(float(s))] for s in t[:-1]])
+    np.testing.assert_allclose(p, expected[:, 0], atol=1e-12)
+    np.testing.assert_allclose(vel, expected[:, 1], atol=1e-10)
+    np.testing.assert_allclose(acc, expected[:, 2], atol=1e-8)
+    # (not at the end itself: there v = a = 0 and the position moves as dt^3, so the first
+    # time it equals d is fixed only to (6 eps d / j)^(1/3), about 1e-6 s, in either code)
+    for fraction in (0.1, 0.5, 0.9):
+        assert ours.time_at(fraction * d) == pytest.approx(
+            theirs.get_first_time_at_position(0, fraction * d), abs=1e-9
+        )
+
+
 # --- exact derivatives -----------------------------------------------------------------------
 
 

@@ -2,8 +2,8 @@
 
 The standard ("Adept") cycle: from the pick point up by `height`, across by `span`, down to the
 place point, a dwell, and back the same way; N cycles. Vendors quote it as 25 mm up, 305 mm
-across, 25 mm down (ABB IRB 360, Omron Quattro); this robot's usable workspace is smaller
-(docs/pick_place.md says what fits).
+across, 25 mm down (ABB IRB 360, Omron Quattro); this robot is smaller, but that span fits its
+usable workspace along x (docs/pick_place.md).
 
 Each straight piece (rise, traverse, descent) is a rest-to-rest 1-D motion computed by Ruckig
 (time-optimal and jerk-limited under velocity, acceleration and jerk limits). Corners are blended
@@ -17,11 +17,12 @@ The limits are Cartesian norms: |pdot| <= max_speed, |pddot| <= max_acceleration
 max_jerk. Where two pieces overlap (a blend) their vectors add, and two orthogonal vectors
 each within limit / sqrt(2) sum to within the limit: so a blended cycle plans every piece with
 per-axis limits limit / sqrt(2), an unblended one (nothing overlaps) with the full limits.
-Each piece is then Ruckig's time-optimal profile for its per-axis limits, and the cycle time
-falls, never rises, with every limit and rises with the span (each trigger and piece is
-monotone in them). A search of per-axis shares between 1/sqrt(2) and 1 against the exact
-peaks was tried and dropped: it made the shipped cycle 5 % shorter, but doubling the jerk
-limit could lengthen a cycle by 4 % (the feasible shares jump), which a planner must not do.
+(Only a vertical and a horizontal piece ever overlap.) Each piece is then Ruckig's
+time-optimal profile for its per-axis limits, and the cycle time never rises with a limit and
+never falls with the span (each piece and trigger is monotone in them; it rises with the span
+when the blend is at most half the height). A search of per-axis shares between 1/sqrt(2)
+and 1 against the exact peaks was tried and dropped: it made the shipped cycle 5 % shorter,
+but doubling the jerk limit could lengthen a cycle by 4 % (the feasible shares jump).
 """
 
 from __future__ import annotations
