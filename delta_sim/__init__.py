@@ -48,6 +48,7 @@ if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name live
     from delta_sim.experiment.runner import OutputError, ScenarioResults, run, write_results
     from delta_sim.experiment.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
     from delta_sim.model.kinematics import JointMotion
+    from delta_sim.model.pick_place import MotionLimits, PickPlace
     from delta_sim.model.trajectory import (
         Hold,
         QuinticMove,
@@ -67,6 +68,7 @@ if TYPE_CHECKING:  # what the type checker sees; _LAZY says where each name live
     from delta_sim.recording.figures import plot_recording, render_recording
     from delta_sim.sim.metrics import RunMetrics, metrics_of
     from delta_sim.sim.result import RunResult
+    from delta_sim.study.cycle_time import fastest_cycle
 
 _LAZY: dict[str, str] = {
     # scenario files -> run -> results
@@ -98,6 +100,9 @@ _LAZY: dict[str, str] = {
     "Hold": "delta_sim.model.trajectory",
     "paper_eq37": "delta_sim.model.trajectory",
     "joint_reference": "delta_sim.model.trajectory",
+    "PickPlace": "delta_sim.model.pick_place",
+    "MotionLimits": "delta_sim.model.pick_place",
+    "fastest_cycle": "delta_sim.study.cycle_time",
     "Disturbance": "delta_sim.plant.disturbance",
     "Profile": "delta_sim.plant.disturbance",
     # metrics, recordings, figures
@@ -124,7 +129,9 @@ __all__ = [
     "Hold",
     "JointMotion",
     "Masses",
+    "MotionLimits",
     "OutputError",
+    "PickPlace",
     "Plant",
     "PlantSpec",
     "Profile",
@@ -141,6 +148,7 @@ __all__ = [
     "SupervisorScaling",
     "Trajectory",
     "__version__",
+    "fastest_cycle",
     "joint_reference",
     "load_scenario",
     "metrics_of",

@@ -135,3 +135,28 @@ def test_datasheet_table() -> None:
     assert "pd at 1 kg: scale 0.5000, feasible; 5 % faster (1.900 s) fails: torque limit" in text
     assert "pid at 0 kg: scale 1.0000, feasible; 5 % faster (0.950 s) also holds: NOT tight" in text
     assert rows[2]["feasible"] and not rows[2]["tight"] and rows[1]["tight"]
+
+
+def test_a_user_controller_gets_the_same_answer_as_the_study_check() -> None:
+    """fastest_cycle with the scenario's own PD passed in as a user controller, from the
+    shipped 1 kg answer's scale, ends where the suite's check of `pd` ends: the same cycle,
+    feasible, and 5 % shorter failing the same constraint (two code paths, one answer)."""
+    from delta_sim.experiment.scenario import parse_scenario
+
+    study = load_study(ROOT / "studies" / "cycle_time" / "payload_1.yaml")
+    data = study.variant("user", 0, {}, controllers=["pd"]).data
+    scenario = parse_scenario(data, "payload_1 as a scenario")
+    mine = scenario.controller(scenario.controllers[0])
+    scale = 1.2107
+    answer = cycle_time.fastest_cycle(scenario, "mine", mine, scale)
+    checked = cycle_time.check_answer(study, "pd", "pd", 16, scale)
+    assert answer.feasible and checked.feasible
+    assert answer.scale == pytest.approx(checked.scale, rel=1e-12)
+    assert answer.cycle_time_s == pytest.approx(checked.cycle_time_s, rel=1e-12)
+    assert answer.faster_problem == checked.faster_problem is not None
+    with pytest.raises(ValueError, match="not pick_place"):
+        cycle_time.fastest_cycle(
+            parse_scenario({**data, "trajectory": {"kind": "eq37"}, "duration": 0.1}, "eq37"),
+            "mine",
+            mine,
+        )

@@ -21,7 +21,8 @@ from typing import Any
 from matplotlib import rc_context
 from matplotlib.figure import Figure
 
-from delta_sim.experiment.scenario import cycle_spec_of, parse_scenario
+from delta_sim.experiment.runner import Controller, run
+from delta_sim.experiment.scenario import Scenario, cycle_spec_of, parse_scenario
 from delta_sim.experiment.schema import PickPlaceTrajectory
 from delta_sim.sim.closed_loop import simulate_batch
 from delta_sim.sim.metrics import metrics_of
@@ -36,6 +37,7 @@ __all__ = [
     "check_answer",
     "cycle_figure",
     "faster_scale",
+    "fastest_cycle",
     "format_answers",
     "payload_of",
     "write_cycle_figure",
@@ -150,6 +152,57 @@ def check_answer(
         tuned_scale=tuned, steps=steps, scale=scale, cycle_time_s=row["cycle_time_s"],
         picks_per_minute=row["picks_per_minute"], problem=cycle_problem(row),
         faster_scale=quicker, faster_cycle_time_s=faster["cycle_time_s"],
+        faster_problem=cycle_problem(faster),
+    )  # fmt: skip
+
+
+def fastest_cycle(
+    scenario: Scenario, name: str, controller: Controller, scale: float = 1.0
+) -> CycleAnswer:
+    """The shortest cycle your own controller holds on a pick_place scenario (the study's
+    constraints: delta_sim.study.objectives.cycle_problem), by the suite's ladder: from
+    trajectory.scale = scale, 5 % longer cycles until one holds (at most MAX_STEPS), then
+    5 % shorter while the next holds; the answer is feasible and, unless MAX_STEPS ran out,
+    tight. Runs only controller, under the scenario's conditions (delta_sim.run).
+
+    Raises ValueError for a scenario whose trajectory is not a pick_place."""
+    if scenario.cycle_spec() is None:
+        raise ValueError(
+            f"{scenario.name}: trajectory is {scenario.trajectory.kind!r}, not pick_place"
+        )
+    trajectory = scenario.trajectory.model_dump()
+    cache: dict[float, Row] = {}
+
+    def attempt(k: float) -> Row:
+        if k not in cache:
+            variant = scenario.replace(trajectory={**trajectory, "scale": k})
+            results = run(variant, {name: controller}, scenario_controllers=False)
+            cache[k] = results.metrics[0].to_dict()
+        return cache[k]
+
+    def slower(k: float) -> float:  # the scale of a cycle 1 / FASTER times as long
+        return faster_scale({**trajectory, "scale": k}, k, 1.0 / FASTER)
+
+    start, steps = scale, 0
+    while cycle_problem(attempt(scale)) is not None and steps < MAX_STEPS:
+        scale, steps = slower(scale), steps + 1
+    row = attempt(scale)
+    if cycle_problem(row) is not None:
+        return CycleAnswer(scenario.name, name, controller.kind, scenario.plant.payload,
+                           len(cache), start, steps, None, None, None,
+                           "no feasible cycle", None, None, None)  # fmt: skip
+    climb = 0
+    while True:
+        quicker = faster_scale({**trajectory, "scale": scale}, scale)
+        faster = attempt(quicker)
+        if cycle_problem(faster) is not None or climb == MAX_STEPS:
+            break
+        scale, row, climb = quicker, faster, climb + 1
+    return CycleAnswer(
+        study=scenario.name, controller=name, kind=controller.kind,
+        payload_kg=scenario.plant.payload, trials=len(cache), tuned_scale=start, steps=climb,
+        scale=scale, cycle_time_s=row["cycle_time_s"], picks_per_minute=row["picks_per_minute"],
+        problem=None, faster_scale=quicker, faster_cycle_time_s=faster["cycle_time_s"],
         faster_problem=cycle_problem(faster),
     )  # fmt: skip
 
