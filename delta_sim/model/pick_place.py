@@ -281,15 +281,48 @@ class _Plan:
     horizontal: tuple[tuple[RestToRest, float], ...]  # +1 towards place, -1 back
     schedule: CycleSchedule
     share: tuple[float, float, float]
+    vertical_table: RestToRest
+    horizontal_table: RestToRest
+
+
+def _axis_table(pieces: tuple[tuple[RestToRest, float], ...]) -> RestToRest:
+    """One axis's pieces (which never overlap on one axis) as a single piecewise cubic: each
+    piece's phases with its sign and the offset of the pieces before it, and phases of rest
+    between them, before the first (from far back) and after the last; so evaluating the axis
+    is one search over its phases, not one pass per piece."""
+    breaks, p, v, a, j = [-1e9], [0.0], [0.0], [0.0], [0.0]
+    offset = 0.0
+    for motion, sign in sorted(pieces, key=lambda piece: piece[0].start):
+        breaks += [float(x) for x in motion.breaks[:-1]]
+        p += [offset + sign * float(x) for x in motion.p]
+        v += [sign * float(x) for x in motion.v]
+        a += [sign * float(x) for x in motion.a]
+        j += [sign * float(x) for x in motion.j]
+        offset += sign * motion.distance
+        breaks.append(motion.end)  # rest until the next piece
+        p.append(offset)
+        v.append(0.0)
+        a.append(0.0)
+        j.append(0.0)
+    breaks.append(1e12)
+    return RestToRest(*(np.asarray(x, dtype=float) for x in (breaks, p, v, a, j)))
+
+
+def _cubic(table: RestToRest, t: Array) -> tuple[Array, Array, Array, Array]:
+    k = np.clip(np.searchsorted(table.breaks, t, side="right") - 1, 0, len(table.j) - 1)
+    dt = t - table.breaks[k]
+    p0, v0, a0, j = table.p[k], table.v[k], table.a[k], table.j[k]
+    return (
+        p0 + v0 * dt + a0 * dt**2 / 2 + j * dt**3 / 6,
+        v0 + a0 * dt + j * dt**2 / 2,
+        a0 + j * dt,
+        j,
+    )
 
 
 def _evaluate(plan: _Plan, spec: PickPlace, t: Array) -> tuple[Array, Array, Array, Array]:
-    z = [np.zeros(t.shape) for _ in range(4)]
-    s = [np.zeros(t.shape) for _ in range(4)]
-    for pieces, out in ((plan.vertical, z), (plan.horizontal, s)):
-        for motion, sign in pieces:
-            for k, value in enumerate(motion.evaluate(t)):
-                out[k] += sign * value
+    z = _cubic(plan.vertical_table, t)
+    s = _cubic(plan.horizontal_table, t)
     u = spec.direction
     up = np.array([0.0, 0.0, 1.0])
     base = spec.pick
@@ -344,7 +377,9 @@ def _schedule(
         motion_start=first,
         motion_end=float(arrivals[-1]),
     )
-    return _Plan(tuple(vertical), tuple(horizontal), schedule, share), share
+    plan = _Plan(tuple(vertical), tuple(horizontal), schedule, share,
+                 _axis_table(tuple(vertical)), _axis_table(tuple(horizontal)))  # fmt: skip
+    return plan, share
 
 
 def _plan(spec: PickPlace) -> _Plan:
