@@ -7,4 +7,12 @@ May import: all of delta_sim (it is the top of the data flow); each command impo
 uses when it runs, so `--help` stays fast.
 """
 
-__all__ = ["commands", "exits", "main", "parser", "study_commands", "workspace_commands"]
+__all__ = [
+    "commands",
+    "exits",
+    "identify_commands",
+    "main",
+    "parser",
+    "study_commands",
+    "workspace_commands",
+]

@@ -1,5 +1,5 @@
 """Command line: `python -m delta_sim run | study | inspect | compare | plot | view | validate |
-schema | workspace`.
+schema | workspace | identify`.
 
 User errors never show a traceback; each has a message and a distinct exit code:
 
@@ -35,6 +35,7 @@ from delta_sim.cli.commands import (
     cmd_view,
 )
 from delta_sim.cli.exits import EXIT_CODES, EXIT_OK, report
+from delta_sim.cli.identify_commands import cmd_identify
 from delta_sim.cli.parser import build_parser
 from delta_sim.cli.study_commands import cmd_study
 from delta_sim.cli.workspace_commands import cmd_workspace
@@ -65,6 +66,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "validate": cmd_validate,
         "schema": cmd_schema,
         "workspace": cmd_workspace,
+        "identify": cmd_identify,
     }
     try:
         return handlers[args.command](args)

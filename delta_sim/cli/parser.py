@@ -106,6 +106,20 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--plot", action="store_true", help="render the figures (png) into OUT/<scenario>_figures/"
     )
+    ident = sub.add_parser(
+        "identify",
+        help="identify a scenario's plant: excitation, least squares, identified.yaml",
+    )
+    ident.add_argument(
+        "scenario", type=Path, help="scenario YAML file (its plant, sensing, actuation)"
+    )
+    ident.add_argument("--out", type=Path, default=Path("runs/identified"), help="output folder")
+    ident.add_argument("--seed", type=int, default=0, help="seed of the excitation's optimisation")
+    ident.add_argument(
+        "--exact",
+        action="store_true",
+        help="use the plant's own q, qdot, qddot (ideal sensors: the test of the method)",
+    )
     study = sub.add_parser(
         "study", help="run a study file: a grid sweep, a Monte Carlo or gain tuning"
     )

@@ -6,4 +6,4 @@ Pure mathematics on numpy arrays, SI units. May import: numpy, scipy, `delta_sim
 `delta_sim.compiled` (the batched model terms); never MuJoCo.
 """
 
-__all__ = ["dynamics", "fastmodel", "kinematics", "params", "trajectory"]
+__all__ = ["dynamics", "fastmodel", "kinematics", "params", "regressor", "trajectory"]

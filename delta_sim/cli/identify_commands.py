@@ -1,0 +1,54 @@
+"""The `identify` command: identify a scenario's plant (delta_sim.identification.experiment)
+and write DIR/identified.yaml, DIR/torques.png and DIR/identification.rrd."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from delta_sim.cli.exits import EXIT_OK, EXIT_OUTPUT, EXIT_SCENARIO, error
+
+__all__ = ["cmd_identify"]
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    from delta_sim.experiment.runner import ScenarioResults, write_results
+    from delta_sim.experiment.scenario import ScenarioError, load_scenario
+    from delta_sim.identification import experiment
+    from delta_sim.plant.plant import Plant
+    from delta_sim.runtime.atomic import OutputError
+    from delta_sim.sim.metrics import metrics_of
+
+    try:
+        scenario = load_scenario(args.scenario)
+        ident = experiment.identify(scenario, seed=args.seed, exact=args.exact)
+    except (ScenarioError, experiment.IdentificationError) as exc:
+        return error(str(exc), EXIT_SCENARIO)
+    out: Path = args.out
+    try:
+        paths = experiment.write_identification(ident, out, str(args.scenario))
+        named = scenario.replace(name="identification")
+        results = ScenarioResults(
+            named, ident.runs, [metrics_of(r) for r in ident.runs],
+            Plant(scenario.plant_spec()).model,
+            {r.controller: experiment.IdentificationPD() for r in ident.runs}, False,
+            str(args.scenario),
+        )  # fmt: skip
+        rrd, _ = write_results(results, out)
+        paths.append(rrd)
+    except (OutputError, OSError) as exc:
+        return error(f"cannot write {out}: {exc}", EXIT_OUTPUT)
+    doc = experiment.document(ident, str(args.scenario))
+    print(f"identified {scenario.name}: {ident.base.count} base parameters, "
+          f"condition number {ident.condition:.1f}")  # fmt: skip
+    print(f"{'base':6s} {'true':>11s} {'IV':>11s} {'std':>9s} {'error %':>8s} {'paper':>11s}")
+    for row in doc["base_parameters"]:
+        rel = row["relative_error"]
+        rel_text = f"{100 * rel:8.2f}" if rel is not None else f"{row['error']:8.2g}"
+        print(f"{row['name']:6s} {row['true']:11.4g} {row['iv']:11.4g} {row['iv_std']:9.2g} "
+              f"{rel_text} {row['paper']:11.4g}")  # fmt: skip
+    frac = doc["validation"]["residual_fraction"]
+    print("validation torque residual RMS / torque RMS: "
+          + ", ".join(f"{k} {100 * v:.2f} %" for k, v in frac.items()))  # fmt: skip
+    print("wrote " + ", ".join(str(p) for p in paths))
+    return EXIT_OK
