@@ -219,8 +219,9 @@ def optimise_excitation(
     """The excitation of least cond(W_base) that respects limits, and that condition number.
 
     cond is evaluated at `samples` instants per period; each of `starts` seeded random starts is
-    run through `iterations` Nelder-Mead steps on log cond + a penalty for a violated limit.
-    RuntimeError if no start ends within the limits.
+    run through `iterations` Nelder-Mead steps on log cond + a penalty for a violated limit
+    (0: the first feasible random start as it is). The result is then scaled up as far as the
+    limits allow. RuntimeError if no start ends within the limits.
     """
     t = np.linspace(0.0, period, samples, endpoint=False)
     rng = np.random.default_rng(seed)
@@ -248,14 +249,18 @@ def optimise_excitation(
             if cost(x0) < 1e3:
                 break
             x0 *= 0.7
-        result = optimize.minimize(
-            cost,
-            x0,
-            method="Nelder-Mead",
-            options={"maxiter": iterations, "xatol": 1e-6, "fatol": 1e-6},
-        )
-        if result.fun < 1e3 and (best is None or result.fun < best[0]):
-            best = (float(result.fun), np.asarray(result.x))
+        if iterations:
+            result = optimize.minimize(
+                cost,
+                x0,
+                method="Nelder-Mead",
+                options={"maxiter": iterations, "xatol": 1e-6, "fatol": 1e-6},
+            )
+            found, x = float(result.fun), np.asarray(result.x)
+        else:  # a random feasible motion (a validation trajectory), not optimised
+            found, x = cost(x0), x0
+        if found < 1e3 and (best is None or found < best[0]):
+            best = (found, x)
     if best is None:
         raise RuntimeError(
             "no excitation within the limits was found: relax the limits or the period"

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from numpy.typing import NDArray
 
 from delta_sim._types import Array
 from delta_sim.control.computed_torque import ControlOutput
@@ -90,10 +91,24 @@ class Identification:
     rod_deficit: float
 
 
-def _measured(result: RunResult) -> tuple[Array, Array]:
+def _measured(result: RunResult, shift: int = 0) -> tuple[Array, Array]:
+    """(q, tau) as the lab has them: encoder positions, and the commanded torque aligned with
+    the instant it acts (shift: the drives' command delay in control periods, which a lab knows
+    from its bus cycle); the first shift samples repeat the first command (the robot at rest)."""
     r = result.truncated()
     q = r.q if r.q_meas is None else r.q_meas
-    return q, r.tau
+    tau = r.tau
+    if shift:
+        tau = np.concatenate([np.repeat(tau[:1], shift, axis=0), tau[:-shift]])
+    return q, tau
+
+
+def _moving(signals: estimation.ProcessedSignals, min_speed: float) -> NDArray[np.bool_]:
+    """Which rows (sample, joint) have the joint moving at min_speed (rad/s) or faster: near
+    rest the friction is stiction, whatever holds the joint, which no Coulomb model predicts,
+    so those rows are left out (Gautier's practice)."""
+    mask: NDArray[np.bool_] = np.abs(signals.qdot).reshape(-1) >= min_speed
+    return mask
 
 
 def _rows(
@@ -120,10 +135,12 @@ def identify(
     starts: int = 2,
     iterations: int = 400,
     exact: bool = False,
+    min_speed: float = 0.05,
 ) -> Identification:
     """Identify the scenario's plant (see the module). friction False leaves the friction
     and offset columns out (the ideal plant has none). exact: use the plant's own q, qdot,
-    qddot and torque (an ideal sensor, no processing; the test of the method)."""
+    qddot and torque (an ideal sensor, no processing; the test of the method). Rows of a joint
+    slower than min_speed (rad/s) are left out of the fit and the validation (stiction)."""
     spec = scenario.plant_spec()
     params = scenario.model_params()  # the prior model: the excitation's torque check uses it
     geometry_params = spec.params
@@ -139,7 +156,7 @@ def identify(
         branch=scenario.branch,
     )  # fmt: skip
     val, _ = excitation.optimise_excitation(
-        params, base, limits, centre, period * 1.3, harmonics, seed + 1, 1, iterations // 2,
+        params, base, limits, centre, period * 1.3, harmonics, seed + 1, 1, 0,
         branch=scenario.branch,
     )  # fmt: skip
     rate = scenario.control_rate
@@ -173,18 +190,22 @@ def identify(
     for run in runs:
         if not run.complete:
             raise IdentificationError(f"the {run.controller} run diverged: {run.message}")
-    q, tau = _measured(runs[0])
+    shift = round(spec.actuation.delay * scenario.control_rate)
+    q, tau = _measured(runs[0], shift)
     ident = (
         _exact(runs[0], decimate) if exact
         else estimation.process(runs[0].t[: runs[0].n], q, tau, cutoff, decimate)
     )  # fmt: skip
     w, y, joint = _rows(ident, base, geometry_params)
+    moving = _moving(ident, min_speed)
+    w, y, joint = w[moving], y[moving], joint[moving]
     r0 = runs[0].truncated()
     at = np.searchsorted(r0.t, ident.t - 1e-9)
     reference = estimation.ProcessedSignals(
         ident.t, r0.q_d[at], r0.qdot_d[at], r0.qddot_d[at], ident.tau
     )
     z, _, _ = _rows(reference, base, geometry_params)
+    z = z[moving]
     names = base.short_names
     try:
         estimates = {
@@ -194,16 +215,17 @@ def identify(
         }
     except estimation.RankError as exc:
         raise IdentificationError(str(exc)) from None
-    qv, tauv = _measured(runs[1])
+    qv, tauv = _measured(runs[1], shift)
     valid = (
         _exact(runs[1], decimate) if exact
         else estimation.process(runs[1].t[: runs[1].n], qv, tauv, cutoff, decimate)
     )  # fmt: skip
     wv, yv, _ = _rows(valid, base, geometry_params)
+    moving_v = _moving(valid, min_speed)
     paper_beta = base.of(regressor.paper_parameters(params))
     predicted = {name: wv @ e.beta for name, e in estimates.items()}
     predicted["paper"] = wv @ paper_beta
-    rms = {name: _rms(yv - p) for name, p in predicted.items()}
+    rms = {name: _rms((yv - p)[moving_v]) for name, p in predicted.items()}
     return Identification(
         base=base,
         excitation=exciting,
@@ -213,7 +235,7 @@ def identify(
         true_beta=base.of(truth.true_parameters(spec)),
         paper_beta=paper_beta,
         validation_rms=rms,
-        validation_torque_rms=_rms(yv),
+        validation_torque_rms=_rms(yv[moving_v]),
         runs=runs,
         measured=valid.tau,
         predicted={k: v.reshape(-1, 3) for k, v in predicted.items()},
