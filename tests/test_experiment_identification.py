@@ -14,7 +14,10 @@ from delta_sim.model import regressor
 @pytest.fixture(scope="module")
 def ideal() -> experiment.Identification:
     scenario = load_scenario("scenarios/nominal.yaml")  # ideal plant, ideal sensing
-    return experiment.identify(scenario, friction=False, exact=True)
+    # no command delay here: a stiffer PD (kd/M ~ 1000 rad/s) tracks the excitation closer
+    pd = experiment.IdentificationPD(kp=400.0, kd=40.0)
+    # frictionless: no stiction, so no row near rest is left out (min_speed 0)
+    return experiment.identify(scenario, friction=False, exact=True, pd=pd, min_speed=0.0)
 
 
 def test_physics_consistency_ideal_plant_recovers_its_base_parameters(

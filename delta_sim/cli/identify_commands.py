@@ -1,5 +1,7 @@
 """The `identify` command: identify a scenario's plant (delta_sim.identification.experiment)
-and write DIR/identified.yaml, DIR/torques.png and DIR/identification.rrd."""
+and write DIR/identified.yaml, DIR/torques.png and DIR/identification.rrd; with --compare, run
+the scenario's PD and PID entries on the paper's, the identified and the true model
+(delta_sim.identification.comparison)."""
 
 from __future__ import annotations
 
@@ -51,4 +53,12 @@ def cmd_identify(args: argparse.Namespace) -> int:
     print("validation torque residual RMS / torque RMS: "
           + ", ".join(f"{k} {100 * v:.2f} %" for k, v in frac.items()))  # fmt: skip
     print("wrote " + ", ".join(str(p) for p in paths))
+    if args.compare:
+        from delta_sim.identification.comparison import compare_models
+
+        result = compare_models(scenario, ident.base, ident.estimates["iv"].beta)
+        print(
+            "computed torque on each model, IAE sum (rad s) on the scenario's plant and reference:"
+        )
+        print("\n".join(result.lines()))
     return EXIT_OK

@@ -120,6 +120,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="use the plant's own q, qdot, qddot (ideal sensors: the test of the method)",
     )
+    ident.add_argument(
+        "--compare",
+        action="store_true",
+        help="then run the scenario's pd and pid entries on the paper's, identified and true model",
+    )
     study = sub.add_parser(
         "study", help="run a study file: a grid sweep, a Monte Carlo or gain tuning"
     )

@@ -58,10 +58,14 @@ class IdentificationError(ValueError):
 
 @dataclass
 class IdentificationPD:
-    """tau = kp (q_d - q) + kd (qdot_d - qdot): a stiff PD on the reference, no model."""
+    """tau = kp (q_d - q) + kd (qdot_d - qdot): a stiff PD on the reference, no model.
 
-    kp: float = 400.0
-    kd: float = 40.0
+    kp (N.m/rad) and kd (N.m s/rad): with the joints' effective inertia of about 0.04 kg m^2 a
+    50 rad/s, well-damped loop; kd = 40 (a 1000 rad/s derivative bandwidth) chattered under the
+    industrial drives' 1 ms command delay (torque RMS 5 N.m instead of 1) and ruined the data."""
+
+    kp: float = 100.0
+    kd: float = 6.0
     kind: str = "identification_pd"
 
     def reset(self) -> None:
@@ -136,11 +140,13 @@ def identify(
     iterations: int = 400,
     exact: bool = False,
     min_speed: float = 0.05,
+    pd: IdentificationPD | None = None,
 ) -> Identification:
     """Identify the scenario's plant (see the module). friction False leaves the friction
     and offset columns out (the ideal plant has none). exact: use the plant's own q, qdot,
     qddot and torque (an ideal sensor, no processing; the test of the method). Rows of a joint
-    slower than min_speed (rad/s) are left out of the fit and the validation (stiction)."""
+    slower than min_speed (rad/s) are left out of the fit and the validation (stiction). pd: the
+    identification controller (default IdentificationPD())."""
     spec = scenario.plant_spec()
     params = scenario.model_params()  # the prior model: the excitation's torque check uses it
     geometry_params = spec.params
@@ -173,14 +179,14 @@ def identify(
     jobs = [
         RunJob(
             spec,
-            IdentificationPD(),
+            pd or IdentificationPD(),
             exciting,
             dataclasses.replace(config, duration=period * periods),
             "excitation",
         ),
         RunJob(
             spec,
-            IdentificationPD(),
+            pd or IdentificationPD(),
             val,
             dataclasses.replace(config, duration=val.period),
             "validation",
