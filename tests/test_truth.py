@@ -34,3 +34,12 @@ def test_realistic_plant_adds_armature_rotor_friction_and_payload() -> None:
     assert np.isclose(pi["FC3"], 0.21) and np.isclose(pi["FV3"], 0.07)
     b = RobotParams().geometry.b
     assert np.isclose(truth.rod_inertia_deficit(spec), -m.m_b * b**2 / 6)
+
+
+def test_lumped_truth_is_the_ideal_plant_and_misses_the_realistic_rods_inertia() -> None:
+    """The ideal plant's rods are two end masses: the lumped model is exact there. Uniform rods
+    carry a third of the inertia across them that end masses would: M_eff is smaller."""
+    mean, worst = truth.mass_matrix_mismatch(PlantSpec(), n=5)
+    assert worst < 1e-8
+    mean, worst = truth.mass_matrix_mismatch(PlantSpec(fidelity="realistic"), n=5)
+    assert 0.03 < mean <= worst < 0.2

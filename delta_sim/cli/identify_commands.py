@@ -52,6 +52,10 @@ def cmd_identify(args: argparse.Namespace) -> int:
     frac = doc["validation"]["residual_fraction"]
     print("validation torque residual RMS / torque RMS: "
           + ", ".join(f"{k} {100 * v:.2f} %" for k, v in frac.items()))  # fmt: skip
+    mean, worst = ident.mass_mismatch
+    print(f"model structure: the lumped model with the true parameters differs from the plant's "
+          f"inertia by {100 * mean:.1f} % (max {100 * worst:.1f} %): each rod's own inertia, "
+          f"{ident.rod_deficit:.3g} kg m^2 per rod, is no lumped parameter")  # fmt: skip
     print("wrote " + ", ".join(str(p) for p in paths))
     if args.compare:
         from delta_sim.identification.comparison import compare_models

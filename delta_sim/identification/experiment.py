@@ -93,6 +93,7 @@ class Identification:
     predicted: dict[str, Array]
     t_validation: Array
     rod_deficit: float
+    mass_mismatch: tuple[float, float]
 
 
 def _measured(result: RunResult, shift: int = 0) -> tuple[Array, Array]:
@@ -247,6 +248,7 @@ def identify(
         predicted={k: v.reshape(-1, 3) for k, v in predicted.items()},
         t_validation=valid.t,
         rod_deficit=truth.rod_inertia_deficit(spec),
+        mass_mismatch=truth.mass_matrix_mismatch(spec),
     )
 
 
@@ -312,6 +314,8 @@ def document(ident: Identification, source: str, method: str = "iv") -> dict[str
         },
         "structure": {
             "rod_inertia_deficit_kg_m2": ident.rod_deficit,
+            "mass_matrix_relative_difference_mean": ident.mass_mismatch[0],
+            "mass_matrix_relative_difference_max": ident.mass_mismatch[1],
             "note": "each rod's inertia about its centre beyond its two end masses: no lumped "
             "parameter represents it",
         },

@@ -25,7 +25,7 @@ from delta_sim._types import Array
 from delta_sim.model import regressor
 from delta_sim.plant.plant import Plant, PlantSpec
 
-__all__ = ["rod_inertia_deficit", "true_parameters"]
+__all__ = ["mass_matrix_mismatch", "rod_inertia_deficit", "true_parameters"]
 
 
 def _body_inertia_about(model: mujoco.MjModel, body: int, axis: Array) -> float:
@@ -88,3 +88,29 @@ def rod_inertia_deficit(spec: PlantSpec) -> float:
     c = float(np.linalg.norm(model.body_ipos[rod]))
     across = float(np.max(model.body_inertia[rod]))
     return across - m * c * (b - c)
+
+
+def mass_matrix_mismatch(spec: PlantSpec, n: int = 20, seed: int = 0) -> tuple[float, float]:
+    """How far the lumped model with the plant's true parameters is from the plant itself, in
+    inertia: |M_eff - M_lumped|_F / |M_lumped|_F at n random rest poses within 5 cm of the home
+    point, (mean, max). M_eff is the plant's joint-space inertia through its free motions
+    (Plant.effective_dynamics); gravity agrees to rounding, so this is the structure error."""
+    plant = Plant(spec)
+    pi = true_parameters(spec)
+    geometry = spec.params.geometry
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        plant.reset(np.array([0.0, 0.0, -0.29]) + rng.uniform(-0.05, 0.05, 3))
+        q = plant.q
+        lumped = np.stack(
+            [
+                regressor.regressor(q, np.zeros(3), np.eye(3)[j], geometry, 0.0) @ pi
+                for j in range(3)
+            ],
+            axis=1,
+        )
+        out.append(
+            float(np.linalg.norm(plant.effective_dynamics().M - lumped) / np.linalg.norm(lumped))
+        )
+    return float(np.mean(out)), float(np.max(out))
