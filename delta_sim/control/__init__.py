@@ -6,4 +6,4 @@ May import: numpy, `delta_sim._types`, `delta_sim.model` (M-hat, H-hat) and
 `delta_sim.compiled`; never the plant: a controller sees only what the loop measures.
 """
 
-__all__ = ["computed_torque", "fuzzy", "output"]
+__all__ = ["base_model", "computed_torque", "fuzzy", "output"]

@@ -31,6 +31,7 @@ from pydantic import (
     model_validator,
 )
 
+from delta_sim.control.base_model import BaseModelComputedTorque
 from delta_sim.control.computed_torque import (
     ComputedTorque,
     Controller,
@@ -39,6 +40,7 @@ from delta_sim.control.computed_torque import (
 )
 from delta_sim.control.fuzzy import FuzzySystem
 from delta_sim.experiment.checks import plant_problem, reference_problem
+from delta_sim.experiment.identified import load_identified
 from delta_sim.experiment.messages import MAX_ERRORS, depth_problem, error_lines
 from delta_sim.experiment.schema import (
     MAX_ITEMS,
@@ -167,6 +169,15 @@ class Scenario(Strict):
         delay_steps(self.actuation.delay, 1.0 / self.control_rate, "actuation.delay",
                     "control period")  # fmt: skip
         self.plant_spec()  # the drives' delay and time constants against the timestep
+        if self.model.identified is not None:
+            load_identified(self.model.identified)
+            fuzzy = [c.name for c in self.controllers if c.kind not in ("pd", "pid")]
+            if fuzzy:
+                raise ValueError(
+                    f"model.identified runs pd and pid entries only (computed torque on the "
+                    f"identified model); {', '.join(fuzzy)} are fuzzy, whose supervisors act on "
+                    "the paper's model structure: run them from a file without model.identified"
+                )
         targets = {d.target for d in self.disturbances}
         reading = self.paper_disturbance_reading
         if reading != "none" and reading not in targets:
@@ -248,8 +259,15 @@ class Scenario(Strict):
             return trajectories.QuinticMove(t.start, t.goal, t.duration, t.t_start)
         return trajectories.Hold(t.point)
 
-    def controller(self, spec: ControllerSpec) -> ComputedTorque:
+    def controller(self, spec: ControllerSpec) -> Controller:
         gains = spec.gains.gains()
+        if self.model.identified is not None:
+            identified = load_identified(self.model.identified)
+            params = self.model_params()
+            return BaseModelComputedTorque(
+                identified.beta, identified.independent, params.geometry, gains.kp, gains.kd,
+                gains.ki if spec.kind == "pid" else 0.0, params.masses.g, kind=spec.kind,
+            )  # fmt: skip
         supervisor = None
         if spec.fuzzy is not None:
             high = spec.fuzzy.high
@@ -465,6 +483,11 @@ def load_scenario(path: str | Path) -> Scenario:
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or str(exc)
         raise ScenarioError(f"{path}: not valid YAML{where}: {problem}") from None
+    model = data.get("model") if isinstance(data, dict) else None
+    if isinstance(model, dict) and isinstance(model.get("identified"), str):
+        target = Path(model["identified"])
+        if not target.is_absolute():  # relative to the scenario file, as a user reads it
+            data["model"] = {**model, "identified": str(path.parent / target)}
     return parse_scenario(data, str(path))
 
 

@@ -143,11 +143,15 @@ class ModelSection(Strict):
     """The controller's own model (M-hat, H-hat): the robot as the controller believes it.
 
     payload (kg) is added to the platform mass; mass_scale multiplies m_p, m_a and m_b.
+    identified: an identified.yaml of `python -m delta_sim identify` (relative to the scenario
+    file) whose base parameters replace the paper's model in the pd and pid entries
+    (delta_sim.experiment.identified); absent: the paper's model.
     """
 
     payload: NonNegativeFloat = 0.0
     mass_scale: PositiveFloat = 1.0
     robot: RobotOverrides = RobotOverrides()
+    identified: Annotated[str, Field(min_length=1, max_length=4096)] | None = None
 
 
 class Eq37Trajectory(Strict):

@@ -2,7 +2,7 @@
 IAE sum (Eq. 36) of each, paired per controller.
 
 Each of the scenario's PD and PID entries (its gains, its integral term) is run three times
-through identification.controller.BaseModelComputedTorque, on the scenario's plant and
+through delta_sim.control.base_model.BaseModelComputedTorque, on the scenario's plant and
 reference and under its conditions: with the paper's parameters (the scenario's model: Table II,
 model.payload, model.mass_scale), with an identification's estimate, and with the plant's true
 parameters (delta_sim.identification.truth: the lumped model closest to the MJCF; the rods' own
@@ -15,10 +15,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from delta_sim._types import Array
+from delta_sim.control.base_model import BaseModelComputedTorque
 from delta_sim.experiment.runner import run
 from delta_sim.experiment.scenario import Scenario
 from delta_sim.identification.base import BaseParameters
-from delta_sim.identification.controller import BaseModelComputedTorque
 from delta_sim.identification.truth import true_parameters
 from delta_sim.model import regressor
 
@@ -64,7 +64,7 @@ def compare_models(
         gains = entry.gains.gains()
         for model in MODELS:
             controllers[f"{entry.name}_{model}"] = BaseModelComputedTorque(
-                betas[model], base, params.geometry, gains.kp, gains.kd,
+                betas[model], base.independent, params.geometry, gains.kp, gains.kd,
                 gains.ki if entry.kind == "pid" else 0.0, params.masses.g,
             )  # fmt: skip
     if not controllers:

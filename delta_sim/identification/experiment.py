@@ -303,6 +303,7 @@ def document(ident: Identification, source: str, method: str = "iv") -> dict[str
         "base_parameters": rows,
         "base_map": {
             "standard_names": list(regressor.PARAMETER_NAMES),
+            "independent": list(ident.base.independent),
             "T": ident.base.T.tolist(),
         },
         "validation": {

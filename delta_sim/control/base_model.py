@@ -16,7 +16,6 @@ import numpy as np
 
 from delta_sim._types import Array
 from delta_sim.control.computed_torque import ControlOutput
-from delta_sim.identification.base import BaseParameters
 from delta_sim.model import regressor
 from delta_sim.model.kinematics import JointMotion
 from delta_sim.model.params import Geometry
@@ -28,10 +27,12 @@ __all__ = ["BaseModelComputedTorque"]
 class BaseModelComputedTorque:
     """Computed-torque PD (ki = 0) or PID on the base-parameter model beta (see the module).
 
-    kp (1/s^2), kd (1/s), ki (1/s^3) per joint or scalar; geometry and g of the model."""
+    beta: the base parameters, the standard parameters (delta_sim.model.regressor) at positions
+    `independent` with the dependent ones folded in (delta_sim.identification.base); kp (1/s^2),
+    kd (1/s), ki (1/s^3) per joint or scalar; geometry and g of the model."""
 
     beta: Array
-    base: BaseParameters
+    independent: tuple[int, ...]
     geometry: Geometry
     kp: float | Array
     kd: float | Array
@@ -42,14 +43,15 @@ class BaseModelComputedTorque:
 
     def __post_init__(self) -> None:
         self.beta = np.asarray(self.beta, dtype=float)
-        if self.beta.shape != (self.base.count,):
+        self.independent = tuple(int(k) for k in self.independent)
+        names = [regressor.PARAMETER_NAMES[k] for k in self.independent]
+        if self.beta.shape != (len(names),):
             raise ValueError(
-                f"the model needs {self.base.count} base parameters "
-                f"({', '.join(self.base.short_names)}), got shape {self.beta.shape}"
+                f"the model needs {len(names)} base parameters ({', '.join(names)}), "
+                f"got shape {self.beta.shape}"
             )
-        self._fc = [
-            k for k, n in enumerate(self.base.short_names) if n.startswith("FC")
-        ]  # the Coulomb columns, one per joint
+        # the Coulomb columns: (position in beta, joint)
+        self._fc = [(k, int(n[-1]) - 1) for k, n in enumerate(names) if n.startswith("FC")]
 
     def reset(self) -> None:
         self._integral = np.zeros(3)
@@ -61,8 +63,7 @@ class BaseModelComputedTorque:
         if np.any(self.ki):
             self._integral = self._integral + e * dt
             u = u + self.ki * self._integral
-        y = self.base.columns(regressor.regressor(q, qdot, u, self.geometry, self.g))
-        for k in self._fc:
-            j = int(regressor.PARAMETER_NAMES[self.base.independent[k]][-1]) - 1
+        y = regressor.regressor(q, qdot, u, self.geometry, self.g)[:, list(self.independent)]
+        for k, j in self._fc:
             y[j, k] = np.sign(ref.qdot[j])
         return ControlOutput(tau=y @ self.beta)
