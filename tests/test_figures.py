@@ -23,6 +23,7 @@ from delta_sim.recording.figures import (
     fig8,
     fig9,
     figure_names,
+    has_measured,
     iae_chart,
     measured_vs_true,
     path3d,
@@ -233,8 +234,10 @@ def test_plot_works_on_every_shipped_scenario(scenario, tmp_path) -> None:
     for name, run in contents.runs.items():
         _assert_line(lines[f"{name}:q:1"], run.t, run.q[:, 0])
     figures = tmp_path / f"{scenario.stem}_figures"
+    # a scenario with real sensors or drives gets the measured-against-true figure too
+    extra = ["measured.png"] if has_measured(contents) else []
     assert sorted(f.name for f in figures.iterdir()) == sorted(
-        f"{n}.png" for n in RECORDING_FIGURES
+        [*(f"{n}.png" for n in RECORDING_FIGURES), *extra]
     )
 
 

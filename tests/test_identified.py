@@ -48,10 +48,10 @@ def test_the_papers_parameters_as_an_identification_give_the_papers_runs(tmp_pat
 
 
 def test_missing_or_bad_model_file_is_named(tmp_path: Path) -> None:
-    with pytest.raises(ScenarioError, match="model.identified: no such file .*nowhere.yaml"):
+    with pytest.raises(ScenarioError, match=r"model\.identified: no such file .*nowhere\.yaml"):
         load_scenario(_scenario_file(tmp_path, "nowhere.yaml"))
     (tmp_path / "sub" / "bad.yaml").write_text("method: iv\n")
-    with pytest.raises(ScenarioError, match="is not an identified.yaml"):
+    with pytest.raises(ScenarioError, match=r"is not an identified\.yaml"):
         load_scenario(_scenario_file(tmp_path, "bad.yaml"))
 
 
