@@ -21,6 +21,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     from delta_sim.runtime.atomic import OutputError
     from delta_sim.sim.metrics import metrics_of
 
+    if args.plants:
+        return _plants(args)
     try:
         scenario = load_scenario(args.scenario)
         ident = experiment.identify(scenario, seed=args.seed, exact=args.exact)
@@ -65,4 +67,31 @@ def cmd_identify(args: argparse.Namespace) -> int:
             "computed torque on each model, IAE sum (rad s) on the scenario's plant and reference:"
         )
         print("\n".join(result.lines()))
+    return EXIT_OK
+
+
+def _plants(args: argparse.Namespace) -> int:
+    """identify --plants N: N random plants, each identified, the three models compared."""
+    import json
+
+    from delta_sim.experiment.scenario import ScenarioError, load_scenario
+    from delta_sim.identification import experiment
+    from delta_sim.identification.plants import compare_over_plants
+
+    try:
+        scenario = load_scenario(args.scenario)
+        result = compare_over_plants(scenario, args.plants, seed=args.seed)
+    except (ScenarioError, experiment.IdentificationError) as exc:
+        return error(str(exc), EXIT_SCENARIO)
+    out: Path = args.out
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        path = out / "plants.json"
+        doc = {"scenario_file": str(args.scenario), "seed": args.seed, "rows": result.rows,
+               "summary": result.summary()}  # fmt: skip
+        path.write_text(json.dumps(doc, indent=2) + "\n")
+    except OSError as exc:
+        return error(f"cannot write {out}: {exc}", EXIT_OUTPUT)
+    print("\n".join(result.lines()))
+    print(f"wrote {path}")
     return EXIT_OK

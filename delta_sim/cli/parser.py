@@ -125,6 +125,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="then run the scenario's pd and pid entries on the paper's, identified and true model",
     )
+    ident.add_argument(
+        "--plants",
+        type=_positive_int,
+        help="instead: N random plants (payload, friction, armature, masses), each identified "
+        "and compared as --compare does; writes OUT/plants.json",
+    )
     study = sub.add_parser(
         "study", help="run a study file: a grid sweep, a Monte Carlo or gain tuning"
     )

@@ -8,4 +8,4 @@ May import: `delta_sim._types`, `delta_sim.model`, `delta_sim.plant`, `delta_sim
 `delta_sim.sim`, `delta_sim.recording` and `delta_sim.runtime`.
 """
 
-__all__ = ["checks", "messages", "report", "runner", "scenario", "schema"]
+__all__ = ["checks", "identified", "messages", "report", "runner", "scenario", "schema"]

@@ -8,4 +8,4 @@ May import: numpy, scipy, mujoco, matplotlib, yaml, `delta_sim._types`, `delta_s
 `delta_sim.sim` (the batched runs) and `delta_sim.experiment` (the scenario).
 """
 
-__all__ = ["base", "comparison", "estimation", "excitation", "experiment", "truth"]
+__all__ = ["base", "comparison", "estimation", "excitation", "experiment", "plants", "truth"]
