@@ -5,7 +5,8 @@ scenario's plant.
 
 May import: numpy, scipy, mujoco, matplotlib, yaml, `delta_sim._types`, `delta_sim.model`,
 `delta_sim.plant` (the plant's MJCF: its truth), `delta_sim.control` (the controller output),
-`delta_sim.sim` (the batched runs) and `delta_sim.experiment` (the scenario).
+`delta_sim.sim` (the batched runs), `delta_sim.experiment` (the scenario and its runner) and
+`delta_sim.runtime` (atomic files).
 """
 
 __all__ = ["base", "comparison", "estimation", "excitation", "experiment", "plants", "truth"]

@@ -36,6 +36,7 @@ from delta_sim.identification.excitation import FourierExcitation
 from delta_sim.model import regressor
 from delta_sim.model.kinematics import JointMotion
 from delta_sim.model.params import RobotParams
+from delta_sim.runtime.atomic import write_bytes_atomic
 from delta_sim.sim.closed_loop import simulate_batch
 from delta_sim.sim.config import RunJob
 from delta_sim.sim.initial import InitialCondition
@@ -334,7 +335,7 @@ def write_identification(ident: Identification, out_dir: Path, source: str) -> l
 
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "identified.yaml"
-    path.write_text(yaml.safe_dump(document(ident, source), sort_keys=False))
+    write_bytes_atomic(path, yaml.safe_dump(document(ident, source), sort_keys=False).encode())
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for j, ax in enumerate(axes):
         ax.plot(ident.t_validation, ident.measured[:, j], "k", lw=1.2, label="measured")
