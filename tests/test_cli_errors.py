@@ -30,6 +30,8 @@ EXPECTED = {
     "delta_sim.experiment.scenario.ScenarioError": 3,
     "delta_sim.study.schema.StudyError": 3,
     "delta_sim.model.kinematics.UnreachableError": 3,
+    "delta_sim.identification.experiment.IdentificationError": 3,
+    "delta_sim.identification.estimation.RankError": 3,
     "delta_sim.recording.reader.RecordingError": 5,
     "delta_sim.study.figures.StudyOutputError": 5,  # README: plot of a study's output
     "delta_sim.recording.viewer.ViewerError": 2,  # README: no display, viewer cannot start
@@ -47,6 +49,7 @@ COMMANDS = {
     "validate": ["validate", "x.yaml"],
     "schema": ["schema"],
     "workspace": ["workspace"],
+    "identify": ["identify", "x.yaml"],
 }
 
 

@@ -66,6 +66,9 @@ EXIT_BY_CLASS = {
     "delta_sim.runtime.atomic.OutputError": EXIT_OUTPUT,
     "delta_sim.experiment.scenario.ScenarioError": EXIT_SCENARIO,
     "delta_sim.model.kinematics.UnreachableError": EXIT_SCENARIO,
+    # identify: an excitation outside a limit, data that do not excite a base parameter
+    "delta_sim.identification.experiment.IdentificationError": EXIT_SCENARIO,
+    "delta_sim.identification.estimation.RankError": EXIT_SCENARIO,
     "delta_sim.recording.reader.RecordingError": EXIT_RECORDING,
     "delta_sim.study.figures.StudyOutputError": EXIT_RECORDING,  # plot: a study's output
     # no display, or a viewer that cannot start: README exit code 2, "use view --web or plot"
