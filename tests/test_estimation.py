@@ -70,3 +70,17 @@ def test_processing_differentiates_a_sinusoid() -> None:
     assert np.allclose(out.qdot[:, 0], w * np.cos(w * k), atol=2e-3 * w)
     assert np.allclose(out.qddot[:, 1], -(w**2) * np.cos(w * k), atol=2e-3 * w**2)
     assert out.t[0] >= 0.2 and np.allclose(np.diff(out.t), 0.005)
+
+
+def test_iv_removes_the_bias_that_noisy_regressors_give_least_squares() -> None:
+    """Errors in the regressor (noisy measured states) bias OLS towards zero; instruments
+    correlated with the true regressor and not with its noise (here: the noise-free one, as the
+    reference is) do not. A closed form: OLS on W + N shrinks by |W|^2 / (|W|^2 + |N|^2)."""
+    rng = np.random.default_rng(4)
+    w = rng.normal(0, 1.0, (20000, 1))
+    y = 2.0 * w[:, 0]
+    noisy = w + rng.normal(0, 0.5, w.shape)
+    ols = estimation.ordinary_least_squares(noisy, y, ["k"]).beta[0]
+    iv = estimation.instrumental_variables(noisy, w, y, ["k"]).beta[0]
+    assert abs(ols - 2.0 / (1 + 0.25)) < 0.03  # the attenuation bias, as predicted
+    assert abs(iv - 2.0) < 0.03

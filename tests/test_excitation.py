@@ -52,3 +52,26 @@ def test_limits_report_the_first_bad_time() -> None:
     assert huge is not None and ("leaves the workspace" in huge or "singularity" in huge)
     heavy = excitation.excitation_problem(small, t, PAPER, excitation.ExcitationLimits(torque=0.5))
     assert heavy is not None and "torque limit 0.5 N.m" in heavy
+
+
+def test_optimised_excitation_is_within_its_limits_and_seeded() -> None:
+    from delta_sim.identification import base
+
+    b = base.structural_base(PAPER.geometry)
+    limits = excitation.ExcitationLimits()
+    kwargs = {
+        "period": 2.0,
+        "harmonics": 3,
+        "seed": 3,
+        "starts": 1,
+        "iterations": 30,
+        "samples": 60,
+    }
+    one, cond = excitation.optimise_excitation(PAPER, b, limits, **kwargs)
+    two, _ = excitation.optimise_excitation(PAPER, b, limits, **kwargs)
+    assert np.array_equal(one.a, two.a) and np.array_equal(one.b, two.b)
+    t = np.arange(0, 2.0, 0.001)  # every control instant, not only the optimiser's samples
+    assert excitation.excitation_problem(one, t, PAPER, limits) is None
+    assert np.isclose(
+        cond, excitation.condition_number(one, np.linspace(0, 2.0, 60, endpoint=False), PAPER, b)
+    )
