@@ -28,8 +28,10 @@ def test_physics_consistency_ideal_plant_recovers_its_base_parameters(
     # First moments and the platform mass: 1e-4 relative, as the issue asks.
     assert max(rel[n] for n in ("MX1R", "MX2R", "MX3R", "MPR")) < 1e-4, rel
     # Link inertias: their torque is ~1 % of the gravity torque on this excitation, so the
-    # plant's own departure from the rigid model (soft loop closures; residual below) shows
-    # in them at the 1e-3 level: measured 0.1 %, the floor set by that residual.
+    # plant's own departure from the rigid model shows in them at the 1e-3 level (measured
+    # 8.4e-4 and 1.3e-3 on limbs 1 and 3): its velocity-product torques are 0.25 % below the
+    # model's, RK4 on the stiff loop closures at 1 ms (docs/identification.md). NOT the
+    # issue's 1e-4.
     assert max(rel[n] for n in ("ZZ1R", "ZZ2R", "ZZ3R")) < 2e-3, rel
 
 
