@@ -106,6 +106,31 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--plot", action="store_true", help="render the figures (png) into OUT/<scenario>_figures/"
     )
+    ident = sub.add_parser(
+        "identify",
+        help="identify a scenario's plant: excitation, least squares, identified.yaml",
+    )
+    ident.add_argument(
+        "scenario", type=Path, help="scenario YAML file (its plant, sensing, actuation)"
+    )
+    ident.add_argument("--out", type=Path, default=Path("runs/identified"), help="output folder")
+    ident.add_argument("--seed", type=int, default=0, help="seed of the excitation's optimisation")
+    ident.add_argument(
+        "--exact",
+        action="store_true",
+        help="use the plant's own q, qdot, qddot (ideal sensors: the test of the method)",
+    )
+    ident.add_argument(
+        "--compare",
+        action="store_true",
+        help="then run the scenario's pd and pid entries on the paper's, identified and true model",
+    )
+    ident.add_argument(
+        "--plants",
+        type=_positive_int,
+        help="instead: N random plants (payload, friction, armature, masses), each identified "
+        "and compared as --compare does; writes OUT/plants.json",
+    )
     study = sub.add_parser(
         "study", help="run a study file: a grid sweep, a Monte Carlo or gain tuning"
     )

@@ -7,4 +7,4 @@ Pure mathematics on numpy arrays, SI units. May import: numpy, scipy, ruckig,
 `delta_sim._types` and `delta_sim.compiled` (the batched model terms); never MuJoCo.
 """
 
-__all__ = ["dynamics", "fastmodel", "kinematics", "params", "pick_place", "trajectory"]
+__all__ = ["dynamics", "fastmodel", "kinematics", "params", "pick_place", "regressor", "trajectory"]
