@@ -328,6 +328,14 @@ def test_systems_and_engines_are_immutable_values(engine: FuzzyEngine) -> None:
         engine.output_limit = 1.0  # type: ignore[misc]
     with pytest.raises(ValueError, match="system"):
         FuzzyEngine(system="paper")  # type: ignore[arg-type]
+    # Engines are shared between controllers (engine_for): no table of one can be written.
+    tables = [v for v in vars(engine).values() if isinstance(v, np.ndarray)]
+    tables += [t for t in engine.kernel_tables if isinstance(t, np.ndarray)]
+    tables += [t for t in vars(engine)["_edges"] if isinstance(t, np.ndarray)]
+    assert len(tables) >= 10
+    for table in tables:
+        with pytest.raises(ValueError, match="read-only"):
+            table.flat[0] = 0.0
 
 
 def test_runtime_imports_none_of_the_test_only_packages() -> None:
