@@ -15,7 +15,10 @@ pool workers, getrusage), medians where repeated. Prints:
     (the issue's target: wall per run-step <= 1.0x raw on 2 cores);
 (d) the Dask path: a LocalCluster of one worker per core (processes, one thread each), per-task
     overhead of a task that does nothing (beside the local pool's), and the robustness subset
-    through it.
+    through it;
+(e) Dask scaling: the same subset on a LocalCluster of one worker, the speed-up of the
+    cluster of one worker per core over it (the speed issue's target: >= 1.8x with two), and
+    the scheduler's per-task overhead of (d) as a fraction of a task's work (target < 2 %).
 
 On a shared machine the wall ratios move with the load; the CPU ratios are the cost.
 Not part of the test suite (the VM is shared and noisy: quote ratios measured in one run).
@@ -24,6 +27,8 @@ Not part of the test suite (the VM is shared and noisy: quote ratios measured in
 from __future__ import annotations
 
 import argparse
+import contextlib
+import math
 import os
 import platform
 import resource
@@ -31,7 +36,7 @@ import statistics
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import mujoco
@@ -41,6 +46,7 @@ from delta_sim.plant.plant import Plant
 from delta_sim.study.executors import DaskExecutor, Executor, LocalExecutor, SerialExecutor
 from delta_sim.study.runner import run_study
 from delta_sim.study.spec import Study, load_study, parse_study
+from delta_sim.study.tasks import runs_per_task_for
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBUSTNESS = ROOT / "studies" / "robustness.yaml"
@@ -118,6 +124,24 @@ def dask_overhead(executor: DaskExecutor, tasks: int) -> float:
     return (time.perf_counter() - t0) / tasks * 1e3
 
 
+@contextlib.contextmanager
+def dask_cluster(workers: int) -> Iterator[DaskExecutor]:
+    """A LocalCluster of `workers` processes of one thread each, as the executor of a study."""
+    from distributed import Client, LocalCluster
+
+    with (
+        LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=40,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        yield DaskExecutor(client=client)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=12, help="robustness samples (x 4 runs)")
@@ -174,19 +198,7 @@ def main() -> None:
 
     if args.no_dask:
         return
-    from distributed import Client, LocalCluster
-
-    with (
-        LocalCluster(
-            n_workers=cores,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=40,
-        ) as cluster,
-        Client(cluster) as client,
-    ):
-        executor = DaskExecutor(client=client)
+    with dask_cluster(cores) as executor:
         pool = LocalExecutor(cores)
         overhead = dask_overhead(executor, 400)
         local = dask_overhead(pool, 400)  # type: ignore[arg-type]
@@ -203,6 +215,23 @@ def main() -> None:
             f"{runs / wall:.2f} runs/s; per run-step {per_step:.1f} us wall = "
             f"{per_step / raw:.2f}x raw ({raw:.1f} us)"
         )
+        size = runs_per_task_for(small, executor, None)
+        task_s = wall * cores / math.ceil(runs / size)
+    # One worker on one core: the cluster's processes inherit this affinity, and a study on a
+    # single worker gives its batches one thread per core it may run on.
+    everything = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(everything)})
+    try:
+        with dask_cluster(1) as one_worker:
+            one, _, _ = timed(small, one_worker)
+    finally:
+        os.sched_setaffinity(0, everything)
+    print(
+        f"(e) Dask scaling: the subset on 1 worker in {one:.1f} s, on {cores} in {wall:.1f} s: "
+        f"{one / wall:.2f}x (target >= 1.8x with 2); tasks of {size} runs take {task_s:.2f} s of "
+        f"a worker, the scheduler's {overhead:.2f} ms per task is "
+        f"{overhead / 1e3 / task_s * 100:.2f} % of that (target < 2 %)"
+    )
     sys.stdout.flush()
 
 
