@@ -199,11 +199,7 @@ def identify(
         if not run.complete:
             raise IdentificationError(f"the {run.controller} run diverged: {run.message}")
     shift = round(spec.actuation.delay * scenario.control_rate)
-    q, tau = _measured(runs[0], shift)
-    ident = (
-        _exact(runs[0], decimate) if exact
-        else estimation.process(runs[0].t[: runs[0].n], q, tau, cutoff, decimate)
-    )  # fmt: skip
+    ident = _signals(runs[0], shift, exact, cutoff, decimate)
     w, y, joint = _rows(ident, base, geometry_params)
     moving = _moving(ident, min_speed)
     w, y, joint = w[moving], y[moving], joint[moving]
@@ -223,11 +219,7 @@ def identify(
         }
     except estimation.RankError as exc:
         raise IdentificationError(str(exc)) from None
-    qv, tauv = _measured(runs[1], shift)
-    valid = (
-        _exact(runs[1], decimate) if exact
-        else estimation.process(runs[1].t[: runs[1].n], qv, tauv, cutoff, decimate)
-    )  # fmt: skip
+    valid = _signals(runs[1], shift, exact, cutoff, decimate)
     wv, yv, _ = _rows(valid, base, geometry_params)
     moving_v = _moving(valid, min_speed)
     paper_beta = base.of(regressor.paper_parameters(params))
@@ -251,6 +243,17 @@ def identify(
         rod_deficit=truth.rod_inertia_deficit(spec),
         mass_mismatch=truth.mass_matrix_mismatch(spec),
     )
+
+
+def _signals(
+    result: RunResult, shift: int, exact: bool, cutoff: float, decimate: int
+) -> estimation.ProcessedSignals:
+    """What the estimation reads of a run: the plant's own signals (exact), or the measured
+    ones (encoders, commanded torque shifted by the drives' delay) processed as a lab does."""
+    if exact:
+        return _exact(result, decimate)
+    q, tau = _measured(result, shift)
+    return estimation.process(result.t[: result.n], q, tau, cutoff, decimate)
 
 
 def _exact(result: RunResult, decimate: int, trim: float = 0.1) -> estimation.ProcessedSignals:
