@@ -215,6 +215,18 @@ def test_engine_equals_skfuzzy_for_other_rule_tables() -> None:
         assert diff <= TOL, f"max |engine - skfuzzy| = {diff:.3e} for {rules}"
 
 
+def test_engine_equals_skfuzzy_for_a_lopsided_table_that_leaves_five_terms_unused() -> None:
+    # ZO everywhere but the e = PS row (PS): five output terms never fire, and they sit on one
+    # side only, so a wrong (non-zero) cut for an unused term shifts the centroid; a table
+    # symmetric about ZO would hide it. A grid through every pair of term peaks reaches each
+    # pair of e and edot terms at full degree.
+    rules = tuple(("PS",) * 7 if name == "PS" else ("ZO",) * 7 for name in TERMS)
+    system = FuzzySystem(n_points=61, rules=rules)
+    e, edot = (g.ravel() for g in np.meshgrid(PEAKS, np.array(PEAKS) + 0.05))
+    diff = _compare(FuzzyEngine(system), SkfuzzyOracle(system), e, edot)
+    assert diff <= TOL, f"max |engine - skfuzzy| = {diff:.3e}"
+
+
 def test_shared_engines_are_one_per_system_and_follow_its_rules() -> None:
     # engine_for shares an engine between equal systems; another table is another engine, and
     # each still matches skfuzzy on its own system (a cache keyed on too little would not).
