@@ -36,3 +36,15 @@ controllers:
   - name: pid
     kind: pid
     gains: {kp: 85.0, kd: 18.439088914585774, ki: 10.0}
+  - name: fuzzy_pd
+    kind: fuzzy_pd
+    gains: {kp: 85.0, kd: 18.439088914585774}
+    fuzzy:
+      high: {kp: 170.0, kd: 36.87817782917155}
+      scaling: {e: [0.1, 0.1, 0.1], edot: [1.0, 1.0, 1.0]}
+  - name: fuzzy_pid
+    kind: fuzzy_pid
+    gains: {kp: 85.0, kd: 18.439088914585774, ki: 10.0}
+    fuzzy:
+      high: {kp: 170.0, kd: 36.87817782917155, ki: 20.0}
+      scaling: {e: [0.1, 0.1, 0.1], edot: [1.0, 1.0, 1.0]}

@@ -1,6 +1,6 @@
 """The `identify` command: identify a scenario's plant (delta_sim.identification.experiment)
 and write DIR/identified.yaml, DIR/torques.png and DIR/identification.rrd; with --compare, run
-the scenario's PD and PID entries on the paper's, the identified and the true model
+the scenario's controller entries on the paper's, the identified and the true model
 (delta_sim.identification.comparison)."""
 
 from __future__ import annotations

@@ -123,7 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     ident.add_argument(
         "--compare",
         action="store_true",
-        help="then run the scenario's pd and pid entries on the paper's, identified and true model",
+        help="then run the scenario's controller entries on the paper's, identified and true model",
     )
     ident.add_argument(
         "--plants",

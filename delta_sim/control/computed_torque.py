@@ -180,7 +180,9 @@ class Controller(Protocol):
     kind names the controller in recordings when the run has no name of its own. The plant
     saturates the torque to its actuator range; divergence, recording and metrics are the
     loop's. ComputedTorque implements this protocol and is evaluated for all the runs of a
-    batch in one vectorised call; any other Controller is called once per run and step.
+    batch in one vectorised call; any other Controller is called once per run and step. A
+    controller that also has ``hold_corrections(ref, ref_mid)`` (as ComputedTorque's) gets,
+    when the run's hold_compensation is on, its row at t_k as ``hold_correction=`` (N.m).
     delta_sim.run(scenario, controllers={name: controller}) runs one under a scenario's
     conditions; examples/pd_gravity.py is a complete one.
 

@@ -31,6 +31,7 @@ from pydantic import (
     model_validator,
 )
 
+from delta_sim._types import Array
 from delta_sim.control.base_model import BaseModelComputedTorque
 from delta_sim.control.computed_torque import (
     ComputedTorque,
@@ -174,13 +175,6 @@ class Scenario(Strict):
         self.plant_spec()  # the drives' delay and time constants against the timestep
         if self.model.identified is not None:
             load_identified(self.model.identified)
-            fuzzy = [c.name for c in self.controllers if c.kind not in ("pd", "pid")]
-            if fuzzy:
-                raise ValueError(
-                    f"model.identified runs pd and pid entries only (computed torque on the "
-                    f"identified model); {', '.join(fuzzy)} are fuzzy, whose supervisors act on "
-                    "the paper's model structure: run them from a file without model.identified"
-                )
         targets = {d.target for d in self.disturbances}
         reading = self.paper_disturbance_reading
         if reading != "none" and reading not in targets:
@@ -273,30 +267,42 @@ class Scenario(Strict):
         return CycleSpec(t.motion().schedule, t.settle_tolerance, self.plant.torque_limit)
 
     def controller(self, spec: ControllerSpec) -> Controller:
-        gains = spec.gains.gains()
+        """spec's controller: ComputedTorque on the paper's model, or on the identified one
+        (model.identified) the same law through its base parameters."""
         if self.model.identified is not None:
             identified = load_identified(self.model.identified)
-            params = self.model_params()
-            return BaseModelComputedTorque(
-                identified.beta, identified.independent, params.geometry, gains.kp, gains.kd,
-                gains.ki if spec.kind == "pid" else 0.0, params.masses.g, kind=spec.kind,
-            )  # fmt: skip
-        supervisor = None
-        if spec.fuzzy is not None:
-            high = spec.fuzzy.high
-            bounds = GainBounds(low=gains, high=high.gains())
-            supervisor = FuzzySupervisor(
-                bounds=bounds,
-                scaling=spec.fuzzy.scaling,
-                system=FuzzySystem(n_points=spec.fuzzy.n_points),
-            )
+            return self.base_model_controller(spec, identified.beta, identified.independent)
         return ComputedTorque(
             self.model_params(),
-            gains,
+            spec.gains.gains(),
             integral=spec.kind in ("pid", "fuzzy_pid"),
             torque_limit=self.plant.torque_limit,
-            supervisor=supervisor,
+            supervisor=self._supervisor(spec),
             anti_windup=spec.anti_windup,
+        )
+
+    def base_model_controller(
+        self, spec: ControllerSpec, beta: Array, independent: tuple[int, ...]
+    ) -> BaseModelComputedTorque:
+        """spec's controller (its gains, supervisor, integral, anti-windup, the plant's torque
+        limit) on the model of base parameters beta standing for the standard parameters at
+        independent (delta_sim.control.base_model)."""
+        gains = spec.gains.gains()
+        params = self.model_params()
+        return BaseModelComputedTorque(
+            beta, independent, params.geometry, gains.kp, gains.kd, gains.ki, params.masses.g,
+            kind=spec.kind, integral=spec.kind in ("pid", "fuzzy_pid"),
+            torque_limit=self.plant.torque_limit, supervisor=self._supervisor(spec),
+            anti_windup=spec.anti_windup,
+        )  # fmt: skip
+
+    def _supervisor(self, spec: ControllerSpec) -> FuzzySupervisor | None:
+        if spec.fuzzy is None:
+            return None
+        return FuzzySupervisor(
+            bounds=GainBounds(low=spec.gains.gains(), high=spec.fuzzy.high.gains()),
+            scaling=spec.fuzzy.scaling,
+            system=FuzzySystem(n_points=spec.fuzzy.n_points),
         )
 
     def run_config(self, spec: ControllerSpec | None = None) -> RunConfig:

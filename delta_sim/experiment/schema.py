@@ -148,7 +148,7 @@ class ModelSection(Strict):
 
     payload (kg) is added to the platform mass; mass_scale multiplies m_p, m_a and m_b.
     identified: an identified.yaml of `python -m delta_sim identify` (relative to the scenario
-    file) whose base parameters replace the paper's model in the pd and pid entries
+    file) whose base parameters replace the paper's model in every controller entry
     (delta_sim.experiment.identified); absent: the paper's model.
     """
 

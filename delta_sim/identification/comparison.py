@@ -1,13 +1,13 @@
 """Computed torque on the paper's, the identified and the true model, on the same plant: the
 IAE sum (Eq. 36) of each, paired per controller.
 
-Each of the scenario's PD and PID entries (its gains, its integral term) is run three times
-through delta_sim.control.base_model.BaseModelComputedTorque, on the scenario's plant and
+Each of the scenario's controller entries (its gains, supervisor, integral term and anti-windup)
+is run three times through delta_sim.control.base_model.BaseModelComputedTorque (the scenario's
+computed-torque law on a base-parameter model), on the scenario's plant and
 reference and under its conditions: with the paper's parameters (the scenario's model: Table II,
 model.payload, model.mass_scale), with an identification's estimate, and with the plant's true
 parameters (delta_sim.identification.truth: the lumped model closest to the MJCF; the rods' own
-inertia is what it misses). Fuzzy entries are left out: their supervisors act on the
-compiled computed-torque law, which takes the paper's model structure only.
+inertia is what it misses).
 """
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from delta_sim._types import Array
-from delta_sim.control.base_model import BaseModelComputedTorque
 from delta_sim.experiment.runner import run
 from delta_sim.experiment.scenario import Scenario
 from delta_sim.identification.base import BaseParameters
@@ -49,7 +48,7 @@ class ModelComparison:
 def compare_models(
     scenario: Scenario, base: BaseParameters, identified: Array, nthread: int | None = None
 ) -> ModelComparison:
-    """Run the scenario's PD and PID entries on the three models (see the module)."""
+    """Run the scenario's controller entries on the three models (see the module)."""
     params = scenario.model_params()
     spec = scenario.plant_spec()
     betas = {
@@ -57,18 +56,15 @@ def compare_models(
         "identified": identified,
         "true": base.of(true_parameters(spec)),
     }
-    controllers = {}
-    for entry in scenario.controllers:
-        if entry.kind not in ("pd", "pid"):
-            continue
-        gains = entry.gains.gains()
-        for model in MODELS:
-            controllers[f"{entry.name}_{model}"] = BaseModelComputedTorque(
-                betas[model], base.independent, params.geometry, gains.kp, gains.kd,
-                gains.ki if entry.kind == "pid" else 0.0, params.masses.g,
-            )  # fmt: skip
+    controllers = {
+        f"{entry.name}_{model}": scenario.base_model_controller(
+            entry, betas[model], base.independent
+        )
+        for entry in scenario.controllers
+        for model in MODELS
+    }
     if not controllers:
-        raise ValueError(f"scenario {scenario.name!r} has no pd or pid controller to compare")
+        raise ValueError(f"scenario {scenario.name!r} has no controller to compare")
     results = run(scenario, controllers, scenario_controllers=False, nthread=nthread)
     iae: dict[str, dict[str, float]] = {}
     for m in results.metrics:

@@ -4,7 +4,7 @@ on the paper's, its identified and its true model, paired (identification.compar
 Plant i of n (seeded): the scenario's plant with payload U(0, 0.2) kg, friction loss U(0, 0.02)
 N.m, armature U(0, 5e-4) kg m^2, and m_p, m_a, m_b each within +-10 % of Table II: the
 robustness study's ranges. Each is identified with identify() (its own excitation run, on its own
-sensing and drives), then compare_models() runs the scenario's pd and pid entries on the three
+sensing and drives), then compare_models() runs the scenario's controller entries on the three
 models. The summary gives per controller the mean IAE sums, the mean paired change identified
 against paper with a 95 % bootstrap interval (scipy.stats.bootstrap, seeded), and on how many
 plants the identified model did better.

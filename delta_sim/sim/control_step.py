@@ -249,8 +249,10 @@ class ControlStep(PlantStep):
             i = int(rows[at])
             ref = self.ref[i]
             motion = JointMotion(q=ref.q[k], qdot=ref.qdot[k], qddot=ref.qddot[k])
+            hold = self.hold_id[i]
+            extra = {} if hold < 0 else {"hold_correction": self.hold_stack[hold, k].copy()}
             try:
-                raw = self.user[i](q[at].copy(), qdot[at].copy(), motion, self.period)
+                raw = self.user[i](q[at].copy(), qdot[at].copy(), motion, self.period, **extra)
             except Exception as exc:  # a user's controller: keep the other runs going
                 failed[int(at)] = f"the controller raised {type(exc).__name__}: {exc}"
                 continue

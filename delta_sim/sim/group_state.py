@@ -145,11 +145,14 @@ class GroupState:
                 refs[key] = (t, ref, job.trajectory(t).p, None)
             t, ref, path, mid = refs[key]
             correction = None
-            if c.hold_compensation and isinstance(job.controller, ComputedTorque):
+            # ComputedTorque, and any controller with its own hold_corrections (such as
+            # control.base_model's), gets the hold correction of its model.
+            if c.hold_compensation and hasattr(job.controller, "hold_corrections"):
                 if mid is None:
                     mid = joint_reference(job.trajectory, t + 0.5 * self.period, geometry, c.branch)
                     refs[key] = (t, ref, path, mid)
-                hkey = (key, job.controller.model)
+                ctrl = job.controller
+                hkey = (key, ctrl.model if isinstance(ctrl, ComputedTorque) else id(ctrl))
                 if hkey not in holds:
                     holds[hkey] = job.controller.hold_corrections(ref, mid)
                 correction = holds[hkey]
