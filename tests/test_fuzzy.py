@@ -318,11 +318,29 @@ def test_bad_n_points_is_rejected(n_points: object) -> None:
         FuzzySystem(n_points=n_points)  # type: ignore[arg-type]
 
 
+def test_a_numpy_integer_n_points_is_stored_as_an_int() -> None:
+    system = FuzzySystem(n_points=np.int64(61))  # type: ignore[arg-type]
+    assert type(system.n_points) is int and system == FuzzySystem(n_points=61)
+
+
+def test_output_limit_is_the_largest_output_skfuzzy_gives(
+    engine: FuzzyEngine, oracle: SkfuzzyOracle
+) -> None:
+    # Table III concludes PB only at e = edot = PB: there the output is PB's centroid, the
+    # largest any input gives (the supervisors divide by it to get a level in [0, 1]).
+    assert engine.output_limit == pytest.approx(oracle(1.0, 1.0), abs=1e-12)
+    grid = np.linspace(-1.0, 1.0, 41)
+    e, edot = (g.ravel() for g in np.meshgrid(grid, grid))
+    assert np.max(np.abs(engine.evaluate(e, edot))) <= engine.output_limit + 1e-12
+
+
 @pytest.mark.parametrize(
     ("rules", "message"),
     [
         (PAPER_RULES[:6], r"7x7 table"),
         ("NB" * 7, r"7x7 table"),
+        ("NBNBNBN", r"7x7 table"),  # seven characters: a string is refused as a whole
+        (5, r"7x7 table"),  # no rows at all
         ((*PAPER_RULES[:3], PAPER_RULES[3][:6], *PAPER_RULES[4:]), r"row 3 \(e = ZO\)"),
         ((*PAPER_RULES[:2], ("NB",) * 6 + ("XX",), *PAPER_RULES[3:]), r"\[2\]\[6\].*'XX'"),
         ((*PAPER_RULES[:6], "NBNBNBN"), r"row 6"),
