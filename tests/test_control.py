@@ -8,9 +8,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from delta_sim.control.computed_torque import ComputedTorque, FuzzySupervisor, GainBounds, Gains
+from delta_sim.control.computed_torque import (
+    ComputedTorque,
+    ComputedTorqueBatch,
+    FuzzySupervisor,
+    GainBounds,
+    Gains,
+)
 from delta_sim.model import dynamics, trajectory
-from delta_sim.model.kinematics import JointMotion
+from delta_sim.model.kinematics import JointMotion, UnreachableError
 from delta_sim.plant.disturbance import Disturbance, Profile
 from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.sim.closed_loop import simulate
@@ -123,6 +129,51 @@ def test_torque_saturates_to_the_actuator_range(params) -> None:
     assert np.max(np.abs(result.tau_command)) > 1.3
     assert np.max(np.abs(result.tau)) <= 1.3
     np.testing.assert_allclose(result.tau, np.clip(result.tau_command, -1.3, 1.3))
+
+
+def test_one_step_is_the_law_written_out_with_the_papers_dynamics(params) -> None:
+    """Fuzzy-PID, one step from rest of the integrator, a hold correction, joints 1 and 3
+    saturating: tau, the unsaturated command, the gains, e and edot against Eqs. 28, 32, 33
+    written out with dynamics.inverse_dynamics (not fastmodel) and the supervisor's own gains."""
+    supervisor = FuzzySupervisor(bounds=BOUNDS)
+    ctrl = ComputedTorque(params, BOUNDS.low, True, torque_limit=1.0, supervisor=supervisor)
+    q, qdot = np.array([-0.98, -1.06, -1.06]), np.array([0.3, -0.2, 0.1])
+    ref = JointMotion(
+        q=np.array([-0.96, -1.07, -1.03]), qdot=np.array([0.1, 0.0, -0.2]),
+        qddot=np.array([1.0, -2.0, 0.5]),
+    )  # fmt: skip
+    hold = np.array([0.05, -0.02, 0.01])
+    out = ctrl(q, qdot, ref, 2e-3, hold_correction=hold)
+    e, edot = ref.q - q, ref.qdot - qdot
+    gains = supervisor.gains(e, edot)
+    kp, ki, kd = gains[:, 0], gains[:, 1], gains[:, 2]
+    u = ref.qddot + kd * edot + kp * e + ki * (e * 2e-3)
+    command = dynamics.inverse_dynamics(q, qdot, u, params) + hold
+    assert np.abs(command[[0, 2]]).min() > 1.0 > abs(command[1])  # the case is as described
+    np.testing.assert_allclose(out.tau_command, command, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(out.tau, np.clip(command, -1.0, 1.0), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(out.gains, gains, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(out.e, e)
+    np.testing.assert_array_equal(out.edot, edot)
+    np.testing.assert_allclose(ctrl.integral_state, e * 2e-3, rtol=1e-12)
+
+
+def test_a_state_the_model_cannot_assemble_fails_its_row_only(params) -> None:
+    # q = 0 (all upper links horizontal, outwards) is unreachable: the rods cannot meet.
+    controllers = [pd(params), pd(params, kp=50.0)]
+    batch = ComputedTorqueBatch(controllers)
+    q = np.array([[-0.96, -1.07, -1.03], [0.0, 0.0, 0.0]])
+    q_d = np.full((2, 3), -0.958)
+    zeros = np.zeros((2, 3))
+    step = batch.step(np.arange(2), q, zeros, q_d, zeros, zeros, np.full(2, 1e-3), None)
+    assert list(step.failures) == [1]
+    assert isinstance(step.failures[1], UnreachableError)
+    assert "cannot meet" in str(step.failures[1])
+    assert np.isnan(step.tau[1]).all() and np.isnan(step.command[1]).all()
+    alone = pd(params)(q[0], zeros[0], JointMotion(q_d[0], zeros[0], zeros[0]), 1e-3)
+    np.testing.assert_array_equal(step.tau[0], alone.tau)
+    with pytest.raises(UnreachableError, match="cannot meet"):
+        pd(params)(q[1], zeros[1], JointMotion(q_d[1], zeros[1], zeros[1]), 1e-3)
 
 
 def test_anti_windup_stops_integrating_while_saturated(params) -> None:
