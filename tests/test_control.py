@@ -15,6 +15,7 @@ from delta_sim.control.computed_torque import (
     GainBounds,
     Gains,
 )
+from delta_sim.control.fuzzy import FuzzySystem
 from delta_sim.model import dynamics, trajectory
 from delta_sim.model.kinematics import JointMotion, UnreachableError
 from delta_sim.plant.disturbance import Disturbance, Profile
@@ -174,6 +175,42 @@ def test_a_state_the_model_cannot_assemble_fails_its_row_only(params) -> None:
     np.testing.assert_array_equal(step.tau[0], alone.tau)
     with pytest.raises(UnreachableError, match="cannot meet"):
         pd(params)(q[1], zeros[1], JointMotion(q_d[1], zeros[1], zeros[1]), 1e-3)
+
+
+def test_integer_inputs_give_the_float_inputs_torque(params) -> None:
+    # Lists of Python ints (a user's call) are read as floats on both paths.
+    ref = JointMotion(q=[-1, -1, -1], qdot=[0, 0, 0], qddot=[0, 0, 0])  # type: ignore[arg-type]
+    ints = pd(params)([-1, -1, -1], [0, 0, 0], ref, 1e-3)  # type: ignore[arg-type]
+    floats = pd(params)(np.full(3, -1.0), np.zeros(3), ref, 1e-3)
+    np.testing.assert_array_equal(ints.tau, floats.tau)
+
+
+def test_a_batch_of_two_fuzzy_systems_schedules_each_live_row_as_alone(params) -> None:
+    # Two systems put the batch on the numpy path; only the second system's row is live.
+    a, b = FuzzySystem(n_points=61), FuzzySystem(n_points=101)
+    make = [
+        lambda s=s: ComputedTorque(
+            params, BOUNDS.low, False, 10.0, FuzzySupervisor(BOUNDS, system=s)
+        )
+        for s in (a, b, a)
+    ]
+    batch = ComputedTorqueBatch([m() for m in make])
+    q, q_d = np.array([[-0.98, -1.06, -1.06]]), np.array([[-0.96, -1.07, -1.03]])
+    zeros = np.zeros((1, 3))
+    step = batch.step(np.array([1]), q, zeros, q_d, zeros, zeros, np.full(1, 1e-3), None)
+    alone = make[1]()(q[0], zeros[0], JointMotion(q_d[0], zeros[0], zeros[0]), 1e-3)
+    assert not np.allclose(alone.gains, BOUNDS.low.as_matrix())  # scheduled, not the low gains
+    np.testing.assert_allclose(step.gains[0], alone.gains, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(step.tau[0], alone.tau, rtol=0, atol=1e-12)
+
+
+def test_gain_bounds_name_the_first_gain_whose_high_is_below_its_low() -> None:
+    low = Gains(kp=100.0, kd=20.0, ki=[5.0, 50.0, 5.0])
+    GainBounds(low=low, high=low)  # equal bounds: a constant gain
+    high = Gains(kp=100.0, kd=[20.0, 20.0, 10.0], ki=[5.0, 40.0, 5.0])
+    with pytest.raises(ValueError) as error:
+        GainBounds(low=low, high=high)
+    assert str(error.value) == "gain bound of ki on joint 2: high 40.0 < low 50.0"
 
 
 def test_anti_windup_stops_integrating_while_saturated(params) -> None:
