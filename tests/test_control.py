@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from delta_sim.compiled import kernels
 from delta_sim.control.computed_torque import (
     ComputedTorque,
     ComputedTorqueBatch,
@@ -202,6 +203,54 @@ def test_a_batch_of_two_fuzzy_systems_schedules_each_live_row_as_alone(params) -
     assert not np.allclose(alone.gains, BOUNDS.low.as_matrix())  # scheduled, not the low gains
     np.testing.assert_allclose(step.gains[0], alone.gains, rtol=0, atol=1e-12)
     np.testing.assert_allclose(step.tau[0], alone.tau, rtol=0, atol=1e-12)
+
+
+def test_a_row_the_kernel_hands_back_gets_the_numpy_paths_torque(
+    params, kernel_path, monkeypatch
+) -> None:
+    """The compiled step hands a row whose model state it does not take (ok False: a
+    degenerate state) to the single-state model; that row must come out as on the numpy path,
+    saturation, hold correction and the integrator's next step included."""
+    if kernel_path != "compiled":
+        pytest.skip("the hand-back is the compiled path's")
+    compiled = kernels.computed_torque
+
+    def handing_back(*args):
+        # As the kernel does for a row it does not take: its integrator and u advanced, its
+        # torque, command and saturation left unwritten.
+        rows, saturated = args[0], args[8][-1]
+        before = saturated[rows[1]].copy()
+        tau, command, gains, u, ok = compiled(*args)
+        ok[1] = False
+        tau[1] = command[1] = 0.0
+        saturated[rows[1]] = before
+        return tau, command, gains, u, ok
+
+    q = np.array([[-0.98, -1.06, -1.06], [-0.93, -1.1, -0.99]])
+    q_d, qdot = np.array([[-0.96, -1.07, -1.03]] * 2), np.array([[0.2, -0.1, 0.3]] * 2)
+    hold = np.array([[0.01, -0.02, 0.03]] * 2)
+    zeros = np.zeros((2, 3))
+    steps = {}
+    for path in ("compiled", "numpy"):
+        monkeypatch.setattr(kernels, "ENABLED", path == "compiled")
+        monkeypatch.setattr(kernels, "computed_torque", handing_back)
+        pid = [ComputedTorque(params, Gains(kp=400, kd=40, ki=300), True, 1.0) for _ in "ab"]
+        batch = ComputedTorqueBatch(pid)
+        out = [
+            batch.step(np.arange(2), q, qdot, q_d, zeros, zeros, np.full(2, 1e-3), hold)
+            for _ in range(3)
+        ]
+        steps[path] = (out, batch.saturated.copy(), batch.int_e.copy())
+    (c_out, c_sat, c_int), (n_out, n_sat, n_int) = steps["compiled"], steps["numpy"]
+    assert np.abs(n_out[0].command[1]).max() > 1.0  # row 1 saturates
+    for a, b in zip(c_out, n_out, strict=True):
+        assert not a.failures
+        np.testing.assert_allclose(a.command, b.command, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(a.tau, b.tau, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(a.e, b.e, rtol=0, atol=0)
+        np.testing.assert_allclose(a.edot, b.edot, rtol=0, atol=0)
+    np.testing.assert_array_equal(c_sat, n_sat)
+    np.testing.assert_allclose(c_int, n_int, rtol=0, atol=1e-15)
 
 
 def test_gain_bounds_name_the_first_gain_whose_high_is_below_its_low() -> None:
