@@ -15,6 +15,7 @@ from delta_sim.control.computed_torque import (
     FuzzySupervisor,
     GainBounds,
     Gains,
+    SupervisorScaling,
 )
 from delta_sim.control.fuzzy import FuzzySystem
 from delta_sim.model import dynamics, trajectory
@@ -134,12 +135,15 @@ def test_torque_saturates_to_the_actuator_range(params) -> None:
 
 
 def test_one_step_is_the_law_written_out_with_the_papers_dynamics(params) -> None:
-    """Fuzzy-PID, one step from rest of the integrator, a hold correction, joints 1 and 3
-    saturating: tau, the unsaturated command, the gains, e and edot against Eqs. 28, 32, 33
-    written out with dynamics.inverse_dynamics (not fastmodel) and the supervisor's own gains."""
-    supervisor = FuzzySupervisor(bounds=BOUNDS)
-    ctrl = ComputedTorque(params, BOUNDS.low, True, torque_limit=1.0, supervisor=supervisor)
-    q, qdot = np.array([-0.98, -1.06, -1.06]), np.array([0.3, -0.2, 0.1])
+    """Fuzzy-PID on a system other than the default one, one step from rest of the
+    integrator, a hold correction, joint 1 saturating downwards and joint 2 upwards: tau, the
+    unsaturated command, the gains, e and edot against Eqs. 28, 32, 33 written out with
+    dynamics.inverse_dynamics (not fastmodel) and the supervisor's own gains."""
+    # inputs inside the universe (not at its edges, where every grid gives the same output)
+    scaling = SupervisorScaling(e=(0.5, 0.5, 0.5), edot=(2.0, 2.0, 2.0))
+    supervisor = FuzzySupervisor(BOUNDS, scaling, FuzzySystem(n_points=101))
+    ctrl = ComputedTorque(params, BOUNDS.low, True, torque_limit=0.5, supervisor=supervisor)
+    q, qdot = np.array([-0.75, -1.07, -1.12]), np.array([0.3, -0.2, 0.1])
     ref = JointMotion(
         q=np.array([-0.96, -1.07, -1.03]), qdot=np.array([0.1, 0.0, -0.2]),
         qddot=np.array([1.0, -2.0, 0.5]),
@@ -151,9 +155,9 @@ def test_one_step_is_the_law_written_out_with_the_papers_dynamics(params) -> Non
     kp, ki, kd = gains[:, 0], gains[:, 1], gains[:, 2]
     u = ref.qddot + kd * edot + kp * e + ki * (e * 2e-3)
     command = dynamics.inverse_dynamics(q, qdot, u, params) + hold
-    assert np.abs(command[[0, 2]]).min() > 1.0 > abs(command[1])  # the case is as described
+    assert command[0] < -0.5 and command[1] > 0.5 > abs(command[2])  # the case described
     np.testing.assert_allclose(out.tau_command, command, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(out.tau, np.clip(command, -1.0, 1.0), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(out.tau, np.clip(command, -0.5, 0.5), rtol=0, atol=1e-9)
     np.testing.assert_allclose(out.gains, gains, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(out.e, e)
     np.testing.assert_array_equal(out.edot, edot)
@@ -251,6 +255,28 @@ def test_a_row_the_kernel_hands_back_gets_the_numpy_paths_torque(
         np.testing.assert_allclose(a.edot, b.edot, rtol=0, atol=0)
     np.testing.assert_array_equal(c_sat, n_sat)
     np.testing.assert_allclose(c_int, n_int, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("bad", [np.inf, np.nan, -1.0])
+def test_a_gain_that_is_not_finite_and_non_negative_is_refused(bad: float) -> None:
+    with pytest.raises(ValueError, match=r"kd must be non-negative"):
+        Gains(kp=100.0, kd=[20.0, bad, 20.0])
+
+
+def test_reset_gives_a_fresh_controllers_step(params) -> None:
+    # After saturating steps the integrator and the saturation state hold something; reset
+    # clears both, so the next step is a new controller's.
+    ref = JointMotion(q=np.array([-0.5, -0.5, -0.5]), qdot=np.zeros(3), qddot=np.zeros(3))
+    q, qdot = np.array([-0.9, -0.5, -0.9]), np.zeros(3)
+    used = ComputedTorque(params, Gains(kp=400, kd=40, ki=100), True, torque_limit=1.0)
+    for _ in range(20):
+        used(q, qdot, ref, 1e-3)
+    used.reset()
+    fresh = ComputedTorque(params, Gains(kp=400, kd=40, ki=100), True, torque_limit=1.0)
+    for _ in range(2):  # the second step reads the first's saturation state
+        a, b = used(q, qdot, ref, 1e-3), fresh(q, qdot, ref, 1e-3)
+        np.testing.assert_array_equal(a.tau_command, b.tau_command)
+    np.testing.assert_array_equal(used.integral_state, fresh.integral_state)
 
 
 def test_gain_bounds_name_the_first_gain_whose_high_is_below_its_low() -> None:
