@@ -323,11 +323,11 @@ def test_a_numpy_integer_n_points_is_stored_as_an_int() -> None:
     assert type(system.n_points) is int and system == FuzzySystem(n_points=61)
 
 
-def test_output_limit_is_the_largest_output_skfuzzy_gives(
-    engine: FuzzyEngine, oracle: SkfuzzyOracle
-) -> None:
+def test_output_limit_is_the_largest_output_skfuzzy_gives(oracle: SkfuzzyOracle) -> None:
     # Table III concludes PB only at e = edot = PB: there the output is PB's centroid, the
-    # largest any input gives (the supervisors divide by it to get a level in [0, 1]).
+    # largest any input gives (the supervisors divide by it to get a level in [0, 1]). The
+    # engine is built here, not in a fixture: mutmut links a test to what its body calls.
+    engine = FuzzyEngine()
     assert engine.output_limit == pytest.approx(oracle(1.0, 1.0), abs=1e-12)
     grid = np.linspace(-1.0, 1.0, 41)
     e, edot = (g.ravel() for g in np.meshgrid(grid, grid))
@@ -351,7 +351,8 @@ def test_bad_rule_table_is_rejected(rules: object, message: str) -> None:
         FuzzySystem(rules=rules)  # type: ignore[arg-type]
 
 
-def test_systems_and_engines_are_immutable_values(engine: FuzzyEngine) -> None:
+def test_systems_and_engines_are_immutable_values() -> None:
+    engine = FuzzyEngine()  # built here (see test_output_limit_is_the_largest_output_*)
     listed = FuzzySystem(rules=[list(row) for row in PAPER_RULES])  # type: ignore[arg-type]
     assert listed == FuzzySystem() and hash(listed) == hash(FuzzySystem())
     with pytest.raises(dataclasses.FrozenInstanceError):
