@@ -142,7 +142,9 @@ def test_one_step_is_the_law_written_out_with_the_papers_dynamics(params) -> Non
     # inputs inside the universe (not at its edges, where every grid gives the same output)
     scaling = SupervisorScaling(e=(0.5, 0.5, 0.5), edot=(2.0, 2.0, 2.0))
     supervisor = FuzzySupervisor(BOUNDS, scaling, FuzzySystem(n_points=101))
-    ctrl = ComputedTorque(params, BOUNDS.low, True, torque_limit=0.5, supervisor=supervisor)
+    # base gains other than the supervisor's low bounds: under a supervisor its bounds rule
+    base = Gains(kp=1.0, kd=1.0, ki=1.0)
+    ctrl = ComputedTorque(params, base, True, torque_limit=0.5, supervisor=supervisor)
     q, qdot = np.array([-0.75, -1.07, -1.12]), np.array([0.3, -0.2, 0.1])
     ref = JointMotion(
         q=np.array([-0.96, -1.07, -1.03]), qdot=np.array([0.1, 0.0, -0.2]),
@@ -263,6 +265,12 @@ def test_a_gain_that_is_not_finite_and_non_negative_is_refused(bad: float) -> No
         Gains(kp=100.0, kd=[20.0, bad, 20.0])
 
 
+@pytest.mark.parametrize("limit", [0.0, -1.0, np.nan])
+def test_a_torque_limit_that_is_not_positive_is_refused(params, limit: float) -> None:
+    with pytest.raises(ValueError, match=r"torque_limit must be positive \(N\.m\), got"):
+        ComputedTorque(params, Gains(kp=1.0, kd=1.0), False, torque_limit=limit)
+
+
 def test_reset_gives_a_fresh_controllers_step(params) -> None:
     # After saturating steps the integrator and the saturation state hold something; reset
     # clears both, so the next step is a new controller's.
@@ -292,10 +300,9 @@ def test_anti_windup_stops_integrating_while_saturated(params) -> None:
     ref = JointMotion(q=np.array([-0.5, -0.5, -0.5]), qdot=np.zeros(3), qddot=np.zeros(3))
     q, qdot = np.array([-0.9, -0.5, -0.9]), np.zeros(3)
     results = {}
-    for anti_windup in (True, False):
-        ctrl = ComputedTorque(
-            params, Gains(kp=400, kd=40, ki=100), True, torque_limit=1.0, anti_windup=anti_windup
-        )
+    for anti_windup in (True, False, None):  # None: the default, which is on
+        options = {} if anti_windup is None else {"anti_windup": anti_windup}
+        ctrl = ComputedTorque(params, Gains(kp=400, kd=40, ki=100), True, 1.0, **options)
         for _ in range(200):
             out = ctrl(q, qdot, ref, 1e-3)
         results[anti_windup] = ctrl.integral_state
@@ -304,6 +311,7 @@ def test_anti_windup_stops_integrating_while_saturated(params) -> None:
     # Saturated joints pushed further by their error do not integrate after the first step.
     np.testing.assert_allclose(results[True][[0, 2]], 0.4 * 1e-3, rtol=1e-12)
     np.testing.assert_allclose(results[False][[0, 2]], 0.4 * 0.2, rtol=1e-12)
+    np.testing.assert_array_equal(results[None], results[True])
 
 
 def test_anti_windup_shortens_saturation_and_error(params) -> None:
