@@ -216,7 +216,10 @@ def test_a_row_the_kernel_hands_back_gets_the_numpy_paths_torque(
 ) -> None:
     """The compiled step hands a row whose model state it does not take (ok False: a
     degenerate state) to the single-state model; that row must come out as on the numpy path,
-    saturation, hold correction and the integrator's next step included."""
+    saturation, hold correction and the integrator's next step included. Row 0 cannot be
+    assembled (it fails, on both paths), row 1 is handed back, row 2 is computed by the kernel:
+    a failure before a handed-back row must not end the hand-back, and the row handed back is
+    not the last."""
     if kernel_path != "compiled":
         pytest.skip("the hand-back is the compiled path's")
     compiled = kernels.computed_torque
@@ -232,31 +235,39 @@ def test_a_row_the_kernel_hands_back_gets_the_numpy_paths_torque(
         saturated[rows[1]] = before
         return tau, command, gains, u, ok
 
-    q = np.array([[-0.98, -1.06, -1.06], [-0.93, -1.1, -0.99]])
-    q_d, qdot = np.array([[-0.96, -1.07, -1.03]] * 2), np.array([[0.2, -0.1, 0.3]] * 2)
-    hold = np.array([[0.01, -0.02, 0.03]] * 2)
-    zeros = np.zeros((2, 3))
+    q = np.array([[0.0, 0.0, 0.0], [-0.93, -1.1, -0.99], [-0.98, -1.06, -1.06]])
+    q_d, qdot = np.array([[-0.96, -1.07, -1.03]] * 3), np.array([[0.2, -0.1, 0.3]] * 3)
+    hold = np.array([[0.01, -0.02, 0.03]] * 3)
+    zeros = np.zeros((3, 3))
     steps = {}
     for path in ("compiled", "numpy"):
         monkeypatch.setattr(kernels, "ENABLED", path == "compiled")
         monkeypatch.setattr(kernels, "computed_torque", handing_back)
-        pid = [ComputedTorque(params, Gains(kp=400, kd=40, ki=300), True, 1.0) for _ in "ab"]
+        pid = [ComputedTorque(params, Gains(kp=400, kd=40, ki=300), True, 1.0) for _ in "abc"]
         batch = ComputedTorqueBatch(pid)
         out = [
-            batch.step(np.arange(2), q, qdot, q_d, zeros, zeros, np.full(2, 1e-3), hold)
+            batch.step(np.arange(3), q, qdot, q_d, zeros, zeros, np.full(3, 1e-3), hold)
             for _ in range(3)
         ]
         steps[path] = (out, batch.saturated.copy(), batch.int_e.copy())
     (c_out, c_sat, c_int), (n_out, n_sat, n_int) = steps["compiled"], steps["numpy"]
     assert np.abs(n_out[0].command[1]).max() > 1.0  # row 1 saturates
     for a, b in zip(c_out, n_out, strict=True):
-        assert not a.failures
-        np.testing.assert_allclose(a.command, b.command, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(a.tau, b.tau, rtol=0, atol=1e-9)
+        assert list(a.failures) == list(b.failures) == [0]
+        assert np.isnan(a.tau[0]).all() and np.isnan(a.command[0]).all()
+        np.testing.assert_allclose(a.command[1:], b.command[1:], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(a.tau[1:], b.tau[1:], rtol=0, atol=1e-9)
         np.testing.assert_allclose(a.e, b.e, rtol=0, atol=0)
         np.testing.assert_allclose(a.edot, b.edot, rtol=0, atol=0)
-    np.testing.assert_array_equal(c_sat, n_sat)
+    np.testing.assert_array_equal(c_sat[1:], n_sat[1:])
     np.testing.assert_allclose(c_int, n_int, rtol=0, atol=1e-15)
+
+
+def test_a_step_of_no_rows_returns_empty_arrays(params) -> None:
+    batch = ComputedTorqueBatch([pd(params)])
+    empty = np.zeros((0, 3))
+    step = batch.step(np.zeros(0, np.intp), empty, empty, empty, empty, empty, np.zeros(0), None)
+    assert step.tau.shape == step.command.shape == (0, 3) and not step.failures
 
 
 @pytest.mark.parametrize("bad", [np.inf, np.nan, -1.0])
@@ -272,15 +283,16 @@ def test_a_torque_limit_that_is_not_positive_is_refused(params, limit: float) ->
 
 
 def test_reset_gives_a_fresh_controllers_step(params) -> None:
-    # After saturating steps the integrator and the saturation state hold something; reset
-    # clears both, so the next step is a new controller's.
-    ref = JointMotion(q=np.array([-0.5, -0.5, -0.5]), qdot=np.zeros(3), qddot=np.zeros(3))
-    q, qdot = np.array([-0.9, -0.5, -0.9]), np.zeros(3)
-    used = ComputedTorque(params, Gains(kp=400, kd=40, ki=100), True, torque_limit=1.0)
+    # After 20 steps the integrator holds 20 steps of error; reset clears it (and the
+    # saturation state), so the next steps are a new controller's.
+    ref = JointMotion(q=np.array([-0.96, -1.07, -1.03]), qdot=np.zeros(3), qddot=np.zeros(3))
+    q, qdot = np.array([-0.98, -1.06, -1.06]), np.zeros(3)
+    used = ComputedTorque(params, Gains(kp=400, kd=40, ki=100), True, torque_limit=10.0)
     for _ in range(20):
         used(q, qdot, ref, 1e-3)
+    assert np.all(np.abs(used.integral_state) > 1e-4)  # something to clear
     used.reset()
-    fresh = ComputedTorque(params, Gains(kp=400, kd=40, ki=100), True, torque_limit=1.0)
+    fresh = ComputedTorque(params, Gains(kp=400, kd=40, ki=100), True, torque_limit=10.0)
     for _ in range(2):  # the second step reads the first's saturation state
         a, b = used(q, qdot, ref, 1e-3), fresh(q, qdot, ref, 1e-3)
         np.testing.assert_array_equal(a.tau_command, b.tau_command)
