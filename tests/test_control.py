@@ -236,7 +236,8 @@ def test_a_row_the_kernel_hands_back_gets_the_numpy_paths_torque(
         return tau, command, gains, u, ok
 
     q = np.array([[0.0, 0.0, 0.0], [-0.93, -1.1, -0.99], [-0.98, -1.06, -1.06]])
-    q_d, qdot = np.array([[-0.96, -1.07, -1.03]] * 3), np.array([[0.2, -0.1, 0.3]] * 3)
+    q_d = np.array([[-0.96, -1.07, -1.03]] * 3)
+    qdot = np.array([[0.2, -0.1, 0.3], [0.4, 0.1, -0.2], [-0.3, 0.2, 0.1]])  # one per row
     hold = np.array([[0.01, -0.02, 0.03]] * 3)
     zeros = np.zeros((3, 3))
     steps = {}
