@@ -14,7 +14,8 @@ def test_on_the_ideal_plant_paper_true_and_a_perfect_identification_agree() -> N
     b = base.structural_base(scenario.plant_spec().params.geometry)
     perfect = b.of(truth.true_parameters(scenario.plant_spec()))
     result = comparison.compare_models(scenario, b, perfect)
-    assert set(result.iae) == {"pd", "pid"} and result.complete
+    assert set(result.iae) == {c.name for c in scenario.controllers} and result.complete
+    assert {"fuzzy_pd", "fuzzy_pid"} <= set(result.iae)  # every kind, not only pd and pid
     for row in result.iae.values():
         assert row["identified"] == row["true"] == row["paper"]
 

@@ -211,17 +211,14 @@ def test_a_batch_of_two_fuzzy_systems_schedules_each_live_row_as_alone(params) -
     np.testing.assert_allclose(step.tau[0], alone.tau, rtol=0, atol=1e-12)
 
 
-def test_a_row_the_kernel_hands_back_gets_the_numpy_paths_torque(
-    params, kernel_path, monkeypatch
-) -> None:
+def test_a_row_the_kernel_hands_back_gets_the_numpy_paths_torque(params, monkeypatch) -> None:
     """The compiled step hands a row whose model state it does not take (ok False: a
     degenerate state) to the single-state model; that row must come out as on the numpy path,
     saturation, hold correction and the integrator's next step included. Row 0 cannot be
     assembled (it fails, on both paths), row 1 is handed back, row 2 is computed by the kernel:
     a failure before a handed-back row must not end the hand-back, and the row handed back is
-    not the last."""
-    if kernel_path != "compiled":
-        pytest.skip("the hand-back is the compiled path's")
+    not the last. It sets the path itself, so both of its kernel_path runs compare the two
+    (without numba the kernel runs as Python: the same hand-back)."""
     compiled = kernels.computed_torque
 
     def handing_back(*args):
