@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from delta_sim.plant.disturbance import Disturbance, Profile, total_disturbance
 
@@ -69,3 +71,32 @@ def test_bad_sinusoid_and_empty_window_are_named() -> None:
     with pytest.raises(ValueError, match=r"profile end \(1.0 s\) must come after start \(1.0 s\)"):
         Profile(start=1.0, end=1.0)
     assert Profile(start=1.0, end=1.5)(1.25) == 1.0
+
+
+_times = st.floats(0.0, 5.0, allow_nan=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    kind=st.sampled_from(["step", "pulse", "sinusoid"]),
+    start=st.floats(0.0, 3.0),
+    window=st.one_of(st.none(), st.floats(1e-3, 3.0)),
+    duration=st.floats(1e-3, 2.0),
+    frequency=st.floats(1e-2, 50.0),
+    phase=st.floats(-4.0, 4.0),
+    times=st.lists(_times, min_size=0, max_size=40),
+)
+def test_profile_values_equal_the_scalar_law_bit_for_bit(
+    kind: str, start: float, window: float | None, duration: float, frequency: float,
+    phase: float, times: list[float],
+) -> None:  # fmt: skip
+    """The loop's chunked evaluation is the per-instant law, exactly (the recorded runs do
+    not depend on how many substeps a chunk holds); instants on the window's edges included."""
+    end = None if window is None else start + window
+    profile = Profile(kind, start, end, duration, frequency, phase)  # type: ignore[arg-type]
+    edges = [start, start + duration] + ([] if end is None else [end])
+    t = np.array(times + edges + [math.nextafter(x, -math.inf) for x in edges])
+    expected = np.array([profile(x) for x in t.tolist()])
+    got = profile.values(t)
+    assert got.dtype == np.float64 and got.shape == t.shape
+    np.testing.assert_array_equal(got.view(np.int64), expected.view(np.int64))

@@ -56,6 +56,23 @@ class Profile:
             return math.sin(2 * math.pi * self.frequency * (t - self.start) + self.phase)
         return 1.0
 
+    def values(self, times: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The profile at each of times (s), bit for bit ``[self(t) for t in times]``: the loop
+        evaluates a whole chunk of physics substeps at once. The sinusoid's phase is the same
+        float arithmetic, and its sine is math.sin's (numpy's may differ in the last ulp)."""
+        t = np.asarray(times, dtype=np.float64)
+        active = ~(t < self.start)
+        if self.end is not None:
+            active &= ~(t >= self.end)
+        if self.kind == "pulse":
+            active &= t < self.start + self.duration
+        if self.kind != "sinusoid":
+            return active.astype(np.float64)
+        phase = 2 * math.pi * self.frequency * (t[active] - self.start) + self.phase
+        out = np.zeros(t.shape)
+        out[active] = np.fromiter(map(math.sin, phase.tolist()), np.float64, phase.size)
+        return out
+
 
 @checked_dataclass(frozen=True, config=PARAMETERS)
 class Disturbance:

@@ -42,8 +42,7 @@ class PlantStep(GroupState):
             for d in disturbances:
                 key = hashable(d.profile)
                 if key not in values:
-                    profile = d.profile
-                    values[key] = np.array([profile(t) for t in times.tolist()])
+                    values[key] = d.profile.values(times)
                 start = 3 * TARGETS.index(d.target)
                 out[slot, :, start : start + 3] += values[key][:, None] * np.asarray(
                     d.magnitude, dtype=float
