@@ -318,11 +318,17 @@ def _fuzzy(
             if cut[k] == -math.inf:
                 cut[k] = 0.0
         cut[n_terms - 1] = 0.0
-        # Cut crossings on the rising (m < 7) and falling edges, sorted.
-        n_edges = p.shape[0]
-        for m in range(n_edges):
-            query = min(max(cut[m % (n_terms - 1)], lo[m]), hi[m]) + offsets[m]
-            p[m] = _interp(query, levels, positions)
+        # Cut crossings on the rising (m < 7) and falling edges, sorted. A cut at or beyond
+        # an edge's ends (0, or the peak) crosses it at a grid point, the left end of its
+        # cell or the universe's last point, whose hat correction below is exactly 0 and
+        # which leaves the crossings after it in its cell unchanged: only the crossings
+        # strictly inside an edge are kept (at most 2 per term with 0 < cut < peak).
+        n_edges = 0
+        for m in range(p.shape[0]):
+            level = cut[m % (n_terms - 1)]
+            if lo[m] < level < hi[m]:
+                p[n_edges] = _interp(level + offsets[m], levels, positions)
+                n_edges += 1
         for m in range(1, n_edges):
             v = p[m]
             j = m - 1
