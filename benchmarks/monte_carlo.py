@@ -1,6 +1,6 @@
 """The benchmark users care about: N Monte Carlo runs of 4 s through `study`, RK4 and fast.
 
-    python benchmarks/monte_carlo.py [--runs 256 1024 [10000]] [--workers W]
+    python benchmarks/monte_carlo.py [--runs 256 1024 [10000]] [--workers W] [--integrators ...]
 
 Each N is a Monte Carlo study of N Fuzzy-PID runs of 4 s on the realistic plant
 (studies/robustness.yaml's random plants, payloads, masses, friction, noise and disturbance,
@@ -45,7 +45,6 @@ def study(runs: int, integrator: str) -> dict:
     data["controllers"] = ["fuzzy_pid"]
     data["random"]["samples"] = runs
     data["set"]["plant.integrator"] = integrator
-    data["runs_per_task"] = 32
     return data
 
 
@@ -69,13 +68,17 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, nargs="+", default=[256, 1024])
     parser.add_argument("--workers", type=int, default=None, help="pool workers (cores)")
+    parser.add_argument(
+        "--integrators", nargs="+", default=["RK4", "implicitfast"],
+        choices=["RK4", "implicitfast", "Euler"], help="integrators to run (default both)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     print(f"{platform.processor() or platform.machine()}, python {sys.version.split()[0]}, "
           f"mujoco {mujoco.__version__}")  # fmt: skip
     print(f"{'runs':>6s}  {'integrator':12s}  {'wall s':>8s}  {'runs/s':>7s}  "
           f"{'x raw RK4':>9s}  {'parent MB':>9s}  {'worker MB':>9s}")  # fmt: skip
     for n in args.runs:
-        for integrator in ("RK4", "implicitfast"):
+        for integrator in args.integrators:
             s = parse_study(study(n, integrator), f"<mc {n} {integrator}>")
             raw = raw_step_us()
             executor = LocalExecutor(args.workers)

@@ -10,7 +10,6 @@ scenario: ../scenarios/disturbance.yaml
 set:
   duration: 4.0
   plant.fidelity: realistic
-runs_per_task: 8
 grid:
   sensing.delay: [0.0, 0.001, 0.002, 0.003, 0.004]
   sensing.encoder_counts: [1024, 4096, 16384, 65536, 262144, 1048576]

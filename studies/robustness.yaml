@@ -14,7 +14,6 @@ scenario: ../scenarios/disturbance.yaml
 set:
   duration: 4.0
   plant.fidelity: realistic
-runs_per_task: 8
 random:
   samples: 200
   seed: 2026

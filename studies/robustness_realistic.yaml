@@ -12,7 +12,6 @@ set:
   plant.fidelity: realistic
   sensing.preset: industrial
   actuation.preset: industrial
-runs_per_task: 8
 random:
   samples: 200
   seed: 2026

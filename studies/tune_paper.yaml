@@ -7,7 +7,6 @@
 name: tune_paper
 description: PD and PID gains tuned by IAE on Table IV's two conditions
 scenario: ../scenarios/disturbance.yaml
-runs_per_task: 8
 tune:
   controllers: [pd, pid]
   mode: each

@@ -23,7 +23,15 @@ from delta_sim.study.report import format_summary
 from delta_sim.study.runner import record_runs, run_study
 from delta_sim.study.schema import StudyError
 from delta_sim.study.spec import parse_study
-from delta_sim.study.tasks import Interrupted, RunTask, run_task
+from delta_sim.study.tasks import (
+    AUTO_RUN_STEPS_PER_TASK,
+    AUTO_RUNS_PER_TASK,
+    Interrupted,
+    RunTask,
+    auto_runs_per_task,
+    run_task,
+    runs_per_task_for,
+)
 
 ROOT = Path(__file__).parent.parent
 BASE = str(ROOT / "scenarios" / "disturbance.yaml")
@@ -263,3 +271,31 @@ def test_the_summary_names_the_integrator_each_run_ran_on(tmp_path) -> None:
     )  # fmt: skip
     done = run_study(fast_set, tmp_path / "f", SerialExecutor(), show_progress=False)
     assert done.summary["integrators"] == {"Euler": 1}
+
+
+def test_auto_task_size_amortises_the_step_bounds_memory_and_feeds_every_worker() -> None:
+    # 10,000 runs of 4 s at 1 kHz on 2 workers: the full size (64 x 4001 run-steps fit in 2**18).
+    assert auto_runs_per_task(10_000, 4001, 2) == AUTO_RUNS_PER_TASK == 64
+    # Long runs: at most AUTO_RUN_STEPS_PER_TASK run-steps a task (20 s runs: 13 x 20001).
+    assert auto_runs_per_task(10_000, 20_001, 2) == AUTO_RUN_STEPS_PER_TASK // 20_001 == 13
+    assert auto_runs_per_task(10_000, 600_001, 2) == 1  # one 10-minute run is a task alone
+    # Small studies: at least two tasks per worker (9 runs on 2 workers: tasks of 3).
+    assert auto_runs_per_task(9, 4001, 2) == 3
+    assert auto_runs_per_task(1, 4001, 8) == 1
+
+
+def test_a_study_without_runs_per_task_sizes_its_tasks_itself_and_a_bad_size_is_named() -> None:
+    data = {
+        "name": "auto", "scenario": BASE, "set": {"duration": 4.0},
+        "controllers": ["pd"],
+        "random": {"samples": 1000, "seed": 1,
+                   "parameters": {"plant.payload": {"dist": "uniform", "low": 0.0, "high": 0.2}}},
+    }  # fmt: skip
+    auto = parse_study(data, "<auto>")
+    assert auto.spec.runs_per_task == "auto"
+    assert runs_per_task_for(auto, SerialExecutor(), None) == 64
+    assert runs_per_task_for(auto, SerialExecutor(), 5) == 5  # the command line's wins
+    fixed = parse_study({**data, "runs_per_task": 16}, "<fixed>")
+    assert runs_per_task_for(fixed, SerialExecutor(), None) == 16
+    with pytest.raises(StudyError, match=r"runs_per_task: must be .auto. or a whole number"):
+        parse_study({**data, "runs_per_task": "fast"}, "<bad>")

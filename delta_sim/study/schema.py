@@ -13,7 +13,7 @@ import math
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from delta_sim.experiment.scenario import ScenarioError
 
@@ -221,7 +221,8 @@ class TuneSection(_Strict):
 class StudyFile(_Strict):
     """A study file (top-level keys). scenario: path of the base scenario, relative to the
     study file, or the scenario inline. runs_per_task: runs simulated together in one task
-    (one simulate_batch call); bounds memory and is the unit of retry."""
+    (one simulate_batch call); bounds memory and is the unit of retry; "auto" (the default)
+    lets delta_sim.study.tasks.runs_per_task_for size tasks from the study's runs."""
 
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_\-]+$")]
     description: str = ""
@@ -231,7 +232,16 @@ class StudyFile(_Strict):
     grid: dict[str, Annotated[list[Any], Field(min_length=1)]] | None = None
     random: RandomSection | None = None
     tune: TuneSection | None = None
-    runs_per_task: Annotated[int, Field(ge=1, le=100_000)] = 8
+    runs_per_task: int | Literal["auto"] = "auto"
+
+    @field_validator("runs_per_task", mode="before")
+    @classmethod
+    def _task_size(cls, value: Any) -> Any:
+        """One message for the two forms (pydantic would give one per member of the union)."""
+        whole = isinstance(value, int) and not isinstance(value, bool)
+        if value == "auto" or (whole and 1 <= value <= 100_000):
+            return value
+        raise ValueError("must be 'auto' or a whole number from 1 to 100000")
 
     @model_validator(mode="after")
     def _one_kind(self) -> StudyFile:

@@ -34,10 +34,13 @@ from delta_sim.study.schema import StudyError
 from delta_sim.study.spec import Study, Variant
 
 __all__ = [
+    "AUTO_RUNS_PER_TASK",
+    "AUTO_RUN_STEPS_PER_TASK",
     "Interrupted",
     "Row",
     "RowJournal",
     "RunTask",
+    "auto_runs_per_task",
     "evaluate",
     "failed_rows",
     "pack_tasks",
@@ -334,10 +337,40 @@ def evaluate(
     return simulated
 
 
+AUTO_RUNS_PER_TASK = 64
+"""Most runs of an automatic task. The loop's cost per batch step that does not grow with its
+runs (the compiled call's ~90 arguments, the Python between two physics steps: about 50 us)
+is then under 1 us per run-step (docs/performance.md: tasks of 8 runs against 64)."""
+AUTO_RUN_STEPS_PER_TASK = 2**18
+"""Most run-steps (runs x control steps) of an automatic task: a worker holds about 200 B per
+run-step of a task (signals, gains), so about 50 MB."""
+
+
+def auto_runs_per_task(runs: int, steps_per_run: int, workers: int) -> int:
+    """The automatic task size: AUTO_RUNS_PER_TASK runs, fewer for long runs
+    (AUTO_RUN_STEPS_PER_TASK) and for small studies (at least two tasks per worker, so
+    that no worker waits at the end while another runs a large last task)."""
+    size = min(AUTO_RUNS_PER_TASK, AUTO_RUN_STEPS_PER_TASK // max(1, steps_per_run))
+    return max(1, min(size, math.ceil(runs / (2 * max(1, workers)))))
+
+
 def runs_per_task_for(study: Study, executor: Executor, requested: int | None) -> int:
-    """The task size: the CLI's value, else the study's, capped so every worker gets work."""
+    """The task size: the CLI's value, else the study's ("auto": auto_runs_per_task); a fixed
+    size is capped so every worker gets work."""
     size = requested or study.spec.runs_per_task
-    if study.spec.tune is None:
+    tune = study.spec.tune
+    if size == "auto":
+        base = study.base
+        steps = round(base.duration * base.control_rate) + 1
+        if tune is None:
+            runs = study.runs()
+        else:  # what one ask batch of trials evaluates at once
+            mc = tune.conditions_random
+            conditions = len(tune.conditions) * (1 if mc is None else mc.samples)
+            largest = max(len(g.controllers) for g in study.tuning_groups())
+            runs = tune.batch * conditions * largest
+        return auto_runs_per_task(runs, steps, executor.workers)
+    if tune is None:
         runs = study.count() * len(study.base.controllers)
         size = min(size, max(1, math.ceil(runs / executor.workers)))
     return size
