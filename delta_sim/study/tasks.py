@@ -342,8 +342,10 @@ AUTO_RUNS_PER_TASK = 64
 runs (the compiled call's ~90 arguments, the Python between two physics steps: about 50 us)
 is then under 1 us per run-step (docs/performance.md: tasks of 8 runs against 64)."""
 AUTO_RUN_STEPS_PER_TASK = 2**18
-"""Most run-steps (runs x control steps) of an automatic task: a worker holds about 200 B per
-run-step of a task (signals, gains), so about 50 MB."""
+"""Most run-steps (runs x control steps) of an automatic task. A worker holds about 200 B per
+run-step of its task (signals, gains) and about 1.8 MB per run (its MuJoCo model and data):
+64 runs of 4 s took 164 MB over the worker's 257 MB of imports and kernels, 16 runs of 16 s
+82 MB (measured 2026-12-25)."""
 
 
 def auto_runs_per_task(runs: int, steps_per_run: int, workers: int) -> int:
