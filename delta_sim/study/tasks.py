@@ -25,6 +25,7 @@ from tqdm import tqdm
 
 from delta_sim.experiment.scenario import parse_scenario
 from delta_sim.runtime.atomic import OutputError
+from delta_sim.runtime.heap import cap_heap_growth
 from delta_sim.sim.closed_loop import simulate_batch
 from delta_sim.sim.metrics import metrics_of
 from delta_sim.sim.result import RunResult
@@ -95,7 +96,9 @@ def _row(task: RunTask, variant: Variant, controller: dict[str, Any]) -> Row:
 
 
 def run_task(task: RunTask) -> list[Row]:
-    """Simulate every run of the task (one batch) and return one row per run: metrics only."""
+    """Simulate every run of the task (one batch) and return one row per run: metrics only.
+    The process that runs tasks (a worker, or this one) gets runtime.heap.cap_heap_growth."""
+    cap_heap_growth()
     jobs, meta = [], []
     for variant in task.variants:
         # Validated with every check when the study made the variant (Study.variant).
