@@ -10,6 +10,7 @@ free motions.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import mujoco
 import numpy as np
@@ -87,7 +88,6 @@ class Plant:
         self.spec = spec or PlantSpec()
         self.model = mujoco.MjModel.from_xml_string(robot_xml(self.spec))
         self.data = mujoco.MjData(self.model)
-        self._scratch = mujoco.MjData(self.model)
         m = self.model
         joints = [m.joint(f"q1{n}") for n in (1, 2, 3)]
         self._qadr = np.array([j.qposadr[0] for j in joints])
@@ -106,6 +106,12 @@ class Plant:
         self.acc_readout = _acc_readout(m, self.data)
         self.ctrl_scale = self.spec.actuation.ctrl_scale()
         self.torque_readout = _torque_readout(m)
+
+    @cached_property
+    def _scratch(self) -> mujoco.MjData:
+        """A second MjData for effective_dynamics (built when first needed: 0.55 ms, a seventh
+        of a plant's build, which a study pays per run)."""
+        return mujoco.MjData(self.model)
 
     @property
     def time(self) -> float:
