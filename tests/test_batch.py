@@ -158,3 +158,15 @@ def test_compiled_batch_freezes_a_diverging_run_as_alone_and_as_the_numpy_loop(m
     plain = simulate_batch(jobs, nthread=2)
     for a, b in zip(together, plain, strict=True):
         assert (a.n, a.status, a.message) == (b.n, b.status, b.message)
+
+
+def test_progress_adds_the_steps_of_every_group() -> None:
+    """Runs at 1 kHz and at 250 Hz are two groups, stepped one after the other: the progress
+    of the second starts where the first ended, and the last report is every step of both."""
+    jobs = mixed_jobs()
+    two = [jobs[0], next(j for j in jobs if j.name == "fuzzy_pid_250hz")]
+    seen: list[int] = []
+    simulate_batch(two, progress=seen.append)
+    steps = [round(j.config.duration / j.config.control_period) + 1 for j in two]
+    assert steps == [1001, 251]
+    assert seen[-1] == sum(steps) and seen == sorted(seen) and steps[0] + 100 in seen

@@ -267,3 +267,17 @@ def test_commands_are_kept_where_saturation_makes_them_differ_from_tau(params) -
     calm = simulate(Plant(PlantSpec()), pd(params), HOLD, RunConfig(0.6))
     np.testing.assert_array_equal(calm.tau_command, calm.tau)
     assert not calm.tau_command.flags.writeable
+
+
+def test_simulate_reports_progress_and_leaves_the_run_s_final_state_in_the_plant(params) -> None:
+    """simulate's two promises beside the result: progress every 100 control steps and at the
+    end, and plant.data holding the state one physics step after the last recorded sample
+    (q there is the last sample advanced by T qdot, to second order in T)."""
+    plant = Plant(PlantSpec())
+    seen: list[int] = []
+    run = simulate(plant, pd(params), trajectory.paper_eq37(), RunConfig(0.35), progress=seen.append)
+    assert seen == [100, 200, 300, 351] and len(run.t) == 351
+    period = 0.001
+    assert plant.time == pytest.approx(run.t[-1] + period, abs=1e-12)
+    np.testing.assert_allclose(plant.q, run.q[-1] + period * run.qdot[-1], rtol=0, atol=1e-5)
+    assert np.abs(plant.q - run.q[0]).max() > 0.01  # not the assembled start
