@@ -275,7 +275,9 @@ def test_simulate_reports_progress_and_leaves_the_run_s_final_state_in_the_plant
     (q there is the last sample advanced by T qdot, to second order in T)."""
     plant = Plant(PlantSpec())
     seen: list[int] = []
-    run = simulate(plant, pd(params), trajectory.paper_eq37(), RunConfig(0.35), progress=seen.append)
+    run = simulate(
+        plant, pd(params), trajectory.paper_eq37(), RunConfig(0.35), progress=seen.append
+    )
     assert seen == [100, 200, 300, 351] and len(run.t) == 351
     period = 0.001
     assert plant.time == pytest.approx(run.t[-1] + period, abs=1e-12)

@@ -342,8 +342,9 @@ def evaluate(
 
 AUTO_RUNS_PER_TASK = 64
 """Most runs of an automatic task. The loop's cost per batch step that does not grow with its
-runs (the compiled call's ~90 arguments, the Python between two physics steps: about 50 us)
-is then under 1 us per run-step (docs/performance.md: tasks of 8 runs against 64)."""
+runs (the compiled call's ~90 arguments, the Python between two physics steps: 50-70 us,
+from the costs per run of tasks of 8, 32 and 128 runs in docs/performance.md) is then about
+1 us per run-step."""
 AUTO_RUN_STEPS_PER_TASK = 2**18
 """Most run-steps (runs x control steps) of an automatic task. A worker holds about 200 B per
 run-step of its task (signals, gains) and about 1.8 MB per run (its MuJoCo model and data):
