@@ -244,3 +244,53 @@ def test_bad_sensing_is_rejected_naming_the_field(sensing, message) -> None:
         s = Sensing(**{k: (VelocityEstimate(**v) if k == "velocity" else v)
                        for k, v in sensing.items()})  # fmt: skip
         RunConfig(1.0, sensing=s)
+
+
+@pytest.mark.parametrize("estimator", ["exact", "difference"])
+@pytest.mark.parametrize("controller", ["computed_torque", "user"])
+def test_a_measurement_is_the_delayed_state_plus_the_bias_and_the_run_s_own_noise(
+    plant, estimator, controller
+) -> None:
+    """Written out from the recorded true states: q_meas[k] = q[k - d] + q_bias + q_std z_k,
+    with z the run's generator (its seed, six standard normals per control step, q's the
+    first three) and, before t = 0, the motion of t = 0 continued backwards; qdot_meas[k] the
+    same with qdot (exact), or the difference of consecutive q_meas over T (difference, whose
+    first one starts from the position one period before the delayed start, biased). Both
+    the ComputedTorque path (kernels.measure) and the user-controller path
+    (Measurement.measure)."""
+    d, seed = 2, 11
+    noise = SensorNoise(
+        q_std=1e-4, qdot_std=1e-2, q_bias=(1e-3, -2e-3, 5e-4), qdot_bias=(0.02, 0.0, -0.01)
+    )
+    sensing = Sensing(velocity=VelocityEstimate(estimator), delay=d * T)
+    told = Told() if controller == "user" else None
+    r = run(plant, sensing, controller=told, duration=0.2, noise=noise, seed=seed)
+    assert r.q_meas is not None and r.qdot_meas is not None
+    n = len(r.t)
+    z = np.random.default_rng(seed).standard_normal((n, 6))
+    earlier = np.arange(d, 0, -1)[:, None] * T  # t_{-d}, ..., t_{-1} before t = 0
+    q_true = np.vstack([r.q[0] - earlier * r.qdot[0], r.q])[:n]
+    qdot_true = np.vstack([np.repeat(r.qdot[:1], d, axis=0), r.qdot])[:n]
+    q_meas = q_true + np.array(noise.q_bias) + noise.q_std * z[:, :3]
+    np.testing.assert_allclose(r.q_meas, q_meas, rtol=0, atol=1e-12)
+    if estimator == "exact":
+        qdot_meas = qdot_true + np.array(noise.qdot_bias) + noise.qdot_std * z[:, 3:]
+    else:
+        before = r.q[0] - (d + 1) * T * r.qdot[0] + np.array(noise.q_bias)
+        qdot_meas = np.diff(np.vstack([before, q_meas]), axis=0) / T
+    np.testing.assert_allclose(r.qdot_meas, qdot_meas, rtol=0, atol=1e-9)
+    assert np.abs(r.qdot[0]).max() > 0.05  # a moving start: the backward continuation matters
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_the_filter_starts_at_its_steady_state_for_the_starting_speed(plant, order) -> None:
+    """Before t = 0 the joint is taken to have moved at its t = 0 speed, so the low-pass,
+    started at its steady state for that input, passes the first difference unchanged: the
+    first filtered rate is qdot(0) (the first difference of exact positions is qdot(0) to
+    rounding, see the test above), where a filter started at rest would give b0 qdot(0)."""
+    sensing = Sensing(velocity=VelocityEstimate("filtered", cutoff_hz=50.0, order=order))
+    r = run(plant, sensing, duration=0.01)
+    assert r.qdot_meas is not None and np.abs(r.qdot[0]).max() > 0.05
+    np.testing.assert_allclose(r.qdot_meas[0], r.qdot[0], rtol=0, atol=1e-9)
+    b, _ = lowpass(order, 50.0, T)
+    assert abs(b[0] - 1.0) > 0.5  # at rest the first output would be far from qdot(0)
