@@ -21,6 +21,7 @@ from delta_sim.study.objectives import LABELS, OBJECTIVES, register
 from delta_sim.study.runner import run_study
 from delta_sim.study.schema import ObjectiveSection, StudyError
 from delta_sim.study.spec import load_study, parse_study
+from delta_sim.study.tasks import runs_per_task_for
 from delta_sim.study.tuning import DIVERGED, INTERRUPTED, condition_set
 
 ROOT = Path(__file__).parent.parent
@@ -335,3 +336,29 @@ def test_a_batch_cut_between_two_asks_is_asked_again_whole(tmp_path, monkeypatch
         ]
 
     assert kept(tmp_path / "cut") == kept(tmp_path / "whole")
+
+
+def test_an_automatic_task_of_a_tuning_study_is_sized_from_one_ask_batch() -> None:
+    """A tuning study evaluates one ask batch at a time: batch x conditions x the largest
+    group's controllers runs (here 8 x 3 x 1 = 24), which the auto size splits into two tasks
+    per worker (24 / 4 = 6 on two workers), not into tasks of the whole study's runs."""
+    data = tune_data(
+        batch=8, trials=80,
+        conditions=[{"name": "a"}, {"name": "b"}, {"name": "c"}],
+    )  # fmt: skip
+    s = parse_study(data)
+    assert s.spec.tune is not None and s.spec.tune.condition_count == 3
+    assert s.runs() == 3 * (2 + 80)
+
+    class TwoWorkers(SerialExecutor):
+        workers = 2
+
+    assert runs_per_task_for(s, TwoWorkers(), None) == 6
+    mc = parse_study(
+        {**data, "tune": {**data["tune"], "conditions_random": {
+            "samples": 5, "seed": 1,
+            "parameters": {"plant.payload": {"dist": "uniform", "low": 0.0, "high": 0.1}},
+        }}}
+    )  # fmt: skip
+    assert mc.spec.tune is not None and mc.spec.tune.condition_count == 15
+    assert runs_per_task_for(mc, TwoWorkers(), None) == 30  # 8 x 15 / 4

@@ -210,6 +210,12 @@ class TuneSection(_Strict):
     conditions: Annotated[list[Condition], Field(min_length=1)] = [Condition(name="base")]
     conditions_random: RandomSection | None = None
 
+    @property
+    def condition_count(self) -> int:
+        """Conditions every trial runs on: the fixed ones times the Monte Carlo samples."""
+        mc = self.conditions_random
+        return len(self.conditions) * (1 if mc is None else mc.samples)
+
     @model_validator(mode="after")
     def _unique_conditions(self) -> TuneSection:
         names = [c.name for c in self.conditions]

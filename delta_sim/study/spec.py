@@ -173,8 +173,7 @@ class Study:
         tune = self.spec.tune
         if tune is None:
             return self.count() * len(self.base.controllers)
-        mc = tune.conditions_random
-        conditions = len(tune.conditions) * (1 if mc is None else mc.samples)
+        conditions = tune.condition_count
         trials = sum(tune.trials * len(g.controllers) for g in self.tuning_groups())
         return conditions * (len(self.base.controllers) + trials)
 

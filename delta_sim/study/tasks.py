@@ -371,10 +371,8 @@ def runs_per_task_for(study: Study, executor: Executor, requested: int | None) -
         if tune is None:
             runs = study.runs()
         else:  # what one ask batch of trials evaluates at once
-            mc = tune.conditions_random
-            conditions = len(tune.conditions) * (1 if mc is None else mc.samples)
             largest = max(len(g.controllers) for g in study.tuning_groups())
-            runs = tune.batch * conditions * largest
+            runs = tune.batch * tune.condition_count * largest
         return auto_runs_per_task(runs, steps, executor.workers)
     if tune is None:
         runs = study.count() * len(study.base.controllers)
