@@ -170,3 +170,33 @@ def test_progress_adds_the_steps_of_every_group() -> None:
     steps = [round(j.config.duration / j.config.control_period) + 1 for j in two]
     assert steps == [1001, 251]
     assert seen[-1] == sum(steps) and seen == sorted(seen) and steps[0] + 100 in seen
+
+
+@pytest.mark.parametrize("shared", [True, False])
+def test_a_payload_change_sets_the_platform_mass_and_inertia_as_the_plant_does(shared) -> None:
+    """The loop's payload change (one model per distinct plant, or the batch's per-run fields
+    when every run shares one) sets the platform's mass and inertia as Plant.set_payload_change
+    does: the inertia scaled with the mass."""
+    from delta_sim.plant.plant import Plant
+    from delta_sim.sim.group import Group
+
+    pd = ComputedTorque(PAPER_PARAMS, Gains(kp=100.0, kd=20.0), False, 10.0)
+    hold = trajectory.Hold(point=(0.0, 0.02, -0.3))
+    heavy = RunConfig(0.1, payload_changes=(PayloadChange(0.05, 0.2),))
+    jobs = [RunJob(PlantSpec(), pd, hold, heavy, "heavy")]
+    if not shared:
+        jobs.append(RunJob(PlantSpec(payload=0.1), pd, hold, RunConfig(0.1), "other"))
+    group = Group(jobs, [Plant(j.plant) for j in jobs], 1)
+    assert (group.body_mass is not None) == shared
+    group._set_payload(0, 0.2)
+    ref = Plant(PlantSpec())
+    ref.set_payload_change(0.2)
+    body = ref.model.body("platform").id
+    if shared:
+        assert group.body_mass is not None and group.body_inertia is not None
+        mass, inertia = group.body_mass[0, body], group.body_inertia[0, body]
+    else:
+        mass, inertia = group.models[0].body_mass[body], group.models[0].body_inertia[body]
+    assert mass == ref.model.body_mass[body] and mass == pytest.approx(0.4 + 0.2)
+    np.testing.assert_array_equal(inertia, ref.model.body_inertia[body])
+    assert inertia[0] > ref._platform_inertia[0] * 1.4  # scaled up with the 1.5x mass

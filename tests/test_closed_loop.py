@@ -10,6 +10,7 @@ import pytest
 from delta_sim.control.computed_torque import ComputedTorque, ControlOutput, Gains
 from delta_sim.model import dynamics, trajectory
 from delta_sim.model.params import PAPER_PARAMS
+from delta_sim.plant.actuation import Actuation
 from delta_sim.plant.disturbance import Disturbance, Profile, total_disturbance
 from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.sim.closed_loop import simulate
@@ -283,3 +284,50 @@ def test_simulate_reports_progress_and_leaves_the_run_s_final_state_in_the_plant
     assert plant.time == pytest.approx(run.t[-1] + period, abs=1e-12)
     np.testing.assert_allclose(plant.q, run.q[-1] + period * run.qdot[-1], rtol=0, atol=1e-5)
     assert np.abs(plant.q - run.q[0]).max() > 0.01  # not the assembled start
+
+
+def test_two_disturbances_on_one_target_act_as_their_sum(plant, params) -> None:
+    """Two joint torques from the same instant are one of their summed magnitude, bit for bit
+    (binary fractions: the sum is exact)."""
+    start = Profile(start=0.1)
+    both = (
+        Disturbance("joint_torque", (0.5, 0.0, -0.25), start),
+        Disturbance("joint_torque", (0.25, 0.5, 0.0), start),
+    )
+    one = (Disturbance("joint_torque", (0.75, 0.5, -0.25), start),)
+    a = simulate(plant, pd(params), HOLD, RunConfig(0.3, disturbances=both))
+    b = simulate(plant, pd(params), HOLD, RunConfig(0.3, disturbances=one))
+    for name in ("q", "qdot", "tau", "disturbance"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert np.abs(a.q[-1] - a.q[0]).max() > 1e-4  # the disturbance moved the robot
+
+
+@pytest.mark.parametrize("fault", ["payload", "loss"])
+def test_a_fault_acts_from_its_instant_and_not_before(plant, params, fault) -> None:
+    """A payload change or an actuator loss at 0.2 s leaves the run as it is up to the state at
+    t = 0.2 s (taken before the step it acts on) and changes the step after."""
+    faults = (
+        {"payload_changes": (PayloadChange(0.2, 0.3),)}
+        if fault == "payload"
+        else {"actuator_losses": (ActuatorLoss(0.2, 2),)}
+    )
+    base = simulate(plant, pd(params), HOLD, RunConfig(0.3))
+    faulty = simulate(plant, pd(params), HOLD, RunConfig(0.3, **faults))
+    k = 200
+    np.testing.assert_array_equal(faulty.q[: k + 1], base.q[: k + 1])
+    assert not np.array_equal(faulty.q[k + 1], base.q[k + 1])
+    if fault == "loss":
+        assert faulty.tau[k - 1, 1] != 0.0 and np.all(faulty.tau[k:, 1] == 0.0)
+
+
+def test_a_zero_disturbance_changes_nothing_drive_torque_noise_included(params) -> None:
+    """A disturbance of magnitude 0 on a plant whose drives add torque noise: the run is the
+    one without it, bit for bit (the disturbance's write keeps the noise of the period)."""
+    noisy = Plant(PlantSpec(actuation=Actuation(torque_noise=0.05)))
+    zero = (Disturbance("joint_torque", (0.0, 0.0, 0.0), Profile(start=0.0)),)
+    a = simulate(noisy, pd(params), HOLD, RunConfig(0.2, seed=3))
+    b = simulate(noisy, pd(params), HOLD, RunConfig(0.2, seed=3, disturbances=zero))
+    for name in ("q", "qdot", "tau"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    quiet = simulate(Plant(PlantSpec()), pd(params), HOLD, RunConfig(0.2, seed=3))
+    assert np.abs(a.q - quiet.q).max() > 1e-7  # the noise is there to be kept

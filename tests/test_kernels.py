@@ -107,7 +107,9 @@ def _saturating_jobs():
 SATURATING_LIMIT = 2.0
 
 
-@pytest.mark.parametrize("name", ["disturbance", "faults", "model_mismatch", "saturating"])
+@pytest.mark.parametrize(
+    "name", ["disturbance", "faults", "model_mismatch", "platform_torque", "saturating"]
+)
 def test_the_closed_loop_with_kernels_equals_the_pure_numpy_loop(name, monkeypatch) -> None:
     """Every controller kind, noise, faults and a wrong model, and runs that saturate, lose an
     actuator and change payload: the same runs with the compiled kernels and with
