@@ -304,20 +304,26 @@ def test_two_disturbances_on_one_target_act_as_their_sum(plant, params) -> None:
 
 @pytest.mark.parametrize("fault", ["payload", "loss"])
 def test_a_fault_acts_from_its_instant_and_not_before(plant, params, fault) -> None:
-    """A payload change or an actuator loss at 0.2 s leaves the run as it is up to the state at
-    t = 0.2 s (taken before the step it acts on) and changes the step after."""
-    faults = (
-        {"payload_changes": (PayloadChange(0.2, 0.3),)}
-        if fault == "payload"
-        else {"actuator_losses": (ActuatorLoss(0.2, 2),)}
-    )
-    base = simulate(plant, pd(params), HOLD, RunConfig(0.3))
-    faulty = simulate(plant, pd(params), HOLD, RunConfig(0.3, **faults))
-    k = 200
-    np.testing.assert_array_equal(faulty.q[: k + 1], base.q[: k + 1])
-    assert not np.array_equal(faulty.q[k + 1], base.q[k + 1])
+    """Two payload changes (or actuator losses) at 0.2 s and 0.25 s: the run is the fault-free
+    one up to the state at t = 0.2 s (taken before the step the fault acts on), the one with
+    the first fault only up to 0.25 s, and each fault changes the step after its instant."""
+    if fault == "payload":
+        first, second = PayloadChange(0.2, 0.3), PayloadChange(0.25, 0.2)
+        key = "payload_changes"
+    else:
+        first, second = ActuatorLoss(0.2, 2), ActuatorLoss(0.25, 3)
+        key = "actuator_losses"
+    runs = [
+        simulate(plant, pd(params), HOLD, RunConfig(0.3, **{key: faults}))  # type: ignore[arg-type]
+        for faults in ((), (first,), (first, second))
+    ]
+    for k, (before, after) in ((200, runs[:2]), (250, runs[1:])):
+        np.testing.assert_array_equal(after.q[: k + 1], before.q[: k + 1])
+        assert not np.array_equal(after.q[k + 1], before.q[k + 1])
     if fault == "loss":
-        assert faulty.tau[k - 1, 1] != 0.0 and np.all(faulty.tau[k:, 1] == 0.0)
+        both = runs[2]
+        assert both.tau[199, 1] != 0.0 and np.all(both.tau[200:, 1] == 0.0)
+        assert both.tau[249, 2] != 0.0 and np.all(both.tau[250:, 2] == 0.0)
 
 
 def test_a_zero_disturbance_changes_nothing_drive_torque_noise_included(params) -> None:
