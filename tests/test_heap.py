@@ -1,8 +1,11 @@
-"""runtime.heap: a study worker's large blocks stay mmapped after a larger one was freed, so
-its heap does not keep the memory of past tasks. Checked on the process's own memory map."""
+"""runtime.heap: after the cap, glibc serves a block of 1 MiB by mmap (given back when freed)
+even after a larger block was freed, where its dynamic threshold would have moved it into the
+heap. Checked on glibc's own chunk header: a chunk's size word, just before the pointer
+malloc returns, has bit 1 (IS_MMAPPED) set for a chunk mmap served."""
 
 from __future__ import annotations
 
+import platform
 import subprocess
 import sys
 import textwrap
@@ -10,26 +13,28 @@ import textwrap
 import pytest
 
 pytestmark = pytest.mark.skipif(
-    not sys.platform.startswith("linux"), reason="glibc's mallopt and /proc/self/maps"
+    not sys.platform.startswith("linux") or platform.libc_ver()[0] != "glibc",
+    reason="glibc's mallopt and chunk header",
 )
 
-# Free a 4 MiB block (glibc then raises its mmap threshold to 4 MiB), allocate 1 MiB, and say
-# where the 1 MiB landed: the brk heap ("[heap]") or a mapping of its own.
+# Each probe runs in a fresh process: set up the threshold (MODE), free a 4 MiB block, allocate
+# 1 MiB with libc's malloc and print whether glibc mmapped it.
 PROBE = textwrap.dedent(
     """
-    import sys
-    import numpy as np
+    import ctypes, ctypes.util, sys
     from delta_sim.runtime.heap import cap_heap_growth
-    if sys.argv[1] == "cap":
+    libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+    libc.malloc.restype, libc.malloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t]
+    libc.free.argtypes = [ctypes.c_void_p]
+    libc.mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
+    mode = sys.argv[1]
+    if mode in ("raised", "raised-then-cap"):
+        libc.mallopt(-3, 8 << 20)  # M_MMAP_THRESHOLD: 8 MiB, as a freed 8 MiB block would
+    if mode in ("cap", "raised-then-cap"):
         assert cap_heap_growth() is True
-    a = np.ones(4 << 20, dtype=np.uint8)
-    del a
-    b = np.ones(1 << 20, dtype=np.uint8)
-    ptr = b.ctypes.data
-    for line in open("/proc/self/maps"):
-        lo, hi = (int(x, 16) for x in line.split()[0].split("-"))
-        if lo <= ptr < hi:
-            print("heap" if line.rstrip().endswith("[heap]") else "mapped")
+    libc.free(libc.malloc(4 << 20))
+    p = libc.malloc(1 << 20)
+    print("mmapped" if ctypes.c_size_t.from_address(p - 8).value & 2 else "heap")
     """
 )
 
@@ -41,11 +46,13 @@ def _where(mode: str) -> str:
     return out.stdout.strip()
 
 
-def test_after_the_cap_a_large_block_is_mapped_even_after_a_larger_one_was_freed() -> None:
-    # Without the cap glibc's dynamic threshold puts the 1 MiB block in the heap: the
-    # behaviour that made a 10,000-run study's workers grow to 899 MB.
-    assert _where("default") == "heap"
-    assert _where("cap") == "mapped"
+def test_the_cap_keeps_a_large_block_mmapped_whatever_the_threshold_was() -> None:
+    # The probe tells the two apart: a threshold of 8 MiB puts the 1 MiB block in the heap.
+    assert _where("raised") == "heap"
+    # The cap sets the threshold back to 128 KiB and keeps it there, also after the freed
+    # 4 MiB block that would raise glibc's dynamic threshold past 1 MiB.
+    assert _where("raised-then-cap") == "mmapped"
+    assert _where("cap") == "mmapped"
 
 
 def test_the_cap_is_set_once_per_process_and_says_so() -> None:
