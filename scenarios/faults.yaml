@@ -30,6 +30,8 @@ disturbances:
     magnitude: [0.3, 0.3, 0.3]
     profile: {kind: sinusoid, start: 0.5, frequency: 2.0}
 faults:
+  # extra_kg (kg) is added to the platform as built, not to the change before; the platform
+  # must keep a positive mass (checked when the file is read).
   payload_changes:
     - {time: 2.0, extra_kg: 0.15}
 controllers:

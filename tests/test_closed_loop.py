@@ -186,6 +186,31 @@ def test_disturbance_is_recorded_at_its_instant_at_250_hz(plant, params) -> None
     np.testing.assert_allclose(result.disturbance, expected, rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize("period", [0.002, 0.004])
+def test_each_physics_substep_gets_the_disturbance_of_its_own_instant(params, period) -> None:
+    """Physics written out: the plant stepped by hand one physics step at a time, under the
+    recorded torque held over each control period and the disturbance evaluated at each
+    substep's own instant, passes through the loop's recorded states (2 and 4 substeps per
+    period; the 50 Hz sinusoid moves by up to 0.16 N.m within one substep)."""
+    from delta_sim.sim.initial import initial_state
+
+    result, shake = _aligned_run(Plant(PlantSpec()), params, period)
+    hand = Plant(PlantSpec())
+    config = RunConfig(0.3, control_period=period)
+    p0, pdot0 = initial_state(config.initial, HOLD, params.geometry, config.branch)
+    hand.reset(p0, pdot0, branch=config.branch)
+    dt, n_sub = 0.001, round(period / 0.001)
+    q = [hand.q.copy()]
+    for k in range(len(result.t) - 1):
+        for j in range(n_sub):
+            d = total_disturbance(shake, result.t[k] + j * dt)
+            hand.set_disturbance(d[:3], d[3:6], d[6:])
+            hand.step(result.tau[k])
+        q.append(hand.q.copy())
+    np.testing.assert_allclose(np.array(q), result.q, rtol=0, atol=1e-11)
+    assert np.abs(result.q - result.q[0]).max() > 1e-4  # the disturbance moves the robot
+
+
 def test_qddot_is_the_acceleration_at_its_instant_at_250_hz(plant, params) -> None:
     """Physics consistency: the recorded qddot[k] is the plant's acceleration at (q[k], qdot[k])
     under tau[k] and the disturbance at t_k: the analytic forward dynamics (Eq. 26 solved for
@@ -236,21 +261,28 @@ def test_the_batched_loop_states_the_measured_joint_error_above_the_limit(plant,
     assert np.max(np.abs(result.q_d[:-1] - result.q[:-1])) <= limit
 
 
-def test_qddot_from_the_sensors_equals_a_forward_before_each_step(params) -> None:
+@pytest.mark.parametrize("drives", ["ideal", "noisy"])
+def test_qddot_from_the_sensors_equals_a_forward_before_each_step(params, drives) -> None:
     """With RK4 the loop reads qddot from the acceleration sensors after the step instead of
     an mj_forward before it (Plant.acc_readout): every signal, qddot included, bit for bit
-    the same, at 1 kHz and at 250 Hz control (4 substeps, disturbance changing within)."""
+    the same, at 1 kHz and at 250 Hz control (4 substeps, disturbance changing within); with
+    drives beyond the ideal, the torque they produce (recorded at the same instant) too."""
+    spec = PlantSpec() if drives == "ideal" else PlantSpec(actuation=Actuation(torque_noise=0.05))
     for period in (0.001, 0.004):
         shake = Disturbance("joint_torque", (0.5, -0.3, 0.4), Profile("sinusoid", frequency=50.0))
-        config = RunConfig(0.4, control_period=period, disturbances=(shake,))
-        with_sensors = Plant(PlantSpec())
+        config = RunConfig(0.4, control_period=period, disturbances=(shake,), seed=5)
+        with_sensors = Plant(spec)
         assert with_sensors.acc_readout is not None
-        with_forward = Plant(PlantSpec())
+        with_forward = Plant(spec)
         with_forward.acc_readout = None
         a = simulate(with_sensors, pd(params), trajectory.paper_eq37(), config)
         b = simulate(with_forward, pd(params), trajectory.paper_eq37(), config)
         for name in SIGNALS:
             np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+        assert (a.tau_produced is None) == (drives == "ideal")
+        if a.tau_produced is not None:
+            assert b.tau_produced is not None and np.abs(a.tau_produced - a.tau).max() > 0.05
+            np.testing.assert_array_equal(a.tau_produced, b.tau_produced)
 
 
 def test_commands_are_kept_where_saturation_makes_them_differ_from_tau(params) -> None:
@@ -337,3 +369,31 @@ def test_a_zero_disturbance_changes_nothing_drive_torque_noise_included(params) 
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     quiet = simulate(Plant(PlantSpec()), pd(params), HOLD, RunConfig(0.2, seed=3))
     assert np.abs(a.q - quiet.q).max() > 1e-7  # the noise is there to be kept
+
+
+def test_a_payload_change_that_leaves_the_platform_without_mass_stops_nothing_part_way(
+    params,
+) -> None:
+    """From Python (no scenario check): the loop refuses the job before any group runs,
+    naming the run and the change, rather than raising at the change's instant."""
+    import dataclasses
+
+    from delta_sim.sim.closed_loop import simulate_batch
+    from delta_sim.sim.config import RunJob
+
+    light = dataclasses.replace(params, masses=dataclasses.replace(params.masses, m_p=0.2))
+    plant = Plant(PlantSpec(params=light))
+    assert plant.platform_mass == 0.2
+    faults = (PayloadChange(0.1, -0.1), PayloadChange(0.2, -0.25))
+    with pytest.raises(ValueError) as info:
+        simulate(plant, pd(params), HOLD, RunConfig(0.3, payload_changes=faults), "light")
+    assert str(info.value) == (
+        "light: payload change 1: extra_kg = -0.25 kg would leave the plant's 0.2 kg platform "
+        "at -0.05 kg; it must stay above 0 kg"
+    )
+    assert plant.time == 0.0  # not a step was taken
+    fine = RunJob(PlantSpec(), pd(params), HOLD, RunConfig(0.3), "fine")
+    bad = RunJob(PlantSpec(params=light), pd(params), HOLD,
+                 RunConfig(0.3, payload_changes=faults), "bad")  # fmt: skip
+    with pytest.raises(ValueError, match=r"^bad: payload change 1: "):
+        simulate_batch([fine, bad])

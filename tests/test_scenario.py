@@ -218,6 +218,23 @@ def test_reference_near_a_direct_singularity_is_rejected_with_its_measure() -> N
     assert reported == pytest.approx(float(found.direct), abs=2e-3)
 
 
+def test_a_payload_change_that_leaves_the_platform_without_mass_is_rejected_naming_it() -> None:
+    """Each payload change is added to the platform as built (here 0.2 kg), not to the one
+    before: -0.19 kg leaves 0.01 kg and runs; -0.2 kg (exactly 0 kg) is rejected before any
+    run, naming the change, where it was an internal error part way through the run."""
+    data = {**BASE, "duration": 0.3, "plant": {**BASE["plant"], "robot": {"masses": {"m_p": 0.2}}}}
+    light = {"time": 0.1, "extra_kg": -0.19}
+    ok = parse_scenario({**data, "faults": {"payload_changes": [light, light]}}, "ok.yaml")
+    assert ok.plant_spec().params.masses.m_p == 0.2
+    bad = {"payload_changes": [light, {"time": 0.2, "extra_kg": -0.2}]}
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario({**data, "faults": bad}, "x.yaml")
+    assert str(info.value) == (
+        "x.yaml: faults.payload_changes[1]: extra_kg = -0.2 kg would leave the plant's 0.2 kg "
+        "platform at 0 kg; it must stay above 0 kg"
+    )
+
+
 def test_file_level_errors(tmp_path) -> None:
     with pytest.raises(ScenarioError, match="no such scenario file"):
         load_scenario(tmp_path / "missing.yaml")

@@ -317,6 +317,19 @@ def test_a_preset_set_by_a_study_fills_the_fields_the_base_left_at_their_default
     assert industrial["torque_noise"] == 0.1
 
 
+def test_a_variant_whose_payload_change_leaves_no_platform_mass_fails_on_its_own() -> None:
+    """The plant check's verdict depends on the payload changes too: a variant that changes
+    only the payload change's size is checked on its own, not given the verdict of one with
+    the same plant (the study's memo)."""
+    light = {"plant.robot.masses.m_p": 0.2,
+             "faults.payload_changes": [{"time": 0.1, "extra_kg": -0.1}]}  # fmt: skip
+    with pytest.raises(StudyError, match=r"extra_kg = -0\.2 kg would leave .* at 0 kg"):
+        parse_study(study(set=light, grid={"faults.payload_changes[0].extra_kg": [-0.1, -0.2]}))
+    s = parse_study(study(set=light, grid={"faults.payload_changes[0].extra_kg": [-0.1, -0.15]}))
+    list(s.variants())
+    assert sum(key[0] == "plant" for key in s.checked) == 2
+
+
 def test_each_distinct_reference_and_plant_is_checked_once_and_none_is_skipped() -> None:
     """Variants that share a reference and a plant (a gain sweep) are checked once (the
     study's memo); a variant whose reference differs is checked on its own, so an

@@ -25,7 +25,7 @@ from delta_sim.model import kinematics
 from delta_sim.model.kinematics import Branch
 from delta_sim.model.trajectory import CartesianMotion, Trajectory
 from delta_sim.plant.plant import Plant, PlantSpec
-from delta_sim.sim.config import RunConfig
+from delta_sim.sim.config import RunConfig, payload_problem
 from delta_sim.sim.initial import initial_state
 from delta_sim.sim.limits import control_steps
 
@@ -168,7 +168,8 @@ def reference_problem(scenario: Checkable) -> str | None:
 
 def plant_problem(scenario: Checkable) -> str | None:
     """Why the MuJoCo plant cannot be built from the scenario's plant section or assembled at
-    the initial state, or None. Builds it as the run does (about 12 ms)."""
+    the initial state, or a payload change would leave its platform without mass, or None.
+    Builds it as the run does (about 12 ms)."""
     try:
         plant = Plant(scenario.plant_spec())
         config = scenario.run_config(scenario.controllers[0])
@@ -182,6 +183,8 @@ def plant_problem(scenario: Checkable) -> str | None:
             f"plant: MuJoCo cannot build or assemble the robot from these parameters "
             f"(geometry, masses, payload): {first.removeprefix('Error: ')}"
         )
+    if bad := payload_problem(plant.platform_mass, config.payload_changes):
+        return f"faults.payload_changes[{bad[0]}]: {bad[1]}"
     return None
 
 

@@ -203,7 +203,10 @@ class Scenario(Strict):
         memo = context.get("memo")
         problem = _memoized(memo, ("reference", self._reference_key()), reference_problem, self)
         if problem is None:
-            key = ("plant", self.plant_spec(), self.initial, self._reference_key())
+            key = (
+                "plant", self.plant_spec(), self.initial, self._reference_key(),
+                tuple(self.faults.payload_changes),
+            )  # fmt: skip
             problem = _memoized(memo, key, plant_problem, self)
         if problem is not None:
             raise ValueError(problem)

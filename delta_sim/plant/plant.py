@@ -171,6 +171,12 @@ class Plant:
         self.data.xfrc_applied[self._platform_body, :3] = platform_force
         self.data.xfrc_applied[self._platform_body, 3:] = platform_torque
 
+    @property
+    def platform_mass(self) -> float:
+        """The platform's mass as built (kg, spec payload included): what a payload change's
+        extra_kg is added to."""
+        return self._platform_mass
+
     def set_payload_change(self, extra_kg: float) -> None:
         """Add extra_kg (kg, >= -spec payload) to the platform from now on, inertia scaled
         with it; 0 restores the mass the plant was built with."""

@@ -34,7 +34,7 @@ from collections.abc import Callable, Hashable, Sequence
 from delta_sim.control.computed_torque import Controller
 from delta_sim.model.trajectory import Trajectory
 from delta_sim.plant.plant import Plant, PlantSpec
-from delta_sim.sim.config import RunConfig, RunJob, physics_substeps
+from delta_sim.sim.config import RunConfig, RunJob, payload_problem, physics_substeps
 from delta_sim.sim.group import Group
 from delta_sim.sim.result import RunResult
 
@@ -96,6 +96,8 @@ def _simulate(
         m = plant.model
         dt = float(m.opt.timestep)
         n_sub = physics_substeps(job.config.control_period, dt)
+        if bad := payload_problem(plant.platform_mass, job.config.payload_changes):
+            raise ValueError(f"{job.name}: payload change {bad[0]}: {bad[1]}")
         layout = (
             m.nq, m.nv, m.nu, m.na, m.nbody, m.njnt, m.ngeom, m.nsite, m.neq, m.nsensordata,
             m.nhistory,

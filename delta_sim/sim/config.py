@@ -15,6 +15,7 @@ closed_loop imports the group: this module sits below both.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Annotated
 
@@ -37,6 +38,7 @@ __all__ = [
     "RunConfig",
     "RunJob",
     "SensorNoise",
+    "payload_problem",
     "physics_substeps",
 ]
 
@@ -48,6 +50,22 @@ class PayloadChange:
 
     time: NonNegativeFloat
     extra_kg: Annotated[float, Field(ge=-0.3, le=10.0, allow_inf_nan=False)]
+
+
+def payload_problem(
+    platform_mass: float, changes: Sequence[PayloadChange]
+) -> tuple[int, str] | None:
+    """The first payload change that would leave the platform (platform_mass kg as built; each
+    change's extra_kg is added to that, not to the one before) without a positive mass: its
+    index and why, or None. Checked before a run starts, so that a run does not stop part way."""
+    for k, change in enumerate(changes):
+        mass = platform_mass + change.extra_kg
+        if not mass > 0:
+            return k, (
+                f"extra_kg = {change.extra_kg:g} kg would leave the plant's {platform_mass:.4g} kg "
+                f"platform at {mass:.4g} kg; it must stay above 0 kg"
+            )
+    return None
 
 
 @checked_dataclass(frozen=True, config=PARAMETERS)
