@@ -107,8 +107,25 @@ def _saturating_jobs():
 SATURATING_LIMIT = 2.0
 
 
+def _wrench_jobs():
+    """platform_torque.yaml with a platform force and a platform torque of three distinct
+    non-zero components each, from 0.2 s, beside joint torques: every component of the
+    disturbance write lands in its own slot or the runs differ."""
+    from tests.test_batch import ROOT
+
+    data = load_scenario(ROOT / "scenarios" / "platform_torque.yaml").model_dump(mode="json")
+    data["duration"] = 0.6
+    step = {"kind": "step", "start": 0.2}
+    data["disturbances"] = [
+        {"target": "platform_force", "magnitude": [1.5, -2.0, 2.5], "profile": step},
+        {"target": "platform_torque", "magnitude": [0.3, -0.2, 0.25], "profile": step},
+        {"target": "joint_torque", "magnitude": [0.4, 0.6, -0.5], "profile": step},
+    ]
+    return parse_scenario(data, "wrench").jobs()
+
+
 @pytest.mark.parametrize(
-    "name", ["disturbance", "faults", "model_mismatch", "platform_torque", "saturating"]
+    "name", ["disturbance", "faults", "model_mismatch", "platform_torque", "saturating", "wrench"]
 )
 def test_the_closed_loop_with_kernels_equals_the_pure_numpy_loop(name, monkeypatch) -> None:
     """Every controller kind, noise, faults and a wrong model, and runs that saturate, lose an
@@ -118,6 +135,8 @@ def test_the_closed_loop_with_kernels_equals_the_pure_numpy_loop(name, monkeypat
 
     if name == "saturating":
         jobs = _saturating_jobs()
+    elif name == "wrench":
+        jobs = _wrench_jobs()
     else:
         jobs = shortened(ROOT / "scenarios" / f"{name}.yaml", 1.5).jobs()
     compiled = simulate_batch(jobs, nthread=2)
