@@ -238,7 +238,8 @@ def _searchsorted_right(xs: Array, x: float) -> int:
 
 @_jit
 def _interp(x: float, xp: Array, fp: Array) -> float:
-    """numpy.interp for one x on a strictly increasing xp (numpy's formula and NaN retry)."""
+    """numpy.interp for one x on a strictly increasing xp (numpy's cases in its order: the
+    ends, a knot returned as it is, else its formula and its NaN retry)."""
     n = xp.shape[0]
     if x < xp[0]:
         return fp[0]
@@ -247,6 +248,8 @@ def _interp(x: float, xp: Array, fp: Array) -> float:
     if x == xp[n - 1]:
         return fp[n - 1]
     j = _searchsorted_right(xp, x) - 1
+    if x == xp[j]:
+        return fp[j]
     slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
     out = slope * (x - xp[j]) + fp[j]
     if math.isnan(out):
