@@ -89,13 +89,18 @@ def test_fuzzy_kernel_repeated_inputs_give_each_evaluation_alone_bit_for_bit() -
 def test_the_interpolation_kernel_is_numpy_interp_at_the_ends_inside_and_through_infinities():
     """_interp (the fuzzy kernel's crossing positions) against numpy.interp itself: below,
     at and above both ends, at every knot, between knots, and where an infinite value makes
-    numpy's formula NaN (its retry from the right knot, and a flat infinite segment)."""
+    numpy's formula NaN (its retry from the right knot, a flat infinite segment, opposite
+    infinities and NaN values)."""
     rng = np.random.default_rng(4)
     xp = np.cumsum(rng.uniform(0.1, 1.0, 9)) - 2.0
     fp = rng.normal(size=9)
     inside = rng.uniform(xp[0], xp[-1], 200)
     x = np.concatenate([inside, xp, xp - 1e-9, xp + 1e-9, [xp[0] - 5.0, xp[-1] + 5.0]])
-    for values in (fp, np.array([0.0, np.inf, np.inf, 1.0, -np.inf, 2.0, 3.0, np.inf, 4.0])):
+    infinite = (
+        np.array([0.0, np.inf, np.inf, 1.0, -np.inf, 2.0, 3.0, np.inf, 4.0]),
+        np.array([0.0, np.inf, -np.inf, 1.0, -np.inf, np.inf, 2.0, np.nan, np.nan]),
+    )
+    for values in (fp, *infinite):
         ours = np.array([kernels._interp(float(v), xp, values) for v in x])
         np.testing.assert_array_equal(ours, np.interp(x, xp, values))
 
