@@ -126,26 +126,28 @@ def test_command_delay_of_k_steps_is_the_undelayed_plant_fed_commands_k_steps_la
     np.testing.assert_array_equal(replay.qdot, r.qdot)
 
 
+@pytest.mark.parametrize("pushed", [True, False], ids=["disturbed", "undisturbed"])
 @pytest.mark.parametrize("period", [0.001, 0.004])
 def test_torque_noise_adds_to_a_joint_torque_disturbance_as_the_open_loop_replay_does(
-    period,
+    period, pushed
 ) -> None:
-    """Drive torque noise on a run with a joint torque disturbance: both act, the noise on top
-    of the disturbance at every physics substep (1 and 4 per period). The ideal plant driven
-    open loop by the torque the drives produced (command plus noise) under the same
-    disturbance follows the same path (to rounding: the noise enters through the actuator
-    there, qfrc_applied here)."""
+    """Drive torque noise, alone or on a run with a joint torque disturbance: the noise acts
+    (on top of the disturbance) at every physics substep (1 and 4 per period), and the
+    torque recorded as produced is the command plus that noise. The ideal plant driven open
+    loop by the recorded produced torque under the same disturbance follows the same path
+    (to rounding: the noise enters through the actuator there, qfrc_applied here)."""
     push = (Disturbance("joint_torque", (0.6, -0.4, 0.5), Profile(start=0.05)),)
     noisy = Plant(PlantSpec(actuation=Actuation(torque_noise=0.05)))
-    config = RunConfig(0.3, control_period=period, disturbances=push)
+    config = RunConfig(0.3, control_period=period, disturbances=push if pushed else ())
     r = simulate(noisy, pd(), SINE, replace(config, seed=3))
     assert r.complete and r.tau_produced is not None
     assert np.abs(r.tau_produced - r.tau).max() > 0.05  # the noise is there
     replay = simulate(Plant(PlantSpec()), _Replay(r.tau_produced), SINE, config)
     np.testing.assert_allclose(replay.q, r.q, rtol=0, atol=1e-10)
-    undisturbed = replace(config, disturbances=())
-    calm = simulate(Plant(PlantSpec()), _Replay(r.tau_produced), SINE, undisturbed)
-    assert np.abs(calm.q - r.q).max() > 1e-4  # the disturbance is there
+    if pushed:
+        undisturbed = replace(config, disturbances=())
+        calm = simulate(Plant(PlantSpec()), _Replay(r.tau_produced), SINE, undisturbed)
+        assert np.abs(calm.q - r.q).max() > 1e-4  # the disturbance is there
 
 
 def test_ideal_actuation_is_todays_plant() -> None:
@@ -229,7 +231,8 @@ def _scenario(**sections):
 
 def test_drive_runs_are_the_same_alone_and_in_a_batch() -> None:
     """DC motors (with their current and LuGre-free friction states), a command delay and
-    torque noise in mujoco.batch: each run's numbers do not depend on its batch mates."""
+    torque noise in mujoco.batch, beside drives without noise: each run's numbers (the
+    produced torque included) do not depend on its batch mates."""
 
     from delta_sim.sim.closed_loop import simulate_batch
     from delta_sim.sim.config import RunJob
@@ -242,6 +245,7 @@ def test_drive_runs_are_the_same_alone_and_in_a_batch() -> None:
         RunJob(spec, pd(), SINE, base, "a"),
         RunJob(spec, pd(), SINE, replace(base, seed=4), "b"),
         RunJob(PlantSpec(actuation=replace(drives, delay=1e-3)), pd(), SINE, base, "c"),
+        RunJob(PlantSpec(actuation=replace(drives, torque_noise=0.0)), pd(), SINE, base, "quiet"),
         RunJob(PlantSpec(), pd(), SINE, base, "ideal"),
     ]
     together = simulate_batch(jobs)

@@ -200,3 +200,44 @@ def test_a_payload_change_sets_the_platform_mass_and_inertia_as_the_plant_does(s
     assert mass == ref.model.body_mass[body] and mass == pytest.approx(0.4 + 0.2)
     np.testing.assert_array_equal(inertia, ref.model.body_inertia[body])
     assert inertia[0] > ref._platform_inertia[0] * 1.4  # scaled up with the 1.5x mass
+
+
+def test_a_mujoco_error_in_one_simulation_stops_that_run_only(monkeypatch) -> None:
+    """mujoco.batch's contract for a MuJoCo error (SimulationError: the failing simulations
+    keep the state they had before the call, the others run to completion, Batch.error(i)
+    says why), played by a Batch whose simulation 1 fails in the 60th step call: that run
+    stops with MuJoCo's message at the instant of the state it kept, with its samples up to
+    there as alone; the others complete as alone. No shipped model can raise mid-run (no
+    contacts or limits to overflow the arena), so the contract is played, not provoked."""
+    import mujoco.batch
+
+    real = mujoco.batch.Batch
+
+    class Failing(real):  # type: ignore[misc, valid-type]
+        def step(self, ids=None, nstep: int = 1, stage: int = 0) -> None:
+            self.calls = getattr(self, "calls", 0) + 1
+            chosen = np.arange(self.nsim) if ids is None else np.asarray(ids)
+            if self.calls != 60 or 1 not in chosen:
+                return super().step(ids, nstep, stage)
+            super().step(chosen[chosen != 1].astype(np.int32), nstep, stage)
+            raise mujoco.batch.SimulationError(np.array([1]), "arena overflow (played)")
+
+        def error(self, i: int) -> str:
+            return "arena overflow (played)" if i == 1 else super().error(i)
+
+    pd = ComputedTorque(PAPER_PARAMS, Gains(kp=100.0, kd=20.0), False, 10.0)
+    jobs = [
+        RunJob(PlantSpec(), pd, trajectory.paper_eq37(), RunConfig(0.2), name)
+        for name in ("a", "b", "c")
+    ]
+    alone = [simulate_batch([job], nthread=1)[0] for job in jobs]
+    monkeypatch.setattr(mujoco.batch, "Batch", Failing)
+    together = simulate_batch(jobs, nthread=1)
+    failed = together[1]
+    assert failed.status == "diverged"
+    assert failed.message == "b: stopped at t = 0.059 s: MuJoCo error: arena overflow (played)"
+    assert failed.n == 60 and failed.t[-1] == pytest.approx(0.059, abs=1e-12)
+    for name in ("q", "qdot", "tau", "p"):
+        np.testing.assert_array_equal(getattr(failed, name), getattr(alone[1], name)[:60])
+    assert_same_run(alone[0], together[0])
+    assert_same_run(alone[2], together[2])

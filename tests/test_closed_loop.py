@@ -265,12 +265,13 @@ def test_the_batched_loop_states_the_measured_joint_error_above_the_limit(plant,
 def test_qddot_from_the_sensors_equals_a_forward_before_each_step(params, drives) -> None:
     """With RK4 the loop reads qddot from the acceleration sensors after the step instead of
     an mj_forward before it (Plant.acc_readout): every signal, qddot included, bit for bit
-    the same, at 1 kHz and at 250 Hz control (4 substeps, disturbance changing within); with
-    drives beyond the ideal, the torque they produce (recorded at the same instant) too."""
+    the same, at 1 kHz, 500 Hz and 250 Hz control (2 and 4 substeps, with a disturbance
+    changing within or none); with drives beyond the ideal, the torque they produce
+    (recorded at the same instant) too."""
     spec = PlantSpec() if drives == "ideal" else PlantSpec(actuation=Actuation(torque_noise=0.05))
-    for period in (0.001, 0.004):
-        shake = Disturbance("joint_torque", (0.5, -0.3, 0.4), Profile("sinusoid", frequency=50.0))
-        config = RunConfig(0.4, control_period=period, disturbances=(shake,), seed=5)
+    shake = Disturbance("joint_torque", (0.5, -0.3, 0.4), Profile("sinusoid", frequency=50.0))
+    for period, disturbances in ((0.001, (shake,)), (0.002, ()), (0.004, (shake,)), (0.004, ())):
+        config = RunConfig(0.4, control_period=period, disturbances=disturbances, seed=5)
         with_sensors = Plant(spec)
         assert with_sensors.acc_readout is not None
         with_forward = Plant(spec)
