@@ -107,7 +107,7 @@ def test_the_interpolation_kernel_is_numpy_interp_at_the_ends_inside_and_through
 
 def _saturating_jobs():
     """disturbance.yaml's four controllers (PD, PID, Fuzzy-PD, Fuzzy-PID) on actuators of 2 N.m,
-    with sensor noise, 0.3 kg more payload from 0.3 s and joint 2 lost at 1.2 s: the torque
+    with sensor noise and bias, 0.3 kg more payload from 0.3 s and joint 2 lost at 1.2 s: the torque
     saturates on about a third of the steps, the integrators' anti-windup acts, and the PD
     and PID runs diverge after the loss (so a stop is compared too)."""
     from tests.test_batch import ROOT
@@ -115,7 +115,12 @@ def _saturating_jobs():
     data = load_scenario(ROOT / "scenarios" / "disturbance.yaml").model_dump(mode="json")
     data["duration"] = 1.5
     data["plant"]["torque_limit"] = SATURATING_LIMIT
-    data["noise"] = {"q_std": 2e-4, "qdot_std": 5e-3}
+    data["noise"] = {
+        "q_std": 2e-4,
+        "qdot_std": 5e-3,
+        "q_bias": [5e-4, 0.0, -5e-4],
+        "qdot_bias": [0.01, -0.01, 0.02],
+    }
     data["faults"] = {
         "payload_changes": [{"time": 0.3, "extra_kg": 0.3}],
         "actuator_losses": [{"time": 1.2, "joint": 2}],
@@ -124,6 +129,25 @@ def _saturating_jobs():
 
 
 SATURATING_LIMIT = 2.0
+
+
+def _realistic_jobs():
+    """disturbance.yaml's four controllers on the realistic plant with the implicitfast
+    integrator (the loop's half-step readout), industrial sensing (encoders, a filtered
+    velocity, a delay) and drives (DC motors: another ctrl scale, a command delay, torque
+    noise, friction), and sensor noise with a bias on each channel."""
+    from tests.test_batch import ROOT
+
+    data = load_scenario(ROOT / "scenarios" / "disturbance.yaml").model_dump(mode="json")
+    data["duration"] = 1.3
+    data["plant"]["integrator"] = "implicitfast"
+    data["sensing"] = {"preset": "industrial"}
+    data["actuation"] = {"preset": "industrial"}
+    data["noise"] = {
+        "q_std": 1e-4, "qdot_std": 2e-3, "q_bias": [1e-3, -2e-3, 5e-4],
+        "qdot_bias": [0.01, -0.02, 0.015],
+    }  # fmt: skip
+    return parse_scenario(data, "realistic").jobs()
 
 
 def _wrench_jobs():
@@ -144,8 +168,10 @@ def _wrench_jobs():
 
 
 @pytest.mark.parametrize(
-    "name", ["disturbance", "faults", "model_mismatch", "platform_torque", "saturating", "wrench"]
-)
+    "name",
+    ["disturbance", "faults", "model_mismatch", "platform_torque", "saturating", "wrench",
+     "realistic"],
+)  # fmt: skip
 def test_the_closed_loop_with_kernels_equals_the_pure_numpy_loop(name, monkeypatch) -> None:
     """Every controller kind, noise, faults and a wrong model, and runs that saturate, lose an
     actuator and change payload: the same runs with the compiled kernels and with
@@ -156,17 +182,25 @@ def test_the_closed_loop_with_kernels_equals_the_pure_numpy_loop(name, monkeypat
         jobs = _saturating_jobs()
     elif name == "wrench":
         jobs = _wrench_jobs()
+    elif name == "realistic":
+        jobs = _realistic_jobs()
+        assert all(not j.config.sensing.ideal for j in jobs)
     else:
         jobs = shortened(ROOT / "scenarios" / f"{name}.yaml", 1.5).jobs()
     compiled = simulate_batch(jobs, nthread=2)
     monkeypatch.setattr(kernels, "ENABLED", False)
     plain = simulate_batch(jobs, nthread=2)
     for a, b in zip(compiled, plain, strict=True):
-        assert (a.n, a.status) == (b.n, b.status)
+        assert (a.n, a.status, a.message) == (b.n, b.status, b.message)
         for field in ("q", "qdot", "tau", "tau_command", "gains", "p"):
             # Rounding differences (the kernel's sums vs numpy's matrix products, ~1e-16) carried
-            # through 1500 closed-loop steps.
-            np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=1e-11, atol=1e-12)
+            # through 1500 closed-loop steps: 1e-11 of the signal's own scale (a sample near a
+            # zero crossing carries the rounding of the signal, not of its own small value).
+            ours, theirs = getattr(a, field), getattr(b, field)
+            scale = float(np.max(np.abs(theirs), initial=0.0))
+            np.testing.assert_allclose(
+                ours, theirs, rtol=1e-11, atol=1e-12 + 1e-11 * scale, err_msg=field
+            )
         # qacc goes through the stiff loop-closure constraints (solref 2 ms): rounding-level
         # differences of the state (1e-16 m) move it by ~1e-9 rad/s^2 of ~50.
         np.testing.assert_allclose(a.qddot, b.qddot, rtol=1e-7, atol=1e-9)
