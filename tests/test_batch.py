@@ -241,3 +241,36 @@ def test_a_mujoco_error_in_one_simulation_stops_that_run_only(monkeypatch) -> No
         np.testing.assert_array_equal(getattr(failed, name), getattr(alone[1], name)[:60])
     assert_same_run(alone[0], together[0])
     assert_same_run(alone[2], together[2])
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "numpy"])
+def test_a_run_whose_measured_state_the_model_refuses_stops_alone_among_others(
+    monkeypatch, compiled: bool
+) -> None:
+    """Run b's encoders are so noisy (0.2 rad) that at t = 0.032 s its measured state has no
+    assembly: the compiled step hands that row back and b stops with the model's verdict;
+    the rows after it in the same step (c) and before it (a) go on as alone, and the message
+    is the numpy loop's."""
+    from delta_sim.compiled import kernels
+
+    if compiled and not kernels.ENABLED:
+        pytest.skip("compiled kernels disabled (numba missing or DELTA_SIM_KERNELS=numpy)")
+    monkeypatch.setattr(kernels, "ENABLED", compiled)
+    pd = ComputedTorque(PAPER_PARAMS, Gains(kp=100.0, kd=20.0), False, 10.0)
+    hold = trajectory.Hold(point=(0.0, 0.02, -0.3))
+    noisy = RunConfig(0.3, noise=SensorNoise(q_std=0.2), seed=1)
+    jobs = [
+        RunJob(PlantSpec(), pd, hold, RunConfig(0.3, noise=SensorNoise(q_std=1e-3)), "a"),
+        RunJob(PlantSpec(), pd, hold, noisy, "b"),
+        RunJob(PlantSpec(), pd, trajectory.paper_eq37(), RunConfig(0.3), "c"),
+    ]
+    together = simulate_batch(jobs, nthread=1)
+    failed = together[1]
+    assert failed.status == "diverged" and failed.n == 32
+    assert failed.message.startswith(
+        "b: stopped at t = 0.032 s: the controller's model failed at the measured state: "
+        "no assembly for q = ["
+    )
+    for job, run in zip(jobs, together, strict=True):
+        assert_same_run(simulate_batch([job], nthread=1)[0], run)
+    assert together[0].complete and together[2].complete

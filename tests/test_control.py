@@ -324,6 +324,26 @@ def test_anti_windup_stops_integrating_while_saturated(params) -> None:
     np.testing.assert_array_equal(results[None], results[True])
 
 
+def test_anti_windup_holds_for_a_command_under_1_n_m_above_a_smaller_limit(params) -> None:
+    """A 0.3 N.m limit and joint 2's command 0.39 N.m, pushed further by its error: saturated
+    upwards, so the integrator takes the first step's e dt only (the saturation sign must not
+    depend on the command exceeding 1 N.m)."""
+    q_d = np.array([-0.96, -1.07, -1.03])
+    ref = JointMotion(q=q_d, qdot=np.zeros(3), qddot=np.zeros(3))
+    q, qdot = q_d - np.array([0.0, 0.02, 0.0]), np.zeros(3)
+    results = {}
+    for anti_windup in (True, False):
+        ctrl = ComputedTorque(
+            params, Gains(kp=400, kd=40, ki=100), True, 0.3, anti_windup=anti_windup
+        )
+        for _ in range(3):
+            out = ctrl(q, qdot, ref, 1e-3)
+        assert 0.3 < out.tau_command[1] < 1.0 and out.tau[1] == 0.3  # the case described
+        results[anti_windup] = ctrl.integral_state[1]
+    assert results[True] == pytest.approx(0.02 * 1e-3, rel=1e-12)
+    assert results[False] == pytest.approx(3 * 0.02 * 1e-3, rel=1e-12)
+
+
 def test_anti_windup_shortens_saturation_and_error(params) -> None:
     runs = {aw: lifting_run(params, aw) for aw in (True, False)}
     saturated = {aw: np.sum(np.abs(r.tau_command) > 1.3) for aw, r in runs.items()}
