@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy.integrate import simpson
 
 from delta_sim.model import dynamics, kinematics, trajectory
@@ -113,6 +114,33 @@ def test_dynamics_terms_are_the_written_out_lagrangian_at_rest(workspace, params
         np.testing.assert_allclose(terms.M, hessian / 2, rtol=1e-8, atol=1e-12)
 
 
+def test_coriolis_matrix_times_qdot_is_the_written_out_lagrangians_velocity_terms(
+    workspace, params
+) -> None:
+    """C(q, qdot) qdot = d/dt dT/dqdot - dT/dq at qddot = 0, from positions (_lagrange_torque
+    minus the gradient of V): the C that DynamicsTerms carries, not only H = C qdot + G.
+    Tolerance as in test_inverse_dynamics_is_the_written_out_lagrangian (differences' error
+    at most 3.2e-7 N.m)."""
+    rng = np.random.default_rng(8)
+    eye = np.eye(3)
+    for qi in kinematics.actuated_angles(workspace[:10], params.geometry):
+        qdot = rng.normal(size=3)
+        terms = dynamics.dynamics_terms(qi, qdot, params)
+        grad_v = np.array([_d(lambda x: _potential(x, params), qi, e, 1e-4) for e in eye])
+        velocity_terms = _lagrange_torque(qi, qdot, np.zeros(3), params) - grad_v
+        assert np.abs(velocity_terms).max() > 1e-3  # the state moves: C qdot is not 0
+        np.testing.assert_allclose(terms.C @ qdot, velocity_terms, rtol=1e-6, atol=1e-6)
+
+
+def test_potential_energy_of_one_state_is_the_masses_heights(workspace, params) -> None:
+    """V of a single state (shape (3,)) against the heights of the link centres, elbows and
+    platform (_potential), to rounding."""
+    for qi in kinematics.actuated_angles(workspace[:20], params.geometry):
+        energy = dynamics.potential_energy(qi, params)
+        assert np.shape(energy) == ()
+        assert float(energy) == pytest.approx(_potential(qi, params), rel=1e-12, abs=1e-15)
+
+
 def test_power_balance_along_eq37(params) -> None:
     """int tau . qdot dt = Delta(T + V) along Eq. 37: fails for a wrong sign in C or G."""
     t = np.linspace(0.0, 4.0, 16001)
@@ -143,14 +171,20 @@ def test_inverse_dynamics_is_the_written_out_lagrangian(workspace, params) -> No
         np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-6)
 
 
-def test_fig7d_torques_in_one_call_equal_eq24_written_out(params) -> None:
-    """Fig. 7(d) in one call, against Eq. 24 evaluated with the Cartesian acceleration directly."""
+@pytest.mark.parametrize("branch", [None, "in"])
+def test_fig7d_torques_in_one_call_equal_eq24_written_out(params, branch) -> None:
+    """Fig. 7(d) in one call, against Eq. 24 evaluated with the Cartesian acceleration directly;
+    on the default ("out") branch and on the inward one (3 N.m apart along Eq. 37)."""
     g, m = params.geometry, params.masses
     traj = trajectory.paper_eq37()
     t = np.linspace(0.0, 4.0, 401)
-    tau = dynamics.trajectory_torques(traj, t, params)
+    if branch is None:
+        tau = dynamics.trajectory_torques(traj, t, params)
+        ref = trajectory.joint_reference(traj, t, g, "out")
+    else:
+        tau = dynamics.trajectory_torques(traj, t, params, branch)
+        ref = trajectory.joint_reference(traj, t, g, branch)
     motion = traj(t)
-    ref = trajectory.joint_reference(traj, t, g)
     for k in range(len(t)):
         q, p, pddot = ref.q[k], motion.p[k], motion.pddot[k]
         j_inv_t = np.linalg.inv(kinematics.jacobian(q, p, g)).T
