@@ -274,3 +274,61 @@ def test_a_run_whose_measured_state_the_model_refuses_stops_alone_among_others(
     for job, run in zip(jobs, together, strict=True):
         assert_same_run(simulate_batch([job], nthread=1)[0], run)
     assert together[0].complete and together[2].complete
+
+
+def test_a_user_controller_whose_reset_raises_stops_at_t_0_and_the_others_run_as_alone() -> None:
+    """The run's message names the exception's type and text; it has no samples (it never
+    took a step), and the runs before and after it in the batch equal their runs alone."""
+
+    class NoReset(PDPlusGravity):
+        def reset(self) -> None:
+            raise RuntimeError("cannot reset")
+
+    hold = trajectory.Hold(point=(0.0, 0.02, -0.3))
+    pd = ComputedTorque(PAPER_PARAMS, Gains(kp=100.0, kd=20.0), False, 10.0)
+    jobs = [
+        RunJob(PlantSpec(), PDPlusGravity(), hold, RunConfig(0.2), "a"),
+        RunJob(PlantSpec(), NoReset(), hold, RunConfig(0.2), "stuck"),
+        RunJob(PlantSpec(), pd, hold, RunConfig(0.2), "c"),
+    ]
+    together = simulate_batch(jobs, nthread=1)
+    stuck = together[1]
+    assert stuck.status == "diverged" and stuck.n == 0
+    assert stuck.message == (
+        "stuck: stopped at t = 0.000 s: the controller's reset() raised RuntimeError: cannot reset"
+    )
+    for i in (0, 2):
+        assert together[i].complete
+        assert_same_run(simulate_batch([jobs[i]], nthread=1)[0], together[i])
+
+
+@dataclasses.dataclass
+class _Lifted:
+    """A user's trajectory that cannot be hashed (a dataclass with eq and no frozen): a hold
+    lifted by dz (m). Two of them with different dz are different references."""
+
+    point: tuple[float, float, float]
+    dz: float
+
+    def __call__(self, t):
+        return trajectory.Hold(point=(*self.point[:2], self.point[2] + self.dz))(t)
+
+
+def test_runs_with_trajectories_that_cannot_be_hashed_each_follow_their_own() -> None:
+    """References are shared between runs by trajectory; a trajectory that cannot be a dict
+    key is told apart by identity: two different ones are two references, and one object
+    given to two runs gives both the same."""
+    pd = ComputedTorque(PAPER_PARAMS, Gains(kp=100.0, kd=20.0), False, 10.0)
+    low, high = _Lifted((0.0, 0.02, -0.3), 0.0), _Lifted((0.0, 0.02, -0.3), 0.02)
+    with pytest.raises(TypeError):
+        hash(low)
+    jobs = [
+        RunJob(PlantSpec(), pd, low, RunConfig(0.2), "low"),
+        RunJob(PlantSpec(), pd, high, RunConfig(0.2), "high"),
+        RunJob(PlantSpec(), pd, low, RunConfig(0.2, seed=2), "low again"),
+    ]
+    together = simulate_batch(jobs, nthread=1)
+    for job, run in zip(jobs, together, strict=True):
+        assert run.complete
+        assert_same_run(simulate_batch([job], nthread=1)[0], run)
+    np.testing.assert_allclose(together[1].p_d[:, 2] - together[0].p_d[:, 2], 0.02, atol=1e-12)

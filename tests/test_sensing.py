@@ -159,8 +159,15 @@ def test_lowpass_is_minus_3_db_at_its_cutoff() -> None:
         assert abs(abs(h) - 1 / math.sqrt(2)) < 1e-12
 
 
+@pytest.mark.parametrize("integrator", ["RK4", "implicitfast"])
 @pytest.mark.parametrize("k", [1, 3])
-def test_measurement_delay_of_k_periods_reads_the_true_state_k_periods_earlier(plant, k) -> None:
+def test_measurement_delay_of_k_periods_reads_the_true_state_k_periods_earlier(
+    plant, k, integrator
+) -> None:
+    """Also with implicitfast, whose state is read at the half step (q = qpos - dt/2 qvel):
+    the delayed samples, those before t = 0 included, are that readout's."""
+    if integrator != "RK4":
+        plant = Plant(PlantSpec(integrator=integrator))
     r = run(plant, Sensing(delay=k * T), controller=Told(), duration=0.3)
     assert r.complete and r.q_meas is not None and r.qdot_meas is not None
     np.testing.assert_array_equal(r.q_meas[k:], r.q[:-k])
