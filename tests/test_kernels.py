@@ -45,6 +45,27 @@ def test_model_kernel_is_bit_identical_to_the_single_state_fast_model() -> None:
         np.testing.assert_array_equal(H[i], ref.H)
 
 
+def test_model_kernel_flags_the_degenerate_rows_only_and_computes_the_rows_after_them() -> None:
+    """Rows not finite in each joint (NaN, +-inf) and unreachable (q = 0: the rods cannot
+    meet) are ok False, for the single-state path to decide; each regular row, before or
+    after them, is ok and bit for bit the single-state model."""
+    model = FastModel(PAPER_PARAMS)
+    good = np.array([-0.96, -1.07, -1.03])
+    bad = [
+        [np.nan, -1.07, -1.03], [-0.96, np.inf, -1.03], [-0.96, -1.07, -np.inf],
+        [np.inf, -1.07, -1.03], [-0.96, np.nan, -1.03], [0.0, 0.0, 0.0],
+    ]  # fmt: skip
+    q = np.array([row for i, b in enumerate(bad) for row in (good + 0.01 * i, b)] + [good])
+    qdot = np.tile([0.3, -0.2, 0.1], (len(q), 1))
+    M, H = np.empty((len(q), 3, 3)), np.empty((len(q), 3))
+    ok = kernels.model_terms(np.array([model._k] * len(q)), q, qdot, M, H)
+    np.testing.assert_array_equal(ok, [True, False] * len(bad) + [True])
+    for i in np.flatnonzero(ok):
+        ref = model(q[i], qdot[i])
+        np.testing.assert_array_equal(M[i], ref.M)
+        np.testing.assert_array_equal(H[i], ref.H)
+
+
 @pytest.mark.parametrize("n_points", [13, 201, 241])
 def test_fuzzy_kernel_equals_the_numpy_engine_on_edges_out_of_range_and_nan(n_points) -> None:
     engine = FuzzyEngine(FuzzySystem(n_points=n_points))
