@@ -136,13 +136,16 @@ def test_lost_actuator_gets_zero_torque_and_the_run_stops_cleanly(plant, params)
     assert len(result.t) == result.n < 3001 and np.all(np.isfinite(result.q))
 
 
-def test_non_finite_state_stops_the_run_with_its_time(plant, params, monkeypatch) -> None:
+@pytest.mark.parametrize("field", ["qpos", "qvel"])
+def test_non_finite_state_stops_the_run_with_its_time(plant, params, monkeypatch, field) -> None:
+    """A NaN in either the positions or the velocities after a step stops the run at that step
+    with the "not finite" verdict (not a step later, with MuJoCo's warning for it)."""
     step = mujoco.batch.Batch.step
 
     def poisoned(self, ids=None, nstep=1, stage=0):
         step(self, ids, nstep, stage)
         if self.bind("time")[0] > 0.1:
-            self.bind("qvel")[0, 0] = np.nan
+            self.bind(field)[0, 0] = np.nan
 
     monkeypatch.setattr(mujoco.batch.Batch, "step", poisoned)
     result = simulate(plant, pd(params), HOLD, RunConfig(1.0))
