@@ -4,6 +4,7 @@ shares its batch, in which order, on how many threads; a diverging run is frozen
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
@@ -13,9 +14,9 @@ from delta_sim.control.computed_torque import ComputedTorque, ControlOutput, Gai
 from delta_sim.experiment.scenario import load_scenario, parse_scenario
 from delta_sim.model import trajectory
 from delta_sim.model.kinematics import JointMotion
-from delta_sim.model.params import PAPER_PARAMS
+from delta_sim.model.params import PAPER_PARAMS, RobotParams
 from delta_sim.plant.disturbance import Disturbance, Profile
-from delta_sim.plant.plant import PlantSpec
+from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.sim.closed_loop import simulate_batch
 from delta_sim.sim.config import PayloadChange, RunConfig, RunJob, SensorNoise
 from delta_sim.sim.metrics import metrics_of
@@ -300,6 +301,31 @@ def test_a_user_controller_whose_reset_raises_stops_at_t_0_and_the_others_run_as
     for i in (0, 2):
         assert together[i].complete
         assert_same_run(simulate_batch([jobs[i]], nthread=1)[0], together[i])
+
+
+def test_runs_on_plants_whose_hinge_axes_differ_each_read_their_own_accelerations() -> None:
+    """With RK4 the loop reads qddot from the q1n_acc sensors divided by the hinge axis's
+    component (Plant.acc_readout); a limb frame turned by 0.05 rad makes that component
+    0.99875 instead of 1. Side by side with a plant of the paper's geometry, each run reads its
+    own plant's accelerations: the batch equals each run alone, bit for bit."""
+    geometry = dataclasses.replace(PAPER_PARAMS.geometry, phi=(0.0, math.pi / 2 + 0.05, math.pi))
+    turned = dataclasses.replace(PAPER_PARAMS, geometry=geometry)
+    readouts = [Plant(spec).acc_readout for spec in (PlantSpec(), PlantSpec(params=turned))]
+    assert readouts[0] is not None and readouts[1] is not None
+    np.testing.assert_array_equal(readouts[0][0], readouts[1][0])
+    assert abs(readouts[1][1][1]) == pytest.approx(math.cos(0.05)) != abs(readouts[0][1][1])
+    jobs = [
+        RunJob(PlantSpec(), _pd(PAPER_PARAMS), trajectory.paper_eq37(), RunConfig(0.3), "paper"),
+        RunJob(PlantSpec(params=turned), _pd(turned), trajectory.paper_eq37(), RunConfig(0.3), "t"),
+    ]
+    together = simulate_batch(jobs, nthread=1)
+    for job, run in zip(jobs, together, strict=True):
+        assert run.complete
+        assert_same_run(simulate_batch([job], nthread=1)[0], run)
+
+
+def _pd(params: RobotParams) -> ComputedTorque:
+    return ComputedTorque(params, Gains(kp=100.0, kd=20.0), False, 10.0)
 
 
 @dataclasses.dataclass
