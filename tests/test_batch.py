@@ -19,6 +19,7 @@ from delta_sim.plant.disturbance import Disturbance, Profile
 from delta_sim.plant.plant import Plant, PlantSpec
 from delta_sim.sim.closed_loop import simulate_batch
 from delta_sim.sim.config import PayloadChange, RunConfig, RunJob, SensorNoise
+from delta_sim.sim.initial import InitialCondition
 from delta_sim.sim.metrics import metrics_of
 from delta_sim.sim.result import RunResult
 
@@ -321,6 +322,32 @@ def test_runs_on_plants_whose_hinge_axes_differ_each_read_their_own_acceleration
     together = simulate_batch(jobs, nthread=1)
     for job, run in zip(jobs, together, strict=True):
         assert run.complete
+        assert_same_run(simulate_batch([job], nthread=1)[0], run)
+
+
+@pytest.mark.parametrize("branch", ["out", "in"])
+def test_a_joint_space_start_in_a_batch_assembles_each_plant_at_its_offset_angles(branch) -> None:
+    """initial.joint_offset through the loop: the first sample's angles are q_d(0) + offset on
+    the run's branch, at rest, beside a run started on the trajectory; each as alone."""
+    offset = np.array([0.12, -0.07, 0.2])
+    start = InitialCondition(kind="rest", joint_offset=tuple(offset))
+    ref = trajectory.paper_eq37()
+    jobs = [
+        RunJob(PlantSpec(), _pd(PAPER_PARAMS), ref, RunConfig(0.05, branch=branch), "on"),
+        RunJob(
+            PlantSpec(),
+            _pd(PAPER_PARAMS),
+            ref,
+            RunConfig(0.05, initial=start, branch=branch),
+            "off",
+        ),
+    ]
+    together = simulate_batch(jobs, nthread=1)
+    q_d0 = trajectory.joint_reference(ref, 0.0, PAPER_PARAMS.geometry, branch).q
+    np.testing.assert_allclose(together[1].q[0], q_d0 + offset, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(together[1].qdot[0], 0.0, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(together[0].q[0], q_d0, rtol=0, atol=1e-9)
+    for job, run in zip(jobs, together, strict=True):
         assert_same_run(simulate_batch([job], nthread=1)[0], run)
 
 
