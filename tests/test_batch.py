@@ -31,6 +31,11 @@ ARRAYS = (
 )  # fmt: skip
 
 
+def _pd(params: RobotParams) -> ComputedTorque:
+    """The PD computed-torque controller of these batches (K_P 100, K_D 20, 10 N.m)."""
+    return ComputedTorque(params, Gains(kp=100.0, kd=20.0), False, 10.0)
+
+
 def assert_same_run(a: RunResult, b: RunResult) -> None:
     """Bit for bit: MuJoCo's batch is bit-identical to one MjData per run, and nothing else in
     a run's arithmetic may depend on the rest of the batch."""
@@ -101,7 +106,7 @@ def mixed_jobs() -> list[RunJob]:
         base.plant, base.controller, base.trajectory,
         dataclasses.replace(base.config, control_period=0.004, duration=1.0), "fuzzy_pid_250hz",
     )  # fmt: skip
-    pd = ComputedTorque(PAPER_PARAMS, Gains(kp=100.0, kd=20.0), False, 10.0)
+    pd = _pd(PAPER_PARAMS)
     hold = trajectory.Hold(point=(0.0, 0.02, -0.3))
     user = RunJob(PlantSpec(), PDPlusGravity(), hold, RunConfig(0.5), "user")
     from delta_sim.sim.config import ActuatorLoss
@@ -182,7 +187,7 @@ def test_a_payload_change_sets_the_platform_mass_and_inertia_as_the_plant_does(s
     from delta_sim.plant.plant import Plant
     from delta_sim.sim.group import Group
 
-    pd = ComputedTorque(PAPER_PARAMS, Gains(kp=100.0, kd=20.0), False, 10.0)
+    pd = _pd(PAPER_PARAMS)
     hold = trajectory.Hold(point=(0.0, 0.02, -0.3))
     heavy = RunConfig(0.1, payload_changes=(PayloadChange(0.05, 0.2),))
     jobs = [RunJob(PlantSpec(), pd, hold, heavy, "heavy")]
@@ -227,7 +232,7 @@ def test_a_mujoco_error_in_one_simulation_stops_that_run_only(monkeypatch) -> No
         def error(self, i: int) -> str:
             return "arena overflow (played)" if i == 1 else super().error(i)
 
-    pd = ComputedTorque(PAPER_PARAMS, Gains(kp=100.0, kd=20.0), False, 10.0)
+    pd = _pd(PAPER_PARAMS)
     jobs = [
         RunJob(PlantSpec(), pd, trajectory.paper_eq37(), RunConfig(0.2), name)
         for name in ("a", "b", "c")
@@ -258,7 +263,7 @@ def test_a_run_whose_measured_state_the_model_refuses_stops_alone_among_others(
     if compiled and not kernels.ENABLED:
         pytest.skip("compiled kernels disabled (numba missing or DELTA_SIM_KERNELS=numpy)")
     monkeypatch.setattr(kernels, "ENABLED", compiled)
-    pd = ComputedTorque(PAPER_PARAMS, Gains(kp=100.0, kd=20.0), False, 10.0)
+    pd = _pd(PAPER_PARAMS)
     hold = trajectory.Hold(point=(0.0, 0.02, -0.3))
     noisy = RunConfig(0.3, noise=SensorNoise(q_std=0.2), seed=1)
     jobs = [
@@ -287,7 +292,7 @@ def test_a_user_controller_whose_reset_raises_stops_at_t_0_and_the_others_run_as
             raise RuntimeError("cannot reset")
 
     hold = trajectory.Hold(point=(0.0, 0.02, -0.3))
-    pd = ComputedTorque(PAPER_PARAMS, Gains(kp=100.0, kd=20.0), False, 10.0)
+    pd = _pd(PAPER_PARAMS)
     jobs = [
         RunJob(PlantSpec(), PDPlusGravity(), hold, RunConfig(0.2), "a"),
         RunJob(PlantSpec(), NoReset(), hold, RunConfig(0.2), "stuck"),
@@ -351,10 +356,6 @@ def test_a_joint_space_start_in_a_batch_assembles_each_plant_at_its_offset_angle
         assert_same_run(simulate_batch([job], nthread=1)[0], run)
 
 
-def _pd(params: RobotParams) -> ComputedTorque:
-    return ComputedTorque(params, Gains(kp=100.0, kd=20.0), False, 10.0)
-
-
 @dataclasses.dataclass
 class _Lifted:
     """A user's trajectory that cannot be hashed (a dataclass with eq and no frozen): a hold
@@ -371,7 +372,7 @@ def test_runs_with_trajectories_that_cannot_be_hashed_each_follow_their_own() ->
     """References are shared between runs by trajectory; a trajectory that cannot be a dict
     key is told apart by identity: two different ones are two references, and one object
     given to two runs gives both the same."""
-    pd = ComputedTorque(PAPER_PARAMS, Gains(kp=100.0, kd=20.0), False, 10.0)
+    pd = _pd(PAPER_PARAMS)
     low, high = _Lifted((0.0, 0.02, -0.3), 0.0), _Lifted((0.0, 0.02, -0.3), 0.02)
     with pytest.raises(TypeError):
         hash(low)
